@@ -1,0 +1,89 @@
+//! Per-face and whole-mesh measures.
+
+use crate::math::Vec3;
+use crate::mesh::Mesh;
+
+/// Twice-area vector of face `f`: `(v1 − v0) × (v2 − v0)`.
+pub fn face_cross(mesh: &Mesh, f: usize) -> Vec3 {
+    let [a, b, c] = mesh.triangle(f);
+    (b - a).cross(&(c - a))
+}
+
+/// Area of every face, `(n_faces)`.
+pub fn face_areas(mesh: &Mesh) -> Vec<f64> {
+    (0..mesh.n_faces()).map(|f| 0.5 * face_cross(mesh, f).norm()).collect()
+}
+
+/// Unit normal of every face (zero for a zero-area face), `(n_faces)`.
+pub fn face_normals(mesh: &Mesh) -> Vec<Vec3> {
+    (0..mesh.n_faces())
+        .map(|f| {
+            let c = face_cross(mesh, f);
+            let l = c.norm();
+            if l > 0.0 {
+                c / l
+            } else {
+                Vec3::zeros()
+            }
+        })
+        .collect()
+}
+
+/// Total surface area Σ_f ½‖(v1 − v0) × (v2 − v0)‖.
+pub fn total_area(mesh: &Mesh) -> f64 {
+    (0..mesh.n_faces()).map(|f| 0.5 * face_cross(mesh, f).norm()).sum()
+}
+
+/// Plain vertex mean (not area-weighted), as the official preprocessing centres by it.
+pub fn centroid(mesh: &Mesh) -> Vec3 {
+    let n = mesh.n_vertices().max(1) as f64;
+    mesh.vertices().iter().fold(Vec3::zeros(), |s, v| s + v) / n
+}
+
+/// Axis-aligned bounding box.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Aabb {
+    /// Smallest corner.
+    pub min: Vec3,
+    /// Largest corner.
+    pub max: Vec3,
+}
+
+impl Aabb {
+    /// Length of the diagonal.
+    pub fn diagonal(&self) -> f64 {
+        (self.max - self.min).norm()
+    }
+}
+
+/// Bounding box of the vertices (`None` for a mesh without vertices).
+pub fn bounding_box(mesh: &Mesh) -> Option<Aabb> {
+    let first = *mesh.vertices().first()?;
+    Some(mesh.vertices().iter().fold(Aabb { min: first, max: first }, |b, v| Aabb {
+        min: b.min.inf(v),
+        max: b.max.sup(v),
+    }))
+}
+
+/// Faces whose area is at most `rel_eps` × (bounding-box diagonal)², i.e. geometrically degenerate
+/// (includes faces with a repeated index).
+pub fn zero_area_faces(mesh: &Mesh, rel_eps: f64) -> Vec<usize> {
+    let d = bounding_box(mesh).map_or(0.0, |b| b.diagonal());
+    let tol = rel_eps * d * d;
+    (0..mesh.n_faces()).filter(|&f| 0.5 * face_cross(mesh, f).norm() <= tol).collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn unit_right_triangle() {
+        let m = Mesh::from_arrays(&[[0., 0., 0.], [2., 0., 0.], [0., 2., 0.]], &[[0, 1, 2]]).unwrap();
+        assert_eq!(face_areas(&m), vec![2.0]);
+        assert_eq!(face_normals(&m)[0], Vec3::z());
+        assert!((centroid(&m) - Vec3::new(2. / 3., 2. / 3., 0.)).norm() < 1e-15);
+        let b = bounding_box(&m).unwrap();
+        assert_eq!(b.max, Vec3::new(2., 2., 0.));
+    }
+}
