@@ -2,11 +2,17 @@
 //! and interpolation — as a batch augmentation and benchmark pipeline.
 //!
 //! Layers, lowest first; a layer only imports layers before it in this list:
-//! `math`, `atomic` → `mesh` → `geometry` → `shapes` → `model` → `train` → `eval` → `report` →
-//! `pipeline` → `cli`. (`model` uses only `math` and candle; `eval` never uses candle.)
+//! `math`, `atomic` → `mesh` → `geometry` → `render`, `shapes` → `preprocess` → `model` → `train` →
+//! `eval` → `report` → `pipeline` → `cli`. (`model` uses only `math` and candle; `eval` never uses candle.)
 
 pub mod atomic;
+pub mod cli;
+pub mod eval;
 pub mod geometry;
 pub mod math;
 pub mod mesh;
+pub mod model;
+pub mod pipeline;
+pub mod preprocess;
+pub mod render;
 pub mod shapes;

@@ -1,0 +1,1 @@
+//! Command-line interface: clap arguments and one module per subcommand.

@@ -1,0 +1,1 @@
+//! Evaluation metrics on plain arrays (no candle): geodesic error, interpolation metrics, baselines.
