@@ -72,11 +72,15 @@ impl Topology {
         for (f, t) in faces.iter().enumerate() {
             if t[0] == t[1] || t[1] == t[2] || t[0] == t[2] {
                 index_degenerate_faces.push(f);
-            }
-            for (p, q) in [(t[0], t[1]), (t[1], t[2]), (t[2], t[0])] {
-                if p != q {
+                // (a, a, b) has one edge; count this face on it once, not twice.
+                if t[0] != t[1] || t[1] != t[2] {
+                    let (p, q) = if t[0] != t[1] { (t[0], t[1]) } else { (t[1], t[2]) };
                     half.push((p.min(q), p.max(q)));
                 }
+                continue;
+            }
+            for (p, q) in [(t[0], t[1]), (t[1], t[2]), (t[2], t[0])] {
+                half.push((p.min(q), p.max(q)));
             }
         }
         half.sort_unstable();
