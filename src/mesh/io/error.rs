@@ -1,8 +1,11 @@
-//! IO errors: always the file, plus where in it and why.
+//! IO errors: always the file, plus where in it (line, element, face or vertex) and why.
+//!
+//! Every message is one line (`<path>: <cause>`), so batch logs stay greppable: text taken from
+//! the input (a bad token) is quoted with escapes and cut to a short prefix.
 
 use std::path::{Path, PathBuf};
 
-/// A mesh file that could not be read or written.
+/// A mesh or ground-truth file that could not be read or written.
 #[derive(Debug, thiserror::Error)]
 #[error("{}: {kind}", path.display())]
 pub struct MeshIoError {
@@ -19,7 +22,8 @@ impl MeshIoError {
     }
 }
 
-/// The cause of a [`MeshIoError`].
+/// The cause of a [`MeshIoError`]. Line numbers are 1-based; face and vertex numbers are 0-based
+/// positions in the file's element order.
 #[derive(Debug, thiserror::Error)]
 pub enum MeshIoErrorKind {
     /// The extension names no supported format.
@@ -28,10 +32,76 @@ pub enum MeshIoErrorKind {
     /// The operating system refused.
     #[error("{0}")]
     Io(#[from] std::io::Error),
-    /// Malformed content at a line.
+    /// Malformed content at a line (a problem no more specific variant describes).
     #[error("line {line}: {message}")]
     Parse { line: usize, message: String },
     /// The arrays do not form a valid mesh.
     #[error("{0}")]
     Mesh(#[from] crate::mesh::MeshError),
+    /// The header is missing, unsupported or malformed.
+    #[error("bad header{}: {message}", at_line(*line))]
+    Header { line: Option<usize>, message: String },
+    /// The file ends before all declared elements were read.
+    #[error("file ends after {found} of {expected} declared {element} elements{}", at_line(*line))]
+    Truncated { element: String, expected: u64, found: u64, line: Option<usize> },
+    /// A token that should be a number is not one.
+    #[error("line {line}: bad number {token:?}")]
+    BadNumber { line: usize, token: String },
+    /// A line holds fewer values than its element needs.
+    #[error("line {line}: {element} needs {expected} values, found {found}")]
+    TooFewValues { line: usize, element: &'static str, expected: usize, found: usize },
+    /// A line holds more values than allowed (one-value-a-line files).
+    #[error("line {line}: expected {expected} value(s), found {found}")]
+    ExtraValues { line: usize, expected: usize, found: usize },
+    /// A face refers to a vertex that does not exist.
+    #[error("face {face} refers to vertex {index}, but there are {n_vertices} vertices{}", at_line(*line))]
+    FaceIndexOutOfRange { face: usize, index: i64, n_vertices: usize, line: Option<usize> },
+    /// A negative vertex index (in a face, or in a ground-truth file).
+    #[error("negative index {index}{}{}", face.map(|f| format!(" in face {f}")).unwrap_or_default(), at_line(*line))]
+    NegativeIndex { index: i64, face: Option<usize>, line: Option<usize> },
+    /// A face with fewer than three corners.
+    #[error("face {face} has {n} corner(s), at least 3 needed{}", at_line(*line))]
+    FaceTooSmall { face: usize, n: u64, line: Option<usize> },
+    /// A vertex with a NaN or infinite coordinate.
+    #[error("vertex {vertex} has a non-finite coordinate{}", at_line(*line))]
+    NonFinite { vertex: usize, line: Option<usize> },
+    /// Text that is not UTF-8 where text is expected.
+    #[error("line {line}: invalid UTF-8")]
+    InvalidUtf8 { line: usize },
+    /// A required element is not declared (PLY).
+    #[error("no '{element}' element")]
+    MissingElement { element: String },
+    /// A required property is not declared, or has the wrong type (PLY).
+    #[error("element '{element}' has no usable '{property}' property")]
+    MissingProperty { element: String, property: String },
+    /// A declared count larger than 32-bit indices (or the file) allow.
+    #[error("{element} count {count} exceeds the maximum {max}")]
+    CountTooLarge { element: String, count: u64, max: u64 },
+    /// A 0 in a file declared one-based.
+    #[error("line {line}: index 0 in a one-based file")]
+    ZeroInOneBased { line: usize },
+    /// A ground-truth index beyond the mesh it refers to.
+    #[error("entry {entry} (line {}) is vertex {index}, but the mesh has {n_vertices} vertices", entry + 1)]
+    IndexOutOfRange { entry: usize, index: u64, n_vertices: usize },
+}
+
+fn at_line(line: Option<usize>) -> String {
+    line.map(|l| format!(" (line {l})")).unwrap_or_default()
+}
+
+/// A token quoted for an error message: lossy UTF-8, at most 40 characters.
+pub(crate) fn token_text(token: &[u8]) -> String {
+    let s = String::from_utf8_lossy(token);
+    if s.chars().count() > 40 {
+        let mut t: String = s.chars().take(40).collect();
+        t.push('…');
+        t
+    } else {
+        s.into_owned()
+    }
+}
+
+/// Text from a dependency's error, flattened to one line.
+pub(crate) fn one_line(message: &str) -> String {
+    message.split_whitespace().collect::<Vec<_>>().join(" ")
 }
