@@ -12,7 +12,7 @@ use std::process::Command;
 
 use neuromorph::geometry::{face_areas, total_area, vertex_normals, NormalWeighting};
 use neuromorph::math::Vec3;
-use neuromorph::mesh::io::{read_mesh, MeshFormat};
+use neuromorph::mesh::io::read_mesh;
 use neuromorph::mesh::{Mesh, Topology};
 use neuromorph::shapes::{generate, FigureKind, GenerateConfig};
 
@@ -209,15 +209,8 @@ fn mesh_measures_match_pymeshlab_and_open3d() {
             cases.push(Case { group: "smal_r", path: p });
         }
     }
-    // PLY arrives with the full reader; until `read_mesh` knows the extension these are left out
-    // (once it does, any failure to read them fails the test).
-    let ply_supported = MeshFormat::from_path(Path::new("x.ply")).is_some();
-    if ply_supported {
-        for p in sorted_glob(&data.join("faust_reg"), "ply", "tr_reg_00", 2) {
-            cases.push(Case { group: "faust_reg", path: p });
-        }
-    } else {
-        eprintln!("note: our reader has no PLY support yet; FAUST registrations not compared");
+    for p in sorted_glob(&data.join("faust_reg"), "ply", "tr_reg_00", 2) {
+        cases.push(Case { group: "faust_reg", path: p });
     }
     for kind in [FigureKind::Humanoid, FigureKind::Quadruped] {
         for g in generate(&GenerateConfig { kind, count: 2, seed: 7 }).unwrap() {
@@ -232,7 +225,7 @@ fn mesh_measures_match_pymeshlab_and_open3d() {
         cases.push(Case { group: "synthetic", path });
     }
     let count = |g: &str| cases.iter().filter(|c| c.group == g).count();
-    assert!(count("faust_r") >= 5 && count("smal_r") >= 5, "too few real meshes found under {}", data.display());
+    assert!(count("faust_r") >= 5 && count("smal_r") >= 5 && count("faust_reg") >= 2, "too few real meshes found under {}", data.display());
 
     let script = common::repo_root().join("tests/oracle/mesh_oracle.py");
     let out = Command::new(&python)
@@ -252,6 +245,8 @@ fn mesh_measures_match_pymeshlab_and_open3d() {
         check_mesh(&name, &mesh, o, &mut worst);
     }
 
+    let n_vertices: usize = oracle.meshes.iter().map(|m| m.vertices.len()).sum();
+    assert!(worst.skipped_normals * 100 <= n_vertices, "{} of {n_vertices} normals skipped", worst.skipped_normals);
     println!(
         "oracle: compared {} meshes (faust_r {}, smal_r {}, faust_reg {}, generated {}, synthetic {})",
         cases.len(),
