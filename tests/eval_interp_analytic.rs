@@ -87,7 +87,11 @@ fn in_plane_stretch_matches_eigenvalue_form() {
     let mut v = Vec::new();
     for j in 0..6 {
         for i in 0..6 {
-            v.push(Vec3::new(0.05 * i as f64 + rng.gen_range(-0.01..0.01), 0.05 * j as f64 + rng.gen_range(-0.01..0.01), 0.0));
+            v.push(Vec3::new(
+                0.05 * i as f64 + rng.gen_range(-0.01..0.01),
+                0.05 * j as f64 + rng.gen_range(-0.01..0.01),
+                0.0,
+            ));
         }
     }
     let mut f = Vec::new();
@@ -135,9 +139,11 @@ fn sequence_sampling_modes_agree_in_expectation() {
     let all: Vec<Vec<usize>> = vec![(0..m.n_faces()).collect(); 3];
     let via_idx = conformal_distortion_sequence(&m, &frames, &TriangleSampling::Indices(&all)).unwrap();
     assert!((via_idx.mean - exact.mean).abs() < 1e-12);
-    let random = conformal_distortion_sequence(&m, &frames, &TriangleSampling::Random { per_frame: 20_000, seed: 1 }).unwrap();
+    let random =
+        conformal_distortion_sequence(&m, &frames, &TriangleSampling::Random { per_frame: 20_000, seed: 1 }).unwrap();
     assert!((random.mean - exact.mean).abs() < 0.05 * exact.mean, "{} vs {}", random.mean, exact.mean);
-    let again = conformal_distortion_sequence(&m, &frames, &TriangleSampling::Random { per_frame: 20_000, seed: 1 }).unwrap();
+    let again =
+        conformal_distortion_sequence(&m, &frames, &TriangleSampling::Random { per_frame: 20_000, seed: 1 }).unwrap();
     assert_eq!(random, again, "seeded sampling must be deterministic");
 }
 

@@ -42,7 +42,8 @@ fn load() -> Option<Fixture> {
         return None;
     };
     let dir = shared.join("fixtures/interp_metrics");
-    let json: Value = serde_json::from_str(&std::fs::read_to_string(dir.join("faust_reg_000_001.json")).unwrap()).unwrap();
+    let json: Value =
+        serde_json::from_str(&std::fs::read_to_string(dir.join("faust_reg_000_001.json")).unwrap()).unwrap();
     let bytes = std::fs::read(dir.join("faust_reg_000_001.safetensors")).unwrap();
     let st = SafeTensors::deserialize(&bytes).unwrap();
     let (f, fs) = floats(&st, "faces");
@@ -50,8 +51,9 @@ fn load() -> Option<Fixture> {
     let faces: Vec<[u32; 3]> = f.chunks_exact(3).map(|c| [c[0] as u32, c[1] as u32, c[2] as u32]).collect();
     let (fr, frs) = floats(&st, "frames");
     let (t, n) = (frs[0], frs[1]);
-    let frames: Vec<Vec<Vec3>> =
-        (0..t).map(|k| fr[k * n * 3..(k + 1) * n * 3].chunks_exact(3).map(|c| Vec3::new(c[0], c[1], c[2])).collect()).collect();
+    let frames: Vec<Vec<Vec3>> = (0..t)
+        .map(|k| fr[k * n * 3..(k + 1) * n * 3].chunks_exact(3).map(|c| Vec3::new(c[0], c[1], c[2])).collect())
+        .collect();
     let reference = Mesh::new(frames[0].clone(), faces).unwrap();
     let (yv, _) = floats(&st, "Y.vert");
     let y = yv.chunks_exact(3).map(|c| Vec3::new(c[0], c[1], c[2])).collect();
@@ -59,7 +61,10 @@ fn load() -> Option<Fixture> {
         let (v, s) = floats(&st, name);
         v.chunks_exact(s[1]).map(|c| c.to_vec()).collect()
     };
-    let sample_idx = rows("official.distortion_sample_idx").into_iter().map(|r| r.into_iter().map(|x| x as usize).collect()).collect();
+    let sample_idx = rows("official.distortion_sample_idx")
+        .into_iter()
+        .map(|r| r.into_iter().map(|x| x as usize).collect())
+        .collect();
     Some(Fixture {
         per_tri_t05_f64: floats(&st, "exact.distortion_per_tri_t0.5_f64").0,
         sampled_f32: rows("official.distortion_sampled"),
@@ -110,7 +115,8 @@ fn conformal_distortion_matches_official_exact_and_sampled() {
 
     // The official sampled estimator at the official draws (golden values are float32 internals,
     // whose per-triangle values differ from float64 by up to ~4e-4).
-    let sampled = conformal_distortion_sequence(&fx.reference, &fx.frames, &TriangleSampling::Indices(&fx.sample_idx)).unwrap();
+    let sampled =
+        conformal_distortion_sequence(&fx.reference, &fx.frames, &TriangleSampling::Indices(&fx.sample_idx)).unwrap();
     let off = &fx.json["scalars"]["official_sampled"];
     for (k, row) in fx.sampled_f32.iter().enumerate() {
         let values = conformal_distortion_per_triangle(&fx.reference, &fx.frames[k]).unwrap();
@@ -146,7 +152,9 @@ fn chamfer_and_volume_match_official() {
         let g = o3d[k]["symmetric_mean"].as_f64().unwrap();
         assert!((sym - g).abs() <= 1e-5 * g + 1e-12, "frame {k}: symmetric {sym} vs open3d {g}");
         worst_sym = worst_sym.max((sym - g).abs());
-        for (i, (d, g)) in nearest_distances(frame, &fx.y).unwrap().iter().zip(&fx.chamfer_per_vertex_f32[k]).enumerate() {
+        for (i, (d, g)) in
+            nearest_distances(frame, &fx.y).unwrap().iter().zip(&fx.chamfer_per_vertex_f32[k]).enumerate()
+        {
             assert!((d - g).abs() <= 1e-6, "frame {k} vertex {i}: {d} vs official {g}");
             worst_pv = worst_pv.max((d - g).abs());
         }
@@ -159,7 +167,11 @@ fn chamfer_and_volume_match_official() {
     let mut worst_vc = 0f64;
     for (k, frame) in fx.frames.iter().enumerate() {
         let vc = volume_change(&fx.reference, frame).unwrap();
-        assert!((vc - golden_vc[k]).abs() <= 1e-4 * golden_vc[k].abs() + 1e-8, "frame {k}: volume change {vc} vs {}", golden_vc[k]);
+        assert!(
+            (vc - golden_vc[k]).abs() <= 1e-4 * golden_vc[k].abs() + 1e-8,
+            "frame {k}: volume change {vc} vs {}",
+            golden_vc[k]
+        );
         worst_vc = worst_vc.max((vc - golden_vc[k]).abs());
     }
     println!(

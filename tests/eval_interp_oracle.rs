@@ -8,7 +8,9 @@ mod common;
 use std::path::Path;
 use std::process::Command;
 
-use neuromorph::eval::interpolation::{chamfer_one_sided, chamfer_symmetric, jacobian_singular_values, mips_energy_per_triangle};
+use neuromorph::eval::interpolation::{
+    chamfer_one_sided, chamfer_symmetric, jacobian_singular_values, mips_energy_per_triangle,
+};
 use neuromorph::geometry::{bounding_box, centroid};
 use neuromorph::math::Vec3;
 use neuromorph::mesh::io::read_mesh;
@@ -95,7 +97,10 @@ fn chamfer_and_jacobians_match_open3d_and_libigl() {
 
     let mut worst_chamfer = 0f64;
     for ((name, a, b), r) in pairs.iter().zip(&oracle.chamfer) {
-        let (ab, ba) = (chamfer_one_sided(a.vertices(), b.vertices()).unwrap(), chamfer_one_sided(b.vertices(), a.vertices()).unwrap());
+        let (ab, ba) = (
+            chamfer_one_sided(a.vertices(), b.vertices()).unwrap(),
+            chamfer_one_sided(b.vertices(), a.vertices()).unwrap(),
+        );
         let sym = chamfer_symmetric(a.vertices(), b.vertices()).unwrap();
         for (what, ours, theirs) in [("a->b", ab, r.a_to_b), ("b->a", ba, r.b_to_a), ("symmetric", sym, r.symmetric)] {
             let e = (ours - theirs).abs();

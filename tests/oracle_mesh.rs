@@ -58,9 +58,8 @@ struct Case {
 }
 
 fn sorted_glob(dir: &Path, ext: &str, prefix: &str, take: usize) -> Vec<PathBuf> {
-    let mut v: Vec<PathBuf> = std::fs::read_dir(dir)
-        .map(|it| it.filter_map(|e| e.ok().map(|e| e.path())).collect())
-        .unwrap_or_default();
+    let mut v: Vec<PathBuf> =
+        std::fs::read_dir(dir).map(|it| it.filter_map(|e| e.ok().map(|e| e.path())).collect()).unwrap_or_default();
     v.retain(|p| {
         p.extension().is_some_and(|e| e == ext)
             && p.file_name().and_then(|n| n.to_str()).is_some_and(|n| n.starts_with(prefix))
@@ -122,7 +121,8 @@ fn synthetic_meshes() -> Vec<(&'static str, Mesh)> {
     .unwrap();
 
     // Two closed tetrahedra (two components) after a stray first vertex.
-    let tet = |o: Vec3, s: f64| [o, o + Vec3::new(s, 0.1, 0.0), o + Vec3::new(0.2, s, 0.05), o + Vec3::new(0.1, 0.15, s)];
+    let tet =
+        |o: Vec3, s: f64| [o, o + Vec3::new(s, 0.1, 0.0), o + Vec3::new(0.2, s, 0.05), o + Vec3::new(0.1, 0.15, s)];
     let mut v = vec![Vec3::new(10.0, 10.0, 10.0)];
     v.extend(tet(Vec3::new(0.0, 0.0, 0.0), 1.0));
     v.extend(tet(Vec3::new(3.0, 0.5, -1.0), 0.7));
@@ -138,7 +138,12 @@ fn synthetic_meshes() -> Vec<(&'static str, Mesh)> {
         vec![[0, 1, 2], [1, 3, 2], [2, 2, 3], [2, 3, 4]],
     )
     .unwrap();
-    vec![("patch_unreferenced", patch), ("fin_bowtie", fin), ("two_tetrahedra", two_tets), ("index_degenerate", degenerate)]
+    vec![
+        ("patch_unreferenced", patch),
+        ("fin_bowtie", fin),
+        ("two_tetrahedra", two_tets),
+        ("index_degenerate", degenerate),
+    ]
 }
 
 /// Per vertex, ‖Σ w_f n_f‖ / Σ w_f for unit face normals n_f: near 0 where the faces around a vertex
@@ -225,14 +230,15 @@ fn mesh_measures_match_pymeshlab_and_open3d() {
         cases.push(Case { group: "synthetic", path });
     }
     let count = |g: &str| cases.iter().filter(|c| c.group == g).count();
-    assert!(count("faust_r") >= 5 && count("smal_r") >= 5 && count("faust_reg") >= 2, "too few real meshes found under {}", data.display());
+    assert!(
+        count("faust_r") >= 5 && count("smal_r") >= 5 && count("faust_reg") >= 2,
+        "too few real meshes found under {}",
+        data.display()
+    );
 
     let script = common::repo_root().join("tests/oracle/mesh_oracle.py");
-    let out = Command::new(&python)
-        .arg(&script)
-        .args(cases.iter().map(|c| &c.path))
-        .output()
-        .expect("run mesh_oracle.py");
+    let out =
+        Command::new(&python).arg(&script).args(cases.iter().map(|c| &c.path)).output().expect("run mesh_oracle.py");
     assert!(out.status.success(), "mesh_oracle.py failed:\n{}", String::from_utf8_lossy(&out.stderr));
     let oracle: OracleOut = serde_json::from_slice(&out.stdout).expect("parse oracle JSON");
     assert_eq!(oracle.meshes.len(), cases.len());
@@ -269,7 +275,10 @@ fn check_mesh(name: &str, mesh: &Mesh, o: &OracleMesh, worst: &mut Worst) {
     assert_eq!(mesh.n_vertices(), o.o3d_n_vertices, "{name}: vertex count vs open3d");
     // open3d parses OFF in float32 (its normals are computed on pymeshlab's float64 positions).
     let o3d_err = o.o3d_max_abs_vs_pymeshlab.expect("open3d loaded a different vertex count");
-    assert!(o3d_err <= 1e-6 * o.vertices.iter().flatten().fold(1.0f64, |m, x| m.max(x.abs())), "{name}: open3d positions off by {o3d_err:e}");
+    assert!(
+        o3d_err <= 1e-6 * o.vertices.iter().flatten().fold(1.0f64, |m, x| m.max(x.abs())),
+        "{name}: open3d positions off by {o3d_err:e}"
+    );
     let scale = neuromorph::geometry::bounding_box(mesh).map_or(1.0, |b| b.diagonal()).max(1e-300);
     let pos_err = mesh
         .vertices()
@@ -325,7 +334,10 @@ fn check_mesh(name: &str, mesh: &Mesh, o: &OracleMesh, worst: &mut Worst) {
             let b = Vec3::new(b[0], b[1], b[2]);
             // Unreferenced vertices have no normal: both sides must say so (zero vector).
             if a.norm() == 0.0 || b.norm() < 0.5 {
-                assert!(a.norm() == 0.0 && b.norm() < 1e-12, "{name}: vertex {i} {label}: one side has no normal ({a:?} vs {b:?})");
+                assert!(
+                    a.norm() == 0.0 && b.norm() < 1e-12,
+                    "{name}: vertex {i} {label}: one side has no normal ({a:?} vs {b:?})"
+                );
                 worst.skipped_normals += 1;
                 continue;
             }

@@ -134,8 +134,7 @@ pub fn conformal_distortion_sequence<F: AsRef<[Vec3]>>(
         let values = conformal_distortion_per_triangle(reference, frame)?;
         let m = match sampling {
             TriangleSampling::All => mean(&values),
-            TriangleSampling::Indices(idx) => sampled_mean(&values, &idx[k])
-                .map_err(|e| with_frame(e, k))?,
+            TriangleSampling::Indices(idx) => sampled_mean(&values, &idx[k]).map_err(|e| with_frame(e, k))?,
             TriangleSampling::Random { per_frame: count, .. } => {
                 if n_faces == 0 {
                     f64::NAN
@@ -154,7 +153,9 @@ pub fn conformal_distortion_sequence<F: AsRef<[Vec3]>>(
 
 fn with_frame(e: EvalError, frame: usize) -> EvalError {
     match e {
-        EvalError::SampleIndexOutOfRange { index, n_faces, .. } => EvalError::SampleIndexOutOfRange { frame, index, n_faces },
+        EvalError::SampleIndexOutOfRange { index, n_faces, .. } => {
+            EvalError::SampleIndexOutOfRange { frame, index, n_faces }
+        }
         other => other,
     }
 }
