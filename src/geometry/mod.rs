@@ -3,6 +3,7 @@
 //!
 //! Depends on `mesh` only; never on the network or the pipeline.
 
+pub mod geodesic;
 pub mod measures;
 pub mod normalize;
 pub mod normals;
