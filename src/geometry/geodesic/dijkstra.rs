@@ -30,10 +30,11 @@ impl EdgeGraph {
     #[inline]
     pub(crate) fn relax_neighbors(&self, v: usize, d: f64, ws: &mut Workspace) {
         let (lo, hi) = (self.offsets[v] as usize, self.offsets[v + 1] as usize);
+        let origin = ws.origin[v];
         for k in lo..hi {
             let j = self.targets[k] as usize;
             if !ws.frozen[j] {
-                ws.relax(j, d + self.lengths[k]);
+                ws.relax(j, d + self.lengths[k], origin);
             }
         }
     }

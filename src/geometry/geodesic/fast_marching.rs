@@ -11,6 +11,10 @@
 //! uses the two acute virtual triangles (A, V) and (V, B). If no such vertex is found within
 //! [`FastMarchingOptions::max_unfold_steps`] (boundary, non-manifold edge), the obtuse triangle
 //! is used as it is, still guarded by the upwind and causality tests.
+//!
+//! In a multi-source march every distance carries the source it came from; a triangle whose two
+//! known vertices were reached from different sources only passes edge values on, since a front
+//! fitted through both would lie between the sources and undershoot the true minimum.
 
 use std::collections::HashMap;
 
@@ -27,11 +31,28 @@ pub struct FastMarchingOptions {
     pub unfold_obtuse: bool,
     /// Most triangles crossed while looking for the virtual vertex of one obtuse corner.
     pub max_unfold_steps: usize,
+    /// How a triangle update models the arriving front.
+    pub front: FrontModel,
+}
+
+/// The local model of the wavefront in one triangle update.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum FrontModel {
+    /// Kimmel–Sethian: a planar front through the two known vertices (|∇d| = 1 with d linear).
+    /// First-order: a point source's curved front is flattened in every triangle, which costs
+    /// ≈2% mean relative error on 500–2000-vertex FAUST_r meshes.
+    Planar,
+    /// A point source in the unfolded plane: the virtual source S with |SP| = d_P, |SQ| = d_Q on
+    /// the far side of PQ, and d_C = |SC| if the segment SC crosses PQ (and d_C ≥ d_P, d_Q).
+    /// Exact on planar meshes, so errors come from curvature only; falls back to the planar
+    /// update when the circles do not meet or the segment misses the edge.
+    #[default]
+    PointSource,
 }
 
 impl Default for FastMarchingOptions {
     fn default() -> Self {
-        Self { unfold_obtuse: true, max_unfold_steps: 16 }
+        Self { unfold_obtuse: true, max_unfold_steps: 16, front: FrontModel::default() }
     }
 }
 
@@ -70,12 +91,50 @@ struct Stencil {
     alpha: f64,
     /// 1/a² + alpha².
     qa: f64,
+    /// |PQ|, the unit direction P → Q and the unit normal of PQ pointing away from C (in C's frame).
+    l: f64,
+    e: [f64; 2],
+    nrm: [f64; 2],
 }
 
 impl Stencil {
     fn new(c: VertexId, other: VertexId, a: f64, b: f64, cos: f64, sin: f64) -> Self {
         let alpha = (1.0 / b - cos / a) / sin;
-        Self { c, other, a, b, cos, sin, inv_a: 1.0 / a, inv_bs: 1.0 / (b * sin), alpha, qa: 1.0 / (a * a) + alpha * alpha }
+        let pq = [b * cos - a, b * sin];
+        let l = (pq[0] * pq[0] + pq[1] * pq[1]).sqrt();
+        let e = [pq[0] / l, pq[1] / l];
+        // Rotating e by −90° points away from C because C, P, Q are counter-clockwise here.
+        let nrm = [e[1], -e[0]];
+        Self {
+            c,
+            other,
+            a,
+            b,
+            cos,
+            sin,
+            inv_a: 1.0 / a,
+            inv_bs: 1.0 / (b * sin),
+            alpha,
+            qa: 1.0 / (a * a) + alpha * alpha,
+            l,
+            e,
+            nrm,
+        }
+    }
+
+    /// Arrival time at C from a virtual point source seen through edge PQ, or `None` if no
+    /// consistent source exists (see [`FrontModel::PointSource`]).
+    #[inline]
+    fn solve_point_source(&self, dp: f64, dq: f64) -> Option<f64> {
+        let x = (dp * dp - dq * dq + self.l * self.l) / (2.0 * self.l);
+        let y2 = dp * dp - x * x;
+        if y2 < 0.0 {
+            return None;
+        }
+        let y = y2.sqrt();
+        let s = [self.a + x * self.e[0] + y * self.nrm[0], x * self.e[1] + y * self.nrm[1]];
+        let dc = (s[0] * s[0] + s[1] * s[1]).sqrt();
+        (s[1] >= 0.0 && s[0] * self.sin - s[1] * self.cos >= 0.0 && dc >= dp && dc >= dq).then_some(dc)
     }
 
     /// Arrival time at C given the distances at P (`dp`) and Q (`dq`).
@@ -84,7 +143,7 @@ impl Stencil {
     /// u = dq − dp, w·P = t and w·Q = t − u give w = (t/a, alpha·t − u/(b sin θ)); |w| = 1 is a
     /// quadratic in t (its larger root is the front arriving last, i.e. the physical one).
     #[inline]
-    fn solve(&self, dp: f64, dq: f64) -> f64 {
+    fn solve_planar(&self, dp: f64, dq: f64) -> f64 {
         let u = dq - dp;
         let k = u * self.inv_bs;
         let qb = -2.0 * self.alpha * k;
@@ -100,6 +159,14 @@ impl Stencil {
         }
         (dp + self.a).min(dq + self.b)
     }
+
+    #[inline]
+    fn solve(&self, dp: f64, dq: f64, front: FrontModel) -> f64 {
+        match front {
+            FrontModel::Planar => self.solve_planar(dp, dq),
+            FrontModel::PointSource => self.solve_point_source(dp, dq).unwrap_or_else(|| self.solve_planar(dp, dq)),
+        }
+    }
 }
 
 /// Fast-marching solver for one mesh: the stencils are built once, each march is a heap sweep.
@@ -110,6 +177,7 @@ pub struct FastMarching {
     /// `stencils[offsets[X]..offsets[X + 1]]`, tried when X is frozen.
     offsets: Vec<u32>,
     stencils: Vec<Stencil>,
+    front: FrontModel,
     stats: FastMarchingStats,
 }
 
@@ -218,7 +286,7 @@ impl FastMarching {
             stencils[fill[q as usize] as usize] = Stencil::new(c, p, b, a, cos, sin);
             fill[q as usize] += 1;
         }
-        Self { graph, offsets, stencils, stats }
+        Self { graph, offsets, stencils, front: options.front, stats }
     }
 
     /// Number of vertices.
@@ -240,8 +308,14 @@ impl FastMarching {
                 if ws.frozen[c] || !ws.frozen[q] {
                     continue;
                 }
-                let cand = st.solve(d, ws.dist[q]);
-                ws.relax(c, cand);
+                // Where the fronts of two sources meet, a triangle update through both would
+                // invent a front between them and undershoot: there C takes its edge values only.
+                let cand = if ws.origin[q] == ws.origin[v] {
+                    st.solve(d, ws.dist[q], self.front)
+                } else {
+                    (d + st.a).min(ws.dist[q] + st.b)
+                };
+                ws.relax(c, cand, ws.origin[v]);
             }
         }
     }
@@ -344,7 +418,7 @@ mod tests {
             let phi = std::f64::consts::PI * (k as f64 / 32.0) * 2.0;
             let g = [phi.cos(), phi.sin()]; // direction of propagation
             let d = |x: [f64; 2]| 10.0 + g[0] * x[0] + g[1] * x[1];
-            let got = st.solve(d(p), d(q));
+            let got = st.solve_planar(d(p), d(q));
             // Upwind if −g lies in the cone of P and Q.
             let w = [-g[0], -g[1]];
             let inside = cross(p, w) >= 0.0 && cross(w, q) >= 0.0;
@@ -354,6 +428,20 @@ mod tests {
                 assert!(got >= d([0.0, 0.0]) - 1e-12);
             }
         }
+    }
+
+    #[test]
+    fn point_source_stencil_is_exact_in_the_plane() {
+        let (p, q) = ([1.0f64, 0.0], [0.3f64, 0.9]);
+        let b = (0.09f64 + 0.81).sqrt();
+        let st = Stencil::new(0, 1, 1.0, b, 0.3 / b, 0.9 / b);
+        let dist = |s: [f64; 2], x: [f64; 2]| ((s[0] - x[0]).powi(2) + (s[1] - x[1]).powi(2)).sqrt();
+        // Sources beyond PQ, seen through it from C: exact; sources off to the side: no answer.
+        for s in [[2.0, 2.0], [0.9, 1.5], [3.0, 0.2], [0.8, 1.2]] {
+            let got = st.solve_point_source(dist(s, p), dist(s, q)).unwrap();
+            assert!((got - dist(s, [0.0, 0.0])).abs() < 1e-12, "{s:?}");
+        }
+        assert!(st.solve_point_source(dist([3.0, -1.0], p), dist([3.0, -1.0], q)).is_none());
     }
 
     #[test]

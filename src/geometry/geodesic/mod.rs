@@ -20,7 +20,7 @@ mod matrix;
 use rayon::prelude::*;
 
 pub use dijkstra::Dijkstra;
-pub use fast_marching::{FastMarching, FastMarchingOptions, FastMarchingStats};
+pub use fast_marching::{FastMarching, FastMarchingOptions, FastMarchingStats, FrontModel};
 pub use matrix::{DistanceMatrix, LOADER_CLAMP_LIMIT, LOADER_CLAMP_VALUE};
 
 use crate::mesh::{Mesh, VertexId};
@@ -170,6 +170,8 @@ fn check_sources(sources: &[VertexId], n: usize) -> Result<(), GeodesicError> {
 pub(crate) struct Workspace {
     pub(crate) dist: Vec<f64>,
     pub(crate) frozen: Vec<bool>,
+    /// Which source (position in the source list) each tentative distance comes from.
+    pub(crate) origin: Vec<u32>,
     pub(crate) heap: std::collections::BinaryHeap<heap::Entry>,
 }
 
@@ -180,10 +182,13 @@ impl Workspace {
         self.dist.resize(n, f64::INFINITY);
         self.frozen.clear();
         self.frozen.resize(n, false);
+        self.origin.clear();
+        self.origin.resize(n, u32::MAX);
         self.heap.clear();
-        for &s in sources {
+        for (k, &s) in sources.iter().enumerate() {
             if self.dist[s as usize] != 0.0 {
                 self.dist[s as usize] = 0.0;
+                self.origin[s as usize] = k as u32;
                 self.heap.push(heap::Entry { d: 0.0, v: s });
             }
         }
@@ -202,11 +207,12 @@ impl Workspace {
         None
     }
 
-    /// Lowers the tentative distance of `v` to `d` if smaller.
+    /// Lowers the tentative distance of `v` to `d` (reached from source number `origin`) if smaller.
     #[inline]
-    pub(crate) fn relax(&mut self, v: usize, d: f64) {
+    pub(crate) fn relax(&mut self, v: usize, d: f64, origin: u32) {
         if d < self.dist[v] {
             self.dist[v] = d;
+            self.origin[v] = origin;
             self.heap.push(heap::Entry { d, v: v as VertexId });
         }
     }
