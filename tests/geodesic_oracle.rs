@@ -13,7 +13,9 @@ use std::path::Path;
 use std::process::Command;
 
 use geodesic_support::{great_circle, icosphere, mean_rel_error, write_off};
-use neuromorph::geometry::geodesic::{distances_from_points, GeodesicMethod, GeodesicSolver};
+use neuromorph::geometry::geodesic::{
+    distances_from_points, FastMarching, FastMarchingOptions, FrontModel, GeodesicMethod, GeodesicSolver,
+};
 use neuromorph::mesh::io::read_mesh;
 use neuromorph::mesh::{Mesh, Topology};
 
@@ -24,6 +26,8 @@ struct Row {
     name: String,
     n: usize,
     fmm: f64,
+    /// Our fast marching with the planar (Kimmel–Sethian) front, for the record.
+    fmm_planar: f64,
     dijkstra: f64,
     pp3d_fmm: f64,
     pp3d_heat: f64,
@@ -68,6 +72,9 @@ fn compare(python: &Path, dir: &Path, name: &str, mesh: &Mesh, sphere: bool) -> 
     let exact = field(&json["exact"]);
     let fmm = distances_from_points(&GeodesicSolver::new(&mesh, GeodesicMethod::FastMarching).unwrap(), &sources).unwrap();
     let dij = distances_from_points(&GeodesicSolver::new(&mesh, GeodesicMethod::Dijkstra).unwrap(), &sources).unwrap();
+    let planar_opts = FastMarchingOptions { front: FrontModel::Planar, ..Default::default() };
+    let planar = GeodesicSolver::FastMarching(FastMarching::with_options(&mesh, planar_opts));
+    let fmm_planar = mean_over(&distances_from_points(&planar, &sources).unwrap(), &exact);
     let great_circle = sphere.then(|| {
         let v = mesh.vertices();
         let gc: Vec<Vec<f64>> =
@@ -78,6 +85,7 @@ fn compare(python: &Path, dir: &Path, name: &str, mesh: &Mesh, sphere: bool) -> 
         name: name.to_string(),
         n,
         fmm: mean_over(&fmm, &exact),
+        fmm_planar,
         dijkstra: mean_over(&dij, &exact),
         pp3d_fmm: mean_over(&field(&json["pp3d_fmm"]), &exact),
         pp3d_heat: mean_over(&field(&json["pp3d_heat"]), &exact),
@@ -103,15 +111,21 @@ fn geodesics_match_exact_mmp() {
     rows.push(compare(&python, dir.path(), "icosphere_l4", &icosphere(4), true));
 
     eprintln!("mean relative error vs exact MMP (pygeodesic), {N_SOURCES} sources, d_exact ≥ 1% of max:");
-    eprintln!("| mesh | vertices | ours FMM | ours Dijkstra | potpourri3d FMM | potpourri3d heat |");
-    eprintln!("|---|---|---|---|---|---|");
+    eprintln!("| mesh | vertices | ours FMM | ours FMM, planar front | ours Dijkstra | potpourri3d FMM | potpourri3d heat |");
+    eprintln!("|---|---|---|---|---|---|---|");
     for r in &rows {
         eprintln!(
-            "| {} | {} | {:.3}% | {:.3}% | {:.3}% | {:.3}% |",
-            r.name, r.n, 100.0 * r.fmm, 100.0 * r.dijkstra, 100.0 * r.pp3d_fmm, 100.0 * r.pp3d_heat
+            "| {} | {} | {:.3}% | {:.3}% | {:.3}% | {:.3}% | {:.3}% |",
+            r.name,
+            r.n,
+            100.0 * r.fmm,
+            100.0 * r.fmm_planar,
+            100.0 * r.dijkstra,
+            100.0 * r.pp3d_fmm,
+            100.0 * r.pp3d_heat
         );
         if let Some((ours, exact)) = r.great_circle {
-            eprintln!("|   vs great circles | | {:.3}% | | (exact polyhedral: {:.3}%) | |", 100.0 * ours, 100.0 * exact);
+            eprintln!("| {} vs great circles | | {:.3}% | | | exact MMP: {:.3}% | |", r.name, 100.0 * ours, 100.0 * exact);
         }
     }
     for r in &rows {

@@ -6,7 +6,8 @@ distances of every vertex from
   pp3d_fmm       potpourri3d MeshFastMarchingDistanceSolver (geometry-central fast marching;
                  a source vertex is the surface point (vertex, [])),
   pp3d_heat      potpourri3d MeshHeatMethodDistanceSolver (heat method, default t_coef=1),
-plus timings in seconds (solver construction, mean per source). Any vertex no face uses must be
+plus timings in seconds (solver construction, mean per source): wall clock (`*_s` keys in
+"timing_s") and process CPU time ("cpu_s"), the latter being robust on a loaded machine. Any vertex no face uses must be
 absent (pygeodesic rejects such meshes), so the caller passes clean meshes.
 
 usage: geodesic_oracle.py MESH.off SOURCES(comma-separated) OUT.json [--timing-only]
@@ -44,40 +45,51 @@ def main():
     timing_only = "--timing-only" in sys.argv[4:]
     V, F = read_off(mesh)
     sources = [int(s) for s in srcs.split(",") if s]
-    res = {"n_vertices": int(V.shape[0]), "sources": sources, "timing_s": {}}
+    res = {"n_vertices": int(V.shape[0]), "sources": sources, "timing_s": {}, "cpu_s": {}}
+    clock = {}
+
+    def tick(name):
+        clock[name] = (time.perf_counter(), time.process_time())
+
+    def record(key, a, b, per=1):
+        res["timing_s"][key] = (clock[b][0] - clock[a][0]) / per
+        res["cpu_s"][key] = (clock[b][1] - clock[a][1]) / per
 
     import potpourri3d as pp3d
 
-    t0 = time.perf_counter()
+    ns = max(len(sources), 1)
+    tick(0)
     fmm = pp3d.MeshFastMarchingDistanceSolver(V, F)
-    t1 = time.perf_counter()
+    tick(1)
     res["pp3d_fmm"] = [list(map(float, fmm.compute_distance([[(s, [])]]))) for s in sources]
-    t2 = time.perf_counter()
-    res["timing_s"]["pp3d_fmm_setup"] = t1 - t0
-    res["timing_s"]["pp3d_fmm_per_source"] = (t2 - t1) / max(len(sources), 1)
+    tick(2)
+    record("pp3d_fmm_setup", 0, 1)
+    record("pp3d_fmm_per_source", 1, 2, ns)
 
-    t0 = time.perf_counter()
+    tick(0)
     heat = pp3d.MeshHeatMethodDistanceSolver(V, F)
-    t1 = time.perf_counter()
+    tick(1)
     res["pp3d_heat"] = [list(map(float, heat.compute_distance(s))) for s in sources]
-    t2 = time.perf_counter()
-    res["timing_s"]["pp3d_heat_setup"] = t1 - t0
-    res["timing_s"]["pp3d_heat_per_source"] = (t2 - t1) / max(len(sources), 1)
+    tick(2)
+    record("pp3d_heat_setup", 0, 1)
+    record("pp3d_heat_per_source", 1, 2, ns)
     # The one-off call (set-up + one solve), what a user of potpourri3d.compute_distance pays.
-    t0 = time.perf_counter()
+    tick(0)
     pp3d.compute_distance(V, F, sources[0])
-    res["timing_s"]["pp3d_heat_oneoff"] = time.perf_counter() - t0
+    tick(1)
+    record("pp3d_heat_oneoff", 0, 1)
 
     if not timing_only:
         import pygeodesic.geodesic as geodesic
 
-        t0 = time.perf_counter()
+        tick(0)
         exact = geodesic.PyGeodesicAlgorithmExact(V, F)
         res["exact"] = []
         for s in sources:
             d, _ = exact.geodesicDistances(np.array([s]), None)
             res["exact"].append(list(map(float, d)))
-        res["timing_s"]["exact_per_source"] = (time.perf_counter() - t0) / max(len(sources), 1)
+        tick(1)
+        record("exact_per_source", 0, 1, ns)
 
     for k in ("pp3d_fmm", "pp3d_heat", "exact"):
         if k in res:  # JSON has no infinity: unreachable vertices become null

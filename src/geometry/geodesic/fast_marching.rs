@@ -16,8 +16,6 @@
 //! known vertices were reached from different sources only passes edge values on, since a front
 //! fitted through both would lie between the sources and undershoot the true minimum.
 
-use std::collections::HashMap;
-
 use super::dijkstra::EdgeGraph;
 use super::Workspace;
 use crate::math::Vec3;
@@ -71,6 +69,7 @@ pub struct FastMarchingStats {
 
 /// One oriented triangle update of a centre vertex C from a first point P (the vertex just
 /// frozen) and a second point Q, laid out in C's plane as P = a·(1, 0), Q = b·(cos θ, sin θ).
+/// Kept small (56 bytes): a march streams through every stencil once.
 #[derive(Debug, Clone, Copy)]
 struct Stencil {
     /// Vertex updated.
@@ -83,81 +82,60 @@ struct Stencil {
     b: f64,
     cos: f64,
     sin: f64,
-    /// 1 / a.
-    inv_a: f64,
-    /// 1 / (b sin θ).
-    inv_bs: f64,
-    /// (1/b − cos θ / a) / sin θ: the y-slope of the front normal in the parametrisation below.
-    alpha: f64,
-    /// 1/a² + alpha².
-    qa: f64,
-    /// |PQ|, the unit direction P → Q and the unit normal of PQ pointing away from C (in C's frame).
+    /// |PQ| and its inverse.
     l: f64,
-    e: [f64; 2],
-    nrm: [f64; 2],
+    inv_l: f64,
 }
 
 impl Stencil {
     fn new(c: VertexId, other: VertexId, a: f64, b: f64, cos: f64, sin: f64) -> Self {
-        let alpha = (1.0 / b - cos / a) / sin;
-        let pq = [b * cos - a, b * sin];
-        let l = (pq[0] * pq[0] + pq[1] * pq[1]).sqrt();
-        let e = [pq[0] / l, pq[1] / l];
-        // Rotating e by −90° points away from C because C, P, Q are counter-clockwise here.
-        let nrm = [e[1], -e[0]];
-        Self {
-            c,
-            other,
-            a,
-            b,
-            cos,
-            sin,
-            inv_a: 1.0 / a,
-            inv_bs: 1.0 / (b * sin),
-            alpha,
-            qa: 1.0 / (a * a) + alpha * alpha,
-            l,
-            e,
-            nrm,
-        }
+        let l = ((b * cos - a).powi(2) + (b * sin).powi(2)).sqrt();
+        Self { c, other, a, b, cos, sin, l, inv_l: 1.0 / l }
     }
 
     /// Arrival time at C from a virtual point source seen through edge PQ, or `None` if no
     /// consistent source exists (see [`FrontModel::PointSource`]).
     #[inline]
     fn solve_point_source(&self, dp: f64, dq: f64) -> Option<f64> {
-        let x = (dp * dp - dq * dq + self.l * self.l) / (2.0 * self.l);
+        // Unit direction P → Q, and the normal of PQ pointing away from C (C, P, Q are
+        // counter-clockwise in this frame, so it is e turned by −90°).
+        let e = [(self.b * self.cos - self.a) * self.inv_l, self.b * self.sin * self.inv_l];
+        let x = 0.5 * (dp * dp - dq * dq) * self.inv_l + 0.5 * self.l;
         let y2 = dp * dp - x * x;
         if y2 < 0.0 {
             return None;
         }
         let y = y2.sqrt();
-        let s = [self.a + x * self.e[0] + y * self.nrm[0], x * self.e[1] + y * self.nrm[1]];
+        let s = [self.a + x * e[0] + y * e[1], x * e[1] - y * e[0]];
         let dc = (s[0] * s[0] + s[1] * s[1]).sqrt();
         (s[1] >= 0.0 && s[0] * self.sin - s[1] * self.cos >= 0.0 && dc >= dp && dc >= dq).then_some(dc)
     }
 
-    /// Arrival time at C given the distances at P (`dp`) and Q (`dq`).
+    /// Arrival time at C given the distances at P (`dp`) and Q (`dq`), planar front.
     ///
-    /// The front is planar: d(x) = d_C − w·x with unit w pointing upwind. With d_C = dp + t and
-    /// u = dq − dp, w·P = t and w·Q = t − u give w = (t/a, alpha·t − u/(b sin θ)); |w| = 1 is a
-    /// quadratic in t (its larger root is the front arriving last, i.e. the physical one).
+    /// The front is d(x) = d_C − w·x with unit w pointing upwind. With d_C = dp + t and
+    /// u = dq − dp, w·P = t and w·Q = t − u give w = (t/a, α·t − u/(b sin θ)) with
+    /// α = (1/b − cos θ/a)/sin θ; |w| = 1 is a quadratic in t whose larger root is the front
+    /// arriving last, i.e. the physical one.
     #[inline]
     fn solve_planar(&self, dp: f64, dq: f64) -> f64 {
+        let (a, b, cos, sin) = (self.a, self.b, self.cos, self.sin);
+        let alpha = (1.0 / b - cos / a) / sin;
+        let qa = 1.0 / (a * a) + alpha * alpha;
         let u = dq - dp;
-        let k = u * self.inv_bs;
-        let qb = -2.0 * self.alpha * k;
+        let k = u / (b * sin);
+        let qb = -2.0 * alpha * k;
         let qc = k * k - 1.0;
-        let disc = qb * qb - 4.0 * self.qa * qc;
+        let disc = qb * qb - 4.0 * qa * qc;
         if disc >= 0.0 {
-            let t = (-qb + disc.sqrt()) / (2.0 * self.qa);
-            let (w1, w2) = (t * self.inv_a, self.alpha * t - k);
+            let t = (-qb + disc.sqrt()) / (2.0 * qa);
+            let (w1, w2) = (t / a, alpha * t - k);
             // Causality (not earlier than P or Q) and upwind (w inside the cone spanned by P, Q).
-            if t >= 0.0 && t >= u && w2 >= 0.0 && w1 * self.sin - w2 * self.cos >= 0.0 {
+            if t >= 0.0 && t >= u && w2 >= 0.0 && w1 * sin - w2 * cos >= 0.0 {
                 return dp + t;
             }
         }
-        (dp + self.a).min(dq + self.b)
+        (dp + a).min(dq + b)
     }
 
     #[inline]
@@ -181,12 +159,34 @@ pub struct FastMarching {
     stats: FastMarchingStats,
 }
 
-/// The two faces of an edge seen so far, and how many there are.
-#[derive(Clone, Copy)]
-struct EdgeFaces {
-    first: u32,
-    second: u32,
-    count: u32,
+/// For every face and every edge k (from corner k to corner k+1), the face across it, or
+/// `u32::MAX` on a boundary or non-manifold edge (where unfolding stops).
+fn face_neighbors(faces: &[[VertexId; 3]]) -> Vec<[u32; 3]> {
+    let mut half: Vec<(u64, u32)> = Vec::with_capacity(faces.len() * 3);
+    for (f, t) in faces.iter().enumerate() {
+        for k in 0..3 {
+            let (p, q) = (t[k], t[(k + 1) % 3]);
+            if p != q {
+                half.push((((p.min(q) as u64) << 32) | p.max(q) as u64, (3 * f + k) as u32));
+            }
+        }
+    }
+    half.sort_unstable();
+    let mut adj = vec![[u32::MAX; 3]; faces.len()];
+    let mut i = 0;
+    while i < half.len() {
+        let mut j = i + 1;
+        while j < half.len() && half[j].0 == half[i].0 {
+            j += 1;
+        }
+        if j - i == 2 {
+            let (a, b) = (half[i].1 as usize, half[i + 1].1 as usize);
+            adj[a / 3][a % 3] = (b / 3) as u32;
+            adj[b / 3][b % 3] = (a / 3) as u32;
+        }
+        i = j;
+    }
+    adj
 }
 
 impl FastMarching {
@@ -201,24 +201,8 @@ impl FastMarching {
         let graph = EdgeGraph::of(mesh, &Topology::of(mesh));
         let pos = mesh.vertices();
         let faces = mesh.faces();
-        let mut edge_faces: HashMap<(u32, u32), EdgeFaces> = HashMap::with_capacity(faces.len() * 3 / 2);
-        for (f, t) in faces.iter().enumerate() {
-            for (p, q) in [(t[0], t[1]), (t[1], t[2]), (t[2], t[0])] {
-                if p == q {
-                    continue;
-                }
-                edge_faces
-                    .entry((p.min(q), p.max(q)))
-                    .and_modify(|e| {
-                        if e.count == 1 {
-                            e.second = f as u32;
-                        }
-                        e.count += 1;
-                    })
-                    .or_insert(EdgeFaces { first: f as u32, second: u32::MAX, count: 1 });
-            }
-        }
-        let unfolder = Unfolder { pos, faces, edge_faces: &edge_faces, max_steps: options.max_unfold_steps };
+        let adjacency = if options.unfold_obtuse { face_neighbors(faces) } else { Vec::new() };
+        let unfolder = Unfolder { pos, faces, adjacency: &adjacency, max_steps: options.max_unfold_steps };
 
         // (centre, P, Q, |CP|, |CQ|, cos, sin) of every triangle update, unoriented.
         let mut updates: Vec<(VertexId, VertexId, VertexId, f64, f64, f64, f64)> = Vec::with_capacity(faces.len() * 3);
@@ -325,7 +309,7 @@ impl FastMarching {
 struct Unfolder<'a> {
     pos: &'a [Vec3],
     faces: &'a [[VertexId; 3]],
-    edge_faces: &'a HashMap<(u32, u32), EdgeFaces>,
+    adjacency: &'a [[u32; 3]],
     max_steps: usize,
 }
 
@@ -349,11 +333,15 @@ impl Unfolder<'_> {
         let upper = [0.0, 1.0];
         let (mut ep, mut eq, mut p2, mut q2, mut face) = (p, q, p2, q2, f0);
         for _ in 0..self.max_steps {
-            let ef = self.edge_faces.get(&(ep.min(eq), ep.max(eq)))?;
-            if ef.count != 2 {
+            let tf = self.faces[face as usize];
+            let k = (0..3).find(|&k| {
+                let (u, w) = (tf[k], tf[(k + 1) % 3]);
+                (u == ep && w == eq) || (u == eq && w == ep)
+            })?;
+            let g = self.adjacency[face as usize][k];
+            if g == u32::MAX {
                 return None;
             }
-            let g = if ef.first == face { ef.second } else { ef.first };
             let t = self.faces[g as usize];
             let r = *t.iter().find(|&&k| k != ep && k != eq)?;
             if r == c || t.iter().filter(|&&k| k == ep || k == eq).count() != 2 {
