@@ -3,12 +3,16 @@
 //!
 //! Depends on `mesh` only; never on the network or the pipeline.
 
+pub mod decimate;
 pub mod measures;
 pub mod normalize;
 pub mod normals;
+pub mod remesh;
 pub mod transform;
 
+pub use decimate::{decimate, DecimateError, DecimateOptions, Decimation};
 pub use measures::{bounding_box, centroid, face_areas, face_normals, total_area, Aabb};
 pub use normalize::{normalize_official, NormalizeParams, OFFICIAL_TOTAL_AREA};
 pub use normals::{vertex_normals, vertex_normals_neuromorph, NormalWeighting};
+pub use remesh::{random_remeshings, RemeshError, RemeshOptions, Remeshing, ResolutionDraw};
 pub use transform::{rotate_about_axis, rotation_about_axis, Axis};
