@@ -12,6 +12,10 @@ use crate::math::Vec3;
 
 use super::quadric::Quadric;
 
+/// Smallest cosine between a new face normal and the sum of the input normals at its corners
+/// (about 84°).
+const MIN_REFERENCE_COS: f64 = 0.1;
+
 /// Fixed parameters of one run.
 pub(super) struct Params {
     /// Cosine of the largest rotation a surviving face's normal may undergo in one collapse.
@@ -281,7 +285,9 @@ impl Collapser {
                 .iter()
                 .map(|&k| if k == uu { self.ref_normal[v] } else { self.ref_normal[k as usize] })
                 .sum();
-            if new.dot(&corner_normal) <= 0.0 {
+            // A margin, not `> 0`: faces standing on edge to the surface (e.g. slivers along a
+            // great circle of a sphere) otherwise pass or fail on rounding alone.
+            if new.dot(&corner_normal) <= MIN_REFERENCE_COS * new_len * corner_normal.norm() {
                 return false;
             }
         }

@@ -253,6 +253,7 @@ fn face_cross(pos: &[Vec3], t: &[u32; 3]) -> Vec3 {
 /// Per-vertex quadrics: area-weighted face planes plus perpendicular planes on boundary edges.
 fn vertex_quadrics(pos: &[Vec3], faces: &[[u32; 3]], topo: &Topology, boundary_weight: f64) -> Vec<Quadric> {
     let mut q = vec![Quadric::default(); pos.len()];
+    let has_boundary = boundary_weight > 0.0 && topo.edges.iter().any(|e| e.faces == 1);
     for t in faces {
         let c = face_cross(pos, t);
         let len = c.norm();
@@ -262,7 +263,7 @@ fn vertex_quadrics(pos: &[Vec3], faces: &[[u32; 3]], topo: &Topology, boundary_w
         let normal = c / len;
         let plane = Quadric::plane(normal, pos[t[0] as usize], 0.5 * len);
         t.iter().for_each(|&k| q[k as usize].add_assign(&plane));
-        if boundary_weight == 0.0 {
+        if !has_boundary {
             continue;
         }
         for k in 0..3 {
