@@ -12,7 +12,8 @@ use std::process::Command;
 use neuromorph::geometry::decimate::{decimate, DecimateOptions};
 use neuromorph::mesh::Mesh;
 
-const TARGET: usize = 2000;
+/// The sub-mesh resolution of the official preprocessing and a coarse remeshing level.
+const TARGETS: [usize; 2] = [2000, 500];
 const MAX_RATIO: f64 = 1.25;
 
 fn write_off(path: &Path, m: &Mesh) {
@@ -67,13 +68,20 @@ fn decimation_quality_matches_pymeshlab() {
         return;
     };
     let inputs: Vec<PathBuf> = faust.into_iter().chain(smal).collect();
-    let tmp = tempfile::tempdir().unwrap();
+    for target in TARGETS {
+        compare_at(&python, &inputs, target);
+    }
+}
 
-    let mut args = vec!["decimate".to_string(), tmp.path().display().to_string(), TARGET.to_string()];
+/// Runs pymeshlab and ours at `target` vertices on every input, prints the table, checks ratios.
+fn compare_at(python: &Path, inputs: &[PathBuf], target: usize) {
+    let tmp = tempfile::tempdir().unwrap();
+    let mut args = vec!["decimate".to_string(), tmp.path().display().to_string(), target.to_string()];
     args.extend(inputs.iter().map(|p| p.display().to_string()));
-    let pm = run_oracle(&python, &args);
+    let pm = run_oracle(python, &args);
     assert_eq!(pm.len(), inputs.len());
 
+    println!("target {target} vertices (sym = mean of the two one-sided mean distances; face = face-sampled variant)");
     println!("{:<28} {:>6} {:>6} {:>12} {:>12} {:>7} {:>12} {:>12} {:>7} {:>10}", "shape", "V_pm", "V_ours", "sym_pm", "sym_ours", "ratio", "face_pm", "face_ours", "ratio", "rand_ratio");
     let mut worst: f64 = 0.0;
     for (k, (input, rec)) in inputs.iter().zip(&pm).enumerate() {
@@ -89,7 +97,7 @@ fn decimation_quality_matches_pymeshlab() {
         let rand_path = tmp.path().join(format!("ours_rand_{k}.off"));
         write_off(&rand_path, &randomized.mesh);
         let d = run_oracle(
-            &python,
+            python,
             &["distance".into(), input.display().to_string(), rec["output"].as_str().unwrap().into(), ours_path.display().to_string(), rand_path.display().to_string()],
         );
         let (p, o, r) = (&d[0], &d[1], &d[2]);
@@ -113,5 +121,5 @@ fn decimation_quality_matches_pymeshlab() {
         assert_eq!(o["vertices"].as_u64().unwrap() as usize, v_pm, "equal vertex counts");
         assert!(ratio <= MAX_RATIO, "{}: symmetric mean distance ratio {ratio:.3} > {MAX_RATIO}", input.display());
     }
-    println!("worst ratio (vertex-sampled symmetric mean): {worst:.3}");
+    println!("target {target}: worst ratio (vertex-sampled symmetric mean) {worst:.3}\n");
 }

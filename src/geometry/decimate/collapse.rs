@@ -36,6 +36,8 @@ struct Entry {
     to: u32,
     ver_from: u32,
     ver_to: u32,
+    /// True for the costlier direction, queued only after the cheaper one failed the geometry test.
+    fallback: bool,
 }
 
 impl PartialEq for Entry {
@@ -169,7 +171,15 @@ impl Collapser {
             if !self.alive[u] || !self.alive[v] || self.version[u] != e.ver_from || self.version[v] != e.ver_to {
                 continue;
             }
-            if !self.topology_allows(u, v) || !self.geometry_allows(u, v) {
+            if !self.topology_allows(u, v) {
+                continue;
+            }
+            if !self.geometry_allows(u, v) {
+                // The link condition is symmetric, the flip test is not: try the other endpoint.
+                if !e.fallback {
+                    let key = self.key(u, v, u);
+                    self.heap.push(Entry { key, from: e.to, to: e.from, ver_from: e.ver_to, ver_to: e.ver_from, fallback: true });
+                }
                 continue;
             }
             self.collapse(u, v);
@@ -203,18 +213,36 @@ impl Collapser {
         }
     }
 
-    /// Pushes both directions of edge `(a, b)`, each costed at its surviving endpoint.
-    fn push_edge(&mut self, a: usize, b: usize) {
+    /// Heap key of collapsing edge `(a, b)` onto its endpoint `keep`: `(Q_a + Q_b)(p_keep)`,
+    /// floored and perturbed by the edge's noise.
+    fn key(&self, a: usize, b: usize, keep: usize) -> f64 {
         let q = self.quadric[a].sum(&self.quadric[b]);
-        let noise = if self.params.randomize > 0.0 {
+        (q.eval(&self.pos[keep]) + self.params.cost_floor) * self.noise(a, b)
+    }
+
+    fn noise(&self, a: usize, b: usize) -> f64 {
+        if self.params.randomize > 0.0 {
             (self.params.randomize * edge_noise(self.params.salt, a as u32, b as u32)).exp()
         } else {
             1.0
-        };
-        let floor = self.params.cost_floor;
-        let (va, vb) = (self.version[a], self.version[b]);
-        self.heap.push(Entry { key: (q.eval(&self.pos[b]) + floor) * noise, from: a as u32, to: b as u32, ver_from: va, ver_to: vb });
-        self.heap.push(Entry { key: (q.eval(&self.pos[a]) + floor) * noise, from: b as u32, to: a as u32, ver_from: vb, ver_to: va });
+        }
+    }
+
+    /// Queues edge `(a, b)` in its cheaper direction (ties keep the lower index); the other
+    /// direction is queued only if this one fails the flip test.
+    fn push_edge(&mut self, a: usize, b: usize) {
+        let q = self.quadric[a].sum(&self.quadric[b]);
+        let (to_b, to_a) = (q.eval(&self.pos[b]), q.eval(&self.pos[a]));
+        let (from, to, cost) = if to_a < to_b || (to_a == to_b && a < b) { (b, a, to_a) } else { (a, b, to_b) };
+        let key = (cost + self.params.cost_floor) * self.noise(a, b);
+        self.heap.push(Entry {
+            key,
+            from: from as u32,
+            to: to as u32,
+            ver_from: self.version[from],
+            ver_to: self.version[to],
+            fallback: false,
+        });
     }
 
     fn next_stamp(&mut self) -> u32 {
