@@ -60,10 +60,9 @@ fn decimation_quality_matches_pymeshlab() {
         common::skip("oracle python (NEUROMORPH_ORACLE_PYTHON) not found");
         return;
     };
-    let (Some(faust), Some(smal)) = (
-        sorted_off(&shared.join("data/faust_r/shapes"), 5),
-        sorted_off(&shared.join("data/smal_r/shapes_train"), 3),
-    ) else {
+    let (Some(faust), Some(smal)) =
+        (sorted_off(&shared.join("data/faust_r/shapes"), 5), sorted_off(&shared.join("data/smal_r/shapes_train"), 3))
+    else {
         common::skip("FAUST_r or SMAL_r shapes not found");
         return;
     };
@@ -82,7 +81,10 @@ fn compare_at(python: &Path, inputs: &[PathBuf], target: usize) {
     assert_eq!(pm.len(), inputs.len());
 
     println!("target {target} vertices (sym = mean of the two one-sided mean distances; face = face-sampled variant)");
-    println!("{:<28} {:>6} {:>6} {:>12} {:>12} {:>7} {:>12} {:>12} {:>7} {:>10}", "shape", "V_pm", "V_ours", "sym_pm", "sym_ours", "ratio", "face_pm", "face_ours", "ratio", "rand_ratio");
+    println!(
+        "{:<28} {:>6} {:>6} {:>12} {:>12} {:>7} {:>12} {:>12} {:>7} {:>10}",
+        "shape", "V_pm", "V_ours", "sym_pm", "sym_ours", "ratio", "face_pm", "face_ours", "ratio", "rand_ratio"
+    );
     let mut worst: f64 = 0.0;
     for (k, (input, rec)) in inputs.iter().zip(&pm).enumerate() {
         let full = neuromorph::mesh::io::read_mesh(input).unwrap();
@@ -92,13 +94,20 @@ fn compare_at(python: &Path, inputs: &[PathBuf], target: usize) {
         let ours_path = tmp.path().join(format!("ours_{k}.off"));
         write_off(&ours_path, &ours.mesh);
         // The randomised variant used for remeshings: reported, not bounded here.
-        let randomized = decimate(&full, &DecimateOptions { target_vertices: v_pm, randomize: 1.0, seed: 1, ..Default::default() })
-            .unwrap_or_else(|e| panic!("{} randomized: {e}", input.display()));
+        let randomized =
+            decimate(&full, &DecimateOptions { target_vertices: v_pm, randomize: 1.0, seed: 1, ..Default::default() })
+                .unwrap_or_else(|e| panic!("{} randomized: {e}", input.display()));
         let rand_path = tmp.path().join(format!("ours_rand_{k}.off"));
         write_off(&rand_path, &randomized.mesh);
         let d = run_oracle(
             python,
-            &["distance".into(), input.display().to_string(), rec["output"].as_str().unwrap().into(), ours_path.display().to_string(), rand_path.display().to_string()],
+            &[
+                "distance".into(),
+                input.display().to_string(),
+                rec["output"].as_str().unwrap().into(),
+                ours_path.display().to_string(),
+                rand_path.display().to_string(),
+            ],
         );
         let (p, o, r) = (&d[0], &d[1], &d[2]);
         let sym = |r: &serde_json::Value, key: &str| r[key].as_f64().unwrap();

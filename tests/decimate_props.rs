@@ -391,7 +391,8 @@ fn face_set(r: &Remeshing) -> BTreeSet<[u32; 3]> {
 
 fn remeshings_valid_and_distinct(sub: &Mesh) {
     let n = sub.n_vertices();
-    let o = RemeshOptions { count: 6, r_min: 200, r_max: None, draw: ResolutionDraw::Grid, seed: 3, ..Default::default() };
+    let o =
+        RemeshOptions { count: 6, r_min: 200, r_max: None, draw: ResolutionDraw::Grid, seed: 3, ..Default::default() };
     let rs = random_remeshings(sub, &o).unwrap();
     let expected: Vec<usize> = (0..6).map(|k| (200.0 + k as f64 / 5.0 * (n - 200) as f64).round() as usize).collect();
     assert_eq!(rs.iter().map(Remeshing::resolution).collect::<Vec<_>>(), expected);
@@ -402,7 +403,14 @@ fn remeshings_valid_and_distinct(sub: &Mesh) {
     assert_eq!(rs[5].faces, sub.faces());
 
     // Several remeshings at one resolution: pairwise different triangulations.
-    let same = RemeshOptions { count: 4, r_min: 500, r_max: Some(500), draw: ResolutionDraw::Uniform, seed: 11, ..Default::default() };
+    let same = RemeshOptions {
+        count: 4,
+        r_min: 500,
+        r_max: Some(500),
+        draw: ResolutionDraw::Uniform,
+        seed: 11,
+        ..Default::default()
+    };
     let rs = random_remeshings(sub, &same).unwrap();
     let sets: Vec<_> = rs.iter().map(face_set).collect();
     for i in 0..rs.len() {
@@ -416,7 +424,8 @@ fn remeshings_valid_and_distinct(sub: &Mesh) {
         }
     }
     // Independent of the thread count.
-    let single = rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap().install(|| random_remeshings(sub, &same));
+    let single =
+        rayon::ThreadPoolBuilder::new().num_threads(1).build().unwrap().install(|| random_remeshings(sub, &same));
     assert_eq!(single.unwrap(), rs);
     assert_eq!(random_remeshings(sub, &same).unwrap(), rs);
 }
@@ -468,4 +477,3 @@ fn faust_remeshings_valid_and_distinct() {
     let sub = decimate(&shapes[0].1, &opts(2000)).unwrap().mesh;
     remeshings_valid_and_distinct(&sub);
 }
-

@@ -55,11 +55,7 @@ impl Ord for Entry {
     /// Reversed so that `BinaryHeap` (a max-heap) pops the cheapest entry; ties by index keep the
     /// order independent of heap internals.
     fn cmp(&self, other: &Self) -> Ordering {
-        other
-            .key
-            .total_cmp(&self.key)
-            .then_with(|| other.from.cmp(&self.from))
-            .then_with(|| other.to.cmp(&self.to))
+        other.key.total_cmp(&self.key).then_with(|| other.from.cmp(&self.from)).then_with(|| other.to.cmp(&self.to))
     }
 }
 
@@ -178,7 +174,14 @@ impl Collapser {
                 // The link condition is symmetric, the flip test is not: try the other endpoint.
                 if !e.fallback {
                     let key = self.key(u, v, u);
-                    self.heap.push(Entry { key, from: e.to, to: e.from, ver_from: e.ver_to, ver_to: e.ver_from, fallback: true });
+                    self.heap.push(Entry {
+                        key,
+                        from: e.to,
+                        to: e.from,
+                        ver_from: e.ver_to,
+                        ver_to: e.ver_from,
+                        fallback: true,
+                    });
                 }
                 continue;
             }
@@ -303,16 +306,15 @@ impl Collapser {
             let new = e0.cross(&e1);
             let new_len = new.norm();
             let scale = e0.norm_squared() + e1.norm_squared() + (q[2] - q[1]).norm_squared();
-            if !(new_len > 1e-10 * scale) {
+            // Written to also reject NaN lengths.
+            if new_len.is_nan() || new_len <= 1e-10 * scale {
                 return false;
             }
             if new.dot(&old) <= self.params.min_rotation_cos * new_len * old.norm() {
                 return false;
             }
-            let corner_normal: Vec3 = t
-                .iter()
-                .map(|&k| if k == uu { self.ref_normal[v] } else { self.ref_normal[k as usize] })
-                .sum();
+            let corner_normal: Vec3 =
+                t.iter().map(|&k| if k == uu { self.ref_normal[v] } else { self.ref_normal[k as usize] }).sum();
             // A margin, not `> 0`: faces standing on edge to the surface (e.g. slivers along a
             // great circle of a sphere) otherwise pass or fail on rounding alone.
             if new.dot(&corner_normal) <= MIN_REFERENCE_COS * new_len * corner_normal.norm() {
@@ -393,4 +395,32 @@ pub(super) fn splitmix64(mut z: u64) -> u64 {
     z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
     z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
     z ^ (z >> 31)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn heap_pops_cheapest_then_lowest_index() {
+        let e = |key, from, to| Entry { key, from, to, ver_from: 0, ver_to: 0, fallback: false };
+        let mut h = BinaryHeap::new();
+        for x in [e(3.0, 0, 1), e(1.0, 5, 6), e(1.0, 2, 9), e(0.5, 7, 8)] {
+            h.push(x);
+        }
+        let order: Vec<(u32, u32)> = std::iter::from_fn(|| h.pop()).map(|x| (x.from, x.to)).collect();
+        assert_eq!(order, vec![(7, 8), (2, 9), (5, 6), (0, 1)]);
+    }
+
+    #[test]
+    fn edge_noise_is_symmetric_salted_and_unit_variance() {
+        assert_eq!(edge_noise(1, 3, 9), edge_noise(1, 9, 3));
+        assert_ne!(edge_noise(1, 3, 9), edge_noise(2, 3, 9));
+        let z: Vec<f64> = (0..20000u32).map(|i| edge_noise(42, i, i + 1)).collect();
+        let mean = z.iter().sum::<f64>() / z.len() as f64;
+        let var = z.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / z.len() as f64;
+        assert!(mean.abs() < 0.03, "mean {mean}");
+        assert!((var - 1.0).abs() < 0.03, "variance {var}");
+        assert!(z.iter().all(|x| x.abs() <= 3f64.sqrt()));
+    }
 }

@@ -109,8 +109,8 @@ pub fn decimate(mesh: &Mesh, opts: &DecimateOptions) -> Result<Decimation, Decim
     let mut alive = vec![true; n];
     topo.unreferenced.iter().for_each(|&i| alive[i as usize] = false);
     // Quadrics in coordinates centred on the referenced vertices, for precision far from the origin.
-    let centre = mesh.vertices().iter().zip(&alive).filter(|(_, &a)| a).map(|(p, _)| *p).sum::<Vec3>()
-        / n_referenced as f64;
+    let centre =
+        mesh.vertices().iter().zip(&alive).filter(|(_, &a)| a).map(|(p, _)| *p).sum::<Vec3>() / n_referenced as f64;
     let pos: Vec<Vec3> = mesh.vertices().iter().map(|p| p - centre).collect();
     let quadric = vertex_quadrics(&pos, mesh.faces(), &topo, opts.boundary_weight);
 
@@ -153,7 +153,11 @@ pub fn decimate(mesh: &Mesh, opts: &DecimateOptions) -> Result<Decimation, Decim
 
 fn check_options(opts: &DecimateOptions) -> Result<(), DecimateError> {
     if !(opts.randomize.is_finite() && opts.randomize >= 0.0) {
-        return Err(DecimateError::InvalidOption { name: "randomize", value: opts.randomize, expected: "finite, >= 0" });
+        return Err(DecimateError::InvalidOption {
+            name: "randomize",
+            value: opts.randomize,
+            expected: "finite, >= 0",
+        });
     }
     if !(opts.boundary_weight.is_finite() && opts.boundary_weight >= 0.0) {
         return Err(DecimateError::InvalidOption {
@@ -177,8 +181,7 @@ fn check_input(mesh: &Mesh) -> Result<Topology, DecimateError> {
     if mesh.n_faces() == 0 {
         return Err(DecimateError::Empty { n_vertices: mesh.n_vertices() });
     }
-    if let Some((face, t)) =
-        mesh.faces().iter().enumerate().find(|(_, t)| t[0] == t[1] || t[1] == t[2] || t[0] == t[2])
+    if let Some((face, t)) = mesh.faces().iter().enumerate().find(|(_, t)| t[0] == t[1] || t[1] == t[2] || t[0] == t[2])
     {
         return Err(DecimateError::DegenerateFace { face, corners: *t });
     }
@@ -220,8 +223,8 @@ fn first_bowtie(mesh: &Mesh) -> Option<(u32, usize)> {
         parent.extend(0..fs.len());
         for i in 0..fs.len() {
             let ti = mesh.faces()[fs[i] as usize];
-            for j in i + 1..fs.len() {
-                let tj = mesh.faces()[fs[j] as usize];
+            for (j, &fj) in fs.iter().enumerate().skip(i + 1) {
+                let tj = mesh.faces()[fj as usize];
                 let shares_edge = ti.iter().any(|&k| k as usize != x && tj.contains(&k));
                 if shares_edge {
                     let (ri, rj) = (root(&mut parent, i), root(&mut parent, j));
