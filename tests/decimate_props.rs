@@ -249,7 +249,11 @@ fn check_decimation(name: &str, input: &Mesh, d: &Decimation, target: usize) {
     let frac = if n_new == 0 { 1.0 } else { corners_agree as f64 / (3 * n_new) as f64 };
     // Coarse meshes of thin parts (fingers at a few hundred vertices) legitimately have faces that
     // span regions whose normals differ by more than 90°, so single corners may disagree.
-    assert!(frac > 0.9, "{name}: only {frac:.4} of corners agree with the input normal");
+    // (A fraction over a handful of new faces says nothing, hence the minimum count.)
+    assert!(
+        n_new < 50 || frac > 0.9,
+        "{name}: only {frac:.4} of {n_new} new faces' corners agree with the input normal"
+    );
 }
 
 // ---------------------------------------------------------------------------------------------
@@ -476,4 +480,40 @@ fn faust_remeshings_valid_and_distinct() {
     };
     let sub = decimate(&shapes[0].1, &opts(2000)).unwrap().mesh;
     remeshings_valid_and_distinct(&sub);
+}
+
+#[test]
+#[cfg_attr(debug_assertions, ignore = "heavy: run with --release")]
+fn default_remeshings_of_real_sub_meshes_are_valid() {
+    let Some(shared) = common::shared_dir() else {
+        common::skip("../shared not found");
+        return;
+    };
+    let paths = [
+        shared.join("data/faust_r/shapes/000.off"),
+        shared.join("data/faust_r/shapes/099.off"),
+        shared.join("data/smal_r/shapes_train/dog2.off"),
+    ];
+    if !paths.iter().all(|p| p.is_file()) {
+        common::skip("FAUST_r / SMAL_r shapes not found");
+        return;
+    }
+    for path in &paths {
+        let full = neuromorph::mesh::io::read_mesh(path).unwrap();
+        let sub = decimate(&full, &opts(2000)).unwrap().mesh;
+        let t0 = std::time::Instant::now();
+        let rs = random_remeshings(&sub, &RemeshOptions { seed: 17, ..Default::default() })
+            .unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+        eprintln!("{}: 64 remeshings in {:.0} ms", path.display(), t0.elapsed().as_secs_f64() * 1e3);
+        assert_eq!(rs.len(), 64);
+        let res: Vec<usize> = rs.iter().map(Remeshing::resolution).collect();
+        assert!(res.iter().all(|&r| (200..=2000).contains(&r)));
+        assert!(
+            res.iter().min() < Some(&400) && res.iter().max() > Some(&1600),
+            "uniform draw covers the range: {res:?}"
+        );
+        for (i, r) in rs.iter().enumerate() {
+            check_remeshing(&format!("{} remeshing {i}", path.display()), &sub, r);
+        }
+    }
 }
