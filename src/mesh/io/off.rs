@@ -117,7 +117,7 @@ fn parse(bytes: &[u8]) -> Result<Mesh, MeshIoErrorKind> {
             let t = it.next().ok_or(MeshIoErrorKind::TooFewValues {
                 line,
                 element: "face",
-                expected: k.min(usize::MAX as i64) as usize,
+                expected: usize::try_from(k).unwrap_or(usize::MAX),
                 found: found as usize,
             })?;
             let idx = parse_int(t, line)?;
