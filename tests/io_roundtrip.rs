@@ -329,3 +329,38 @@ print(json.dumps(out))
         }
     }
 }
+
+/// Dialects real files use: CRLF, comments anywhere, counts on the header line, colour/normal
+/// columns, polygons, missing edge count; the same square every time.
+#[test]
+fn text_dialects_read_the_same_mesh() {
+    let square = [[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [1.0, 1.0, 0.0], [0.0, 1.0, 0.0]];
+    let fan = [[0, 1, 2], [0, 2, 3]];
+    let expected = Mesh::from_arrays(&square, &fan).unwrap();
+    let cases: [(&str, MeshFormat); 9] = [
+        ("OFF\n4 1 0\n0 0 0\n1 0 0\n1 1 0\n0 1 0\n4 0 1 2 3\n", MeshFormat::Off),
+        ("OFF\r\n4 2 0\r\n0 0 0\r\n1 0 0\r\n1 1 0\r\n0 1 0\r\n3 0 1 2\r\n3 0 2 3\r\n", MeshFormat::Off),
+        ("# made by hand\nOFF 4 1 4 # counts here\n\n0 0 0\n# between\n1 0 0\n1 1 0\n0 1 0\n4 0 1 2 3 0.5 0.5 0.5 1\n", MeshFormat::Off),
+        ("CNOFF\n4 1\n0 0 0 0 0 1 1 0 0 1\n1 0 0 0 0 1 1 0 0 1\n1 1 0 0 0 1 1 0 0 1\n0 1 0 0 0 1 1 0 0 1\n4 0 1 2 3\n", MeshFormat::Off),
+        ("NOFF\n4 1 0\n0 0 0 0 0 1\n1 0 0 0 0 1\n1 1 0 0 0 1\n0 1 0 0 0 1\n4\t0\t1\t2\t3\n", MeshFormat::Off),
+        ("v 0 0 0\r\nv 1 0 0\r\nv 1 1 0\r\nv 0 1 0\r\nf 1 2 3 4\r\n", MeshFormat::Obj),
+        ("v 0 0 0 1\nv 1 0 0 1\nv 1 1 0 1\nv 0 1 0 1\nvt 0 0\nf 1/1 2/1 3/1\nf -4/1 -2/1 -1/1\n", MeshFormat::Obj),
+        ("ply\r\nformat ascii 1.0\r\nelement vertex 4\r\nproperty float x\r\nproperty float y\r\nproperty float z\r\n\
+element face 1\r\nproperty list uchar int vertex_indices\r\nend_header\r\n0 0 0\r\n1 0 0\r\n1 1 0\r\n0 1 0\r\n4 0 1 2 3\r\n", MeshFormat::Ply),
+        ("ply\nformat ascii 1.0\ncomment c\nobj_info o\nelement vertex 4\nproperty int x\nproperty short y\nproperty double z\n\
+property uchar alpha\nelement face 2\nproperty list uint uint vertex_index\nproperty list uchar float texcoord\nend_header\n\
+0 0 0 9\n1 0 0 9\n1 1 0 9\n0 1 0 9\n3 0 1 2 2 0.5 0.5\n3 0 2 3 0\n", MeshFormat::Ply),
+    ];
+    for (i, (text, format)) in cases.iter().enumerate() {
+        let m = parse_mesh(text.as_bytes(), *format, Path::new("d")).unwrap_or_else(|e| panic!("case {i}: {e}"));
+        assert_eq!(m, expected, "case {i}");
+    }
+}
+
+#[test]
+fn error_messages_name_file_and_place() {
+    let e = parse_mesh(b"OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 5\n", MeshFormat::Off, Path::new("shapes/a.off")).unwrap_err();
+    assert_eq!(e.to_string(), "shapes/a.off: face 0 refers to vertex 5, but there are 3 vertices (line 6)");
+    let e = parse_mesh(b"OFF\n3 1 0\n0 0 0\n", MeshFormat::Off, Path::new("b.off")).unwrap_err();
+    assert_eq!(e.to_string(), "b.off: file ends after 1 of 3 declared vertex elements (line 3)");
+}
