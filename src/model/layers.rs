@@ -1,0 +1,295 @@
+//! Layers of the NeuroMorph networks (spec §2.2–2.4): `Linear` with PyTorch's default init,
+//! `ResnetBlockFC`, `EdgeConv` (max aggregation) and `ResnetECPos`.
+//!
+//! Every EdgeConv has two evaluations that agree up to float summation order:
+//! - **naive** (`forward_naive`): the official computation — the full ResnetBlockFC on every
+//!   (deduplicated) message [x_i, x_j − x_i], then a segment max. The reference.
+//! - **fast** (`forward`): the exact algebraic savings of spec §8.2–8.4 — the linear parts that
+//!   depend on one endpoint only are evaluated per vertex, the 128 broadcast copies of the pooled
+//!   channel are collapsed to one column, EC0's edge term of the interpolator is shared by all
+//!   time frames, and the edge stages run as fused kernels ([`super::ops`]).
+
+use std::sync::Arc;
+
+use candle_core::{Device, Tensor, D};
+use candle_nn::{Init, VarBuilder};
+
+use super::error::{ModelError, Result};
+use super::graph::{Csr, MeshGraph};
+use super::ops;
+
+/// A graph on a device: the CSR for the kernels and the per-edge index tensors for gathers.
+#[derive(Debug, Clone)]
+pub struct GraphTensors {
+    pub csr: Arc<Csr>,
+    /// Source vertex per edge, [E] u32.
+    pub src: Tensor,
+    /// Target vertex per edge, [E] u32.
+    pub dst: Tensor,
+}
+
+impl GraphTensors {
+    pub fn new(g: &MeshGraph, device: &Device) -> Result<Self> {
+        let csr = Csr::new(g);
+        let src = Tensor::from_slice(&csr.src, csr.src.len(), device)?;
+        let dst = Tensor::from_slice(&csr.dst, csr.dst.len(), device)?;
+        Ok(Self { csr: Arc::new(csr), src, dst })
+    }
+    pub fn n(&self) -> usize {
+        self.csr.n
+    }
+}
+
+/// `y = x Wᵀ + b` with PyTorch's default init W, b ~ U(−1/√in, 1/√in) (spec §2.6).
+/// Parameters `{prefix}.weight` [out, in] and `{prefix}.bias` [out].
+#[derive(Debug, Clone)]
+pub struct Linear {
+    pub weight: Tensor,
+    pub bias: Option<Tensor>,
+}
+
+impl Linear {
+    pub fn new(in_dim: usize, out_dim: usize, bias: bool, vb: VarBuilder) -> Result<Self> {
+        Self::with_weight_init(in_dim, out_dim, bias, None, vb)
+    }
+
+    /// As `new`, with an explicit weight init (e.g. zeros); the bias keeps the default.
+    pub fn with_weight_init(in_dim: usize, out_dim: usize, bias: bool, w_init: Option<Init>, vb: VarBuilder) -> Result<Self> {
+        let k = 1.0 / (in_dim as f64).sqrt();
+        let uni = Init::Uniform { lo: -k, up: k };
+        let weight = vb.get_with_hints((out_dim, in_dim), "weight", w_init.unwrap_or(uni))?;
+        let bias = if bias { Some(vb.get_with_hints(out_dim, "bias", uni)?) } else { None };
+        Ok(Self { weight, bias })
+    }
+
+    /// `x`: [N, in] → [N, out].
+    pub fn forward(&self, x: &Tensor) -> Result<Tensor> {
+        let y = x.matmul(&self.weight.t()?)?;
+        Ok(match &self.bias {
+            Some(b) => y.broadcast_add(b)?,
+            None => y,
+        })
+    }
+}
+
+/// ResnetBlockFC(C_in → H), spec §2.2: a = W₀ relu(x) + b₀, δ = W₁ relu(a) + b₁, out = W_s x + δ
+/// (W_s without bias, on the un-activated x). Parameters `fc_0`, `fc_1`, `shortcut`.
+#[derive(Debug, Clone)]
+pub struct ResnetBlockFC {
+    pub fc_0: Linear,
+    pub fc_1: Linear,
+    pub shortcut: Linear,
+    pub c_in: usize,
+    pub h: usize,
+}
+
+impl ResnetBlockFC {
+    /// `zero_init_fc1`: the ONet intent (W₁ = 0); the official code overwrites it (spec §2.3).
+    pub fn new(c_in: usize, h: usize, zero_init_fc1: bool, vb: VarBuilder) -> Result<Self> {
+        let fc_0 = Linear::new(c_in, h, true, vb.pp("fc_0"))?;
+        let fc_1 = Linear::with_weight_init(h, h, true, zero_init_fc1.then_some(Init::Const(0.0)), vb.pp("fc_1"))?;
+        let shortcut = Linear::new(c_in, h, false, vb.pp("shortcut"))?;
+        Ok(Self { fc_0, fc_1, shortcut, c_in, h })
+    }
+
+    /// `x`: [N, C_in] → [N, H].
+    pub fn forward(&self, x: &Tensor) -> Result<Tensor> {
+        let a = self.fc_0.forward(&x.relu()?)?;
+        let d = self.fc_1.forward(&a.relu()?)?;
+        Ok((self.shortcut.forward(x)? + d)?)
+    }
+}
+
+/// The weights of one EdgeConv split for the per-vertex/per-edge evaluation (spec §8.2), with
+/// the input columns optionally collapsed (spec §8.3). All [H, C′] except biases [H].
+struct SplitWeights {
+    /// W_sᵃ − W_sᵇ stacked over W_sᵇ: [2H, C′].
+    ws: Tensor,
+    w0a: Tensor,
+    w0b: Tensor,
+    b0: Tensor,
+    w1: Tensor,
+    b1: Tensor,
+}
+
+/// How the input columns of a block k ≥ 1 are laid out: [h (H), pooled (H copies), p (d)].
+#[derive(Debug, Clone, Copy)]
+struct Collapse {
+    h: usize,
+    d: usize,
+}
+
+/// Sums the H columns that multiply the broadcast pooled channel into one: [H, 2H+d] → [H, H+1+d].
+fn collapse_cols(w: &Tensor, c: Collapse) -> Result<Tensor> {
+    Ok(Tensor::cat(
+        &[w.narrow(1, 0, c.h)?, w.narrow(1, c.h, c.h)?.sum_keepdim(1)?, w.narrow(1, 2 * c.h, c.d)?],
+        1,
+    )?)
+}
+
+/// EdgeConv with max aggregation (PyG, spec §2.3): x′_i = max_{j→i} nn([x_i, x_j − x_i]); a
+/// vertex without incoming edges gets 0. Parameters under `nn.`.
+#[derive(Debug, Clone)]
+pub struct EdgeConv {
+    pub nn: ResnetBlockFC,
+}
+
+impl EdgeConv {
+    /// `c_in` is the message width (twice the vertex feature width).
+    pub fn new(c_in: usize, h: usize, zero_init_fc1: bool, vb: VarBuilder) -> Result<Self> {
+        Ok(Self { nn: ResnetBlockFC::new(c_in, h, zero_init_fc1, vb.pp("nn"))? })
+    }
+
+    /// Reference evaluation. `x`: [N, C_in/2] → [N, H].
+    pub fn forward_naive(&self, x: &Tensor, g: &GraphTensors) -> Result<Tensor> {
+        let xi = x.index_select(&g.dst, 0)?;
+        let xj = x.index_select(&g.src, 0)?;
+        let msg = Tensor::cat(&[&xi, &(xj - &xi)?], 1)?;
+        let m = self.nn.forward(&msg)?;
+        Ok(ops::segment_max(&m, &g.csr)?)
+    }
+
+    fn split(&self, collapse: Option<Collapse>) -> Result<SplitWeights> {
+        let half = self.nn.c_in / 2;
+        let f = |w: Tensor| -> Result<Tensor> {
+            match collapse {
+                Some(c) => collapse_cols(&w, c),
+                None => Ok(w),
+            }
+        };
+        let w0 = &self.nn.fc_0.weight;
+        let wsf = &self.nn.shortcut.weight;
+        let (wsa, wsb) = (f(wsf.narrow(1, 0, half)?)?, f(wsf.narrow(1, half, half)?)?);
+        let ws = Tensor::cat(&[(&wsa - &wsb)?, wsb], 0)?;
+        let bias = |l: &Linear| l.bias.clone().ok_or_else(|| ModelError::Input("ResnetBlockFC linear without bias".into()));
+        Ok(SplitWeights {
+            ws,
+            w0a: f(w0.narrow(1, 0, half)?)?,
+            w0b: f(w0.narrow(1, half, half)?)?,
+            b0: bias(&self.nn.fc_0)?,
+            w1: self.nn.fc_1.weight.clone(),
+            b1: bias(&self.nn.fc_1)?,
+        })
+    }
+
+    /// Per-vertex terms: A = (W_sᵃ − W_sᵇ)x + b₁, B = W_sᵇ x, u = W₀ᵃ relu(x) + b₀; each [N, H].
+    fn vertex_terms(&self, x: &Tensor, w: &SplitWeights) -> Result<(Tensor, Tensor, Tensor)> {
+        let h = self.nn.h;
+        let ab = x.matmul(&w.ws.t()?)?;
+        let a = ab.narrow(1, 0, h)?.broadcast_add(&w.b1)?;
+        let b = ab.narrow(1, h, h)?;
+        let u = x.relu()?.matmul(&w.w0a.t()?)?.broadcast_add(&w.b0)?;
+        Ok((a, b, u))
+    }
+
+    /// Fast evaluation on (possibly collapsed) inputs. `x`: [N, C′] on graph `g` → [N, H].
+    /// `shared_edge`: when the relu(x_j − x_i) term is the same for all `frames` copies of a base
+    /// graph, its single-frame value [E/frames, C′]; else `None` (computed from `x`).
+    fn forward_split(&self, x: &Tensor, w: &SplitWeights, g: &GraphTensors, shared_edge: Option<&Tensor>, frames: usize) -> Result<Tensor> {
+        let (a, b, u) = self.vertex_terms(x, w)?;
+        let (d, frames) = match shared_edge {
+            Some(d) => (d.clone(), frames),
+            None => (ops::gather_diff_relu(x, &g.csr)?, 1),
+        };
+        let p = d.matmul(&w.w0b.t()?)?;
+        let hid = ops::edge_hidden(&p, &u, &g.csr, frames)?;
+        let q = hid.matmul(&w.w1.t()?)?;
+        Ok(ops::segment_max_plus(&q, &b, &a, &g.csr)?)
+    }
+}
+
+/// ResnetECPos (spec §2.4): fc_pos (d → 2H), EC0 (4H → H), EC1–4 on [h, pool(h)·1ᵀ, p]
+/// (4H + 2d → H), fc_c(relu(h₅)) (H → c). Parameters `fc_pos`, `block_0..4`, `fc_c`.
+///
+/// Pooling: per-vertex max over the H channels (the official code) or, with `global_pool`, the
+/// max over the vertices of each frame (the paper).
+#[derive(Debug, Clone)]
+pub struct ResnetECPos {
+    pub fc_pos: Linear,
+    pub blocks: Vec<EdgeConv>,
+    pub fc_c: Linear,
+    pub d: usize,
+    pub c: usize,
+    pub h: usize,
+    pub global_pool: bool,
+}
+
+/// Number of EdgeConv blocks.
+pub const N_BLOCKS: usize = 5;
+
+impl ResnetECPos {
+    pub fn new(d: usize, c: usize, h: usize, global_pool: bool, zero_init_fc1: bool, vb: VarBuilder) -> Result<Self> {
+        let fc_pos = Linear::new(d, 2 * h, true, vb.pp("fc_pos"))?;
+        let mut blocks = Vec::with_capacity(N_BLOCKS);
+        blocks.push(EdgeConv::new(4 * h, h, zero_init_fc1, vb.pp("block_0"))?);
+        for k in 1..N_BLOCKS {
+            blocks.push(EdgeConv::new(4 * h + 2 * d, h, zero_init_fc1, vb.pp(format!("block_{k}")))?);
+        }
+        let fc_c = Linear::new(h, c, true, vb.pp("fc_c"))?;
+        Ok(Self { fc_pos, blocks, fc_c, d, c, h, global_pool })
+    }
+
+    fn check(&self, p: &Tensor, g: &GraphTensors, frames: usize) -> Result<()> {
+        let (n, d) = p.dims2()?;
+        if d != self.d || n != g.n() || frames == 0 || n % frames != 0 {
+            return Err(ModelError::Input(format!(
+                "ResnetECPos expects [{} vertices, {}] input on its graph ({frames} frames), got [{n}, {d}]",
+                g.n(),
+                self.d
+            )));
+        }
+        Ok(())
+    }
+
+    /// Pooled channel, full width [N, H] (both modes) — for the reference path and global pooling.
+    fn pooled_full(&self, h: &Tensor, frames: usize) -> Result<Tensor> {
+        let (n, hd) = h.dims2()?;
+        if self.global_pool {
+            let per = n / frames;
+            let m = h.reshape((frames, per, hd))?.max_keepdim(1)?;
+            Ok(m.broadcast_as((frames, per, hd))?.reshape((n, hd))?)
+        } else {
+            Ok(h.max_keepdim(D::Minus1)?.broadcast_as((n, hd))?.contiguous()?)
+        }
+    }
+
+    /// Reference evaluation (full ResnetBlockFC per message). `p`: [N, d] with N = frames·n on
+    /// the `frames`-fold replicated graph `g`; returns [N, c].
+    pub fn forward_naive(&self, p: &Tensor, g: &GraphTensors, frames: usize) -> Result<Tensor> {
+        self.check(p, g, frames)?;
+        let mut h = self.blocks[0].forward_naive(&self.fc_pos.forward(p)?, g)?;
+        for blk in &self.blocks[1..] {
+            let x = Tensor::cat(&[&h, &self.pooled_full(&h, frames)?, p], 1)?;
+            h = blk.forward_naive(&x, g)?;
+        }
+        self.fc_c.forward(&h.relu()?)
+    }
+
+    /// Fast evaluation, equal to [`Self::forward_naive`] up to float summation order.
+    /// `p`: [N, d], N = frames·n, on the replicated graph `g`; `base` is the single-frame graph
+    /// (the same as `g` when frames = 1). The relu(Δh₀) edge term of EC0 depends on Δp only; when
+    /// the frames differ only in the last input column (the interpolator's t, which cancels in Δp)
+    /// pass `time_invariant_edges = true` to compute it once.
+    pub fn forward(&self, p: &Tensor, g: &GraphTensors, base: &GraphTensors, frames: usize, time_invariant_edges: bool) -> Result<Tensor> {
+        self.check(p, g, frames)?;
+        let h0 = self.fc_pos.forward(p)?;
+        let w0 = self.blocks[0].split(None)?;
+        let shared = if time_invariant_edges && frames > 1 {
+            let n = base.n();
+            Some(ops::gather_diff_relu(&h0.narrow(0, 0, n)?, &base.csr)?)
+        } else {
+            None
+        };
+        let mut h = self.blocks[0].forward_split(&h0, &w0, g, shared.as_ref(), frames)?;
+        for blk in &self.blocks[1..] {
+            let (x, w) = if self.global_pool {
+                (Tensor::cat(&[&h, &self.pooled_full(&h, frames)?, p], 1)?, blk.split(None)?)
+            } else {
+                let m = h.max_keepdim(D::Minus1)?;
+                (Tensor::cat(&[&h, &m, p], 1)?, blk.split(Some(Collapse { h: self.h, d: self.d }))?)
+            };
+            h = blk.forward_split(&x, &w, g, None, 1)?;
+        }
+        self.fc_c.forward(&h.relu()?)
+    }
+}
