@@ -30,7 +30,7 @@ impl Fixture {
     fn model(&self) -> NeuroMorph {
         let w: HashMap<String, Tensor> =
             self.t.iter().filter_map(|(k, v)| k.strip_prefix("weights.").map(|s| (s.to_string(), v.clone()))).collect();
-        assert_eq!(w.len(), 2 * 27, "official state dict has 54 tensors");
+        assert_eq!(w.len(), 2 * 29, "official state dict has 58 tensors");
         NeuroMorph::new(NeuroMorphConfig::default(), VarBuilder::from_tensors(w, DType::F32, &Device::Cpu)).unwrap()
     }
     fn faces(&self, s: &str) -> Vec<[u32; 3]> {
@@ -113,8 +113,8 @@ fn run_parity(naive: bool) {
         if t == 0 {
             check(&format!("[{tag}] F_X_raw"), &out.feat_x, fx.get("match.F_X_raw"), 1e-4);
             check(&format!("[{tag}] F_Y_raw"), &out.feat_y, fx.get("match.F_Y_raw"), 1e-4);
-            check(&format!("[{tag}] Pi"), &out.pi, fx.get("match.Pi"), 1e-3);
-            check(&format!("[{tag}] Pi_inv"), &out.pi_inv, fx.get("match.Pi_inv"), 1e-3);
+            check(&format!("[{tag}] Pi"), &out.pi, fx.get("match.Pi"), 1e-4);
+            check(&format!("[{tag}] Pi_inv"), &out.pi_inv, fx.get("match.Pi_inv"), 1e-4);
         }
         assert_eq!(out.times.len(), t + 1);
         check(&format!("[{tag}] T{t}.point_pred_arr"), &out.frames, &pred_frames(&fx, t), 1e-4);
