@@ -293,3 +293,18 @@ impl ResnetECPos {
         self.fc_c.forward(&h.relu()?)
     }
 }
+
+impl ResnetECPos {
+    /// Multiply-add count ×2 (FLOP) of the GEMMs of one fast forward pass on `frames` copies of
+    /// a graph with `n` vertices and `e` directed edges (backward ≈ 2× this). The kernels'
+    /// element-wise work (O((n + e)·H) per block) is not counted.
+    pub fn forward_flops(&self, n: usize, e: usize, frames: usize, time_invariant_edges: bool) -> f64 {
+        let (h, d, c) = (self.h as f64, self.d as f64, self.c as f64);
+        let (nt, et, e1) = ((n * frames) as f64, (e * frames) as f64, e as f64);
+        let cp = if self.global_pool { 2.0 * h + d } else { h + 1.0 + d };
+        let ec0_edge = if time_invariant_edges { e1 } else { et } * 2.0 * h * h + et * h * h;
+        let ec0 = nt * 2.0 * h * 3.0 * h + ec0_edge;
+        let eck = nt * cp * 3.0 * h + et * (cp * h + h * h);
+        2.0 * (nt * d * 2.0 * h + ec0 + (N_BLOCKS - 1) as f64 * eck + nt * h * c)
+    }
+}
