@@ -116,6 +116,41 @@ fn check_vertices(name: &'static str, t: &Tensor, batch: Option<usize>, n: usize
     }
 }
 
+/// S_i = Σ_e w_e d′_e d_eᵀ over the edges at i, and the edge vectors d′, d [B·E, 3].
+#[allow(clippy::too_many_arguments)]
+fn covariances(
+    v_new: &Tensor,
+    v_ref: &Tensor,
+    graph: &ArapGraph,
+    batch: usize,
+    ia: &Tensor,
+    ib: &Tensor,
+    w: &Tensor,
+) -> candle_core::Result<(Tensor, Tensor, Tensor)> {
+    let n = graph.n_vertices;
+    let vn = v_new.reshape((batch * n, 3))?;
+    let vr = v_ref.reshape((batch * n, 3))?;
+    let dn = (vn.index_select(ia, 0)? - vn.index_select(ib, 0)?)?;
+    let dr = (vr.index_select(ia, 0)? - vr.index_select(ib, 0)?)?;
+    // w_e d′_e d_eᵀ: [B·E, 3, 3], added to both endpoints (index_add: scatter_add's backward is
+    // unreliable in candle when index and destination shapes differ).
+    let outer = dn.broadcast_mul(w)?.unsqueeze(2)?.broadcast_mul(&dr.unsqueeze(1)?)?;
+    let s = Tensor::zeros((batch * n, 3, 3), v_new.dtype(), v_new.device())?
+        .index_add(ia, &outer, 0)?
+        .index_add(ib, &outer, 0)?;
+    Ok((s, dn, dr))
+}
+
+/// The per-vertex ARAP rotations R_i = polar(S_i) of the pair (V′, V): `v_new`, `v_ref` [n,3] →
+/// [n,3,3] (official `arap_exact`), differentiable.
+pub fn arap_rotations(v_new: &Tensor, v_ref: &Tensor, graph: &ArapGraph) -> Result<Tensor, LossError> {
+    check_vertices("ARAP deformed vertices V′", v_new, None, graph.n_vertices)?;
+    check_vertices("ARAP reference vertices V", v_ref, None, graph.n_vertices)?;
+    let (ia, ib, w) = graph.batched_tensors(1, v_new.dtype(), v_new.device())?;
+    let (s, _, _) = covariances(v_new, v_ref, graph, 1, &ia, &ib, &w)?;
+    Ok(polar_rotations(&s)?)
+}
+
 /// ARAP energies of a batch of pairs: `v_new`, `v_ref` [B,n,3] (same dtype/device) → [B], with
 /// E_b = Σ_e w_e‖d′_e − R̄_e d_e‖² + 10⁻⁶‖V′_b − V_b‖²_F (spec §4.1). All B SVDs go through one
 /// custom-op call. Gradients flow to both arguments, including through the rotations.
@@ -126,19 +161,7 @@ pub fn arap_energies(v_new: &Tensor, v_ref: &Tensor, graph: &ArapGraph) -> Resul
     check_vertices("ARAP reference vertices V", v_ref, Some(batch), n)?;
     let e = graph.n_edges();
     let (ia, ib, w) = graph.batched_tensors(batch, v_new.dtype(), v_new.device())?;
-    let vn = v_new.reshape((batch * n, 3))?;
-    let vr = v_ref.reshape((batch * n, 3))?;
-    // d′_e, d_e: [B·E, 3]
-    let dn = (vn.index_select(&ia, 0)? - vn.index_select(&ib, 0)?)?;
-    let dr = (vr.index_select(&ia, 0)? - vr.index_select(&ib, 0)?)?;
-    // w_e d′_e d_eᵀ: [B·E, 3, 3], added to both endpoints.
-    let outer = dn
-        .broadcast_mul(&w)?
-        .unsqueeze(2)?
-        .broadcast_mul(&dr.unsqueeze(1)?)?;
-    let s = Tensor::zeros((batch * n, 3, 3), v_new.dtype(), v_new.device())?
-        .index_add(&ia, &outer, 0)?
-        .index_add(&ib, &outer, 0)?;
+    let (s, dn, dr) = covariances(v_new, v_ref, graph, batch, &ia, &ib, &w)?;
     let r = polar_rotations(&s)?;
     let r_edge = ((r.index_select(&ia, 0)? + r.index_select(&ib, 0)?)? * 0.5)?;
     // R̄_e d_e: [B·E, 3]

@@ -9,7 +9,7 @@ pub mod svd3;
 use candle_core::{DType, Tensor};
 
 pub use align::{align_loss, N_NORMALIZE};
-pub use arap::{arap_energies, arap_energy, arap_path_energies, arap_path_loss, ArapGraph};
+pub use arap::{arap_energies, arap_energy, arap_rotations, arap_path_energies, arap_path_loss, ArapGraph};
 pub use geodesic::{geodesic_loss, geodesic_loss_plain};
 pub use svd3::{polar_rotation, polar_rotation_grad, polar_rotations, svd3, Svd3};
 
