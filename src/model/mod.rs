@@ -10,6 +10,7 @@ pub mod loss;
 pub mod matcher;
 pub mod network;
 pub mod ops;
+pub mod optim;
 
 pub use error::{ModelError, Result};
 pub use graph::MeshGraph;
