@@ -1,1 +1,19 @@
-fn main() {}
+//! The `neuromorph` binary: parse, set up logging, run, report the error on one line.
+
+use std::process::ExitCode;
+
+use clap::Parser;
+use neuromorph::cli::{self, Cli, ExitStatus};
+
+fn main() -> ExitCode {
+    let args = Cli::parse();
+    cli::init_logging(&args.global);
+    match cli::run(args) {
+        Ok(status) => status.into(),
+        Err(err) if cli::is_broken_pipe(&err) => ExitCode::SUCCESS,
+        Err(err) => {
+            eprintln!("error: {}", cli::one_line(&err));
+            ExitStatus::Error.into()
+        }
+    }
+}

@@ -1,0 +1,45 @@
+//! The command line as typed by the user (clap derive).
+
+use clap::{Args, Parser, Subcommand};
+
+use crate::cli::commands::{generate::GenerateArgs, run::RunArgs, scan::ScanArgs};
+
+/// NeuroMorph shape correspondence and interpolation as a batch pipeline: generate or scan mesh
+/// collections and run TOML-defined pipelines with per-stage caching.
+///
+/// Exit status: 0 success, 1 some items failed (or nothing could be read), 2 fatal or
+/// configuration error.
+#[derive(Debug, Parser)]
+#[command(name = "neuromorph", version, about, long_about, propagate_version = true)]
+pub struct Cli {
+    /// Options shared by every subcommand.
+    #[command(flatten)]
+    pub global: GlobalArgs,
+    /// What to do.
+    #[command(subcommand)]
+    pub command: Command,
+}
+
+/// Options shared by every subcommand.
+#[derive(Debug, Clone, Default, Args)]
+pub struct GlobalArgs {
+    /// More log output on stderr (-v debug, -vv trace).
+    #[arg(short, long, action = clap::ArgAction::Count, global = true)]
+    pub verbose: u8,
+    /// Less log output on stderr (-q warnings only, -qq errors only, -qqq nothing); also hides
+    /// the scan summary's totals line.
+    #[arg(short, long, action = clap::ArgAction::Count, global = true, conflicts_with = "verbose")]
+    pub quiet: u8,
+}
+
+/// Subcommands.
+#[derive(Debug, Subcommand)]
+pub enum Command {
+    /// Generate a collection of posed figures (humanoids or quadrupeds), one mesh file per shape.
+    Generate(GenerateArgs),
+    /// Read every mesh under a folder and report per-file statistics and errors.
+    Scan(ScanArgs),
+    /// Run a pipeline file: each stage in order, skipping stages whose inputs, parameters and
+    /// outputs are unchanged since the last run.
+    Run(RunArgs),
+}

@@ -1,0 +1,65 @@
+//! `neuromorph run`: execute a pipeline file with per-stage caching.
+
+use std::io::Write;
+use std::path::PathBuf;
+
+use anyhow::Context;
+
+use crate::cli::{ExitStatus, GlobalArgs};
+use crate::pipeline::{Plan, RunOptions, Shard, StageAction};
+
+/// Arguments of `run`.
+#[derive(Debug, clap::Args)]
+pub struct RunArgs {
+    /// Pipeline file (TOML): a `[pipeline]` table (name, seed, out) and `[[stage]]` tables.
+    pub pipeline: PathBuf,
+    /// Run folder holding every stage output and `manifest.json` (default: the pipeline's
+    /// `out`, relative to the current directory).
+    #[arg(long, value_name = "DIR")]
+    pub out: Option<PathBuf>,
+    /// Re-run the stages even when up to date, and redo their finished items.
+    #[arg(long)]
+    pub force: bool,
+    /// Only print which stages would run and why; write nothing.
+    #[arg(long)]
+    pub dry_run: bool,
+    /// Run only the stage with this name; its inputs must already exist.
+    #[arg(long, value_name = "STAGE")]
+    pub only: Option<String>,
+    /// Do only shard K of N of each per-item stage (items with index % N == K). Each shard
+    /// writes `manifest.shard-K-of-N.json`; later stages wait until a run without `--shard`
+    /// finds every item done.
+    #[arg(long, value_name = "K/N")]
+    pub shard: Option<Shard>,
+}
+
+/// Runs the pipeline and prints one line per stage on stdout.
+pub fn run(args: RunArgs, _global: &GlobalArgs) -> anyhow::Result<ExitStatus> {
+    let plan = Plan::load(&args.pipeline)?;
+    let run_dir = args.out.clone().or_else(|| plan.out.clone()).with_context(|| {
+        format!("{}: no run folder: give --out DIR or set `out` in [pipeline]", args.pipeline.display())
+    })?;
+    let opts = RunOptions { run_dir, force: args.force, dry_run: args.dry_run, only: args.only.clone(), shard: args.shard };
+    let summary = crate::pipeline::run(&plan, &opts)?;
+    let width = summary.stages.iter().map(|s| s.name.len()).max().unwrap_or(0);
+    let mut stdout = std::io::stdout().lock();
+    for s in &summary.stages {
+        let what = match &s.action {
+            StageAction::Ran { status, reason, wall_s, failed_items } => {
+                let status = crate::pipeline::runner::status_name(*status);
+                let failed = if *failed_items > 0 { format!(", {failed_items} items failed") } else { String::new() };
+                format!("ran ({reason}): {status} in {wall_s:.2} s{failed}")
+            }
+            StageAction::Cached => "cached".into(),
+            StageAction::WouldRun(reason) => format!("would run ({reason})"),
+            StageAction::UpToDate => "up to date".into(),
+            StageAction::NotSelected => "not selected".into(),
+            StageAction::Blocked(why) => format!("waiting ({why})"),
+        };
+        writeln!(stdout, "{:<width$}  {:<10}  {what}", s.name, s.kind)?;
+    }
+    if !opts.dry_run {
+        tracing::info!("manifest: {}", summary.manifest.display());
+    }
+    Ok(if summary.has_failed_items() { ExitStatus::Failure } else { ExitStatus::Success })
+}

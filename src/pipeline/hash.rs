@@ -1,0 +1,154 @@
+//! Content hashes (blake3) of files and folders, cache keys and per-stage seeds.
+
+use std::io::Read;
+use std::path::{Component, Path, PathBuf};
+
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+use crate::pipeline::PipelineError;
+
+/// One file with its size and content hash, as recorded in the manifest and the item ledger.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct FileRecord {
+    /// Path relative to the run folder, `/`-separated (absolute for inputs outside it).
+    pub path: String,
+    /// Size in bytes.
+    pub size: u64,
+    /// blake3 of the content, hex.
+    pub blake3: String,
+}
+
+/// Size and blake3 hex digest of a file's content.
+pub fn hash_file(path: &Path) -> Result<(u64, String), PipelineError> {
+    let mut f = std::fs::File::open(path).map_err(|e| PipelineError::io(path, e))?;
+    let mut h = blake3::Hasher::new();
+    let mut buf = vec![0u8; 1 << 16];
+    let mut size = 0u64;
+    loop {
+        let n = f.read(&mut buf).map_err(|e| PipelineError::io(path, e))?;
+        if n == 0 {
+            break;
+        }
+        size += n as u64;
+        h.update(&buf[..n]);
+    }
+    Ok((size, h.finalize().to_hex().to_string()))
+}
+
+/// `/`-separated form of a relative path (stable across platforms, used in records).
+pub fn slash_path(p: &Path) -> String {
+    p.components().map(|c| c.as_os_str().to_string_lossy()).collect::<Vec<_>>().join("/")
+}
+
+/// Resolves a declared path: relative ones are taken from the run folder.
+pub fn resolve(run_dir: &Path, declared: &Path) -> PathBuf {
+    if declared.is_absolute() {
+        declared.to_path_buf()
+    } else {
+        run_dir.join(declared)
+    }
+}
+
+/// True when `p` is relative, non-empty and stays inside its base (no `..`, no root).
+pub fn is_inside_relative(p: &Path) -> bool {
+    !p.as_os_str().is_empty() && p.components().all(|c| matches!(c, Component::Normal(_) | Component::CurDir))
+}
+
+/// Every file of a declared path (a file, or a folder walked recursively in sorted order, hidden
+/// names — starting with `.` — skipped), hashed. `None` when the path does not exist.
+pub fn collect_files(run_dir: &Path, declared: &Path) -> Result<Option<Vec<FileRecord>>, PipelineError> {
+    let full = resolve(run_dir, declared);
+    let meta = match std::fs::metadata(&full) {
+        Ok(m) => m,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
+        Err(e) => return Err(PipelineError::io(&full, e)),
+    };
+    let shown = |rel: &Path| -> String {
+        let p = declared.join(rel);
+        if declared.is_absolute() {
+            p.display().to_string()
+        } else {
+            slash_path(&p)
+        }
+    };
+    let mut files: Vec<(String, PathBuf)> = Vec::new();
+    if meta.is_file() {
+        files.push((shown(Path::new("")).trim_end_matches('/').to_string(), full.clone()));
+    } else {
+        let walker = walkdir::WalkDir::new(&full).sort_by_file_name().into_iter().filter_entry(|e| {
+            e.depth() == 0 || !e.file_name().to_string_lossy().starts_with('.')
+        });
+        for entry in walker {
+            let entry = entry.map_err(|e| {
+                let p = e.path().map(Path::to_path_buf).unwrap_or_else(|| full.clone());
+                PipelineError::io(p, e.into())
+            })?;
+            if entry.file_type().is_file() {
+                let rel = entry.path().strip_prefix(&full).unwrap_or(entry.path());
+                files.push((shown(rel), entry.path().to_path_buf()));
+            }
+        }
+    }
+    let records = files
+        .into_par_iter()
+        .map(|(shown, p)| hash_file(&p).map(|(size, blake3)| FileRecord { path: shown, size, blake3 }))
+        .collect::<Result<Vec<_>, _>>()?;
+    Ok(Some(records))
+}
+
+/// blake3 hex digest of a JSON value (serde_json writes object keys in a fixed order).
+pub fn hash_json(value: &serde_json::Value) -> String {
+    blake3::hash(value.to_string().as_bytes()).to_hex().to_string()
+}
+
+/// The seed of stage `stage` in a pipeline seeded with `pipeline_seed`: independent streams per
+/// stage, all fixed by the one pipeline seed.
+pub fn derive_seed(pipeline_seed: u64, stage: &str) -> u64 {
+    let mut h = blake3::Hasher::new();
+    h.update(b"neuromorph stage seed\0");
+    h.update(&pipeline_seed.to_le_bytes());
+    h.update(stage.as_bytes());
+    let d = h.finalize();
+    let mut b = [0u8; 8];
+    b.copy_from_slice(&d.as_bytes()[..8]);
+    u64::from_le_bytes(b)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn folder_records_are_sorted_relative_and_skip_hidden() {
+        let d = tempfile::tempdir().unwrap();
+        std::fs::create_dir_all(d.path().join("x/sub")).unwrap();
+        std::fs::write(d.path().join("x/b.txt"), b"bb").unwrap();
+        std::fs::write(d.path().join("x/a.txt"), b"a").unwrap();
+        std::fs::write(d.path().join("x/sub/c.txt"), b"c").unwrap();
+        std::fs::write(d.path().join("x/.hidden.tmp"), b"zz").unwrap();
+        let r = collect_files(d.path(), Path::new("x")).unwrap().unwrap();
+        let paths: Vec<_> = r.iter().map(|f| f.path.as_str()).collect();
+        assert_eq!(paths, ["x/a.txt", "x/b.txt", "x/sub/c.txt"]);
+        assert_eq!(r[1].size, 2);
+        assert_eq!(r[0].blake3, blake3::hash(b"a").to_hex().to_string());
+        let one = collect_files(d.path(), Path::new("x/a.txt")).unwrap().unwrap();
+        assert_eq!(one[0].path, "x/a.txt");
+        assert!(collect_files(d.path(), Path::new("nope")).unwrap().is_none());
+    }
+
+    #[test]
+    fn stage_seeds_differ_by_name_and_seed_and_are_stable() {
+        assert_eq!(derive_seed(1, "generate"), derive_seed(1, "generate"));
+        assert_ne!(derive_seed(1, "generate"), derive_seed(2, "generate"));
+        assert_ne!(derive_seed(1, "generate"), derive_seed(1, "scan"));
+    }
+
+    #[test]
+    fn inside_relative() {
+        assert!(is_inside_relative(Path::new("a/b")));
+        assert!(!is_inside_relative(Path::new("../a")));
+        assert!(!is_inside_relative(Path::new("/a")));
+        assert!(!is_inside_relative(Path::new("")));
+    }
+}

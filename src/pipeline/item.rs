@@ -1,0 +1,376 @@
+//! Per-item work inside a stage (one shape, one pair): deterministic sharding, an item ledger
+//! that lets an interrupted stage resume without redoing finished items, and a runner that
+//! processes items in parallel, isolates failures (an item's error or panic never stops the
+//! others) and records each finished item as soon as it is done.
+
+use std::panic::{catch_unwind, AssertUnwindSafe};
+use std::path::{Path, PathBuf};
+use std::str::FromStr;
+
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+use crate::pipeline::error::{error_chain, BoxError};
+use crate::pipeline::hash::{hash_file, resolve, slash_path, FileRecord};
+use crate::pipeline::stage::StageContext;
+use crate::pipeline::PipelineError;
+
+/// Shard `index` of `count`: selects the items whose position `i` in the stage's item list
+/// satisfies `i % count == index`. Item lists are built in a deterministic order, so `N`
+/// processes given `0/N .. N-1/N` split the work exactly, without overlap.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Shard {
+    /// This shard, `0 ≤ index < count`.
+    pub index: usize,
+    /// Number of shards, `≥ 1`.
+    pub count: usize,
+}
+
+impl Shard {
+    /// Shard `index` of `count`; `None` unless `count ≥ 1` and `index < count`.
+    pub fn new(index: usize, count: usize) -> Option<Self> {
+        (count >= 1 && index < count).then_some(Self { index, count })
+    }
+    /// True when item number `i` belongs to this shard.
+    pub fn contains(&self, i: usize) -> bool {
+        i % self.count == self.index
+    }
+}
+
+impl std::fmt::Display for Shard {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{}/{}", self.index, self.count)
+    }
+}
+
+impl FromStr for Shard {
+    type Err = String;
+    /// Parses `K/N`.
+    fn from_str(s: &str) -> Result<Self, String> {
+        let (k, n) = s.split_once('/').ok_or_else(|| format!("expected K/N, got {s:?}"))?;
+        let k: usize = k.trim().parse().map_err(|_| format!("bad shard index {k:?}"))?;
+        let n: usize = n.trim().parse().map_err(|_| format!("bad shard count {n:?}"))?;
+        Self::new(k, n).ok_or_else(|| format!("shard {k}/{n}: need N ≥ 1 and 0 ≤ K < N"))
+    }
+}
+
+/// One unit of per-item work.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Item {
+    /// Stable, unique id within the stage (`humanoid_003`, `000__001`).
+    pub id: String,
+    /// Hash of everything the item's result depends on (see [`StageContext::item_key`]).
+    pub key: String,
+}
+
+/// What finishing an item produced.
+#[derive(Debug, Clone, Default)]
+pub struct ItemOutput {
+    /// Files written, relative to the run folder.
+    pub files: Vec<PathBuf>,
+    /// Small per-item result kept in the ledger (metrics, counts); `null` when none.
+    pub data: serde_json::Value,
+}
+
+/// The ledger entry of one finished item.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ItemRecord {
+    /// Item id.
+    pub item: String,
+    /// The item key it was computed under.
+    pub key: String,
+    /// Its output files with hashes.
+    pub outputs: Vec<FileRecord>,
+    /// Its small result.
+    #[serde(default)]
+    pub data: serde_json::Value,
+}
+
+/// Item-level completion records of one stage: one small JSON file per finished item under
+/// `<run>/.neuromorph/items/<stage>/`, each written atomically, so concurrent shards never write
+/// the same file and a kill leaves every finished item recorded.
+#[derive(Debug, Clone)]
+pub struct ItemLedger {
+    run_dir: PathBuf,
+    dir: PathBuf,
+}
+
+impl ItemLedger {
+    /// The ledger of `stage` in `run_dir` (created on first record).
+    pub fn new(run_dir: &Path, stage: &str) -> Self {
+        Self { run_dir: run_dir.to_path_buf(), dir: run_dir.join(".neuromorph").join("items").join(stage) }
+    }
+
+    fn file_of(&self, item: &str) -> PathBuf {
+        let safe: String = item
+            .chars()
+            .map(|c| if c.is_ascii_alphanumeric() || c == '-' || c == '_' || c == '.' { c } else { '_' })
+            .take(80)
+            .collect();
+        let h = blake3::hash(item.as_bytes()).to_hex();
+        self.dir.join(format!("{safe}-{}.json", &h[..12]))
+    }
+
+    /// The record of `item` if it was finished under `key` and all its outputs still exist with
+    /// the recorded content; `None` otherwise (never recorded, other key, output gone or changed,
+    /// unreadable record).
+    pub fn lookup(&self, item: &str, key: &str) -> Option<ItemRecord> {
+        let text = std::fs::read_to_string(self.file_of(item)).ok()?;
+        let rec: ItemRecord = serde_json::from_str(&text).ok()?;
+        if rec.item != item || rec.key != key {
+            return None;
+        }
+        let intact = rec.outputs.iter().all(|f| {
+            matches!(hash_file(&resolve(&self.run_dir, Path::new(&f.path))), Ok((s, h)) if s == f.size && h == f.blake3)
+        });
+        intact.then_some(rec)
+    }
+
+    /// Records a finished item (atomically).
+    pub fn record(&self, rec: &ItemRecord) -> Result<(), PipelineError> {
+        let path = self.file_of(&rec.item);
+        let bytes = serde_json::to_vec_pretty(rec).map_err(|e| PipelineError::io(&path, e.into()))?;
+        crate::atomic::write_atomic(&path, &bytes).map_err(|e| PipelineError::io(&path, e))
+    }
+}
+
+/// One failed item.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct ItemFailure {
+    /// Item id.
+    pub item: String,
+    /// The error and its causes, one line.
+    pub error: String,
+}
+
+/// Counts of a per-item stage run.
+#[derive(Debug, Clone, Default, PartialEq, Eq, Serialize, Deserialize)]
+pub struct ItemCounts {
+    /// Items of the stage.
+    pub total: usize,
+    /// Items in this shard (all when not sharded).
+    pub selected: usize,
+    /// Items computed now.
+    pub done: usize,
+    /// Items found finished in the ledger and not redone.
+    pub reused: usize,
+    /// Items that failed.
+    pub failed: usize,
+}
+
+/// Result of [`for_each_item`].
+#[derive(Debug, Clone, Default)]
+pub struct ItemSummary {
+    /// Counts.
+    pub counts: ItemCounts,
+    /// Failed items, in item order.
+    pub failures: Vec<ItemFailure>,
+    /// Records of the selected items that finished (now or before), in item order.
+    pub records: Vec<ItemRecord>,
+}
+
+enum Outcome {
+    Reused(ItemRecord),
+    Done(ItemRecord),
+    Failed(ItemFailure),
+}
+
+/// Runs `work(index, item)` for every item of the context's shard, in parallel, skipping items
+/// the ledger holds as finished under the same key (unless `ctx.force`). Each success is hashed
+/// and recorded at once; a failure (error or panic) is collected and the other items go on.
+/// Only a ledger write failure is fatal.
+pub fn for_each_item<F>(ctx: &StageContext, items: &[Item], work: F) -> Result<ItemSummary, PipelineError>
+where
+    F: Fn(usize, &Item) -> Result<ItemOutput, BoxError> + Sync,
+{
+    let ledger = ctx.ledger();
+    let selected: Vec<(usize, &Item)> =
+        items.iter().enumerate().filter(|(i, _)| ctx.shard.is_none_or(|s| s.contains(*i))).collect();
+    let outcomes = selected
+        .par_iter()
+        .map(|&(i, item)| -> Result<Outcome, PipelineError> {
+            if !ctx.force {
+                if let Some(rec) = ledger.lookup(&item.id, &item.key) {
+                    return Ok(Outcome::Reused(rec));
+                }
+            }
+            let _span = tracing::debug_span!("item", stage = %ctx.stage, item = %item.id).entered();
+            let result = catch_unwind(AssertUnwindSafe(|| work(i, item))).unwrap_or_else(|panic| {
+                let msg = panic
+                    .downcast_ref::<&str>()
+                    .map(|s| s.to_string())
+                    .or_else(|| panic.downcast_ref::<String>().cloned())
+                    .unwrap_or_else(|| "unknown panic".into());
+                Err(format!("panicked: {msg}").into())
+            });
+            let out = match result {
+                Ok(out) => out,
+                Err(e) => {
+                    let error = error_chain(e.as_ref());
+                    tracing::warn!(stage = %ctx.stage, item = %item.id, "item failed: {error}");
+                    return Ok(Outcome::Failed(ItemFailure { item: item.id.clone(), error }));
+                }
+            };
+            let mut outputs = Vec::with_capacity(out.files.len());
+            for f in &out.files {
+                match hash_file(&resolve(&ctx.run_dir, f)) {
+                    Ok((size, blake3)) => outputs.push(FileRecord { path: slash_path(f), size, blake3 }),
+                    Err(e) => {
+                        let error = format!("declared item output missing: {}", error_chain(&e));
+                        return Ok(Outcome::Failed(ItemFailure { item: item.id.clone(), error }));
+                    }
+                }
+            }
+            let rec = ItemRecord { item: item.id.clone(), key: item.key.clone(), outputs, data: out.data };
+            ledger.record(&rec)?;
+            Ok(Outcome::Done(rec))
+        })
+        .collect::<Result<Vec<_>, _>>()?;
+
+    let mut s = ItemSummary {
+        counts: ItemCounts { total: items.len(), selected: selected.len(), ..Default::default() },
+        ..Default::default()
+    };
+    for o in outcomes {
+        match o {
+            Outcome::Reused(r) => {
+                s.counts.reused += 1;
+                s.records.push(r);
+            }
+            Outcome::Done(r) => {
+                s.counts.done += 1;
+                s.records.push(r);
+            }
+            Outcome::Failed(f) => {
+                s.counts.failed += 1;
+                s.failures.push(f);
+            }
+        }
+    }
+    Ok(s)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::collections::BTreeSet;
+    use std::sync::atomic::{AtomicUsize, Ordering};
+    use std::sync::Mutex;
+
+    fn ctx(dir: &Path, shard: Option<Shard>, force: bool) -> StageContext {
+        StageContext {
+            run_dir: dir.to_path_buf(),
+            stage: "work".into(),
+            seed: 7,
+            shard,
+            force,
+            params_key: "k".into(),
+        }
+    }
+
+    fn items(n: usize) -> Vec<Item> {
+        (0..n).map(|i| Item { id: format!("it{i:02}"), key: format!("key{i}") }).collect()
+    }
+
+    /// Writes `out/<id>.txt`, counting calls, failing for the ids in `fail`.
+    fn writer<'a>(
+        dir: &'a Path,
+        calls: &'a Mutex<Vec<String>>,
+        fail: &'a [&'a str],
+    ) -> impl Fn(usize, &Item) -> Result<ItemOutput, BoxError> + Sync + 'a {
+        move |_, it| {
+            calls.lock().unwrap().push(it.id.clone());
+            if fail.contains(&it.id.as_str()) {
+                return Err(format!("simulated interruption at {}", it.id).into());
+            }
+            let rel = PathBuf::from("out").join(format!("{}.txt", it.id));
+            crate::atomic::write_atomic(&dir.join(&rel), it.key.as_bytes())?;
+            Ok(ItemOutput { files: vec![rel], data: serde_json::json!({"id": it.id}) })
+        }
+    }
+
+    #[test]
+    fn shard_parse_and_partition() {
+        assert_eq!("1/3".parse::<Shard>().unwrap(), Shard { index: 1, count: 3 });
+        assert!("3/3".parse::<Shard>().is_err());
+        assert!("0/0".parse::<Shard>().is_err());
+        assert!("x".parse::<Shard>().is_err());
+        let shards: Vec<Shard> = (0..3).map(|k| Shard::new(k, 3).unwrap()).collect();
+        for i in 0..100 {
+            assert_eq!(shards.iter().filter(|s| s.contains(i)).count(), 1, "item {i}");
+        }
+    }
+
+    #[test]
+    fn interrupted_stage_resumes_only_unfinished_items() {
+        let d = tempfile::tempdir().unwrap();
+        let its = items(10);
+        let calls = Mutex::new(Vec::new());
+        let s = for_each_item(&ctx(d.path(), None, false), &its, writer(d.path(), &calls, &["it03", "it07"])).unwrap();
+        assert_eq!((s.counts.done, s.counts.failed, s.counts.reused), (8, 2, 0));
+        assert_eq!(s.failures.iter().map(|f| f.item.as_str()).collect::<Vec<_>>(), ["it03", "it07"]);
+        assert!(s.failures[0].error.contains("simulated interruption at it03"));
+
+        calls.lock().unwrap().clear();
+        let s = for_each_item(&ctx(d.path(), None, false), &its, writer(d.path(), &calls, &[])).unwrap();
+        assert_eq!((s.counts.done, s.counts.failed, s.counts.reused), (2, 0, 8));
+        let mut redone = calls.lock().unwrap().clone();
+        redone.sort();
+        assert_eq!(redone, ["it03", "it07"]);
+        assert_eq!(s.records.len(), 10);
+        assert_eq!(s.records[4].data["id"], "it04");
+
+        // A changed key, a tampered output and a deleted output each redo exactly that item.
+        let mut its2 = its.clone();
+        its2[1].key = "changed".into();
+        std::fs::write(d.path().join("out/it05.txt"), b"tampered").unwrap();
+        std::fs::remove_file(d.path().join("out/it09.txt")).unwrap();
+        calls.lock().unwrap().clear();
+        let s = for_each_item(&ctx(d.path(), None, false), &its2, writer(d.path(), &calls, &[])).unwrap();
+        assert_eq!((s.counts.done, s.counts.reused), (3, 7));
+        let redone: BTreeSet<String> = calls.lock().unwrap().iter().cloned().collect();
+        assert_eq!(redone, ["it01", "it05", "it09"].iter().map(|s| s.to_string()).collect());
+
+        // --force redoes everything.
+        let s = for_each_item(&ctx(d.path(), None, true), &its2, writer(d.path(), &calls, &[])).unwrap();
+        assert_eq!((s.counts.done, s.counts.reused), (10, 0));
+    }
+
+    #[test]
+    fn shards_split_work_and_a_full_run_reuses_them() {
+        let d = tempfile::tempdir().unwrap();
+        let its = items(7);
+        let calls = Mutex::new(Vec::new());
+        let mut seen = BTreeSet::new();
+        for k in 0..3 {
+            calls.lock().unwrap().clear();
+            let s = for_each_item(&ctx(d.path(), Shard::new(k, 3), false), &its, writer(d.path(), &calls, &[])).unwrap();
+            assert_eq!(s.counts.total, 7);
+            assert_eq!(s.counts.selected, [3, 2, 2][k]);
+            for id in calls.lock().unwrap().iter() {
+                assert!(seen.insert(id.clone()), "{id} computed by two shards");
+            }
+        }
+        assert_eq!(seen.len(), 7);
+        let s = for_each_item(&ctx(d.path(), None, false), &its, writer(d.path(), &calls, &[])).unwrap();
+        assert_eq!((s.counts.done, s.counts.reused), (0, 7));
+    }
+
+    #[test]
+    fn a_panicking_item_is_a_failure_not_a_crash() {
+        let d = tempfile::tempdir().unwrap();
+        let n = AtomicUsize::new(0);
+        let s = for_each_item(&ctx(d.path(), None, false), &items(4), |i, _| {
+            n.fetch_add(1, Ordering::SeqCst);
+            if i == 2 {
+                panic!("boom");
+            }
+            Ok(ItemOutput::default())
+        })
+        .unwrap();
+        assert_eq!(n.load(Ordering::SeqCst), 4);
+        assert_eq!(s.counts.failed, 1);
+        assert!(s.failures[0].error.contains("boom"));
+    }
+}

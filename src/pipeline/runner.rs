@@ -1,0 +1,309 @@
+//! Runs a plan in order with per-stage caching by content hash: a stage is skipped when its
+//! recorded key (tool version, kind, parameters, seed, input hashes) matches and its outputs
+//! exist with the recorded hashes. `--force` re-runs, `--dry-run` only says what would run,
+//! `--only` selects one stage, `--shard K/N` restricts per-item work to one shard.
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use crate::pipeline::error::error_chain;
+use crate::pipeline::hash::{collect_files, derive_seed, hash_json, FileRecord};
+use crate::pipeline::item::Shard;
+use crate::pipeline::manifest::{Manifest, StageRecord, StageStatus, TOOL_VERSION};
+use crate::pipeline::plan::{overlaps, Plan};
+use crate::pipeline::stage::{Stage, StageContext};
+use crate::pipeline::PipelineError;
+
+/// How to run a plan.
+#[derive(Debug, Clone, Default)]
+pub struct RunOptions {
+    /// The run folder (created if needed).
+    pub run_dir: PathBuf,
+    /// Re-run the selected stages and redo all their items even when up to date.
+    pub force: bool,
+    /// Report what would run; write nothing.
+    pub dry_run: bool,
+    /// Run only the stage with this name (its inputs must already exist).
+    pub only: Option<String>,
+    /// Per-item shard.
+    pub shard: Option<Shard>,
+}
+
+/// What happened to one stage.
+#[derive(Debug, Clone, PartialEq)]
+pub enum StageAction {
+    /// It ran; its status and why it ran.
+    Ran {
+        /// Final status.
+        status: StageStatus,
+        /// Why it was not up to date.
+        reason: String,
+        /// Wall time, seconds.
+        wall_s: f64,
+        /// Failed items.
+        failed_items: usize,
+    },
+    /// Up to date: not run.
+    Cached,
+    /// Dry run: it would run, and why.
+    WouldRun(String),
+    /// Dry run: up to date.
+    UpToDate,
+    /// Not selected by `--only`.
+    NotSelected,
+    /// Not run: an earlier stage only processed one shard.
+    Blocked(String),
+}
+
+/// The outcome of one stage of a run.
+#[derive(Debug, Clone, PartialEq)]
+pub struct StageOutcome {
+    /// Stage name.
+    pub name: String,
+    /// Stage kind.
+    pub kind: String,
+    /// What happened.
+    pub action: StageAction,
+}
+
+/// The outcome of a run.
+#[derive(Debug, Clone)]
+pub struct RunSummary {
+    /// Per stage, in order.
+    pub stages: Vec<StageOutcome>,
+    /// The manifest written (not written in a dry run).
+    pub manifest: PathBuf,
+}
+
+impl RunSummary {
+    /// True when some stage finished with failed items.
+    pub fn has_failed_items(&self) -> bool {
+        self.stages.iter().any(|s| matches!(s.action, StageAction::Ran { failed_items, .. } if failed_items > 0))
+    }
+}
+
+/// Runs `plan` as `opts` says. A stage error stops the run (recorded as `failed` in the
+/// manifest); failed items do not.
+pub fn run(plan: &Plan, opts: &RunOptions) -> Result<RunSummary, PipelineError> {
+    let run_dir = &opts.run_dir;
+    if let Some(only) = &opts.only {
+        plan.stage(only)?;
+    }
+    let manifest_path = run_dir.join(Manifest::file_name(opts.shard));
+    let previous = Manifest::load(&run_dir.join(Manifest::file_name(None)));
+    let mut manifest = Manifest {
+        tool_version: TOOL_VERSION.into(),
+        pipeline: plan.name.clone(),
+        seed: plan.seed,
+        shard: opts.shard,
+        stages: Vec::new(),
+    };
+    // Stages not reached (or not selected) keep their previous records.
+    let mut records: Vec<Option<StageRecord>> =
+        plan.stages.iter().map(|s| previous.as_ref().and_then(|m| m.stage(s.name())).cloned()).collect();
+    if !opts.dry_run {
+        std::fs::create_dir_all(run_dir).map_err(|e| PipelineError::io(run_dir, e))?;
+    }
+    let mut outcomes = Vec::with_capacity(plan.stages.len());
+    let mut will_change: Vec<(String, PathBuf)> = Vec::new();
+    let mut blocked_by: Option<String> = None;
+
+    for (i, stage) in plan.stages.iter().enumerate() {
+        let name = stage.name().to_string();
+        let outcome = |action| StageOutcome { name: name.clone(), kind: stage.kind().to_string(), action };
+        if opts.only.as_ref().is_some_and(|o| o != &name) {
+            outcomes.push(outcome(StageAction::NotSelected));
+            continue;
+        }
+        if let Some(b) = &blocked_by {
+            outcomes.push(outcome(StageAction::Blocked(format!("stage `{b}` ran one shard only"))));
+            continue;
+        }
+        let _span = tracing::info_span!("stage", name = %name).entered();
+        let seed = derive_seed(plan.seed, &name);
+        let params = stage.params();
+        let params_key = hash_json(&serde_json::json!({
+            "tool_version": TOOL_VERSION, "kind": stage.kind(), "params": params, "seed": seed,
+        }));
+
+        let mut inputs = Vec::new();
+        let mut missing = None;
+        for decl in stage.inputs() {
+            match collect_files(run_dir, &decl)? {
+                Some(files) => inputs.extend(files),
+                None => missing = missing.or(Some(decl)),
+            }
+        }
+        let upstream_change = stage
+            .inputs()
+            .iter()
+            .find_map(|inp| will_change.iter().find(|(_, out)| overlaps(out, inp)).map(|(s, _)| s.clone()));
+        if let Some(path) = missing {
+            if opts.dry_run && upstream_change.is_some() {
+                will_change.extend(stage.outputs().into_iter().map(|o| (name.clone(), o)));
+                outcomes.push(outcome(StageAction::WouldRun(format!("input {} not produced yet", path.display()))));
+                continue;
+            }
+            return Err(PipelineError::MissingInput { stage: name, path });
+        }
+        let key = hash_json(&serde_json::json!({
+            "stage": params_key,
+            "inputs": inputs.iter().map(|f| [&f.path, &f.blake3]).collect::<Vec<_>>(),
+        }));
+        let reason = if opts.force {
+            Some("forced".to_string())
+        } else {
+            stale_reason(records[i].as_ref(), &key, &params, seed, &inputs, run_dir, stage.as_ref())?
+        };
+
+        if opts.dry_run {
+            let action = match (reason, upstream_change) {
+                (Some(r), _) => StageAction::WouldRun(r),
+                (None, Some(up)) => StageAction::WouldRun(format!("stage `{up}` will run and may change its inputs")),
+                (None, None) => StageAction::UpToDate,
+            };
+            if matches!(action, StageAction::WouldRun(_)) {
+                will_change.extend(stage.outputs().into_iter().map(|o| (name.clone(), o)));
+            }
+            outcomes.push(outcome(action));
+            continue;
+        }
+        let Some(reason) = reason else {
+            tracing::info!("up to date");
+            if let Some(r) = records[i].as_mut() {
+                r.cached = true;
+            }
+            save(&mut manifest, &records, &manifest_path)?;
+            outcomes.push(outcome(StageAction::Cached));
+            continue;
+        };
+
+        tracing::info!("running ({reason})");
+        let mut record = StageRecord {
+            name: name.clone(),
+            kind: stage.kind().to_string(),
+            status: StageStatus::Running,
+            cached: false,
+            key,
+            seed,
+            tool_version: TOOL_VERSION.into(),
+            params,
+            inputs,
+            outputs: Vec::new(),
+            wall_s: 0.0,
+            items: None,
+            failures: Vec::new(),
+            summary: serde_json::Value::Null,
+            error: None,
+        };
+        records[i] = Some(record.clone());
+        save(&mut manifest, &records, &manifest_path)?;
+
+        let ctx = StageContext {
+            run_dir: run_dir.clone(),
+            stage: name.clone(),
+            seed,
+            shard: opts.shard,
+            force: opts.force,
+            params_key,
+        };
+        let t0 = Instant::now();
+        let result = stage.run(&ctx).and_then(|report| {
+            let mut outputs = Vec::new();
+            for decl in stage.outputs() {
+                match collect_files(run_dir, &decl)? {
+                    Some(files) => outputs.extend(files),
+                    None => return Err(PipelineError::MissingOutput { stage: name.clone(), path: decl }),
+                }
+            }
+            Ok((report, outputs))
+        });
+        record.wall_s = t0.elapsed().as_secs_f64();
+        match result {
+            Err(e) => {
+                let e = match e {
+                    e @ (PipelineError::Stage { .. } | PipelineError::MissingOutput { .. } | PipelineError::Item { .. }) => e,
+                    other => PipelineError::Stage { stage: name.clone(), source: Box::new(other) },
+                };
+                record.status = StageStatus::Failed;
+                record.error = Some(error_chain(&e));
+                records[i] = Some(record);
+                save(&mut manifest, &records, &manifest_path)?;
+                return Err(e);
+            }
+            Ok((report, outputs)) => {
+                let partial = report.partial_shard || !report.failures.is_empty();
+                record.status = if partial { StageStatus::Partial } else { StageStatus::Complete };
+                record.outputs = outputs;
+                record.items = report.items;
+                let failed_items = report.failures.len();
+                record.failures = report.failures;
+                record.summary = report.summary;
+                let status = record.status;
+                let wall_s = record.wall_s;
+                records[i] = Some(record);
+                save(&mut manifest, &records, &manifest_path)?;
+                if report.partial_shard {
+                    blocked_by = Some(name.clone());
+                }
+                tracing::info!("{} in {wall_s:.2} s", status_name(status));
+                outcomes.push(outcome(StageAction::Ran { status, reason, wall_s, failed_items }));
+            }
+        }
+    }
+    Ok(RunSummary { stages: outcomes, manifest: manifest_path })
+}
+
+fn save(manifest: &mut Manifest, records: &[Option<StageRecord>], path: &Path) -> Result<(), PipelineError> {
+    manifest.stages = records.iter().flatten().cloned().collect();
+    manifest.save(path)
+}
+
+/// Why a stage must run, or `None` when its record is current and its outputs are intact.
+fn stale_reason(
+    prev: Option<&StageRecord>,
+    key: &str,
+    params: &serde_json::Value,
+    seed: u64,
+    inputs: &[FileRecord],
+    run_dir: &Path,
+    stage: &dyn Stage,
+) -> Result<Option<String>, PipelineError> {
+    let Some(prev) = prev else { return Ok(Some("never run".into())) };
+    if prev.status != StageStatus::Complete {
+        return Ok(Some(format!("last run {}", status_name(prev.status))));
+    }
+    if prev.key != key {
+        let why = if &prev.params != params {
+            "parameters changed"
+        } else if prev.inputs != inputs {
+            "inputs changed"
+        } else if prev.seed != seed {
+            "seed changed"
+        } else {
+            "tool version changed"
+        };
+        return Ok(Some(why.into()));
+    }
+    let mut outputs = Vec::new();
+    for decl in stage.outputs() {
+        match collect_files(run_dir, &decl)? {
+            Some(files) => outputs.extend(files),
+            None => return Ok(Some(format!("output {} missing", decl.display()))),
+        }
+    }
+    if outputs != prev.outputs {
+        return Ok(Some("outputs changed since the last run".into()));
+    }
+    Ok(None)
+}
+
+/// Lower-case name of a status, as written in the manifest.
+pub fn status_name(s: StageStatus) -> &'static str {
+    match s {
+        StageStatus::Running => "interrupted",
+        StageStatus::Complete => "complete",
+        StageStatus::Partial => "partial",
+        StageStatus::Failed => "failed",
+    }
+}

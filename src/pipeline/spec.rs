@@ -1,0 +1,140 @@
+//! The pipeline file (TOML) as typed structs, exactly as written by the user. Unknown keys are
+//! errors; [`crate::pipeline::Plan`] turns a parsed file into a validated plan.
+//!
+//! ```toml
+//! [pipeline]
+//! name = "demo"
+//! seed = 42          # the one seed every random choice derives from
+//! out = "out/demo"   # default run folder (overridden by `run --out`)
+//!
+//! [[stage]]
+//! kind = "generate"
+//! figure = "humanoid"
+//! count = 8
+//! ```
+
+use std::path::{Path, PathBuf};
+
+use serde::{Deserialize, Serialize};
+
+use crate::pipeline::stage::generate::GenerateSpec;
+use crate::pipeline::stage::scan::ScanSpec;
+use crate::pipeline::stage::Stage;
+use crate::pipeline::PipelineError;
+
+/// A whole pipeline file.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PipelineFile {
+    /// The `[pipeline]` table.
+    pub pipeline: PipelineHeader,
+    /// The `[[stage]]` tables, in run order.
+    #[serde(default, rename = "stage")]
+    pub stages: Vec<StageSpec>,
+}
+
+/// The `[pipeline]` table.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct PipelineHeader {
+    /// Pipeline name (recorded in the manifest).
+    pub name: String,
+    /// The one seed: every stage's seed is derived from it and the stage name.
+    pub seed: u64,
+    /// Default run folder (relative to the current directory); `run --out` overrides it.
+    #[serde(default)]
+    pub out: Option<PathBuf>,
+}
+
+/// One `[[stage]]` table, selected by its `kind` key.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case")]
+pub enum StageSpec {
+    /// Generated figures ([`crate::pipeline::stage::generate`]).
+    Generate(GenerateSpec),
+    /// Per-file mesh statistics ([`crate::pipeline::stage::scan`]).
+    Scan(ScanSpec),
+}
+
+impl StageSpec {
+    /// Validates the parameters into a runnable stage.
+    pub fn build(self) -> Result<Box<dyn Stage>, PipelineError> {
+        Ok(match self {
+            Self::Generate(s) => Box::new(s.build()?),
+            Self::Scan(s) => Box::new(s.build()?),
+        })
+    }
+}
+
+impl PipelineFile {
+    /// Parses pipeline TOML; `path` is only used in error messages.
+    pub fn parse(text: &str, path: &Path) -> Result<Self, PipelineError> {
+        toml::from_str(text).map_err(|e| {
+            let (line, column) = e.span().map_or((0, 0), |s| line_column(text, s.start));
+            PipelineError::Toml { path: path.to_path_buf(), line, column, message: e.message().trim().replace('\n', " ") }
+        })
+    }
+}
+
+/// 1-based line and column (in characters) of byte offset `at`.
+fn line_column(text: &str, at: usize) -> (usize, usize) {
+    let at = at.min(text.len());
+    let before = text.get(..at).unwrap_or(text);
+    let line = before.matches('\n').count() + 1;
+    let column = before.rsplit('\n').next().map_or(0, |l| l.chars().count()) + 1;
+    (line, column)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const OK: &str = r#"
+[pipeline]
+name = "t"
+seed = 3
+
+[[stage]]
+kind = "generate"
+figure = "quadruped"
+count = 2
+
+[[stage]]
+kind = "scan"
+name = "check"
+out = "s.json"
+"#;
+
+    #[test]
+    fn parses_typed_stages() {
+        let f = PipelineFile::parse(OK, Path::new("t.toml")).unwrap();
+        assert_eq!(f.pipeline.seed, 3);
+        assert_eq!(f.stages.len(), 2);
+        match &f.stages[0] {
+            StageSpec::Generate(g) => assert_eq!((g.count, g.out.as_path()), (2, Path::new("shapes"))),
+            other => panic!("{other:?}"),
+        }
+        match &f.stages[1] {
+            StageSpec::Scan(s) => assert_eq!(s.name.as_deref(), Some("check")),
+            other => panic!("{other:?}"),
+        }
+    }
+
+    #[test]
+    fn errors_name_line_and_column() {
+        let bad = OK.replace("count = 2", "count = 2\ncolour = \"red\"");
+        let e = PipelineFile::parse(&bad, Path::new("t.toml")).unwrap_err();
+        let msg = e.to_string();
+        assert!(msg.contains("colour"), "{msg}");
+        assert!(matches!(e, PipelineError::Toml { line, .. } if line > 0), "{msg}");
+
+        let e = PipelineFile::parse("[pipeline]\nname = \"x\"\nseed = -1\n", Path::new("t.toml")).unwrap_err();
+        assert!(matches!(e, PipelineError::Toml { line: 3, .. }), "{e}");
+
+        let e = PipelineFile::parse(&OK.replace("\"scan\"", "\"scna\""), Path::new("t.toml")).unwrap_err();
+        assert!(e.to_string().contains("scna"), "{e}");
+
+        let e = PipelineFile::parse("[pipeline]\nname = \"x\"\nseed = 1\nfoo = 2\n", Path::new("t.toml")).unwrap_err();
+        assert!(matches!(e, PipelineError::Toml { line: 4, column: 1, .. }), "{e}");
+    }
+}

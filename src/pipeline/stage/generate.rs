@@ -1,0 +1,199 @@
+//! `generate` stage: a collection of posed figures from `crate::shapes`, one mesh file per shape,
+//! seeded by the stage seed. Each shape is an item of the ledger, so an interrupted run only
+//! writes the shapes still missing.
+
+use std::collections::BTreeSet;
+use std::path::{Path, PathBuf};
+
+use serde::{Deserialize, Serialize};
+
+use crate::mesh::Mesh;
+use crate::pipeline::error::BoxError;
+use crate::pipeline::hash::{is_inside_relative, slash_path};
+use crate::pipeline::item::{for_each_item, Item, ItemOutput};
+use crate::pipeline::stage::{Stage, StageContext, StageReport};
+use crate::pipeline::PipelineError;
+use crate::shapes::{FigureKind, GenerateConfig, GeneratedShape};
+
+/// Mesh file format of generated shapes.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+pub enum ShapeFileFormat {
+    /// Object File Format (`.off`).
+    #[default]
+    Off,
+    /// Polygon File Format (`.ply`).
+    Ply,
+    /// Wavefront OBJ (`.obj`).
+    Obj,
+}
+
+impl ShapeFileFormat {
+    /// File extension, without the dot.
+    pub fn extension(self) -> &'static str {
+        match self {
+            Self::Off => "off",
+            Self::Ply => "ply",
+            Self::Obj => "obj",
+        }
+    }
+}
+
+fn default_out() -> PathBuf {
+    PathBuf::from("shapes")
+}
+
+/// Parameters of a `generate` stage.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct GenerateSpec {
+    /// Stage name (default `generate`).
+    #[serde(default)]
+    pub name: Option<String>,
+    /// Which figure to generate.
+    pub figure: FigureKind,
+    /// Number of posed shapes (≥ 1).
+    pub count: usize,
+    /// File format (default `off`).
+    #[serde(default)]
+    pub format: ShapeFileFormat,
+    /// Output folder, relative to the run folder (default `shapes`); owned by the stage: files
+    /// in it that the stage did not write are removed.
+    #[serde(default = "default_out")]
+    pub out: PathBuf,
+}
+
+impl GenerateSpec {
+    /// Validates the parameters into a stage.
+    pub fn build(self) -> Result<GenerateStage, PipelineError> {
+        let name = self.name.clone().unwrap_or_else(|| "generate".into());
+        let invalid = |message: String| PipelineError::InvalidStage { stage: name.clone(), message };
+        if self.count == 0 {
+            return Err(invalid("count must be at least 1".into()));
+        }
+        if !is_inside_relative(&self.out) {
+            return Err(invalid(format!("out {:?} must be a relative path inside the run folder", self.out)));
+        }
+        Ok(GenerateStage { name, spec: self })
+    }
+}
+
+/// A validated `generate` stage.
+#[derive(Debug, Clone)]
+pub struct GenerateStage {
+    name: String,
+    spec: GenerateSpec,
+}
+
+impl Stage for GenerateStage {
+    fn name(&self) -> &str {
+        &self.name
+    }
+    fn kind(&self) -> &'static str {
+        "generate"
+    }
+    fn params(&self) -> serde_json::Value {
+        serde_json::json!({
+            "figure": self.spec.figure,
+            "count": self.spec.count,
+            "format": self.spec.format,
+            "out": slash_path(&self.spec.out),
+        })
+    }
+    fn inputs(&self) -> Vec<PathBuf> {
+        Vec::new()
+    }
+    fn outputs(&self) -> Vec<PathBuf> {
+        vec![self.spec.out.clone()]
+    }
+
+    fn run(&self, ctx: &StageContext) -> Result<StageReport, PipelineError> {
+        let cfg = GenerateConfig { kind: self.spec.figure, count: self.spec.count, seed: ctx.seed };
+        let shapes = crate::shapes::generate(&cfg).map_err(|e| PipelineError::stage(&self.name, e))?;
+        let out_dir = ctx.path(&self.spec.out);
+        std::fs::create_dir_all(&out_dir).map_err(|e| PipelineError::io(&out_dir, e))?;
+        // The key holds the mesh content, so a changed generator never reuses a stale file.
+        let items: Vec<Item> = shapes
+            .iter()
+            .map(|s| Item {
+                id: s.name.clone(),
+                key: ctx.item_key(&s.name, &serde_json::json!({ "mesh": mesh_digest(&s.mesh) })),
+            })
+            .collect();
+        let summary = for_each_item(ctx, &items, |i, _| {
+            let file = write_shape(&out_dir, &shapes[i], self.spec.format)?;
+            let rel = self.spec.out.join(file.file_name().unwrap_or_default());
+            Ok(ItemOutput { files: vec![rel], data: serde_json::Value::Null })
+        })?;
+        if ctx.shard.is_none() {
+            let keep: BTreeSet<PathBuf> =
+                shapes.iter().map(|s| out_dir.join(format!("{}.{}", s.name, self.spec.format.extension()))).collect();
+            remove_other_files(&out_dir, &keep)?;
+        }
+        Ok(StageReport {
+            items: Some(summary.counts.clone()),
+            failures: summary.failures,
+            partial_shard: ctx.shard.is_some_and(|s| s.count > 1),
+            summary: serde_json::json!({ "shapes": shapes.len() }),
+        })
+    }
+}
+
+/// Writes `shape` as `<dir>/<name>.<ext>` and returns the path.
+pub fn write_shape(dir: &Path, shape: &GeneratedShape, format: ShapeFileFormat) -> Result<PathBuf, BoxError> {
+    let path = dir.join(format!("{}.{}", shape.name, format.extension()));
+    write_mesh(&path, &shape.mesh)?;
+    Ok(path)
+}
+
+// Stand-in until `crate::mesh::io::write_mesh` lands: OFF only. Replace the call above by the
+// io writer (same signature) and delete this function.
+fn write_mesh(path: &Path, mesh: &Mesh) -> Result<(), BoxError> {
+    use std::io::Write;
+    if !path.extension().is_some_and(|e| e.eq_ignore_ascii_case("off")) {
+        return Err(format!("{}: only OFF output is available in this build", path.display()).into());
+    }
+    crate::atomic::write_atomic_with(path, |w| {
+        writeln!(w, "OFF\n{} {} 0", mesh.n_vertices(), mesh.n_faces())?;
+        for v in mesh.vertices() {
+            writeln!(w, "{} {} {}", v.x, v.y, v.z)?;
+        }
+        for f in mesh.faces() {
+            writeln!(w, "3 {} {} {}", f[0], f[1], f[2])?;
+        }
+        Ok(())
+    })
+    .map_err(|e| format!("{}: {e}", path.display()).into())
+}
+
+/// blake3 of the vertex coordinates and faces (little-endian), hex.
+fn mesh_digest(mesh: &Mesh) -> String {
+    let mut h = blake3::Hasher::new();
+    for v in mesh.vertices() {
+        for c in [v.x, v.y, v.z] {
+            h.update(&c.to_le_bytes());
+        }
+    }
+    for f in mesh.faces() {
+        for k in f {
+            h.update(&k.to_le_bytes());
+        }
+    }
+    h.finalize().to_hex().to_string()
+}
+
+/// Removes the non-hidden files under `dir` that are not in `keep` (left over from a previous
+/// run with other parameters), so the output folder holds exactly this run's shapes.
+fn remove_other_files(dir: &Path, keep: &BTreeSet<PathBuf>) -> Result<(), PipelineError> {
+    let walker = walkdir::WalkDir::new(dir)
+        .into_iter()
+        .filter_entry(|e| e.depth() == 0 || !e.file_name().to_string_lossy().starts_with('.'));
+    for entry in walker {
+        let entry = entry.map_err(|e| PipelineError::io(dir, e.into()))?;
+        if entry.file_type().is_file() && !keep.contains(entry.path()) {
+            tracing::debug!(path = %entry.path().display(), "removing stale output");
+            std::fs::remove_file(entry.path()).map_err(|e| PipelineError::io(entry.path(), e))?;
+        }
+    }
+    Ok(())
+}

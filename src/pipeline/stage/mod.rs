@@ -1,0 +1,77 @@
+//! The `Stage` trait and the stages. Adding a stage: one file here (its `XxxSpec` — the typed,
+//! `deny_unknown_fields` TOML parameters — and the type implementing [`Stage`]), plus one variant
+//! of [`crate::pipeline::spec::StageSpec`] and its arm in `StageSpec::build`.
+
+pub mod generate;
+pub mod scan;
+
+use std::path::{Path, PathBuf};
+
+use crate::pipeline::hash::hash_json;
+use crate::pipeline::item::{ItemCounts, ItemFailure, ItemLedger, Shard};
+use crate::pipeline::PipelineError;
+
+/// What a stage sees while it runs. Everything a stage may depend on is here or in its
+/// parameters; stages read only their declared inputs and write only their declared outputs.
+#[derive(Debug, Clone)]
+pub struct StageContext {
+    /// The run folder; declared paths are relative to it.
+    pub run_dir: PathBuf,
+    /// Stage name (unique within the pipeline).
+    pub stage: String,
+    /// This stage's seed, derived from the pipeline seed and the stage name
+    /// ([`crate::pipeline::hash::derive_seed`]): the only source of randomness.
+    pub seed: u64,
+    /// The shard of per-item work to do (`None`: all items).
+    pub shard: Option<Shard>,
+    /// Redo every item, ignoring the item ledger.
+    pub force: bool,
+    /// Hash of the stage's kind, parameters, seed and tool version (basis of item keys).
+    pub params_key: String,
+}
+
+impl StageContext {
+    /// A declared path resolved against the run folder.
+    pub fn path(&self, declared: &Path) -> PathBuf {
+        crate::pipeline::hash::resolve(&self.run_dir, declared)
+    }
+    /// This stage's item ledger.
+    pub fn ledger(&self) -> ItemLedger {
+        ItemLedger::new(&self.run_dir, &self.stage)
+    }
+    /// Key of item `id` whose result also depends on `inputs` (e.g. the hashes of its input
+    /// files): changes whenever the stage parameters, seed, tool version or those inputs change.
+    pub fn item_key(&self, id: &str, inputs: &serde_json::Value) -> String {
+        hash_json(&serde_json::json!({ "stage": self.params_key, "item": id, "inputs": inputs }))
+    }
+}
+
+/// What a stage run reports back to the runner (recorded in the manifest).
+#[derive(Debug, Clone, Default)]
+pub struct StageReport {
+    /// Per-item counts, for stages that work item by item.
+    pub items: Option<ItemCounts>,
+    /// Items that failed (the stage still completes its other items; the run exits 1).
+    pub failures: Vec<ItemFailure>,
+    /// True when only a shard of the items was processed: the stage is then incomplete and the
+    /// stages after it wait for the other shards.
+    pub partial_shard: bool,
+    /// Small stage-specific summary (counts, metrics).
+    pub summary: serde_json::Value,
+}
+
+/// One step of a pipeline.
+pub trait Stage: Send + Sync + std::fmt::Debug {
+    /// Unique name within the pipeline (defaults to the kind).
+    fn name(&self) -> &str;
+    /// The `kind` of the stage in the pipeline file.
+    fn kind(&self) -> &'static str;
+    /// The stage's parameters as recorded in the manifest and hashed into its cache key.
+    fn params(&self) -> serde_json::Value;
+    /// Files or folders read, relative to the run folder (absolute for outside data).
+    fn inputs(&self) -> Vec<PathBuf>;
+    /// Files or folders written, relative to the run folder; each is rewritten in full.
+    fn outputs(&self) -> Vec<PathBuf>;
+    /// Runs the stage.
+    fn run(&self, ctx: &StageContext) -> Result<StageReport, PipelineError>;
+}
