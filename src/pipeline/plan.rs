@@ -48,6 +48,9 @@ impl Plan {
             if stages[..i].iter().any(|o| o.name() == name) {
                 return Err(invalid(format!("two stages are named `{name}`; give one a `name = ...`")));
             }
+        }
+        for (i, s) in stages.iter().enumerate() {
+            let name = s.name();
             for out in s.outputs() {
                 if !is_inside_relative(&out) {
                     return Err(invalid(format!("stage `{name}`: output {out:?} must be relative, inside the run folder")));
@@ -126,8 +129,8 @@ mod tests {
         assert!(e.contains("overlaps"), "{e}");
         let e = plan(&format!("{HEAD}{gen}out = \"../x\"\n")).unwrap_err().to_string();
         assert!(e.contains("inside the run folder"), "{e}");
-        let e = plan(&format!("{HEAD}{gen}count = 0\n")).unwrap_err().to_string();
-        assert!(e.contains("duplicate") || e.contains("count"), "{e}");
+        let e = plan(&format!("{HEAD}{}", gen.replace("count = 2", "count = 0"))).unwrap_err().to_string();
+        assert!(e.contains("count must be at least 1"), "{e}");
         let e = plan(&format!("{HEAD}{scan}out = \"x.txt\"\n")).unwrap_err().to_string();
         assert!(e.contains(".csv or .json"), "{e}");
         let e = plan(HEAD).unwrap_err().to_string();
