@@ -145,3 +145,47 @@ fn scan_exit_codes() {
     std::fs::write(d.path().join("bad.off"), "nope").unwrap();
     neuromorph().arg("scan").arg(d.path()).assert().code(1);
 }
+
+mod common;
+
+/// Scan of the real collections: every FAUST_r shape is a closed genus-0 surface of unit area
+/// (the official normalisation), and the camel's non-manifold edge counts and areas agree with
+/// trimesh (independent reference, run live).
+#[test]
+fn scan_of_real_data_agrees_with_trimesh() {
+    let Some(shared) = common::shared_dir() else { return common::skip("../shared not present") };
+    let d = tempfile::tempdir().unwrap();
+    let faust = d.path().join("faust.csv");
+    neuromorph().arg("scan").arg(shared.join("data/faust_r/shapes")).arg("--out").arg(&faust).assert().success();
+    let rows = read_csv(&faust);
+    assert_eq!(rows.len(), 100);
+    for r in &rows {
+        assert_eq!((r["status"].as_str(), r["genus"].as_str(), r["components"].as_str()), ("ok", "0", "1"), "{r:?}");
+        assert!((r["total_area"].parse::<f64>().unwrap() - 1.0).abs() < 1e-9, "{r:?}");
+    }
+
+    let Some(python) = common::oracle_python() else { return common::skip("oracle python not present") };
+    let camel = shared.join("data/camel_gallop");
+    let csv = d.path().join("camel.csv");
+    neuromorph().arg("scan").arg(&camel).arg("--out").arg(&csv).assert().success();
+    let rows = read_csv(&csv);
+    let script = r#"
+import sys, glob, os, numpy as np, trimesh
+for f in sorted(glob.glob(os.path.join(sys.argv[1], '*.off'))):
+    m = trimesh.load(f, process=False)
+    _, c = np.unique(np.sort(m.edges, axis=1), axis=0, return_counts=True)
+    print(os.path.basename(f), len(m.vertices), int((c > 2).sum()), int((c == 1).sum()), repr(float(m.area)))
+"#;
+    let out = std::process::Command::new(python).arg("-c").arg(script).arg(&camel).output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let text = String::from_utf8(out.stdout).unwrap();
+    assert_eq!(text.lines().count(), rows.len());
+    for line in text.lines() {
+        let f: Vec<&str> = line.split_whitespace().collect();
+        let r = rows.iter().find(|r| r["path"] == f[0]).unwrap();
+        assert_eq!((r["vertices"].as_str(), r["non_manifold_edges"].as_str(), r["boundary_edges"].as_str()), (f[1], f[2], f[3]));
+        let (a, b) = (r["total_area"].parse::<f64>().unwrap(), f[4].parse::<f64>().unwrap());
+        assert!((a - b).abs() < 1e-9 * b, "{}: {a} vs {b}", f[0]);
+        assert_eq!(r["genus"].is_empty(), f[2] != "0", "genus only for closed manifold meshes");
+    }
+}

@@ -70,10 +70,32 @@ impl PipelineFile {
     /// Parses pipeline TOML; `path` is only used in error messages.
     pub fn parse(text: &str, path: &Path) -> Result<Self, PipelineError> {
         toml::from_str(text).map_err(|e| {
-            let (line, column) = e.span().map_or((0, 0), |s| line_column(text, s.start));
+            let start = e.span().map(|s| s.start);
+            let start = start.map(|at| refine_unknown_field(text, at, e.message()).unwrap_or(at));
+            let (line, column) = start.map_or((0, 0), |at| line_column(text, at));
             PipelineError::Toml { path: path.to_path_buf(), line, column, message: e.message().trim().replace('\n', " ") }
         })
     }
+}
+
+/// Errors inside a `[[stage]]` table point at the table (serde buffers tagged enums); for an
+/// unknown key, point at the key itself: its first occurrence after `at`, before the next table.
+fn refine_unknown_field(text: &str, at: usize, message: &str) -> Option<usize> {
+    let key = message.strip_prefix("unknown field `")?.split('`').next()?;
+    let mut offset = at;
+    for (i, line) in text.get(at..)?.split_inclusive('\n').enumerate() {
+        let trimmed = line.trim_start();
+        if i > 0 && trimmed.starts_with('[') {
+            return None;
+        }
+        if let Some(rest) = trimmed.strip_prefix(key) {
+            if rest.trim_start().starts_with('=') {
+                return Some(offset + (line.len() - trimmed.len()));
+            }
+        }
+        offset += line.len();
+    }
+    None
 }
 
 /// 1-based line and column (in characters) of byte offset `at`.
@@ -126,7 +148,8 @@ out = "s.json"
         let e = PipelineFile::parse(&bad, Path::new("t.toml")).unwrap_err();
         let msg = e.to_string();
         assert!(msg.contains("colour"), "{msg}");
-        assert!(matches!(e, PipelineError::Toml { line, .. } if line > 0), "{msg}");
+        let want = bad.lines().position(|l| l.starts_with("colour")).unwrap() + 1;
+        assert!(matches!(e, PipelineError::Toml { line, column: 1, .. } if line == want), "{msg}");
 
         let e = PipelineFile::parse("[pipeline]\nname = \"x\"\nseed = -1\n", Path::new("t.toml")).unwrap_err();
         assert!(matches!(e, PipelineError::Toml { line: 3, .. }), "{e}");
