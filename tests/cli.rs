@@ -49,7 +49,8 @@ fn generate_writes_n_files_that_scan_reads() {
         .get_output()
         .stdout
         .clone();
-    let mut names: Vec<String> = std::fs::read_dir(&out).unwrap().map(|e| e.unwrap().file_name().into_string().unwrap()).collect();
+    let mut names: Vec<String> =
+        std::fs::read_dir(&out).unwrap().map(|e| e.unwrap().file_name().into_string().unwrap()).collect();
     names.sort();
     assert_eq!(names, (0..5).map(|i| format!("quadruped_{i:03}.off")).collect::<Vec<_>>());
     assert_eq!(String::from_utf8(stdout).unwrap().lines().count(), 5);
@@ -183,7 +184,10 @@ for f in sorted(glob.glob(os.path.join(sys.argv[1], '*.off'))):
     for line in text.lines() {
         let f: Vec<&str> = line.split_whitespace().collect();
         let r = rows.iter().find(|r| r["path"] == f[0]).unwrap();
-        assert_eq!((r["vertices"].as_str(), r["non_manifold_edges"].as_str(), r["boundary_edges"].as_str()), (f[1], f[2], f[3]));
+        assert_eq!(
+            (r["vertices"].as_str(), r["non_manifold_edges"].as_str(), r["boundary_edges"].as_str()),
+            (f[1], f[2], f[3])
+        );
         let (a, b) = (r["total_area"].parse::<f64>().unwrap(), f[4].parse::<f64>().unwrap());
         assert!((a - b).abs() < 1e-9 * b, "{}: {a} vs {b}", f[0]);
         assert_eq!(r["genus"].is_empty(), f[2] != "0", "genus only for closed manifold meshes");

@@ -12,7 +12,15 @@ fn demo() -> PathBuf {
 
 /// Runs `neuromorph run <pipeline> --out <out> <extra>` and returns (exit code, stdout, stderr).
 fn run(pipeline: &Path, out: &Path, extra: &[&str]) -> (i32, String, String) {
-    let o = Command::cargo_bin("neuromorph").unwrap().arg("run").arg(pipeline).arg("--out").arg(out).args(extra).output().unwrap();
+    let o = Command::cargo_bin("neuromorph")
+        .unwrap()
+        .arg("run")
+        .arg(pipeline)
+        .arg("--out")
+        .arg(out)
+        .args(extra)
+        .output()
+        .unwrap();
     (o.status.code().unwrap_or(-1), String::from_utf8(o.stdout).unwrap(), String::from_utf8(o.stderr).unwrap())
 }
 
@@ -110,7 +118,11 @@ fn a_changed_parameter_reruns_its_stage_and_those_after_it() {
     let s = run_ok(&fewer, &out, &[]);
     assert_eq!(actions(&s), pairs(&[("generate", "ran"), ("scan", "ran")]));
     assert!(s.contains("parameters changed") && s.contains("inputs changed"), "{s}");
-    assert_eq!(shape_files(&out), (0..5).map(|i| format!("humanoid_{i:03}.off")).collect::<Vec<_>>(), "stale shapes removed");
+    assert_eq!(
+        shape_files(&out),
+        (0..5).map(|i| format!("humanoid_{i:03}.off")).collect::<Vec<_>>(),
+        "stale shapes removed"
+    );
     assert_eq!(std::fs::read_to_string(out.join("scan.csv")).unwrap().lines().count(), 6);
     assert_eq!(actions(&run_ok(&fewer, &out, &[])), pairs(&[("generate", "cached"), ("scan", "cached")]));
 

@@ -51,5 +51,6 @@ pub fn one_line(err: &anyhow::Error) -> String {
 /// True when the error comes from writing to a closed pipe (`neuromorph scan d | head`), which
 /// is not a failure.
 pub fn is_broken_pipe(err: &anyhow::Error) -> bool {
-    err.chain().any(|e| e.downcast_ref::<std::io::Error>().is_some_and(|io| io.kind() == std::io::ErrorKind::BrokenPipe))
+    err.chain()
+        .any(|e| e.downcast_ref::<std::io::Error>().is_some_and(|io| io.kind() == std::io::ErrorKind::BrokenPipe))
 }

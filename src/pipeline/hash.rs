@@ -76,9 +76,10 @@ pub fn collect_files(run_dir: &Path, declared: &Path) -> Result<Option<Vec<FileR
     if meta.is_file() {
         files.push((shown(Path::new("")).trim_end_matches('/').to_string(), full.clone()));
     } else {
-        let walker = walkdir::WalkDir::new(&full).sort_by_file_name().into_iter().filter_entry(|e| {
-            e.depth() == 0 || !e.file_name().to_string_lossy().starts_with('.')
-        });
+        let walker = walkdir::WalkDir::new(&full)
+            .sort_by_file_name()
+            .into_iter()
+            .filter_entry(|e| e.depth() == 0 || !e.file_name().to_string_lossy().starts_with('.'));
         for entry in walker {
             let entry = entry.map_err(|e| {
                 let p = e.path().map(Path::to_path_buf).unwrap_or_else(|| full.clone());

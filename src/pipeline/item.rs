@@ -170,6 +170,15 @@ pub struct ItemSummary {
     pub records: Vec<ItemRecord>,
 }
 
+/// Advances the progress bar when an item is over, however it ended.
+struct Tick<'a>(&'a indicatif::ProgressBar);
+
+impl Drop for Tick<'_> {
+    fn drop(&mut self) {
+        self.0.inc(1);
+    }
+}
+
 enum Outcome {
     Reused(ItemRecord),
     Done(ItemRecord),
@@ -187,9 +196,20 @@ where
     let ledger = ctx.ledger();
     let selected: Vec<(usize, &Item)> =
         items.iter().enumerate().filter(|(i, _)| ctx.shard.is_none_or(|s| s.contains(*i))).collect();
+    let bar = if ctx.progress {
+        let bar = indicatif::ProgressBar::new(selected.len() as u64);
+        if let Ok(style) = indicatif::ProgressStyle::with_template("{prefix} [{bar:30}] {pos}/{len} {elapsed}") {
+            bar.set_style(style.progress_chars("=> "));
+        }
+        bar.set_prefix(ctx.stage.clone());
+        bar
+    } else {
+        indicatif::ProgressBar::hidden()
+    };
     let outcomes = selected
         .par_iter()
         .map(|&(i, item)| -> Result<Outcome, PipelineError> {
+            let _tick = Tick(&bar);
             if !ctx.force {
                 if let Some(rec) = ledger.lookup(&item.id, &item.key) {
                     return Ok(Outcome::Reused(rec));
@@ -227,6 +247,7 @@ where
             Ok(Outcome::Done(rec))
         })
         .collect::<Result<Vec<_>, _>>()?;
+    bar.finish_and_clear();
 
     let mut s = ItemSummary {
         counts: ItemCounts { total: items.len(), selected: selected.len(), ..Default::default() },
@@ -266,6 +287,7 @@ mod tests {
             shard,
             force,
             params_key: "k".into(),
+            progress: false,
         }
     }
 
@@ -345,7 +367,8 @@ mod tests {
         let mut seen = BTreeSet::new();
         for k in 0..3 {
             calls.lock().unwrap().clear();
-            let s = for_each_item(&ctx(d.path(), Shard::new(k, 3), false), &its, writer(d.path(), &calls, &[])).unwrap();
+            let s =
+                for_each_item(&ctx(d.path(), Shard::new(k, 3), false), &its, writer(d.path(), &calls, &[])).unwrap();
             assert_eq!(s.counts.total, 7);
             assert_eq!(s.counts.selected, [3, 2, 2][k]);
             for id in calls.lock().unwrap().iter() {

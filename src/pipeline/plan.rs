@@ -53,7 +53,9 @@ impl Plan {
             let name = s.name();
             for out in s.outputs() {
                 if !is_inside_relative(&out) {
-                    return Err(invalid(format!("stage `{name}`: output {out:?} must be relative, inside the run folder")));
+                    return Err(invalid(format!(
+                        "stage `{name}`: output {out:?} must be relative, inside the run folder"
+                    )));
                 }
                 let first = out.components().find(|c| !matches!(c, Component::CurDir));
                 let first = first.map(|c| c.as_os_str().to_string_lossy().into_owned()).unwrap_or_default();
@@ -81,7 +83,13 @@ impl Plan {
                 }
             }
         }
-        Ok(Self { path: path.to_path_buf(), name: file.pipeline.name, seed: file.pipeline.seed, out: file.pipeline.out, stages })
+        Ok(Self {
+            path: path.to_path_buf(),
+            name: file.pipeline.name,
+            seed: file.pipeline.seed,
+            out: file.pipeline.out,
+            stages,
+        })
     }
 
     /// The stage named `name`.

@@ -27,6 +27,8 @@ pub struct RunOptions {
     pub only: Option<String>,
     /// Per-item shard.
     pub shard: Option<Shard>,
+    /// Progress bars on stderr for per-item stages.
+    pub progress: bool,
 }
 
 /// What happened to one stage.
@@ -206,6 +208,7 @@ pub fn run(plan: &Plan, opts: &RunOptions) -> Result<RunSummary, PipelineError> 
             shard: opts.shard,
             force: opts.force,
             params_key,
+            progress: opts.progress,
         };
         let t0 = Instant::now();
         let result = stage.run(&ctx).and_then(|report| {
@@ -222,7 +225,9 @@ pub fn run(plan: &Plan, opts: &RunOptions) -> Result<RunSummary, PipelineError> 
         match result {
             Err(e) => {
                 let e = match e {
-                    e @ (PipelineError::Stage { .. } | PipelineError::MissingOutput { .. } | PipelineError::Item { .. }) => e,
+                    e @ (PipelineError::Stage { .. }
+                    | PipelineError::MissingOutput { .. }
+                    | PipelineError::Item { .. }) => e,
                     other => PipelineError::Stage { stage: name.clone(), source: Box::new(other) },
                 };
                 record.status = StageStatus::Failed;
@@ -305,5 +310,132 @@ pub fn status_name(s: StageStatus) -> &'static str {
         StageStatus::Complete => "complete",
         StageStatus::Partial => "partial",
         StageStatus::Failed => "failed",
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::pipeline::item::{for_each_item, Item, ItemOutput};
+    use crate::pipeline::stage::StageReport;
+    use std::collections::BTreeSet;
+    use std::sync::{Arc, Mutex};
+
+    /// Writes `work/<id>.txt` per item; fails the ids in `fail`, or the whole stage when `fatal`.
+    #[derive(Debug, Default)]
+    struct Flaky {
+        fail: Mutex<BTreeSet<String>>,
+        fatal: Mutex<bool>,
+        calls: Mutex<Vec<String>>,
+    }
+
+    #[derive(Debug)]
+    struct FlakyStage(Arc<Flaky>);
+
+    impl Stage for FlakyStage {
+        fn name(&self) -> &str {
+            "flaky"
+        }
+        fn kind(&self) -> &'static str {
+            "flaky"
+        }
+        fn params(&self) -> serde_json::Value {
+            serde_json::json!({ "n": 6 })
+        }
+        fn inputs(&self) -> Vec<PathBuf> {
+            Vec::new()
+        }
+        fn outputs(&self) -> Vec<PathBuf> {
+            vec![PathBuf::from("work")]
+        }
+        fn run(&self, ctx: &StageContext) -> Result<StageReport, PipelineError> {
+            if *self.0.fatal.lock().unwrap() {
+                return Err(PipelineError::stage("flaky", "disk on fire"));
+            }
+            let items: Vec<Item> = (0..6)
+                .map(|i| format!("i{i}"))
+                .map(|id| Item { key: ctx.item_key(&id, &serde_json::Value::Null), id })
+                .collect();
+            let s = for_each_item(ctx, &items, |_, it| {
+                self.0.calls.lock().unwrap().push(it.id.clone());
+                if self.0.fail.lock().unwrap().contains(&it.id) {
+                    return Err(format!("{} failed", it.id).into());
+                }
+                let rel = PathBuf::from("work").join(format!("{}.txt", it.id));
+                crate::atomic::write_atomic(&ctx.path(&rel), it.id.as_bytes())?;
+                Ok(ItemOutput { files: vec![rel], data: serde_json::Value::Null })
+            })?;
+            Ok(StageReport { items: Some(s.counts), failures: s.failures, ..Default::default() })
+        }
+    }
+
+    fn plan(flaky: &Arc<Flaky>) -> Plan {
+        Plan {
+            path: "t.toml".into(),
+            name: "t".into(),
+            seed: 1,
+            out: None,
+            stages: vec![Box::new(FlakyStage(flaky.clone()))],
+        }
+    }
+
+    fn calls(f: &Flaky) -> Vec<String> {
+        let mut v = std::mem::take(&mut *f.calls.lock().unwrap());
+        v.sort();
+        v
+    }
+
+    #[test]
+    fn failed_items_leave_the_stage_partial_and_only_they_are_redone() {
+        let d = tempfile::tempdir().unwrap();
+        let opts = RunOptions { run_dir: d.path().to_path_buf(), ..Default::default() };
+        let f = Arc::new(Flaky::default());
+        f.fail.lock().unwrap().extend(["i1".to_string(), "i4".to_string()]);
+        let s = run(&plan(&f), &opts).unwrap();
+        assert!(s.has_failed_items());
+        assert_eq!(calls(&f).len(), 6);
+        let m = Manifest::load(&s.manifest).unwrap();
+        assert_eq!(m.stages[0].status, StageStatus::Partial);
+        assert_eq!(m.stages[0].failures.len(), 2);
+        assert!(m.stages[0].failures[0].error.contains("i1 failed"));
+        assert_eq!(m.stages[0].outputs.len(), 4);
+
+        f.fail.lock().unwrap().clear();
+        let s = run(&plan(&f), &opts).unwrap();
+        assert!(!s.has_failed_items());
+        assert!(matches!(&s.stages[0].action, StageAction::Ran { reason, .. } if reason == "last run partial"));
+        assert_eq!(calls(&f), ["i1", "i4"]);
+        let m = Manifest::load(&s.manifest).unwrap();
+        assert_eq!(m.stages[0].status, StageStatus::Complete);
+        assert_eq!(m.stages[0].items.as_ref().map(|c| (c.done, c.reused)), Some((2, 4)));
+
+        assert_eq!(run(&plan(&f), &opts).unwrap().stages[0].action, StageAction::Cached);
+        assert!(calls(&f).is_empty());
+    }
+
+    #[test]
+    fn an_interrupted_or_failed_stage_is_rerun_and_resumes_from_the_ledger() {
+        let d = tempfile::tempdir().unwrap();
+        let opts = RunOptions { run_dir: d.path().to_path_buf(), ..Default::default() };
+        let f = Arc::new(Flaky::default());
+        let s = run(&plan(&f), &opts).unwrap();
+        calls(&f);
+        // A kill during the stage leaves its record `running`.
+        let mut m = Manifest::load(&s.manifest).unwrap();
+        m.stages[0].status = StageStatus::Running;
+        m.save(&s.manifest).unwrap();
+        let s = run(&plan(&f), &opts).unwrap();
+        assert!(matches!(&s.stages[0].action, StageAction::Ran { reason, .. } if reason == "last run interrupted"));
+        assert!(calls(&f).is_empty(), "every item came from the ledger");
+
+        *f.fatal.lock().unwrap() = true;
+        let e = run(&plan(&f), &RunOptions { force: true, ..opts.clone() }).unwrap_err();
+        assert!(error_chain(&e).contains("disk on fire"), "{}", error_chain(&e));
+        let m = Manifest::load(&d.path().join("manifest.json")).unwrap();
+        assert_eq!(m.stages[0].status, StageStatus::Failed);
+        assert!(m.stages[0].error.as_deref().unwrap_or("").contains("disk on fire"));
+        *f.fatal.lock().unwrap() = false;
+        let s = run(&plan(&f), &opts).unwrap();
+        assert!(matches!(&s.stages[0].action, StageAction::Ran { reason, .. } if reason == "last run failed"));
     }
 }

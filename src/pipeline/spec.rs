@@ -73,7 +73,12 @@ impl PipelineFile {
             let start = e.span().map(|s| s.start);
             let start = start.map(|at| refine_unknown_field(text, at, e.message()).unwrap_or(at));
             let (line, column) = start.map_or((0, 0), |at| line_column(text, at));
-            PipelineError::Toml { path: path.to_path_buf(), line, column, message: e.message().trim().replace('\n', " ") }
+            PipelineError::Toml {
+                path: path.to_path_buf(),
+                line,
+                column,
+                message: e.message().trim().replace('\n', " "),
+            }
         })
     }
 }

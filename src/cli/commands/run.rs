@@ -34,12 +34,19 @@ pub struct RunArgs {
 }
 
 /// Runs the pipeline and prints one line per stage on stdout.
-pub fn run(args: RunArgs, _global: &GlobalArgs) -> anyhow::Result<ExitStatus> {
+pub fn run(args: RunArgs, global: &GlobalArgs) -> anyhow::Result<ExitStatus> {
     let plan = Plan::load(&args.pipeline)?;
     let run_dir = args.out.clone().or_else(|| plan.out.clone()).with_context(|| {
         format!("{}: no run folder: give --out DIR or set `out` in [pipeline]", args.pipeline.display())
     })?;
-    let opts = RunOptions { run_dir, force: args.force, dry_run: args.dry_run, only: args.only.clone(), shard: args.shard };
+    let opts = RunOptions {
+        run_dir,
+        force: args.force,
+        dry_run: args.dry_run,
+        only: args.only.clone(),
+        shard: args.shard,
+        progress: global.quiet == 0 && std::io::IsTerminal::is_terminal(&std::io::stderr()),
+    };
     let summary = crate::pipeline::run(&plan, &opts)?;
     let width = summary.stages.iter().map(|s| s.name.len()).max().unwrap_or(0);
     let mut stdout = std::io::stdout().lock();

@@ -51,7 +51,12 @@ pub fn run(args: ScanArgs, global: &GlobalArgs) -> anyhow::Result<ExitStatus> {
         return Ok(ExitStatus::Failure);
     }
     if global.quiet == 0 {
-        writeln!(stderr, "scanned {} files in {}: {n_ok} ok, {n_failed} failed", report.rows.len(), args.dir.display())?;
+        writeln!(
+            stderr,
+            "scanned {} files in {}: {n_ok} ok, {n_failed} failed",
+            report.rows.len(),
+            args.dir.display()
+        )?;
     }
     for (path, error) in report.failures() {
         writeln!(stderr, "failed: {path}: {error}")?;

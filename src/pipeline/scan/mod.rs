@@ -199,10 +199,7 @@ mod tests {
         assert!(r.rows[0].result.is_err());
 
         assert!(matches!(scan(&d.path().join("none"), &ScanOptions::default()), Err(ScanError::MissingRoot { .. })));
-        assert!(matches!(
-            scan(d.path(), &ScanOptions { patterns: vec!["a[".into()] }),
-            Err(ScanError::Pattern { .. })
-        ));
+        assert!(matches!(scan(d.path(), &ScanOptions { patterns: vec!["a[".into()] }), Err(ScanError::Pattern { .. })));
         let single = scan(&d.path().join("b.OFF"), &ScanOptions::default()).unwrap();
         assert_eq!(single.rows[0].path, "b.OFF");
     }

@@ -118,7 +118,8 @@ pub fn write_report(path: &Path, report: &ScanReport) -> Result<(), ScanError> {
 
 /// Writes a readable, column-aligned table of `report` to `w`.
 pub fn write_table(w: &mut dyn Write, report: &ScanReport) -> std::io::Result<()> {
-    let header = ["path", "fmt", "verts", "faces", "comp", "bound", "nonman", "unref", "degen", "area", "genus", "status"];
+    let header =
+        ["path", "fmt", "verts", "faces", "comp", "bound", "nonman", "unref", "degen", "area", "genus", "status"];
     let opt = |x: Option<String>| x.unwrap_or_else(|| "-".into());
     let mut cells: Vec<Vec<String>> = vec![header.iter().map(|s| s.to_string()).collect()];
     for r in &report.rows {

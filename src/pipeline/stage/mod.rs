@@ -28,6 +28,8 @@ pub struct StageContext {
     pub force: bool,
     /// Hash of the stage's kind, parameters, seed and tool version (basis of item keys).
     pub params_key: String,
+    /// Show a progress bar on stderr for per-item work (the CLI sets it on a terminal only).
+    pub progress: bool,
 }
 
 impl StageContext {
