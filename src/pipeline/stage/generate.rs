@@ -142,28 +142,8 @@ impl Stage for GenerateStage {
 /// Writes `shape` as `<dir>/<name>.<ext>` and returns the path.
 pub fn write_shape(dir: &Path, shape: &GeneratedShape, format: ShapeFileFormat) -> Result<PathBuf, BoxError> {
     let path = dir.join(format!("{}.{}", shape.name, format.extension()));
-    write_mesh(&path, &shape.mesh)?;
+    crate::mesh::io::write_mesh(&path, &shape.mesh)?;
     Ok(path)
-}
-
-// Stand-in until `crate::mesh::io::write_mesh` lands: OFF only. Replace the call above by the
-// io writer (same signature) and delete this function.
-fn write_mesh(path: &Path, mesh: &Mesh) -> Result<(), BoxError> {
-    use std::io::Write;
-    if !path.extension().is_some_and(|e| e.eq_ignore_ascii_case("off")) {
-        return Err(format!("{}: only OFF output is available in this build", path.display()).into());
-    }
-    crate::atomic::write_atomic_with(path, |w| {
-        writeln!(w, "OFF\n{} {} 0", mesh.n_vertices(), mesh.n_faces())?;
-        for v in mesh.vertices() {
-            writeln!(w, "{} {} {}", v.x, v.y, v.z)?;
-        }
-        for f in mesh.faces() {
-            writeln!(w, "3 {} {} {}", f[0], f[1], f[2])?;
-        }
-        Ok(())
-    })
-    .map_err(|e| format!("{}: {e}", path.display()).into())
 }
 
 /// blake3 of the vertex coordinates and faces (little-endian), hex.
