@@ -1,1 +1,14 @@
-//! Per-shape preprocessing (spec §1): normalise, decimate with a vertex map, random remeshings, geodesic matrix, and the artifact format.
+//! Per-shape preprocessing (spec §1): normalise, decimate with a vertex map, random remeshings,
+//! geodesic matrix, and the artifact format that holds the result.
+//!
+//! One shape gives one [`ShapeArtifact`], stored as a safetensors file (format: `docs/preprocess-format.md`).
+
+mod artifact;
+mod config;
+mod error;
+mod shape;
+
+pub use artifact::{Remeshing, ShapeArtifact, ARTIFACT_FORMAT, ARTIFACT_FORMAT_VERSION};
+pub use config::{PreprocessConfig, RemeshConfig, MAX_MATRIX_VERTICES};
+pub use error::{ArtifactError, ArtifactErrorKind, PreprocessError};
+pub use shape::source_hash;

@@ -1,0 +1,506 @@
+//! The preprocessing artifact of one shape and its safetensors file format
+//! (`docs/preprocess-format.md`).
+//!
+//! Tensors (little-endian, row-major):
+//! `sub.vertices` F64 `(n, 3)`, `sub.faces` I64 `(F, 3)`, `samples` I64 `(n)`,
+//! `geodesics` F32 `(n, n)` (`+inf` between components), and for each remeshing k
+//! `remesh.{k}.idx` I64 `(n_k)` and `remesh.{k}.faces` I64 `(F_k, 3)`. Everything else is in the
+//! string map `__metadata__`.
+
+use std::collections::{BTreeMap, HashMap};
+use std::path::Path;
+
+use safetensors::tensor::{Dtype, SafeTensors, TensorView, View};
+
+use super::error::{ArtifactError, ArtifactErrorKind as Kind};
+use crate::geometry::geodesic::DistanceMatrix;
+use crate::geometry::NormalizeParams;
+use crate::math::Vec3;
+use crate::mesh::Mesh;
+
+/// Value of the `format` metadata key.
+pub const ARTIFACT_FORMAT: &str = "neuromorph.shape_artifact";
+/// Value of the `format_version` metadata key written by this build (and the only one it reads).
+pub const ARTIFACT_FORMAT_VERSION: u32 = 1;
+
+/// One remeshed shape `(V_sub[idx], faces)` (spec §1.3).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Remeshing {
+    /// `(n_r)` indices into the sub-mesh's vertices (0-based).
+    pub idx: Vec<u32>,
+    /// `(F_r)` triangles indexing positions in `idx` (the remeshed shape's own numbering).
+    pub faces: Vec<[u32; 3]>,
+}
+
+/// Everything training and evaluation need from one preprocessed shape.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ShapeArtifact {
+    /// Shape name (the input file's stem).
+    pub name: String,
+    /// blake3 of the input file's bytes, lowercase hex (empty if built from an in-memory mesh).
+    pub source_hash: String,
+    /// The preprocessing parameters that produced it (the serialised `PreprocessConfig`).
+    pub params: serde_json::Value,
+    /// Vertices of the full-resolution input mesh.
+    pub full_vertex_count: usize,
+    /// The normalisation applied to the full mesh before decimation (`None` if disabled).
+    pub normalization: Option<NormalizeParams>,
+    /// The decimated sub-mesh; its vertices are the (normalised) full vertices `samples`, exactly.
+    pub sub: Mesh,
+    /// `(n)` full-mesh index of every sub-mesh vertex.
+    pub samples: Vec<u32>,
+    /// Random remeshings of the sub-mesh.
+    pub remeshings: Vec<Remeshing>,
+    /// `(n, n)` geodesic distances on the sub-mesh, symmetrised, unclamped.
+    pub geodesics: DistanceMatrix,
+}
+
+/// A tensor owned for serialisation.
+struct Owned {
+    dtype: Dtype,
+    shape: Vec<usize>,
+    bytes: Vec<u8>,
+}
+
+impl View for &Owned {
+    fn dtype(&self) -> Dtype {
+        self.dtype
+    }
+    fn shape(&self) -> &[usize] {
+        &self.shape
+    }
+    fn data(&self) -> std::borrow::Cow<'_, [u8]> {
+        std::borrow::Cow::Borrowed(&self.bytes)
+    }
+    fn data_len(&self) -> usize {
+        self.bytes.len()
+    }
+}
+
+fn indices_i64(values: impl Iterator<Item = u32>) -> Vec<u8> {
+    values.flat_map(|v| (v as i64).to_le_bytes()).collect()
+}
+
+fn faces_tensor(faces: &[[u32; 3]]) -> Owned {
+    Owned { dtype: Dtype::I64, shape: vec![faces.len(), 3], bytes: indices_i64(faces.iter().flatten().copied()) }
+}
+
+/// Writes a safetensors container with a deterministic header: `safetensors::serialize` takes
+/// the metadata as a `HashMap`, whose random order would make identical artifacts differ byte
+/// for byte (and defeat content hashing). Tensors are laid out in the given order; the crate's
+/// reader validates the result like any other file.
+fn serialize_sorted(tensors: &[(String, Owned)], meta: &BTreeMap<String, String>) -> Vec<u8> {
+    let mut header = serde_json::Map::new();
+    header.insert("__metadata__".into(), serde_json::to_value(meta).unwrap_or_default());
+    let mut offset = 0usize;
+    for (name, t) in tensors {
+        let dtype = match t.dtype {
+            Dtype::F64 => "F64",
+            Dtype::F32 => "F32",
+            _ => "I64",
+        };
+        let end = offset + t.bytes.len();
+        header.insert(name.clone(), serde_json::json!({"dtype": dtype, "shape": t.shape, "data_offsets": [offset, end]}));
+        offset = end;
+    }
+    let mut head = serde_json::Value::Object(header).to_string().into_bytes();
+    // The format pads the header with spaces to a multiple of 8 bytes.
+    head.resize(head.len().next_multiple_of(8), b' ');
+    let mut out = Vec::with_capacity(8 + head.len() + offset);
+    out.extend((head.len() as u64).to_le_bytes());
+    out.extend(head);
+    for (_, t) in tensors {
+        out.extend(&t.bytes);
+    }
+    out
+}
+
+impl ShapeArtifact {
+    /// Serialises to safetensors bytes. Fails (naming `path`, used only for messages) if the
+    /// parts are inconsistent.
+    pub fn to_bytes(&self, path: &Path) -> Result<Vec<u8>, ArtifactError> {
+        self.check(path)?;
+        let n = self.sub.n_vertices();
+        let mut tensors: Vec<(String, Owned)> = vec![
+            (
+                "sub.vertices".into(),
+                Owned {
+                    dtype: Dtype::F64,
+                    shape: vec![n, 3],
+                    bytes: self.sub.vertices().iter().flat_map(|v| [v.x, v.y, v.z]).flat_map(f64::to_le_bytes).collect(),
+                },
+            ),
+            ("sub.faces".into(), faces_tensor(self.sub.faces())),
+            (
+                "samples".into(),
+                Owned { dtype: Dtype::I64, shape: vec![n], bytes: indices_i64(self.samples.iter().copied()) },
+            ),
+        ];
+        for (k, r) in self.remeshings.iter().enumerate() {
+            tensors.push((
+                format!("remesh.{k}.idx"),
+                Owned { dtype: Dtype::I64, shape: vec![r.idx.len()], bytes: indices_i64(r.idx.iter().copied()) },
+            ));
+            tensors.push((format!("remesh.{k}.faces"), faces_tensor(&r.faces)));
+        }
+        // Last, so every 8-byte element before it stays 8-byte aligned.
+        tensors.push((
+            "geodesics".into(),
+            Owned {
+                dtype: Dtype::F32,
+                shape: vec![n, n],
+                bytes: self.geodesics.data.iter().flat_map(|d| d.to_le_bytes()).collect(),
+            },
+        ));
+        let normalization = serde_json::to_string(&self.normalization).unwrap_or_else(|_| "null".into());
+        let meta: BTreeMap<String, String> = [
+            ("format", ARTIFACT_FORMAT.to_string()),
+            ("format_version", ARTIFACT_FORMAT_VERSION.to_string()),
+            ("tool", format!("neuromorph {}", env!("CARGO_PKG_VERSION"))),
+            ("name", self.name.clone()),
+            ("source_hash", self.source_hash.clone()),
+            ("params", self.params.to_string()),
+            ("full_vertex_count", self.full_vertex_count.to_string()),
+            ("normalization", normalization),
+            ("n_remeshings", self.remeshings.len().to_string()),
+        ]
+        .into_iter()
+        .map(|(k, v)| (k.to_string(), v))
+        .collect();
+        Ok(serialize_sorted(&tensors, &meta))
+    }
+
+    /// Writes the artifact to `path` atomically (temporary file + rename).
+    pub fn save(&self, path: &Path) -> Result<(), ArtifactError> {
+        let bytes = self.to_bytes(path)?;
+        crate::atomic::write_atomic(path, &bytes).map_err(|e| ArtifactError::new(path, Kind::Io(e)))
+    }
+
+    /// Reads and validates an artifact file.
+    pub fn load(path: &Path) -> Result<Self, ArtifactError> {
+        let bytes = std::fs::read(path).map_err(|e| ArtifactError::new(path, Kind::Io(e)))?;
+        Self::from_bytes(&bytes, path)
+    }
+
+    /// Parses and validates artifact bytes (`path` names the file in errors). Checks the format
+    /// and version, every tensor's dtype and shape, that every index is in range, and that no
+    /// unknown tensor is present.
+    pub fn from_bytes(bytes: &[u8], path: &Path) -> Result<Self, ArtifactError> {
+        let err = |kind| ArtifactError::new(path, kind);
+        let st_err = |e: safetensors::SafeTensorError| err(Kind::Safetensors(e.to_string()));
+        let (_, header) = SafeTensors::read_metadata(bytes).map_err(st_err)?;
+        let st = SafeTensors::deserialize(bytes).map_err(st_err)?;
+        let empty = HashMap::new();
+        let meta = header.metadata().as_ref().unwrap_or(&empty);
+        let get = |key: &'static str| {
+            meta.get(key).ok_or_else(|| err(Kind::Metadata { key, problem: "missing".into() }))
+        };
+        let format = get("format")?;
+        let version = get("format_version")?;
+        if format != ARTIFACT_FORMAT || version.parse::<u32>().ok() != Some(ARTIFACT_FORMAT_VERSION) {
+            return Err(err(Kind::Format {
+                found: format.clone(),
+                version: version.clone(),
+                expected: ARTIFACT_FORMAT,
+                expected_version: ARTIFACT_FORMAT_VERSION,
+            }));
+        }
+        let parse_usize = |key: &'static str| -> Result<usize, ArtifactError> {
+            let v = get(key)?;
+            v.parse().map_err(|_| err(Kind::Metadata { key, problem: format!("{v:?} is not a count") }))
+        };
+        let json = |key: &'static str| -> Result<serde_json::Value, ArtifactError> {
+            serde_json::from_str(get(key)?).map_err(|e| err(Kind::Metadata { key, problem: e.to_string() }))
+        };
+        let name = get("name")?.clone();
+        let source_hash = get("source_hash")?.clone();
+        let params = json("params")?;
+        let full_vertex_count = parse_usize("full_vertex_count")?;
+        let n_remeshings = parse_usize("n_remeshings")?;
+        let normalization: Option<NormalizeParams> = serde_json::from_value(json("normalization")?)
+            .map_err(|e| err(Kind::Metadata { key: "normalization", problem: e.to_string() }))?;
+
+        let reader = Reader { st: &st, path };
+        let (vshape, vdata) = reader.tensor("sub.vertices", Dtype::F64)?;
+        let n = reader.rows(&vshape, "sub.vertices", Some(3))?;
+        let vertices: Vec<Vec3> = vdata
+            .chunks_exact(24)
+            .map(|c| {
+                let f = |k: usize| f64::from_le_bytes(c[8 * k..8 * k + 8].try_into().unwrap_or([0; 8]));
+                Vec3::new(f(0), f(1), f(2))
+            })
+            .collect();
+        let faces = reader.faces("sub.faces", n)?;
+        let sub = Mesh::new(vertices, faces).map_err(|e| err(Kind::Mesh(e)))?;
+        let samples = reader.indices("samples", full_vertex_count)?;
+        if samples.len() != n {
+            return Err(err(Kind::Shape { name: "samples".into(), found: vec![samples.len()], expected: format!("[{n}]") }));
+        }
+        let (gshape, gdata) = reader.tensor("geodesics", Dtype::F32)?;
+        if gshape != [n, n] {
+            return Err(err(Kind::Shape { name: "geodesics".into(), found: gshape, expected: format!("[{n}, {n}]") }));
+        }
+        let data = gdata.chunks_exact(4).map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]])).collect();
+        let geodesics = DistanceMatrix { n, data };
+        let mut remeshings = Vec::with_capacity(n_remeshings);
+        for k in 0..n_remeshings {
+            let idx = reader.indices(&format!("remesh.{k}.idx"), n)?;
+            let faces = reader.faces(&format!("remesh.{k}.faces"), idx.len())?;
+            remeshings.push(Remeshing { idx, faces });
+        }
+        let expected = 4 + 2 * n_remeshings;
+        if st.len() != expected {
+            let known = |s: &str| {
+                ["sub.vertices", "sub.faces", "samples", "geodesics"].contains(&s)
+                    || (0..n_remeshings).any(|k| s == format!("remesh.{k}.idx") || s == format!("remesh.{k}.faces"))
+            };
+            let name = st.names().into_iter().find(|s| !known(s)).unwrap_or("?").to_string();
+            return Err(err(Kind::UnexpectedTensor { name }));
+        }
+        Ok(Self { name, source_hash, params, full_vertex_count, normalization, sub, samples, remeshings, geodesics })
+    }
+
+    /// Consistency of the parts (the checks `from_bytes` makes on a file).
+    fn check(&self, path: &Path) -> Result<(), ArtifactError> {
+        let err = |kind| ArtifactError::new(path, kind);
+        let n = self.sub.n_vertices();
+        if self.samples.len() != n {
+            return Err(err(Kind::Shape { name: "samples".into(), found: vec![self.samples.len()], expected: format!("[{n}]") }));
+        }
+        if let Some((p, &i)) = self.samples.iter().enumerate().find(|(_, &i)| i as usize >= self.full_vertex_count) {
+            return Err(err(Kind::IndexOutOfRange { name: "samples".into(), position: p, index: i as i64, bound: self.full_vertex_count }));
+        }
+        if self.geodesics.n != n || self.geodesics.data.len() != n * n {
+            let found = vec![self.geodesics.n, self.geodesics.data.len()];
+            return Err(err(Kind::Shape { name: "geodesics".into(), found, expected: format!("[{n}, {n}]") }));
+        }
+        for (k, r) in self.remeshings.iter().enumerate() {
+            if let Some((p, &i)) = r.idx.iter().enumerate().find(|(_, &i)| i as usize >= n) {
+                return Err(err(Kind::IndexOutOfRange { name: format!("remesh.{k}.idx"), position: p, index: i as i64, bound: n }));
+            }
+            let m = r.idx.len();
+            if let Some((p, &i)) = r.faces.iter().flatten().enumerate().find(|(_, &i)| i as usize >= m) {
+                return Err(err(Kind::IndexOutOfRange { name: format!("remesh.{k}.faces"), position: p, index: i as i64, bound: m }));
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Typed access to the tensors of one file.
+struct Reader<'a, 'd> {
+    st: &'a SafeTensors<'d>,
+    path: &'a Path,
+}
+
+impl<'d> Reader<'_, 'd> {
+    fn err(&self, kind: Kind) -> ArtifactError {
+        ArtifactError::new(self.path, kind)
+    }
+
+    fn tensor(&self, name: &str, dtype: Dtype) -> Result<(Vec<usize>, &'d [u8]), ArtifactError> {
+        let t: TensorView<'d> =
+            self.st.tensor(name).map_err(|_| self.err(Kind::MissingTensor { name: name.to_string() }))?;
+        if t.dtype() != dtype {
+            let expected = match dtype {
+                Dtype::F64 => "F64",
+                Dtype::F32 => "F32",
+                _ => "I64",
+            };
+            return Err(self.err(Kind::Dtype { name: name.into(), found: format!("{:?}", t.dtype()), expected }));
+        }
+        Ok((t.shape().to_vec(), t.data()))
+    }
+
+    /// Number of rows of a `(rows, cols)` tensor (or of a vector when `cols` is `None`).
+    fn rows(&self, shape: &[usize], name: &str, cols: Option<usize>) -> Result<usize, ArtifactError> {
+        match (shape, cols) {
+            ([r, c], Some(k)) if *c == k => Ok(*r),
+            ([r], None) => Ok(*r),
+            _ => Err(self.err(Kind::Shape {
+                name: name.into(),
+                found: shape.to_vec(),
+                expected: cols.map_or("[n]".into(), |k| format!("[rows, {k}]")),
+            })),
+        }
+    }
+
+    fn checked_indices(&self, name: &str, data: &[u8], bound: usize) -> Result<Vec<u32>, ArtifactError> {
+        data.chunks_exact(8)
+            .enumerate()
+            .map(|(position, c)| {
+                let index = i64::from_le_bytes(c.try_into().unwrap_or([0; 8]));
+                if index < 0 || index as u64 >= bound as u64 {
+                    Err(self.err(Kind::IndexOutOfRange { name: name.into(), position, index, bound }))
+                } else {
+                    Ok(index as u32)
+                }
+            })
+            .collect()
+    }
+
+    /// A `(n)` I64 index vector with every entry in `0..bound`.
+    fn indices(&self, name: &str, bound: usize) -> Result<Vec<u32>, ArtifactError> {
+        let (shape, data) = self.tensor(name, Dtype::I64)?;
+        self.rows(&shape, name, None)?;
+        self.checked_indices(name, data, bound)
+    }
+
+    /// A `(F, 3)` I64 face tensor with every entry in `0..bound`.
+    fn faces(&self, name: &str, bound: usize) -> Result<Vec<[u32; 3]>, ArtifactError> {
+        let (shape, data) = self.tensor(name, Dtype::I64)?;
+        self.rows(&shape, name, Some(3))?;
+        let flat = self.checked_indices(name, data, bound)?;
+        Ok(flat.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::geometry::geodesic::{distance_matrix, GeodesicMethod};
+
+    /// Two disjoint tetrahedra (so the geodesics hold +inf), one remeshing per tetrahedron.
+    fn artifact() -> ShapeArtifact {
+        let v = [
+            [0., 0., 0.], [1., 0., 0.], [0., 1., 0.], [0., 0., 1.],
+            [5., 0., 0.], [6., 0., 0.], [5., 1., 0.], [5., 0., 1.],
+        ];
+        let tet = [[0u32, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]];
+        let faces: Vec<[u32; 3]> = tet.iter().chain(tet.iter()).enumerate().map(|(k, t)| {
+            let o = if k < 4 { 0 } else { 4 };
+            [t[0] + o, t[1] + o, t[2] + o]
+        }).collect();
+        // Coordinates with full f64 precision must survive bit for bit.
+        let mut sub = Mesh::from_arrays(&v, &faces).unwrap();
+        sub = sub.with_vertices(sub.vertices().iter().map(|p| p * (1.0 / 3.0) + Vec3::repeat(0.1)).collect()).unwrap();
+        let geodesics = distance_matrix(&sub, GeodesicMethod::FastMarching).unwrap();
+        assert!(geodesics.get(0, 5).is_infinite());
+        ShapeArtifact {
+            name: "tr_reg_000".into(),
+            source_hash: super::super::source_hash(b"file bytes"),
+            params: serde_json::json!({"target_vertices": 8, "seed": 3}),
+            full_vertex_count: 20,
+            normalization: Some(NormalizeParams { center: [0.5, -1.0, 2.0], scale: 0.123 }),
+            sub,
+            samples: vec![0, 2, 4, 6, 8, 10, 12, 19],
+            remeshings: vec![
+                Remeshing { idx: vec![0, 1, 2, 3], faces: tet.to_vec() },
+                Remeshing { idx: vec![4, 5, 6], faces: vec![[0, 1, 2]] },
+                Remeshing { idx: vec![], faces: vec![] },
+            ],
+            geodesics,
+        }
+    }
+
+    fn raw(tensors: &[(&str, Owned)], meta: &[(&str, &str)]) -> Vec<u8> {
+        let meta = meta.iter().map(|(k, v)| (k.to_string(), v.to_string())).collect();
+        safetensors::tensor::serialize(tensors.iter().map(|(k, t)| (*k, t)), Some(meta)).unwrap()
+    }
+
+    #[test]
+    fn save_load_round_trip_exact() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("shape.safetensors");
+        let a = artifact();
+        a.save(&path).unwrap();
+        let b = ShapeArtifact::load(&path).unwrap();
+        assert_eq!(a, b);
+        for (p, q) in a.sub.vertices().iter().zip(b.sub.vertices()) {
+            assert_eq!(p.x.to_bits(), q.x.to_bits());
+        }
+        assert!(b.geodesics.get(1, 6).is_infinite());
+        // Saving again gives the same bytes (deterministic header order).
+        assert_eq!(std::fs::read(&path).unwrap(), a.to_bytes(&path).unwrap());
+        // Only the artifact is left in the folder (atomic write cleaned up).
+        assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 1);
+    }
+
+    #[test]
+    fn load_rejects_bad_files_naming_them() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("bad.safetensors");
+        let good = artifact().to_bytes(&path).unwrap();
+        let check = |bytes: &[u8], want: &str| {
+            std::fs::write(&path, bytes).unwrap();
+            let e = ShapeArtifact::load(&path).unwrap_err();
+            let msg = e.to_string();
+            assert!(msg.contains("bad.safetensors") && msg.contains(want), "{msg:?} should mention {want:?}");
+        };
+        check(&good[..good.len() - 3], "not a valid safetensors file");
+        check(b"", "not a valid safetensors file");
+
+        // Rebuild the file tensor by tensor with one thing broken each time.
+        let st = SafeTensors::deserialize(&good).unwrap();
+        let (_, header) = SafeTensors::read_metadata(&good).unwrap();
+        let meta: Vec<(String, String)> = header.metadata().clone().unwrap().into_iter().collect();
+        let owned = |name: &str| {
+            let t = st.tensor(name).unwrap();
+            Owned { dtype: t.dtype(), shape: t.shape().to_vec(), bytes: t.data().to_vec() }
+        };
+        let names: Vec<String> = st.names().into_iter().map(String::from).collect();
+        let rebuild = |replace: &str, with: Option<Owned>, extra_meta: &[(&str, &str)]| {
+            let mut ts: Vec<(&str, Owned)> = Vec::new();
+            for n in &names {
+                if n != replace {
+                    ts.push((n.as_str(), owned(n)));
+                }
+            }
+            if let Some(t) = with {
+                ts.push((replace, t));
+            }
+            let mut m: Vec<(&str, &str)> = meta.iter().map(|(k, v)| (k.as_str(), v.as_str())).collect();
+            for (k, v) in extra_meta {
+                m.retain(|(kk, _)| kk != k);
+                m.push((k, v));
+            }
+            raw(&ts, &m)
+        };
+        let mut faces = owned("sub.faces");
+        faces.bytes[0..8].copy_from_slice(&8i64.to_le_bytes());
+        check(&rebuild("sub.faces", Some(faces), &[]), "sub.faces\" holds index 8 at position 0, but the bound is 8");
+        let mut idx = owned("remesh.1.faces");
+        idx.bytes[16..24].copy_from_slice(&(-1i64).to_le_bytes());
+        check(&rebuild("remesh.1.faces", Some(idx), &[]), "index -1");
+        let mut samples = owned("samples");
+        samples.bytes[0..8].copy_from_slice(&20i64.to_le_bytes());
+        check(&rebuild("samples", Some(samples), &[]), "bound is 20");
+        check(&rebuild("geodesics", None, &[]), "\"geodesics\" is missing");
+        let g = owned("geodesics");
+        let g64 = Owned { dtype: Dtype::F64, shape: vec![4, 8], bytes: g.bytes.clone() };
+        check(&rebuild("geodesics", Some(g64), &[]), "dtype F64, expected F32");
+        let g_wrong = Owned { dtype: Dtype::F32, shape: vec![4, 16], bytes: g.bytes };
+        check(&rebuild("geodesics", Some(g_wrong), &[]), "shape [4, 16], expected [8, 8]");
+        let v = owned("sub.vertices");
+        let v_wrong = Owned { dtype: Dtype::F64, shape: vec![6, 4], bytes: v.bytes };
+        check(&rebuild("sub.vertices", Some(v_wrong), &[]), "expected [rows, 3]");
+        check(&rebuild("", None, &[("format_version", "2")]), "version \"2\"");
+        check(&rebuild("", None, &[("format", "other")]), "format \"other\"");
+        check(&rebuild("", None, &[("n_remeshings", "2")]), "unexpected tensor \"remesh.2");
+        check(&rebuild("", None, &[("n_remeshings", "4")]), "\"remesh.3.idx\" is missing");
+        check(&rebuild("", None, &[("params", "{oops")]), "metadata key \"params\"");
+        let extra = Owned { dtype: Dtype::F32, shape: vec![1], bytes: vec![0; 4] };
+        check(&rebuild("junk", Some(extra), &[]), "unexpected tensor \"junk\"");
+        // The untouched rebuild loads.
+        std::fs::write(&path, rebuild("", None, &[])).unwrap();
+        assert_eq!(ShapeArtifact::load(&path).unwrap(), artifact());
+        let missing = ShapeArtifact::load(&dir.path().join("nope.safetensors")).unwrap_err();
+        assert!(missing.to_string().contains("nope.safetensors"));
+    }
+
+    #[test]
+    fn save_rejects_inconsistent_parts() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("x.safetensors");
+        let mut a = artifact();
+        a.samples[7] = 20;
+        assert!(matches!(a.save(&path).unwrap_err().kind, Kind::IndexOutOfRange { .. }));
+        let mut a = artifact();
+        a.remeshings[1].faces[0][2] = 3;
+        assert!(matches!(a.save(&path).unwrap_err().kind, Kind::IndexOutOfRange { .. }));
+        let mut a = artifact();
+        a.geodesics.n = 7;
+        assert!(matches!(a.save(&path).unwrap_err().kind, Kind::Shape { .. }));
+        assert!(!path.exists());
+    }
+}
