@@ -43,7 +43,9 @@ fn plane_grid_fmm_close_dijkstra_worse() {
     let two = geodesic_distances(&m, &[0, 40 * 41 + 40], GeodesicMethod::FastMarching).unwrap();
     let a = geodesic_distances(&m, &[0], GeodesicMethod::FastMarching).unwrap();
     let b = geodesic_distances(&m, &[40 * 41 + 40], GeodesicMethod::FastMarching).unwrap();
-    let worst = (0..m.n_vertices()).map(|i| two[i] - a[i].min(b[i])).fold(0.0, |w: f64, x| if x.abs() > w.abs() { x } else { w });
+    let worst = (0..m.n_vertices())
+        .map(|i| two[i] - a[i].min(b[i]))
+        .fold(0.0, |w: f64, x| if x.abs() > w.abs() { x } else { w });
     eprintln!("two sources vs min of single-source fields: worst difference {worst:.3e}");
     assert!(worst.abs() < 1e-12);
 }

@@ -70,7 +70,8 @@ fn compare(python: &Path, dir: &Path, name: &str, mesh: &Mesh, sphere: bool) -> 
     assert!(status.success(), "oracle failed on {name}");
     let json: serde_json::Value = serde_json::from_slice(&std::fs::read(&out).unwrap()).unwrap();
     let exact = field(&json["exact"]);
-    let fmm = distances_from_points(&GeodesicSolver::new(&mesh, GeodesicMethod::FastMarching).unwrap(), &sources).unwrap();
+    let fmm =
+        distances_from_points(&GeodesicSolver::new(&mesh, GeodesicMethod::FastMarching).unwrap(), &sources).unwrap();
     let dij = distances_from_points(&GeodesicSolver::new(&mesh, GeodesicMethod::Dijkstra).unwrap(), &sources).unwrap();
     let planar_opts = FastMarchingOptions { front: FrontModel::Planar, ..Default::default() };
     let planar = GeodesicSolver::FastMarching(FastMarching::with_options(&mesh, planar_opts));
@@ -111,7 +112,9 @@ fn geodesics_match_exact_mmp() {
     rows.push(compare(&python, dir.path(), "icosphere_l4", &icosphere(4), true));
 
     eprintln!("mean relative error vs exact MMP (pygeodesic), {N_SOURCES} sources, d_exact ≥ 1% of max:");
-    eprintln!("| mesh | vertices | ours FMM | ours FMM, planar front | ours Dijkstra | potpourri3d FMM | potpourri3d heat |");
+    eprintln!(
+        "| mesh | vertices | ours FMM | ours FMM, planar front | ours Dijkstra | potpourri3d FMM | potpourri3d heat |"
+    );
     eprintln!("|---|---|---|---|---|---|---|");
     for r in &rows {
         eprintln!(
@@ -125,7 +128,12 @@ fn geodesics_match_exact_mmp() {
             100.0 * r.pp3d_heat
         );
         if let Some((ours, exact)) = r.great_circle {
-            eprintln!("| {} vs great circles | | {:.3}% | | | exact MMP: {:.3}% | |", r.name, 100.0 * ours, 100.0 * exact);
+            eprintln!(
+                "| {} vs great circles | | {:.3}% | | | exact MMP: {:.3}% | |",
+                r.name,
+                100.0 * ours,
+                100.0 * exact
+            );
         }
     }
     for r in &rows {

@@ -100,7 +100,8 @@ fn serialize_sorted(tensors: &[(String, Owned)], meta: &BTreeMap<String, String>
             _ => "I64",
         };
         let end = offset + t.bytes.len();
-        header.insert(name.clone(), serde_json::json!({"dtype": dtype, "shape": t.shape, "data_offsets": [offset, end]}));
+        header
+            .insert(name.clone(), serde_json::json!({"dtype": dtype, "shape": t.shape, "data_offsets": [offset, end]}));
         offset = end;
     }
     let mut head = serde_json::Value::Object(header).to_string().into_bytes();
@@ -127,7 +128,13 @@ impl ShapeArtifact {
                 Owned {
                     dtype: Dtype::F64,
                     shape: vec![n, 3],
-                    bytes: self.sub.vertices().iter().flat_map(|v| [v.x, v.y, v.z]).flat_map(f64::to_le_bytes).collect(),
+                    bytes: self
+                        .sub
+                        .vertices()
+                        .iter()
+                        .flat_map(|v| [v.x, v.y, v.z])
+                        .flat_map(f64::to_le_bytes)
+                        .collect(),
                 },
             ),
             ("sub.faces".into(), faces_tensor(self.sub.faces())),
@@ -192,9 +199,8 @@ impl ShapeArtifact {
         let st = SafeTensors::deserialize(bytes).map_err(st_err)?;
         let empty = HashMap::new();
         let meta = header.metadata().as_ref().unwrap_or(&empty);
-        let get = |key: &'static str| {
-            meta.get(key).ok_or_else(|| err(Kind::Metadata { key, problem: "missing".into() }))
-        };
+        let get =
+            |key: &'static str| meta.get(key).ok_or_else(|| err(Kind::Metadata { key, problem: "missing".into() }));
         let format = get("format")?;
         let version = get("format_version")?;
         if format != ARTIFACT_FORMAT || version.parse::<u32>().ok() != Some(ARTIFACT_FORMAT_VERSION) {
@@ -234,7 +240,11 @@ impl ShapeArtifact {
         let sub = Mesh::new(vertices, faces).map_err(|e| err(Kind::Mesh(e)))?;
         let samples = reader.indices("samples", full_vertex_count)?;
         if samples.len() != n {
-            return Err(err(Kind::Shape { name: "samples".into(), found: vec![samples.len()], expected: format!("[{n}]") }));
+            return Err(err(Kind::Shape {
+                name: "samples".into(),
+                found: vec![samples.len()],
+                expected: format!("[{n}]"),
+            }));
         }
         let (gshape, gdata) = reader.tensor("geodesics", Dtype::F32)?;
         if gshape != [n, n] {
@@ -265,10 +275,19 @@ impl ShapeArtifact {
         let err = |kind| ArtifactError::new(path, kind);
         let n = self.sub.n_vertices();
         if self.samples.len() != n {
-            return Err(err(Kind::Shape { name: "samples".into(), found: vec![self.samples.len()], expected: format!("[{n}]") }));
+            return Err(err(Kind::Shape {
+                name: "samples".into(),
+                found: vec![self.samples.len()],
+                expected: format!("[{n}]"),
+            }));
         }
         if let Some((p, &i)) = self.samples.iter().enumerate().find(|(_, &i)| i as usize >= self.full_vertex_count) {
-            return Err(err(Kind::IndexOutOfRange { name: "samples".into(), position: p, index: i as i64, bound: self.full_vertex_count }));
+            return Err(err(Kind::IndexOutOfRange {
+                name: "samples".into(),
+                position: p,
+                index: i as i64,
+                bound: self.full_vertex_count,
+            }));
         }
         if self.geodesics.n != n || self.geodesics.data.len() != n * n {
             let found = vec![self.geodesics.n, self.geodesics.data.len()];
@@ -276,11 +295,21 @@ impl ShapeArtifact {
         }
         for (k, r) in self.remeshings.iter().enumerate() {
             if let Some((p, &i)) = r.idx.iter().enumerate().find(|(_, &i)| i as usize >= n) {
-                return Err(err(Kind::IndexOutOfRange { name: format!("remesh.{k}.idx"), position: p, index: i as i64, bound: n }));
+                return Err(err(Kind::IndexOutOfRange {
+                    name: format!("remesh.{k}.idx"),
+                    position: p,
+                    index: i as i64,
+                    bound: n,
+                }));
             }
             let m = r.idx.len();
             if let Some((p, &i)) = r.faces.iter().flatten().enumerate().find(|(_, &i)| i as usize >= m) {
-                return Err(err(Kind::IndexOutOfRange { name: format!("remesh.{k}.faces"), position: p, index: i as i64, bound: m }));
+                return Err(err(Kind::IndexOutOfRange {
+                    name: format!("remesh.{k}.faces"),
+                    position: p,
+                    index: i as i64,
+                    bound: m,
+                }));
             }
         }
         Ok(())
@@ -363,14 +392,25 @@ mod tests {
     /// Two disjoint tetrahedra (so the geodesics hold +inf), one remeshing per tetrahedron.
     fn artifact() -> ShapeArtifact {
         let v = [
-            [0., 0., 0.], [1., 0., 0.], [0., 1., 0.], [0., 0., 1.],
-            [5., 0., 0.], [6., 0., 0.], [5., 1., 0.], [5., 0., 1.],
+            [0., 0., 0.],
+            [1., 0., 0.],
+            [0., 1., 0.],
+            [0., 0., 1.],
+            [5., 0., 0.],
+            [6., 0., 0.],
+            [5., 1., 0.],
+            [5., 0., 1.],
         ];
         let tet = [[0u32, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]];
-        let faces: Vec<[u32; 3]> = tet.iter().chain(tet.iter()).enumerate().map(|(k, t)| {
-            let o = if k < 4 { 0 } else { 4 };
-            [t[0] + o, t[1] + o, t[2] + o]
-        }).collect();
+        let faces: Vec<[u32; 3]> = tet
+            .iter()
+            .chain(tet.iter())
+            .enumerate()
+            .map(|(k, t)| {
+                let o = if k < 4 { 0 } else { 4 };
+                [t[0] + o, t[1] + o, t[2] + o]
+            })
+            .collect();
         // Coordinates with full f64 precision must survive bit for bit.
         let mut sub = Mesh::from_arrays(&v, &faces).unwrap();
         sub = sub.with_vertices(sub.vertices().iter().map(|p| p * (1.0 / 3.0) + Vec3::repeat(0.1)).collect()).unwrap();

@@ -16,9 +16,8 @@ impl EdgeGraph {
     pub(crate) fn of(mesh: &Mesh, topology: &Topology) -> Self {
         let nb = &topology.neighbors;
         let v = mesh.vertices();
-        let lengths = (0..nb.n_vertices())
-            .flat_map(|i| nb.of(i).iter().map(move |&j| (v[i] - v[j as usize]).norm()))
-            .collect();
+        let lengths =
+            (0..nb.n_vertices()).flat_map(|i| nb.of(i).iter().map(move |&j| (v[i] - v[j as usize]).norm())).collect();
         Self { offsets: nb.offsets.clone(), targets: nb.indices.clone(), lengths }
     }
 

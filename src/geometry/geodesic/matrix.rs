@@ -29,11 +29,7 @@ impl DistanceMatrix {
 
     /// The official loader rule: entries `> 1e2` (infinities of disconnected pairs) become 2.
     pub fn clamped(&self) -> Self {
-        let data = self
-            .data
-            .iter()
-            .map(|&d| if d > LOADER_CLAMP_LIMIT { LOADER_CLAMP_VALUE } else { d })
-            .collect();
+        let data = self.data.iter().map(|&d| if d > LOADER_CLAMP_LIMIT { LOADER_CLAMP_VALUE } else { d }).collect();
         Self { n: self.n, data }
     }
 
@@ -83,7 +79,8 @@ mod tests {
 
     #[test]
     fn symmetrize_clamp_restrict() {
-        let mut m = DistanceMatrix { n: 3, data: vec![0.5, 1.0, f32::INFINITY, 3.0, 0.0, 2.0, f32::INFINITY, 4.0, 0.0] };
+        let mut m =
+            DistanceMatrix { n: 3, data: vec![0.5, 1.0, f32::INFINITY, 3.0, 0.0, 2.0, f32::INFINITY, 4.0, 0.0] };
         m.symmetrize();
         assert_eq!(m.data, vec![0.0, 2.0, f32::INFINITY, 2.0, 0.0, 3.0, f32::INFINITY, 3.0, 0.0]);
         let c = m.clamped();
