@@ -3,9 +3,10 @@
 //!
 //! Tensors (little-endian, row-major):
 //! `sub.vertices` F64 `(n, 3)`, `sub.faces` I64 `(F, 3)`, `samples` I64 `(n)`,
-//! `geodesics` F32 `(n, n)` (`+inf` between components), and for each remeshing k
-//! `remesh.{k}.idx` I64 `(n_k)` and `remesh.{k}.faces` I64 `(F_k, 3)`. Everything else is in the
-//! string map `__metadata__`.
+//! `geodesics` F32 `(n, n)` (`+inf` between components), for each remeshing k
+//! `remesh.{k}.idx` I64 `(n_k)` and `remesh.{k}.faces` I64 `(F_k, 3)`, and, if the shape was
+//! normalised, `normalization` F64 `(4)` = centre x, y, z and scale (a tensor, not JSON, so the
+//! values survive bit for bit). Everything else is in the string map `__metadata__`.
 
 use std::collections::{BTreeMap, HashMap};
 use std::path::Path;
@@ -143,6 +144,17 @@ impl ShapeArtifact {
                 Owned { dtype: Dtype::I64, shape: vec![n], bytes: indices_i64(self.samples.iter().copied()) },
             ),
         ];
+        if let Some(p) = &self.normalization {
+            let values = [p.center[0], p.center[1], p.center[2], p.scale];
+            tensors.push((
+                "normalization".into(),
+                Owned {
+                    dtype: Dtype::F64,
+                    shape: vec![4],
+                    bytes: values.iter().flat_map(|x| x.to_le_bytes()).collect(),
+                },
+            ));
+        }
         for (k, r) in self.remeshings.iter().enumerate() {
             tensors.push((
                 format!("remesh.{k}.idx"),
@@ -159,7 +171,6 @@ impl ShapeArtifact {
                 bytes: self.geodesics.data.iter().flat_map(|d| d.to_le_bytes()).collect(),
             },
         ));
-        let normalization = serde_json::to_string(&self.normalization).unwrap_or_else(|_| "null".into());
         let meta: BTreeMap<String, String> = [
             ("format", ARTIFACT_FORMAT.to_string()),
             ("format_version", ARTIFACT_FORMAT_VERSION.to_string()),
@@ -168,7 +179,7 @@ impl ShapeArtifact {
             ("source_hash", self.source_hash.clone()),
             ("params", self.params.to_string()),
             ("full_vertex_count", self.full_vertex_count.to_string()),
-            ("normalization", normalization),
+            ("normalized", self.normalization.is_some().to_string()),
             ("n_remeshings", self.remeshings.len().to_string()),
         ]
         .into_iter()
@@ -223,8 +234,13 @@ impl ShapeArtifact {
         let params = json("params")?;
         let full_vertex_count = parse_usize("full_vertex_count")?;
         let n_remeshings = parse_usize("n_remeshings")?;
-        let normalization: Option<NormalizeParams> = serde_json::from_value(json("normalization")?)
-            .map_err(|e| err(Kind::Metadata { key: "normalization", problem: e.to_string() }))?;
+        let normalized = match get("normalized")?.as_str() {
+            "true" => true,
+            "false" => false,
+            other => {
+                return Err(err(Kind::Metadata { key: "normalized", problem: format!("{other:?} is not a bool") }))
+            }
+        };
 
         let reader = Reader { st: &st, path };
         let (vshape, vdata) = reader.tensor("sub.vertices", Dtype::F64)?;
@@ -252,16 +268,28 @@ impl ShapeArtifact {
         }
         let data = gdata.chunks_exact(4).map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]])).collect();
         let geodesics = DistanceMatrix { n, data };
+        let normalization = if normalized {
+            let (shape, data) = reader.tensor("normalization", Dtype::F64)?;
+            if shape != [4] {
+                return Err(err(Kind::Shape { name: "normalization".into(), found: shape, expected: "[4]".into() }));
+            }
+            let x: Vec<f64> =
+                data.chunks_exact(8).map(|c| f64::from_le_bytes(c.try_into().unwrap_or([0; 8]))).collect();
+            Some(NormalizeParams { center: [x[0], x[1], x[2]], scale: x[3] })
+        } else {
+            None
+        };
         let mut remeshings = Vec::with_capacity(n_remeshings);
         for k in 0..n_remeshings {
             let idx = reader.indices(&format!("remesh.{k}.idx"), n)?;
             let faces = reader.faces(&format!("remesh.{k}.faces"), idx.len())?;
             remeshings.push(Remeshing { idx, faces });
         }
-        let expected = 4 + 2 * n_remeshings;
+        let expected = 4 + usize::from(normalized) + 2 * n_remeshings;
         if st.len() != expected {
             let known = |s: &str| {
                 ["sub.vertices", "sub.faces", "samples", "geodesics"].contains(&s)
+                    || (normalized && s == "normalization")
                     || (0..n_remeshings).any(|k| s == format!("remesh.{k}.idx") || s == format!("remesh.{k}.faces"))
             };
             let name = st.names().into_iter().find(|s| !known(s)).unwrap_or("?").to_string();
@@ -421,7 +449,7 @@ mod tests {
             source_hash: super::super::source_hash(b"file bytes"),
             params: serde_json::json!({"target_vertices": 8, "seed": 3}),
             full_vertex_count: 20,
-            normalization: Some(NormalizeParams { center: [0.5, -1.0, 2.0], scale: 0.123 }),
+            normalization: Some(NormalizeParams { center: [0.1 + 0.2, -9.1416561147227e-16, 1.0 / 3.0], scale: 0.123 }),
             sub,
             samples: vec![0, 2, 4, 6, 8, 10, 12, 19],
             remeshings: vec![
@@ -519,6 +547,8 @@ mod tests {
         check(&rebuild("", None, &[("n_remeshings", "2")]), "unexpected tensor \"remesh.2");
         check(&rebuild("", None, &[("n_remeshings", "4")]), "\"remesh.3.idx\" is missing");
         check(&rebuild("", None, &[("params", "{oops")]), "metadata key \"params\"");
+        check(&rebuild("normalization", None, &[]), "\"normalization\" is missing");
+        check(&rebuild("", None, &[("normalized", "yes")]), "metadata key \"normalized\"");
         let extra = Owned { dtype: Dtype::F32, shape: vec![1], bytes: vec![0; 4] };
         check(&rebuild("junk", Some(extra), &[]), "unexpected tensor \"junk\"");
         // The untouched rebuild loads.
