@@ -24,14 +24,8 @@ pub const ARTIFACT_FORMAT: &str = "neuromorph.shape_artifact";
 /// Value of the `format_version` metadata key written by this build (and the only one it reads).
 pub const ARTIFACT_FORMAT_VERSION: u32 = 1;
 
-/// One remeshed shape `(V_sub[idx], faces)` (spec §1.3).
-#[derive(Debug, Clone, PartialEq, Eq)]
-pub struct Remeshing {
-    /// `(n_r)` indices into the sub-mesh's vertices (0-based).
-    pub idx: Vec<u32>,
-    /// `(F_r)` triangles indexing positions in `idx` (the remeshed shape's own numbering).
-    pub faces: Vec<[u32; 3]>,
-}
+/// One remeshed shape `(V_sub[idx], faces)` (spec §1.3), as made by `geometry::remesh`.
+pub use crate::geometry::remesh::Remeshing;
 
 /// Everything training and evaluation need from one preprocessed shape.
 #[derive(Debug, Clone, PartialEq)]

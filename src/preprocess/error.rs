@@ -2,7 +2,9 @@
 
 use std::path::PathBuf;
 
+use crate::geometry::decimate::DecimateError;
 use crate::geometry::geodesic::GeodesicError;
+use crate::geometry::remesh::RemeshError;
 use crate::mesh::io::MeshIoError;
 use crate::mesh::MeshError;
 
@@ -23,10 +25,10 @@ pub enum PreprocessError {
     Normalize(#[source] MeshError),
     /// Decimation to the sub-mesh failed.
     #[error("decimation: {0}")]
-    Decimate(String),
+    Decimate(#[from] DecimateError),
     /// The random remeshings failed.
     #[error("remeshing: {0}")]
-    Remesh(String),
+    Remesh(#[from] RemeshError),
     /// Geodesics failed.
     #[error("geodesics: {0}")]
     Geodesic(#[from] GeodesicError),

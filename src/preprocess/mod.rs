@@ -11,4 +11,4 @@ mod shape;
 pub use artifact::{Remeshing, ShapeArtifact, ARTIFACT_FORMAT, ARTIFACT_FORMAT_VERSION};
 pub use config::{PreprocessConfig, RemeshConfig, MAX_MATRIX_VERTICES};
 pub use error::{ArtifactError, ArtifactErrorKind, PreprocessError};
-pub use shape::source_hash;
+pub use shape::{preprocess_file, preprocess_shape, source_hash};
