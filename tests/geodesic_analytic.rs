@@ -181,10 +181,10 @@ fn matrix_symmetric_zero_diagonal_deterministic() {
     for i in 0..n {
         assert_eq!(d1.get(i, i), 0.0);
         let row = solver.distances_from(&[i as u32]).unwrap();
-        for j in 0..n {
+        for (j, &r) in row.iter().enumerate() {
             assert_eq!(d1.get(i, j), d1.get(j, i));
             assert!(d1.get(i, j).is_finite());
-            asym = asym.max((row[j] - d1.get(i, j) as f64).abs());
+            asym = asym.max((r - d1.get(i, j) as f64).abs());
         }
     }
     // The raw fields are nearly symmetric already: symmetrising only averages first-order errors.

@@ -13,6 +13,7 @@ use std::path::Path;
 use std::process::Command;
 
 use geodesic_support::{great_circle, icosphere, mean_rel_error, write_off};
+use neuromorph::geometry::decimate::{decimate, DecimateOptions};
 use neuromorph::geometry::geodesic::{
     distances_from_points, FastMarching, FastMarchingOptions, FrontModel, GeodesicMethod, GeodesicSolver,
 };
@@ -107,6 +108,10 @@ fn geodesics_match_exact_mmp() {
         let mesh = read_mesh(&parity.join(format!("{name}.off"))).unwrap();
         rows.push(compare(&python, dir.path(), name, &mesh, false));
     }
+    // FAUST_r 002 decimated here by our own decimator (a third shape beside the 000/001 fixtures).
+    let s002 = read_mesh(&shared.join("data/faust_r/shapes/002.off")).unwrap();
+    let d002 = decimate(&s002, &DecimateOptions { target_vertices: 2000, ..Default::default() }).unwrap();
+    rows.push(compare(&python, dir.path(), "faust_002_n2000_ours", &d002.mesh, false));
     let full = read_mesh(&shared.join("data/faust_r/shapes/080.off")).unwrap();
     rows.push(compare(&python, dir.path(), "faust_r_080_full", &full, false));
     rows.push(compare(&python, dir.path(), "icosphere_l4", &icosphere(4), true));
