@@ -13,6 +13,7 @@ use std::path::Path;
 use std::process::Command;
 
 use geodesic_support::{great_circle, icosphere, mean_rel_error, write_off};
+use neuromorph::geometry::decimate::{decimate, DecimateOptions};
 use neuromorph::geometry::geodesic::{
     distances_from_points, FastMarching, FastMarchingOptions, FrontModel, GeodesicMethod, GeodesicSolver,
 };
@@ -70,7 +71,8 @@ fn compare(python: &Path, dir: &Path, name: &str, mesh: &Mesh, sphere: bool) -> 
     assert!(status.success(), "oracle failed on {name}");
     let json: serde_json::Value = serde_json::from_slice(&std::fs::read(&out).unwrap()).unwrap();
     let exact = field(&json["exact"]);
-    let fmm = distances_from_points(&GeodesicSolver::new(&mesh, GeodesicMethod::FastMarching).unwrap(), &sources).unwrap();
+    let fmm =
+        distances_from_points(&GeodesicSolver::new(&mesh, GeodesicMethod::FastMarching).unwrap(), &sources).unwrap();
     let dij = distances_from_points(&GeodesicSolver::new(&mesh, GeodesicMethod::Dijkstra).unwrap(), &sources).unwrap();
     let planar_opts = FastMarchingOptions { front: FrontModel::Planar, ..Default::default() };
     let planar = GeodesicSolver::FastMarching(FastMarching::with_options(&mesh, planar_opts));
@@ -106,12 +108,18 @@ fn geodesics_match_exact_mmp() {
         let mesh = read_mesh(&parity.join(format!("{name}.off"))).unwrap();
         rows.push(compare(&python, dir.path(), name, &mesh, false));
     }
+    // FAUST_r 002 decimated here by our own decimator (a third shape beside the 000/001 fixtures).
+    let s002 = read_mesh(&shared.join("data/faust_r/shapes/002.off")).unwrap();
+    let d002 = decimate(&s002, &DecimateOptions { target_vertices: 2000, ..Default::default() }).unwrap();
+    rows.push(compare(&python, dir.path(), "faust_002_n2000_ours", &d002.mesh, false));
     let full = read_mesh(&shared.join("data/faust_r/shapes/080.off")).unwrap();
     rows.push(compare(&python, dir.path(), "faust_r_080_full", &full, false));
     rows.push(compare(&python, dir.path(), "icosphere_l4", &icosphere(4), true));
 
     eprintln!("mean relative error vs exact MMP (pygeodesic), {N_SOURCES} sources, d_exact ≥ 1% of max:");
-    eprintln!("| mesh | vertices | ours FMM | ours FMM, planar front | ours Dijkstra | potpourri3d FMM | potpourri3d heat |");
+    eprintln!(
+        "| mesh | vertices | ours FMM | ours FMM, planar front | ours Dijkstra | potpourri3d FMM | potpourri3d heat |"
+    );
     eprintln!("|---|---|---|---|---|---|---|");
     for r in &rows {
         eprintln!(
@@ -125,7 +133,12 @@ fn geodesics_match_exact_mmp() {
             100.0 * r.pp3d_heat
         );
         if let Some((ours, exact)) = r.great_circle {
-            eprintln!("| {} vs great circles | | {:.3}% | | | exact MMP: {:.3}% | |", r.name, 100.0 * ours, 100.0 * exact);
+            eprintln!(
+                "| {} vs great circles | | {:.3}% | | | exact MMP: {:.3}% | |",
+                r.name,
+                100.0 * ours,
+                100.0 * exact
+            );
         }
     }
     for r in &rows {
