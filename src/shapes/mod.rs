@@ -1,8 +1,28 @@
 //! Generated articulated figures (the embedded default data set): a humanoid and a quadruped built
 //! from limbs on a skeleton, posed by linear-blend skinning, all poses of one kind sharing one
 //! triangulation (so ground-truth correspondence is the identity). Fully determined by the seed.
+//!
+//! Construction: the rest-pose solid is a smooth union of rounded cones and ellipsoids on the
+//! bones ([`implicit`]); it is polygonised by marching tetrahedra on a fine grid ([`tetra`],
+//! watertight by construction), decimated to the target vertex count by shortest-edge collapses,
+//! improved by Delaunay flips and tangential relaxation projected back onto the surface
+//! ([`remesh`]), and checked to be closed, connected and of genus 0. Skinning weights come from
+//! the parts' signed distances ([`skeleton`]); poses draw joint angles uniformly from the ranges
+//! of [`figures`] with a ChaCha8 generator. Pose 0 is the rest pose.
 
-use crate::mesh::Mesh;
+pub mod figures;
+pub mod implicit;
+mod remesh;
+pub mod skeleton;
+mod tetra;
+
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+use crate::math::{Mat3, Vec3};
+use crate::mesh::{Mesh, Topology};
+
+pub use figures::Figure;
 
 /// Which figure to generate.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize, clap::ValueEnum)]
@@ -14,16 +34,62 @@ pub enum FigureKind {
     Quadruped,
 }
 
+impl FigureKind {
+    /// Lower-case name used in file stems.
+    pub fn name(self) -> &'static str {
+        match self {
+            FigureKind::Humanoid => "humanoid",
+            FigureKind::Quadruped => "quadruped",
+        }
+    }
+
+    /// The figure's skeleton, rest solid and angle ranges.
+    pub fn figure(self) -> Figure {
+        match self {
+            FigureKind::Humanoid => figures::humanoid(),
+            FigureKind::Quadruped => figures::quadruped(),
+        }
+    }
+}
+
+/// Default number of vertices of a generated mesh.
+pub const DEFAULT_TARGET_VERTICES: usize = 2000;
+/// Accepted range of `target_vertices`.
+pub const TARGET_VERTICES_RANGE: std::ops::RangeInclusive<usize> = 300..=20_000;
+/// Largest accepted `count`.
+pub const MAX_COUNT: usize = 100_000;
+
+fn default_target_vertices() -> usize {
+    DEFAULT_TARGET_VERTICES
+}
+
 /// Parameters of a generated collection.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct GenerateConfig {
     /// Figure kind.
     pub kind: FigureKind,
-    /// Number of posed shapes.
+    /// Number of posed shapes (pose 0 is the rest pose).
     pub count: usize,
-    /// Seed of every random choice (poses, proportions).
+    /// Seed of every random choice (the joint angles of poses 1..count).
     pub seed: u64,
+    /// Vertex count of every mesh (the decimation target; the result is exact unless no further
+    /// collapse is valid, which does not happen for the built-in figures).
+    #[serde(default = "default_target_vertices")]
+    pub target_vertices: usize,
+}
+
+impl GenerateConfig {
+    /// A config with the default vertex count.
+    pub fn new(kind: FigureKind, count: usize, seed: u64) -> Self {
+        Self { kind, count, seed, target_vertices: DEFAULT_TARGET_VERTICES }
+    }
+}
+
+impl Default for GenerateConfig {
+    fn default() -> Self {
+        Self::new(FigureKind::Humanoid, 10, 0)
+    }
 }
 
 /// One generated shape: a stable name (`humanoid_000`) and its mesh.
@@ -41,21 +107,129 @@ pub enum ShapeError {
     /// Invalid parameters.
     #[error("invalid generator parameters: {0}")]
     InvalidConfig(String),
+    /// The polygonised rest surface failed a topology check (a bug in a figure definition).
+    #[error("generated {kind} rest mesh is not a closed genus-0 surface: {detail}")]
+    BadTopology {
+        /// Figure name.
+        kind: &'static str,
+        /// What failed.
+        detail: String,
+    },
     /// Internal mesh construction failed.
     #[error(transparent)]
     Mesh(#[from] crate::mesh::MeshError),
 }
 
-/// Generates `cfg.count` posed shapes of `cfg.kind`.
-pub fn generate(cfg: &GenerateConfig) -> Result<Vec<GeneratedShape>, ShapeError> {
-    // Placeholder until the skeleton generator lands: an octahedron per shape.
-    let v = [[1., 0., 0.], [-1., 0., 0.], [0., 1., 0.], [0., -1., 0.], [0., 0., 1.], [0., 0., -1.]];
-    let f = [[0, 2, 4], [2, 1, 4], [1, 3, 4], [3, 0, 4], [2, 0, 5], [1, 2, 5], [3, 1, 5], [0, 3, 5]];
-    let kind = match cfg.kind {
-        FigureKind::Humanoid => "humanoid",
-        FigureKind::Quadruped => "quadruped",
+/// The rest-pose mesh of a figure with about `target_vertices` vertices, and the grid step used.
+pub fn rest_mesh(kind: FigureKind, target_vertices: usize) -> Result<Mesh, ShapeError> {
+    build_rest_mesh(kind.name(), &kind.figure(), target_vertices)
+}
+
+fn build_rest_mesh(name: &'static str, fig: &Figure, target: usize) -> Result<Mesh, ShapeError> {
+    let body = &fig.body;
+    let (lo, hi) = body.bounds();
+    let pad = Vec3::repeat(0.05);
+    let (lo, hi) = (lo - pad, hi + pad);
+    // A coarse pass measures the vertex density, then the fine grid gives ~4× the target so thin
+    // limbs are resolved before decimation.
+    let coarse_step = (hi - lo).max() / 60.0;
+    let coarse = tetra::polygonize(|p| body.value(p), lo, hi, coarse_step);
+    let ratio = coarse.vertices.len().max(1) as f64 / (4.0 * target as f64);
+    let step = (coarse_step * ratio.sqrt()).min(0.012);
+    let fine = tetra::polygonize(|p| body.value(p), lo, hi, step);
+    let (pos, faces) = remesh::keep_largest_component(fine.vertices, fine.faces);
+    let area: f64 = faces
+        .iter()
+        .map(|t| 0.5 * (pos[t[1] as usize] - pos[t[0] as usize]).cross(&(pos[t[2] as usize] - pos[t[0] as usize])).norm())
+        .sum();
+    // Edge length of an equilateral triangulation of that area with 2·target faces.
+    let edge = (4.0 * area / (3f64.sqrt() * 2.0 * target as f64)).sqrt();
+    let grad_step = step * 1e-2;
+    let mut em = remesh::EditMesh::new(pos, faces);
+    em.decimate(target, body, 2.0 * edge, grad_step);
+    for _ in 0..8 {
+        for _ in 0..4 {
+            if em.flip_pass() == 0 {
+                break;
+            }
+        }
+        em.relax(body, 0.5, grad_step);
+    }
+    while em.flip_pass() > 0 {}
+    let (pos, faces) = em.into_arrays();
+    let mesh = Mesh::new(pos, faces)?;
+    check_closed_genus0(name, &mesh)?;
+    Ok(mesh)
+}
+
+fn check_closed_genus0(name: &'static str, mesh: &Mesh) -> Result<(), ShapeError> {
+    let topo = Topology::of(mesh);
+    let detail = if !topo.is_closed() {
+        Some(format!("{} boundary and {} non-manifold edges", topo.n_boundary_edges(), topo.n_non_manifold_edges()))
+    } else if topo.n_components != 1 {
+        Some(format!("{} components", topo.n_components))
+    } else if topo.genus(mesh.n_faces()) != Some(0) {
+        Some(format!("genus {:?}", topo.genus(mesh.n_faces())))
+    } else if !topo.index_degenerate_faces.is_empty() {
+        Some(format!("{} faces with a repeated vertex", topo.index_degenerate_faces.len()))
+    } else {
+        None
     };
-    (0..cfg.count)
-        .map(|i| Ok(GeneratedShape { name: format!("{kind}_{i:03}"), mesh: Mesh::from_arrays(&v, &f)? }))
+    match detail {
+        Some(detail) => Err(ShapeError::BadTopology { kind: name, detail }),
+        None => Ok(()),
+    }
+}
+
+/// Draws one pose: a local rotation per joint, angles uniform in the figure's ranges.
+fn sample_pose(fig: &Figure, rng: &mut ChaCha8Rng) -> Vec<Mat3> {
+    fig.ranges
+        .iter()
+        .map(|r| {
+            let a: [f64; 3] = std::array::from_fn(|k| {
+                let [lo, hi] = r[k];
+                if hi > lo {
+                    rng.gen_range(lo..=hi).to_radians()
+                } else {
+                    lo.to_radians()
+                }
+            });
+            skeleton::euler_xyz(a[0], a[1], a[2])
+        })
         .collect()
+}
+
+/// Skinning temperature: the width of the blend zone at a joint, metres.
+const SKIN_SIGMA: f64 = 0.012;
+
+/// Generates `cfg.count` posed shapes of `cfg.kind` (shape 0 in the rest pose).
+pub fn generate(cfg: &GenerateConfig) -> Result<Vec<GeneratedShape>, ShapeError> {
+    if cfg.count == 0 || cfg.count > MAX_COUNT {
+        return Err(ShapeError::InvalidConfig(format!("count must be in 1..={MAX_COUNT}, got {}", cfg.count)));
+    }
+    if !TARGET_VERTICES_RANGE.contains(&cfg.target_vertices) {
+        return Err(ShapeError::InvalidConfig(format!(
+            "target_vertices must be in {}..={}, got {}",
+            TARGET_VERTICES_RANGE.start(),
+            TARGET_VERTICES_RANGE.end(),
+            cfg.target_vertices
+        )));
+    }
+    let name = cfg.kind.name();
+    let fig = cfg.kind.figure();
+    let rest = build_rest_mesh(name, &fig, cfg.target_vertices)?;
+    let weights = skeleton::skinning_weights(&fig.skeleton, &fig.body, rest.vertices(), SKIN_SIGMA);
+    let mut rng = ChaCha8Rng::seed_from_u64(cfg.seed);
+    let mut out = Vec::with_capacity(cfg.count);
+    for i in 0..cfg.count {
+        let mesh = if i == 0 {
+            rest.clone()
+        } else {
+            let rot = sample_pose(&fig, &mut rng);
+            let transforms = fig.skeleton.world_transforms(&rot);
+            rest.with_vertices(skeleton::skin(rest.vertices(), &weights, &transforms))?
+        };
+        out.push(GeneratedShape { name: format!("{name}_{i:03}"), mesh });
+    }
+    Ok(out)
 }

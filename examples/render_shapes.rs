@@ -1,0 +1,48 @@
+//! Generates a few poses of each figure and writes PNG renders (front and three-quarter views)
+//! plus a strip of all poses per kind.
+//!
+//! `cargo run --release --example render_shapes -- [OUT_DIR] [COUNT] [SEED]` (default
+//! `target/render_shapes`, 5, 0).
+
+use std::path::PathBuf;
+use std::time::Instant;
+
+use neuromorph::mesh::Topology;
+use neuromorph::render::{render_mesh, render_strip, Camera, Image, RenderOptions};
+use neuromorph::shapes::{generate, FigureKind, GenerateConfig};
+
+fn main() -> anyhow::Result<()> {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let out = PathBuf::from(args.first().map(String::as_str).unwrap_or("target/render_shapes"));
+    let count: usize = args.get(1).map(|s| s.parse()).transpose()?.unwrap_or(5);
+    let seed: u64 = args.get(2).map(|s| s.parse()).transpose()?.unwrap_or(0);
+    for kind in [FigureKind::Humanoid, FigureKind::Quadruped] {
+        let t = Instant::now();
+        let shapes = generate(&GenerateConfig::new(kind, count, seed))?;
+        let elapsed = t.elapsed();
+        let m = &shapes[0].mesh;
+        let topo = Topology::of(m);
+        println!(
+            "{}: {} shapes in {:.3} s, {} vertices, {} faces, genus {:?}, closed {}",
+            kind.name(),
+            shapes.len(),
+            elapsed.as_secs_f64(),
+            m.n_vertices(),
+            m.n_faces(),
+            topo.genus(m.n_faces()),
+            topo.is_closed()
+        );
+        let opts = RenderOptions { width: 360, height: 360, ..Default::default() };
+        let three_quarter = RenderOptions { camera: Camera::orbit(40.0, 20.0), ..opts.clone() };
+        for s in &shapes {
+            let a = render_mesh(&s.mesh, None, &opts)?;
+            let b = render_mesh(&s.mesh, None, &three_quarter)?;
+            Image::hstack(&[a, b]).write_png(&out.join(format!("{}.png", s.name)))?;
+        }
+        let meshes: Vec<_> = shapes.iter().map(|s| &s.mesh).collect();
+        let strip_opts = RenderOptions { width: 220, height: 220, camera: Camera::orbit(25.0, 10.0), ..opts };
+        render_strip(&meshes, &strip_opts)?.write_png(&out.join(format!("{}_strip.png", kind.name())))?;
+    }
+    println!("wrote {}", out.display());
+    Ok(())
+}

@@ -1,0 +1,105 @@
+//! Colormaps for per-vertex scalar fields (heat maps of errors, distances).
+
+/// Clamps `t` to `[0, 1]` (NaN maps to 0).
+fn unit(t: f64) -> f64 {
+    if t.is_nan() {
+        0.0
+    } else {
+        t.clamp(0.0, 1.0)
+    }
+}
+
+fn to_u8(x: f64) -> u8 {
+    (unit(x) * 255.0).round() as u8
+}
+
+/// Google's Turbo colormap (Mikhailov 2019, Apache-2.0), piecewise linear through 17 samples of
+/// its 256-entry table (max deviation from the table 6/255): dark blue at 0, green near 0.5, dark
+/// red at 1. `t` is clamped to `[0, 1]`.
+pub fn turbo(t: f64) -> [u8; 3] {
+    const STOPS: [[f64; 3]; 17] = [
+        [0.1900, 0.0718, 0.2322],
+        [0.2509, 0.2517, 0.6324],
+        [0.2762, 0.4199, 0.8897],
+        [0.2594, 0.5777, 0.9986],
+        [0.1602, 0.7332, 0.9252],
+        [0.0927, 0.8634, 0.7655],
+        [0.1922, 0.9474, 0.5993],
+        [0.4210, 0.9935, 0.3912],
+        [0.6384, 0.9910, 0.2365],
+        [0.7994, 0.9277, 0.2042],
+        [0.9290, 0.8173, 0.2261],
+        [0.9921, 0.6810, 0.2059],
+        [0.9853, 0.5018, 0.1324],
+        [0.9253, 0.3229, 0.0577],
+        [0.8230, 0.1909, 0.0195],
+        [0.6747, 0.0895, 0.0045],
+        [0.4796, 0.0158, 0.0106],
+    ];
+    let c = piecewise(&STOPS, t);
+    [to_u8(c[0]), to_u8(c[1]), to_u8(c[2])]
+}
+
+/// Linear interpolation through equally spaced stops over `[0, 1]`.
+fn piecewise(stops: &[[f64; 3]], t: f64) -> [f64; 3] {
+    let x = unit(t) * (stops.len() - 1) as f64;
+    let i = (x.floor() as usize).min(stops.len() - 2);
+    let f = x - i as f64;
+    std::array::from_fn(|k| stops[i][k] + (stops[i + 1][k] - stops[i][k]) * f)
+}
+
+/// Matplotlib's viridis, piecewise linear through nine samples of the original table.
+pub fn viridis(t: f64) -> [u8; 3] {
+    const STOPS: [[f64; 3]; 9] = [
+        [68.0, 1.0, 84.0],
+        [71.0, 44.0, 122.0],
+        [59.0, 81.0, 139.0],
+        [44.0, 113.0, 142.0],
+        [33.0, 144.0, 141.0],
+        [39.0, 173.0, 129.0],
+        [92.0, 200.0, 99.0],
+        [170.0, 220.0, 50.0],
+        [253.0, 231.0, 37.0],
+    ];
+    piecewise(&STOPS, t).map(|c| c.round().clamp(0.0, 255.0) as u8)
+}
+
+/// Maps values to colours with `cmap`, linearly from `lo` (→ 0) to `hi` (→ 1); with `hi <= lo`
+/// every value maps to 0. Non-finite values map to 0.
+pub fn map_values(values: &[f64], lo: f64, hi: f64, cmap: fn(f64) -> [u8; 3]) -> Vec<[u8; 3]> {
+    let span = hi - lo;
+    values
+        .iter()
+        .map(|&x| cmap(if span > 0.0 && x.is_finite() { (x - lo) / span } else { 0.0 }))
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn turbo_matches_reference_table_at_known_points() {
+        // Entries 0, 64, 128, 192 and 255 of the published 256-entry Turbo table, ×255 rounded.
+        let reference = [(0, [48, 18, 59]), (64, [40, 188, 235]), (128, [164, 252, 60]), (192, [251, 126, 33]), (255, [122, 4, 3])];
+        for (i, want) in reference {
+            let got = turbo(i as f64 / 255.0);
+            assert!(got.iter().zip(want).all(|(&x, y): (&u8, i32)| (x as i32 - y).abs() <= 7), "{i}: {got:?} vs {want:?}");
+        }
+        assert_eq!(turbo(-3.0), turbo(0.0));
+        assert_eq!(turbo(f64::NAN), turbo(0.0));
+    }
+
+    #[test]
+    fn viridis_endpoints_and_monotone_lightness() {
+        assert_eq!(viridis(0.0), [68, 1, 84]);
+        assert_eq!(viridis(1.0), [253, 231, 37]);
+        let luma = |c: [u8; 3]| 0.3 * c[0] as f64 + 0.59 * c[1] as f64 + 0.11 * c[2] as f64;
+        let l: Vec<f64> = (0..=20).map(|i| luma(viridis(i as f64 / 20.0))).collect();
+        assert!(l.windows(2).all(|w| w[1] >= w[0] - 1e-9));
+        let m = map_values(&[0.0, 5.0, 10.0, f64::NAN], 0.0, 10.0, viridis);
+        assert_eq!(m[0], viridis(0.0));
+        assert_eq!(m[2], viridis(1.0));
+        assert_eq!(m[3], viridis(0.0));
+    }
+}
