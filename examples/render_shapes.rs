@@ -22,6 +22,10 @@ fn main() -> anyhow::Result<()> {
         let elapsed = t.elapsed();
         let m = &shapes[0].mesh;
         let topo = Topology::of(m);
+        let angles: Vec<f64> = (0..m.n_faces()).map(|f| min_angle_deg(m.triangle(f))).collect();
+        let worst = angles.iter().copied().fold(f64::INFINITY, f64::min);
+        let below = angles.iter().filter(|&&a| a < 15.0).count();
+        println!("  smallest angle {worst:.2}°, {below} faces below 15°");
         println!(
             "{}: {} shapes in {:.3} s, {} vertices, {} faces, genus {:?}, closed {}",
             kind.name(),
@@ -45,4 +49,11 @@ fn main() -> anyhow::Result<()> {
     }
     println!("wrote {}", out.display());
     Ok(())
+}
+
+/// Smallest interior angle of a triangle, degrees.
+fn min_angle_deg(p: [neuromorph::math::Vec3; 3]) -> f64 {
+    (0..3)
+        .map(|k| (p[(k + 1) % 3] - p[k]).angle(&(p[(k + 2) % 3] - p[k])).to_degrees())
+        .fold(f64::INFINITY, f64::min)
 }

@@ -131,11 +131,11 @@ fn build_rest_mesh(name: &'static str, fig: &Figure, target: usize) -> Result<Me
     let pad = Vec3::repeat(0.05);
     let (lo, hi) = (lo - pad, hi + pad);
     // A coarse pass measures the vertex density, then the fine grid gives ~4× the target so thin
-    // limbs are resolved before decimation.
+    // limbs are resolved before decimation (the step cap keeps the thinnest parts, radius ≥ 2 cm, whole).
     let coarse_step = (hi - lo).max() / 60.0;
     let coarse = tetra::polygonize(|p| body.value(p), lo, hi, coarse_step);
     let ratio = coarse.vertices.len().max(1) as f64 / (4.0 * target as f64);
-    let step = (coarse_step * ratio.sqrt()).min(0.012);
+    let step = (coarse_step * ratio.sqrt()).min(0.02);
     let fine = tetra::polygonize(|p| body.value(p), lo, hi, step);
     let (pos, faces) = remesh::keep_largest_component(fine.vertices, fine.faces);
     let area: f64 = faces

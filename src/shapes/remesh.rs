@@ -52,10 +52,6 @@ impl EditMesh {
         Self { face_alive: vec![true; faces.len()], pos, faces, vertex_faces, vertex_alive, n_alive }
     }
 
-    pub fn n_alive(&self) -> usize {
-        self.n_alive
-    }
-
     fn neighbors(&self, v: u32) -> Vec<u32> {
         let mut out: Vec<u32> = self.vertex_faces[v as usize]
             .iter()
@@ -97,7 +93,7 @@ impl EditMesh {
         if opp.iter().any(|&o| self.vertex_faces[o as usize].len() <= 3) {
             return false;
         }
-        if na.len() + nb.len() - 4 > 10 {
+        if na.len() + nb.len() - 4 > 14 {
             return false;
         }
         for &k in na.iter().chain(nb.iter()) {
@@ -105,27 +101,31 @@ impl EditMesh {
                 return false;
             }
         }
+        // Quality rule over the whole neighbourhood: the collapse may not make the thinnest face
+        // around the edge thinner than before, unless everything stays above 10°.
+        let mut old_min = f64::INFINITY;
+        let mut new_min = f64::INFINITY;
         for &v in &[a, b] {
             for &f in &self.vertex_faces[v as usize] {
+                let t = self.faces[f as usize];
+                let p: [Vec3; 3] = std::array::from_fn(|c| self.pos[t[c] as usize]);
+                old_min = old_min.min(min_angle(&p[0], &p[1], &p[2]));
                 if ef.contains(&f) {
                     continue;
                 }
-                let t = self.faces[f as usize];
-                let p: [Vec3; 3] = std::array::from_fn(|c| self.pos[t[c] as usize]);
                 let q: [Vec3; 3] =
                     std::array::from_fn(|c| if t[c] == a || t[c] == b { target } else { self.pos[t[c] as usize] });
                 let n0 = tri_normal(&p[0], &p[1], &p[2]);
                 let n1 = tri_normal(&q[0], &q[1], &q[2]);
                 let (l0, l1) = (n0.norm(), n1.norm());
-                if l1 == 0.0 || (l0 > 0.0 && n0.dot(&n1) < 0.5 * l0 * l1) {
+                if l1 == 0.0 || (l0 > 0.0 && n0.dot(&n1) < 0.2 * l0 * l1) {
                     return false;
                 }
-                // Never create a thin face, unless the face was already thinner before.
-                let q_min = min_angle(&q[0], &q[1], &q[2]);
-                if q_min < 10f64.to_radians() && q_min < min_angle(&p[0], &p[1], &p[2]) {
-                    return false;
-                }
+                new_min = new_min.min(min_angle(&q[0], &q[1], &q[2]));
             }
+        }
+        if new_min < 10f64.to_radians() && new_min < old_min {
+            return false;
         }
         for &f in &ef {
             self.face_alive[f as usize] = false;
@@ -153,32 +153,42 @@ impl EditMesh {
     }
 
     /// Collapses shortest edges first until `target` vertices remain (or no edge can go).
-    /// New vertices are projected onto `body`'s surface; no edge grows beyond `max_edge`.
+    /// New vertices are projected onto `body`'s surface; no edge grows beyond `max_edge`. An edge
+    /// refused once is retried in the next round, after its neighbourhood has changed.
     pub fn decimate(&mut self, target: usize, body: &Body, max_edge: f64, grad_step: f64) {
         let key = |l: f64| l.to_bits();
-        let mut heap: BinaryHeap<Reverse<(u64, u32, u32)>> = BinaryHeap::new();
-        for t in self.faces.iter() {
-            for (p, q) in [(t[0], t[1]), (t[1], t[2]), (t[2], t[0])] {
-                if p < q {
-                    heap.push(Reverse((key((self.pos[p as usize] - self.pos[q as usize]).norm()), p, q)));
+        loop {
+            let before = self.n_alive;
+            let mut heap: BinaryHeap<Reverse<(u64, u32, u32)>> = BinaryHeap::new();
+            for (f, t) in self.faces.iter().enumerate() {
+                if !self.face_alive[f] {
+                    continue;
+                }
+                for (p, q) in [(t[0], t[1]), (t[1], t[2]), (t[2], t[0])] {
+                    if p < q {
+                        heap.push(Reverse((key((self.pos[p as usize] - self.pos[q as usize]).norm()), p, q)));
+                    }
                 }
             }
-        }
-        while self.n_alive > target {
-            let Some(Reverse((len, a, b))) = heap.pop() else { break };
-            if !self.vertex_alive[a as usize] || !self.vertex_alive[b as usize] {
-                continue;
-            }
-            if key((self.pos[a as usize] - self.pos[b as usize]).norm()) != len {
-                continue;
-            }
-            let mid = (self.pos[a as usize] + self.pos[b as usize]) * 0.5;
-            let target_pos = body.project(&mid, grad_step);
-            if self.try_collapse(a, b, target_pos, max_edge) {
-                for n in self.neighbors(a) {
-                    let l = key((self.pos[a as usize] - self.pos[n as usize]).norm());
-                    heap.push(Reverse((l, a.min(n), a.max(n))));
+            while self.n_alive > target {
+                let Some(Reverse((len, a, b))) = heap.pop() else { break };
+                if !self.vertex_alive[a as usize] || !self.vertex_alive[b as usize] {
+                    continue;
                 }
+                if key((self.pos[a as usize] - self.pos[b as usize]).norm()) != len {
+                    continue;
+                }
+                let mid = (self.pos[a as usize] + self.pos[b as usize]) * 0.5;
+                let target_pos = body.project(&mid, grad_step);
+                if self.try_collapse(a, b, target_pos, max_edge) {
+                    for n in self.neighbors(a) {
+                        let l = key((self.pos[a as usize] - self.pos[n as usize]).norm());
+                        heap.push(Reverse((l, a.min(n), a.max(n))));
+                    }
+                }
+            }
+            if self.n_alive <= target || self.n_alive == before {
+                break;
             }
         }
     }
@@ -219,7 +229,7 @@ impl EditMesh {
                 let n2 = tri_normal(&pd, &pb, &pc);
                 // Only nearly flat quads: a flip across a ridge would change the shape.
                 let (l1, l2, lo) = (n1.norm(), n2.norm(), n_old.norm());
-                if l1 == 0.0 || l2 == 0.0 || n1.dot(&n2) < 0.9 * l1 * l2 || n1.dot(&n_old) <= 0.0 || n2.dot(&n_old) <= 0.0
+                if l1 == 0.0 || l2 == 0.0 || n1.dot(&n2) < 0.8 * l1 * l2 || n1.dot(&n_old) <= 0.0 || n2.dot(&n_old) <= 0.0
                 {
                     continue;
                 }
