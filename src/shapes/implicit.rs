@@ -111,10 +111,11 @@ impl Body {
         g
     }
 
-    /// Moves `p` onto the zero level set by a few Newton steps along the gradient.
+    /// Moves `p` onto the zero level set by a few Newton steps along the gradient (central
+    /// differences with step `h`, metres).
     pub fn project(&self, p: &Vec3, h: f64) -> Vec3 {
         let mut q = *p;
-        for _ in 0..4 {
+        for _ in 0..6 {
             let v = self.value(&q);
             let g = self.gradient(&q, h);
             let g2 = g.norm_squared();
@@ -122,9 +123,11 @@ impl Body {
                 break;
             }
             let step = g * (v / g2);
-            // Never move further than a few gradient steps: protects against a bad gradient in creases.
+            // The function is distance-like (|∇f| ≈ 1 near the surface), so a Newton step much longer
+            // than |f| means a vanishing gradient (a crease): cap it.
             let len = step.norm();
-            q -= if len > 4.0 * h { step * (4.0 * h / len) } else { step };
+            let cap = 2.0 * v.abs();
+            q -= if len > cap { step * (cap / len) } else { step };
             if v.abs() < 1e-9 {
                 break;
             }

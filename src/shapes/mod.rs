@@ -120,7 +120,7 @@ pub enum ShapeError {
     Mesh(#[from] crate::mesh::MeshError),
 }
 
-/// The rest-pose mesh of a figure with about `target_vertices` vertices, and the grid step used.
+/// The rest-pose mesh of a figure with `target_vertices` vertices (closed, genus 0, outward faces).
 pub fn rest_mesh(kind: FigureKind, target_vertices: usize) -> Result<Mesh, ShapeError> {
     build_rest_mesh(kind.name(), &kind.figure(), target_vertices)
 }

@@ -157,6 +157,7 @@ impl EditMesh {
     /// refused once is retried in the next round, after its neighbourhood has changed.
     pub fn decimate(&mut self, target: usize, body: &Body, max_edge: f64, grad_step: f64) {
         let key = |l: f64| l.to_bits();
+        let mut stalled = 0;
         loop {
             let before = self.n_alive;
             let mut heap: BinaryHeap<Reverse<(u64, u32, u32)>> = BinaryHeap::new();
@@ -187,7 +188,25 @@ impl EditMesh {
                     }
                 }
             }
-            if self.n_alive <= target || self.n_alive == before {
+            if self.n_alive <= target {
+                break;
+            }
+            // Flips and relaxation make refused collapses acceptable again (they repair the thin
+            // faces that the quality rule protects); stop when collapses stall.
+            let mut flips = 0;
+            for _ in 0..3 {
+                let f = self.flip_pass();
+                flips += f;
+                if f == 0 {
+                    break;
+                }
+            }
+            self.relax(body, 0.5, grad_step);
+            if self.n_alive == before && flips == 0 {
+                break;
+            }
+            stalled = if self.n_alive == before { stalled + 1 } else { 0 };
+            if stalled >= 3 {
                 break;
             }
         }
@@ -340,4 +359,42 @@ pub(crate) fn keep_largest_component(pos: Vec<Vec3>, faces: Vec<[u32; 3]>) -> (V
     let mut em = EditMesh::new(pos, kept);
     em.vertex_alive.iter_mut().enumerate().for_each(|(v, a)| *a = *a && topo.component_of[v] == best);
     em.into_arrays()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::mesh::{Mesh, Topology};
+    use crate::shapes::implicit::{Part, Primitive};
+    use crate::shapes::tetra::polygonize;
+
+    #[test]
+    fn decimated_sphere_hits_the_target_stays_on_the_surface_and_is_well_shaped() {
+        let body = Body {
+            parts: vec![Part { primitive: Primitive::Ellipsoid { center: Vec3::zeros(), radii: Vec3::repeat(1.0) }, joint: 0 }],
+            blend: 0.0,
+        };
+        let fine = polygonize(|p| body.value(p), Vec3::repeat(-1.2), Vec3::repeat(1.2), 0.06);
+        let n_fine = fine.vertices.len();
+        assert!(n_fine > 3000, "{n_fine}");
+        let mut em = EditMesh::new(fine.vertices, fine.faces);
+        em.decimate(600, &body, 0.5, 1e-5);
+        for _ in 0..5 {
+            em.flip_pass();
+            em.relax(&body, 0.5, 1e-5);
+        }
+        let (pos, faces) = em.into_arrays();
+        assert_eq!(pos.len(), 600);
+        let mesh = Mesh::new(pos, faces).unwrap();
+        let topo = Topology::of(&mesh);
+        assert!(topo.is_closed());
+        assert_eq!(topo.genus(mesh.n_faces()), Some(0));
+        assert!(mesh.vertices().iter().all(|p| (p.norm() - 1.0).abs() < 1e-6));
+        let worst = (0..mesh.n_faces()).map(|f| {
+            let [a, b, c] = mesh.triangle(f);
+            min_angle(&a, &b, &c)
+        });
+        let worst = worst.fold(f64::INFINITY, f64::min).to_degrees();
+        assert!(worst > 20.0, "smallest angle {worst}");
+    }
 }
