@@ -137,6 +137,8 @@ fn every_pose_is_closed_genus_zero_with_the_shared_triangulation() {
                 assert_eq!(topo.genus(m.n_faces()), Some(0), "{}", s.name);
                 assert!(topo.unreferenced.is_empty() && topo.index_degenerate_faces.is_empty(), "{}", s.name);
                 assert!(signed_volume(m) > 0.0, "{}: faces not oriented outward", s.name);
+                // Skinning squeezes the inside of bent knees and elbows: posed faces get thinner
+                // than the remeshed rest pose, but never degenerate.
                 let angle = min_angle_deg(m);
                 assert!(angle > if i == 0 { 10.0 } else { 0.5 }, "{}: smallest angle {angle:.2}°", s.name);
             }
@@ -226,13 +228,17 @@ fn rest_poses_have_the_claimed_anatomy() {
 #[cfg_attr(debug_assertions, ignore = "heavy: run with --release")]
 fn rest_poses_do_not_self_intersect_and_poses_barely_do() {
     for kind in KINDS {
-        let all = shapes(kind, 10, 11);
+        let all = shapes(kind, 25, 11);
         assert_eq!(self_intersecting_faces(&all[0].mesh), 0, "{kind:?} rest pose self-intersects");
+        let mut total = 0;
         for s in &all[1..] {
             let bad = self_intersecting_faces(&s.mesh);
             eprintln!("{}: {bad} self-intersecting faces, smallest angle {:.2}°", s.name, min_angle_deg(&s.mesh));
-            assert!(bad * 100 <= s.mesh.n_faces(), "{}: {bad} of {} faces intersect", s.name, s.mesh.n_faces());
+            // A touch in a deep crease is tolerated; anything beyond 0.5 % of the faces is not.
+            assert!(bad * 200 <= s.mesh.n_faces(), "{}: {bad} of {} faces intersect", s.name, s.mesh.n_faces());
+            total += bad;
         }
+        eprintln!("{kind:?}: {total} self-intersecting faces over {} poses", all.len() - 1);
     }
 }
 

@@ -105,15 +105,15 @@ impl Image {
         }
         let (w, h) = (self.width / factor, self.height / factor);
         let mut out = Image::filled(w, h, [0, 0, 0]);
-        let n = (factor * factor) as u32;
+        let n = factor * factor;
         for y in 0..h {
             for x in 0..w {
                 let mut acc = [0u32; 3];
                 for dy in 0..factor {
                     for dx in 0..factor {
                         let i = 3 * ((y * factor + dy) as usize * self.width as usize + (x * factor + dx) as usize);
-                        for k in 0..3 {
-                            acc[k] += self.data[i + k] as u32;
+                        for (k, a) in acc.iter_mut().enumerate() {
+                            *a += self.data[i + k] as u32;
                         }
                     }
                 }

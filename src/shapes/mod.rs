@@ -200,7 +200,7 @@ fn sample_pose(fig: &Figure, rng: &mut ChaCha8Rng) -> Vec<Mat3> {
 }
 
 /// Skinning temperature: the width of the blend zone at a joint, metres.
-const SKIN_SIGMA: f64 = 0.012;
+const SKIN_SIGMA: f64 = 0.02;
 
 /// Generates `cfg.count` posed shapes of `cfg.kind` (shape 0 in the rest pose).
 pub fn generate(cfg: &GenerateConfig) -> Result<Vec<GeneratedShape>, ShapeError> {
