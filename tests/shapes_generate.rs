@@ -245,10 +245,12 @@ fn rest_poses_do_not_self_intersect_and_poses_barely_do() {
 #[test]
 #[cfg_attr(debug_assertions, ignore = "heavy: run with --release")]
 fn vertex_count_follows_the_target() {
-    for (kind, target) in [(FigureKind::Humanoid, 1000), (FigureKind::Quadruped, 3000)] {
+    for (kind, target) in [(FigureKind::Humanoid, 1000), (FigureKind::Quadruped, 3000), (FigureKind::Quadruped, 500)] {
         let cfg = GenerateConfig { target_vertices: target, ..GenerateConfig::new(kind, 2, 0) };
         let all = generate(&cfg).unwrap();
-        assert_eq!(all[1].mesh.n_vertices(), target);
+        let n = all[1].mesh.n_vertices();
+        assert!(n <= target && n + 10 >= target, "{kind:?}: {n} vertices for a target of {target}");
+        assert!(min_angle_deg(&all[0].mesh) > 8.0);
         assert_eq!(Topology::of(&all[1].mesh).genus(all[1].mesh.n_faces()), Some(0));
     }
 }

@@ -54,8 +54,8 @@ impl FigureKind {
 
 /// Default number of vertices of a generated mesh.
 pub const DEFAULT_TARGET_VERTICES: usize = 2000;
-/// Accepted range of `target_vertices`.
-pub const TARGET_VERTICES_RANGE: std::ops::RangeInclusive<usize> = 300..=20_000;
+/// Accepted range of `target_vertices` (checked to give well-shaped meshes for both figures).
+pub const TARGET_VERTICES_RANGE: std::ops::RangeInclusive<usize> = 500..=10_000;
 /// Largest accepted `count`.
 pub const MAX_COUNT: usize = 100_000;
 
@@ -73,8 +73,8 @@ pub struct GenerateConfig {
     pub count: usize,
     /// Seed of every random choice (the joint angles of poses 1..count).
     pub seed: u64,
-    /// Vertex count of every mesh (the decimation target; the result is exact unless no further
-    /// collapse is valid, which does not happen for the built-in figures).
+    /// Vertex count of every mesh: the decimation target, met exactly for the built-in figures at
+    /// the default, possibly a few vertices fewer where thin faces had to be collapsed after it.
     #[serde(default = "default_target_vertices")]
     pub target_vertices: usize,
 }
@@ -125,6 +125,11 @@ pub fn rest_mesh(kind: FigureKind, target_vertices: usize) -> Result<Mesh, Shape
     build_rest_mesh(kind.name(), &kind.figure(), target_vertices)
 }
 
+/// Smallest interior angle a rest mesh should have, degrees.
+const GOOD_MIN_ANGLE_DEG: f64 = 8.0;
+/// Grid steps tried (as factors of the first) before settling for the best mesh seen.
+const STEP_FACTORS: [f64; 6] = [1.0, 0.96, 1.04, 0.92, 1.08, 0.88];
+
 fn build_rest_mesh(name: &'static str, fig: &Figure, target: usize) -> Result<Mesh, ShapeError> {
     let body = &fig.body;
     let (lo, hi) = body.bounds();
@@ -136,6 +141,46 @@ fn build_rest_mesh(name: &'static str, fig: &Figure, target: usize) -> Result<Me
     let coarse = tetra::polygonize(|p| body.value(p), lo, hi, coarse_step);
     let ratio = coarse.vertices.len().max(1) as f64 / (4.0 * target as f64);
     let step = (coarse_step * ratio.sqrt()).min(0.02);
+    // Remeshing occasionally leaves a thin face in a crease of the smooth union, depending on how
+    // the grid happens to cut it; a slightly different grid step almost always avoids it. The
+    // sequence of steps is fixed, so the result stays a pure function of the inputs.
+    let mut best: Option<(f64, Mesh)> = None;
+    let mut last_err = None;
+    for factor in STEP_FACTORS {
+        match remesh_at_step(name, body, lo, hi, step * factor, target) {
+            Ok(mesh) => {
+                let angle = smallest_angle_deg(&mesh);
+                if angle >= GOOD_MIN_ANGLE_DEG {
+                    return Ok(mesh);
+                }
+                if best.as_ref().is_none_or(|(a, _)| angle > *a) {
+                    best = Some((angle, mesh));
+                }
+            }
+            Err(e) => last_err = Some(e),
+        }
+    }
+    match (best, last_err) {
+        (Some((angle, mesh)), _) => {
+            tracing::warn!("{name} rest mesh: smallest angle {angle:.2}° after all grid steps");
+            Ok(mesh)
+        }
+        (None, Some(e)) => Err(e),
+        (None, None) => Err(ShapeError::BadTopology { kind: name, detail: "no grid step tried".into() }),
+    }
+}
+
+fn smallest_angle_deg(mesh: &Mesh) -> f64 {
+    (0..mesh.n_faces())
+        .map(|f| {
+            let [a, b, c] = mesh.triangle(f);
+            remesh::min_angle(&a, &b, &c)
+        })
+        .fold(f64::INFINITY, f64::min)
+        .to_degrees()
+}
+
+fn remesh_at_step(name: &'static str, body: &implicit::Body, lo: Vec3, hi: Vec3, step: f64, target: usize) -> Result<Mesh, ShapeError> {
     let fine = tetra::polygonize(|p| body.value(p), lo, hi, step);
     let (pos, faces) = remesh::keep_largest_component(fine.vertices, fine.faces);
     let area: f64 = faces
@@ -155,7 +200,15 @@ fn build_rest_mesh(name: &'static str, fig: &Figure, target: usize) -> Result<Me
         }
         em.relax(body, 0.5, grad_step);
     }
-    while em.flip_pass() > 0 {}
+    // Thin faces that decimation did not reach (it stops at the target): collapse, flip, relax.
+    for _ in 0..4 {
+        let collapsed = em.collapse_thin(GOOD_MIN_ANGLE_DEG, body, 2.0 * edge, grad_step);
+        while em.flip_pass() > 0 {}
+        if collapsed == 0 {
+            break;
+        }
+        em.relax(body, 0.5, grad_step);
+    }
     let (pos, faces) = em.into_arrays();
     let mesh = Mesh::new(pos, faces)?;
     check_closed_genus0(name, &mesh)?;

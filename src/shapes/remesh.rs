@@ -212,6 +212,32 @@ impl EditMesh {
         }
     }
 
+    /// Collapses the shortest edge of every face thinner than `min_deg` (where the usual checks
+    /// allow it); returns the number of collapses. Used after decimation, so it may go a few
+    /// vertices below the target.
+    pub fn collapse_thin(&mut self, min_deg: f64, body: &Body, max_edge: f64, grad_step: f64) -> usize {
+        let mut done = 0;
+        for f in 0..self.faces.len() {
+            if !self.face_alive[f] {
+                continue;
+            }
+            let t = self.faces[f];
+            let p: [Vec3; 3] = std::array::from_fn(|c| self.pos[t[c] as usize]);
+            if min_angle(&p[0], &p[1], &p[2]) >= min_deg.to_radians() {
+                continue;
+            }
+            let k = (0..3)
+                .min_by(|&i, &j| (p[i] - p[(i + 1) % 3]).norm().total_cmp(&(p[j] - p[(j + 1) % 3]).norm()))
+                .unwrap_or(0);
+            let (a, b) = (t[k], t[(k + 1) % 3]);
+            let target = body.project(&((p[k] + p[(k + 1) % 3]) * 0.5), grad_step);
+            if self.try_collapse(a.min(b), a.max(b), target, max_edge) {
+                done += 1;
+            }
+        }
+        done
+    }
+
     /// One pass of Delaunay flips over all edges; returns the number of flips.
     pub fn flip_pass(&mut self) -> usize {
         let mut flips = 0;
@@ -267,7 +293,8 @@ impl EditMesh {
     }
 
     /// One Jacobi step of tangential relaxation toward the 1-ring centroid, then reprojection.
-    /// A vertex whose move would fold or badly thin an incident face keeps its position.
+    /// A vertex whose move would fold an incident face, or make an already thin one thinner, keeps
+    /// its position.
     pub fn relax(&mut self, body: &Body, lambda: f64, grad_step: f64) {
         let proposals: Vec<Option<Vec3>> = (0..self.pos.len())
             .into_par_iter()
@@ -301,10 +328,12 @@ impl EditMesh {
                 if !self.face_alive[f] {
                     continue;
                 }
-                let n0 = tri_normal(&old[t[0] as usize], &old[t[1] as usize], &old[t[2] as usize]);
+                let o: [Vec3; 3] = std::array::from_fn(|c| old[t[c] as usize]);
+                let n0 = tri_normal(&o[0], &o[1], &o[2]);
                 let p: [Vec3; 3] = std::array::from_fn(|c| self.pos[t[c] as usize]);
                 let n1 = tri_normal(&p[0], &p[1], &p[2]);
-                if n0.dot(&n1) <= 0.0 || min_angle(&p[0], &p[1], &p[2]) < 2f64.to_radians() {
+                let thin = min_angle(&p[0], &p[1], &p[2]);
+                if n0.dot(&n1) <= 0.0 || (thin < 2f64.to_radians() && thin < min_angle(&o[0], &o[1], &o[2])) {
                     for &k in t {
                         if self.pos[k as usize] != old[k as usize] {
                             self.pos[k as usize] = old[k as usize];
