@@ -9,7 +9,7 @@ use std::time::Instant;
 
 use neuromorph::mesh::Topology;
 use neuromorph::render::{colormap, render_mesh, render_strip, Camera, Image, RenderOptions};
-use neuromorph::shapes::{generate, FigureKind, GenerateConfig};
+use neuromorph::shapes::{generate_with, FigureKind, GenerateConfig, GenerateOptions};
 
 fn main() -> anyhow::Result<()> {
     let args: Vec<String> = std::env::args().skip(1).collect();
@@ -19,7 +19,8 @@ fn main() -> anyhow::Result<()> {
     let target: usize = args.get(3).map(|s| s.parse()).transpose()?.unwrap_or(2000);
     for kind in [FigureKind::Humanoid, FigureKind::Quadruped] {
         let t = Instant::now();
-        let shapes = generate(&GenerateConfig { target_vertices: target, ..GenerateConfig::new(kind, count, seed) })?;
+        let opts = GenerateOptions { target_vertices: target };
+        let shapes = generate_with(&GenerateConfig::new(kind, count, seed), &opts)?;
         let elapsed = t.elapsed();
         let m = &shapes[0].mesh;
         let topo = Topology::of(m);
@@ -48,8 +49,7 @@ fn main() -> anyhow::Result<()> {
         }
         // Heat map: how far each vertex moves from the rest pose to pose 1 (turbo, 0 → max).
         if let Some(posed) = shapes.get(1) {
-            let d: Vec<f64> =
-                m.vertices().iter().zip(posed.mesh.vertices()).map(|(p, q)| (p - q).norm()).collect();
+            let d: Vec<f64> = m.vertices().iter().zip(posed.mesh.vertices()).map(|(p, q)| (p - q).norm()).collect();
             let max = d.iter().copied().fold(0.0, f64::max);
             let colors = colormap::map_values(&d, 0.0, max, colormap::turbo);
             render_mesh(&posed.mesh, Some(&colors), &three_quarter)?
@@ -65,7 +65,5 @@ fn main() -> anyhow::Result<()> {
 
 /// Smallest interior angle of a triangle, degrees.
 fn min_angle_deg(p: [neuromorph::math::Vec3; 3]) -> f64 {
-    (0..3)
-        .map(|k| (p[(k + 1) % 3] - p[k]).angle(&(p[(k + 2) % 3] - p[k])).to_degrees())
-        .fold(f64::INFINITY, f64::min)
+    (0..3).map(|k| (p[(k + 1) % 3] - p[k]).angle(&(p[(k + 2) % 3] - p[k])).to_degrees()).fold(f64::INFINITY, f64::min)
 }

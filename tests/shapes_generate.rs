@@ -6,7 +6,9 @@ use std::collections::HashMap;
 use neuromorph::math::Vec3;
 use neuromorph::mesh::{Mesh, Topology};
 use neuromorph::render::{render_mesh, Camera, RenderOptions};
-use neuromorph::shapes::{generate, FigureKind, GenerateConfig, GeneratedShape, ShapeError};
+use neuromorph::shapes::{
+    generate, generate_with, FigureKind, GenerateConfig, GenerateOptions, GeneratedShape, ShapeError,
+};
 
 const KINDS: [FigureKind; 2] = [FigureKind::Humanoid, FigureKind::Quadruped];
 
@@ -110,7 +112,11 @@ fn the_intersection_checker_sees_crossing_triangles() {
     )
     .unwrap();
     assert_eq!(self_intersecting_faces(&m), 2);
-    let apart = m.with_vertices(m.vertices().iter().enumerate().map(|(i, p)| if i >= 3 { p + Vec3::new(0., 0., 2.) } else { *p }).collect()).unwrap();
+    let apart = m
+        .with_vertices(
+            m.vertices().iter().enumerate().map(|(i, p)| if i >= 3 { p + Vec3::new(0., 0., 2.) } else { *p }).collect(),
+        )
+        .unwrap();
     assert_eq!(self_intersecting_faces(&apart), 0);
 }
 
@@ -182,8 +188,10 @@ fn rest_poses_have_the_claimed_anatomy() {
     let top = v.iter().copied().max_by(|a, b| a.y.total_cmp(&b.y)).unwrap();
     let widest = v.iter().copied().max_by(|a, b| a.x.abs().total_cmp(&b.x.abs())).unwrap();
     let (ymin, ymax) = (v.iter().map(|p| p.y).fold(f64::INFINITY, f64::min), top.y);
-    let xext = v.iter().map(|p| p.x).fold(f64::NEG_INFINITY, f64::max) - v.iter().map(|p| p.x).fold(f64::INFINITY, f64::min);
-    let zext = v.iter().map(|p| p.z).fold(f64::NEG_INFINITY, f64::max) - v.iter().map(|p| p.z).fold(f64::INFINITY, f64::min);
+    let xext =
+        v.iter().map(|p| p.x).fold(f64::NEG_INFINITY, f64::max) - v.iter().map(|p| p.x).fold(f64::INFINITY, f64::min);
+    let zext =
+        v.iter().map(|p| p.z).fold(f64::NEG_INFINITY, f64::max) - v.iter().map(|p| p.z).fold(f64::INFINITY, f64::min);
     assert!(ymax - ymin > xext && xext > zext, "height {} span {xext} depth {zext}", ymax - ymin);
     assert!((1.6..2.0).contains(&(ymax - ymin)), "human-sized: {}", ymax - ymin);
     assert!(top.x.abs() < 0.05, "head on the midline: {top:?}");
@@ -197,7 +205,8 @@ fn rest_poses_have_the_claimed_anatomy() {
         assert!(v.iter().any(|p| p.x * side > 0.08 && p.y < ymin + 0.03), "a foot on side {side}");
     }
     // Faces forward (+z): the feet and the nose stick out in front.
-    let front_of = |ylo: f64, yhi: f64| v.iter().filter(|p| p.y > ylo && p.y < yhi).map(|p| p.z).fold(f64::NEG_INFINITY, f64::max);
+    let front_of =
+        |ylo: f64, yhi: f64| v.iter().filter(|p| p.y > ylo && p.y < yhi).map(|p| p.z).fold(f64::NEG_INFINITY, f64::max);
     assert!(front_of(0.0, 0.1) > 0.12 && front_of(1.6, 1.75) > 0.1);
 
     let q = &shapes(FigureKind::Quadruped, 1, 0)[0].mesh;
@@ -246,8 +255,8 @@ fn rest_poses_do_not_self_intersect_and_poses_barely_do() {
 #[cfg_attr(debug_assertions, ignore = "heavy: run with --release")]
 fn vertex_count_follows_the_target() {
     for (kind, target) in [(FigureKind::Humanoid, 1000), (FigureKind::Quadruped, 3000), (FigureKind::Quadruped, 500)] {
-        let cfg = GenerateConfig { target_vertices: target, ..GenerateConfig::new(kind, 2, 0) };
-        let all = generate(&cfg).unwrap();
+        let all =
+            generate_with(&GenerateConfig::new(kind, 2, 0), &GenerateOptions { target_vertices: target }).unwrap();
         let n = all[1].mesh.n_vertices();
         assert!(n <= target && n + 10 >= target, "{kind:?}: {n} vertices for a target of {target}");
         assert!(min_angle_deg(&all[0].mesh) > 8.0);
@@ -258,10 +267,14 @@ fn vertex_count_follows_the_target() {
 #[test]
 fn invalid_configs_are_refused_and_toml_defaults_apply() {
     assert!(matches!(generate(&GenerateConfig::new(FigureKind::Humanoid, 0, 0)), Err(ShapeError::InvalidConfig(_))));
-    let tiny = GenerateConfig { target_vertices: 10, ..GenerateConfig::new(FigureKind::Quadruped, 1, 0) };
-    assert!(matches!(generate(&tiny), Err(ShapeError::InvalidConfig(_))));
+    let tiny = GenerateOptions { target_vertices: 10 };
+    assert!(matches!(
+        generate_with(&GenerateConfig::new(FigureKind::Quadruped, 1, 0), &tiny),
+        Err(ShapeError::InvalidConfig(_))
+    ));
+    assert_eq!(toml::from_str::<GenerateOptions>("").unwrap(), GenerateOptions::default());
     let cfg: GenerateConfig = toml::from_str("kind = \"quadruped\"\ncount = 4\nseed = 9\n").unwrap();
-    assert_eq!(cfg, GenerateConfig::new(FigureKind::Quadruped, 4, 9));
+    assert_eq!(cfg, GenerateConfig { kind: FigureKind::Quadruped, count: 4, seed: 9 });
     assert!(toml::from_str::<GenerateConfig>("kind = \"humanoid\"\ncount = 1\nseed = 0\ncolour = 1\n").is_err());
 }
 
@@ -280,18 +293,21 @@ fn renders_of_both_figures_are_non_trivial() {
         assert!(shades.len() > 50, "{kind:?}: only {} colours, shading is missing", shades.len());
         // A heat map of height uses the colormap's range.
         let ys: Vec<f64> = m.vertices().iter().map(|p| p.y).collect();
-        let (lo, hi) = (ys.iter().copied().fold(f64::INFINITY, f64::min), ys.iter().copied().fold(f64::NEG_INFINITY, f64::max));
+        let (lo, hi) =
+            (ys.iter().copied().fold(f64::INFINITY, f64::min), ys.iter().copied().fold(f64::NEG_INFINITY, f64::max));
         let colors = neuromorph::render::colormap::map_values(&ys, lo, hi, neuromorph::render::colormap::turbo);
         let heat = render_mesh(m, Some(&colors), &RenderOptions { ambient: 1.0, supersample: 1, ..opts }).unwrap();
         assert_ne!(heat, img);
         // Front view of the humanoid: the topmost foreground row shows the head's colour (top of the map).
         if kind == FigureKind::Humanoid {
-            let front = RenderOptions { camera: Camera::front(), ambient: 1.0, supersample: 1, ..RenderOptions::default() };
+            let front =
+                RenderOptions { camera: Camera::front(), ambient: 1.0, supersample: 1, ..RenderOptions::default() };
             let heat = render_mesh(m, Some(&colors), &front).unwrap();
             let first_row = (0..heat.height())
                 .find(|&y| (0..heat.width()).any(|x| heat.pixel(x, y) != Some(front.background)))
                 .unwrap();
-            let px = (0..heat.width()).filter_map(|x| heat.pixel(x, first_row)).find(|&c| c != front.background).unwrap();
+            let px =
+                (0..heat.width()).filter_map(|x| heat.pixel(x, first_row)).find(|&c| c != front.background).unwrap();
             let top = neuromorph::render::colormap::turbo(1.0);
             assert!(px.iter().zip(top).all(|(&a, b)| (a as i32 - b as i32).abs() < 40), "{px:?} vs {top:?}");
         }

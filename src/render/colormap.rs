@@ -68,10 +68,7 @@ pub fn viridis(t: f64) -> [u8; 3] {
 /// every value maps to 0. Non-finite values map to 0.
 pub fn map_values(values: &[f64], lo: f64, hi: f64, cmap: fn(f64) -> [u8; 3]) -> Vec<[u8; 3]> {
     let span = hi - lo;
-    values
-        .iter()
-        .map(|&x| cmap(if span > 0.0 && x.is_finite() { (x - lo) / span } else { 0.0 }))
-        .collect()
+    values.iter().map(|&x| cmap(if span > 0.0 && x.is_finite() { (x - lo) / span } else { 0.0 })).collect()
 }
 
 #[cfg(test)]
@@ -81,10 +78,14 @@ mod tests {
     #[test]
     fn turbo_matches_reference_table_at_known_points() {
         // Entries 0, 64, 128, 192 and 255 of the published 256-entry Turbo table, ×255 rounded.
-        let reference = [(0, [48, 18, 59]), (64, [40, 188, 235]), (128, [164, 252, 60]), (192, [251, 126, 33]), (255, [122, 4, 3])];
+        let reference =
+            [(0, [48, 18, 59]), (64, [40, 188, 235]), (128, [164, 252, 60]), (192, [251, 126, 33]), (255, [122, 4, 3])];
         for (i, want) in reference {
             let got = turbo(i as f64 / 255.0);
-            assert!(got.iter().zip(want).all(|(&x, y): (&u8, i32)| (x as i32 - y).abs() <= 7), "{i}: {got:?} vs {want:?}");
+            assert!(
+                got.iter().zip(want).all(|(&x, y): (&u8, i32)| (x as i32 - y).abs() <= 7),
+                "{i}: {got:?} vs {want:?}"
+            );
         }
         assert_eq!(turbo(-3.0), turbo(0.0));
         assert_eq!(turbo(f64::NAN), turbo(0.0));

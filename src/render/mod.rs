@@ -257,7 +257,8 @@ mod tests {
 
     #[test]
     fn square_fills_the_fitted_frame_and_nearer_surface_wins() {
-        let opts = RenderOptions { width: 100, height: 100, margin: 0.1, supersample: 1, ambient: 1.0, ..Default::default() };
+        let opts =
+            RenderOptions { width: 100, height: 100, margin: 0.1, supersample: 1, ambient: 1.0, ..Default::default() };
         let img = render_mesh(&square(0.0, 1.0), None, &opts).unwrap();
         // Fitted with 10 % margins: an 80×80 square.
         let f = img.fraction_not(opts.background);
@@ -287,7 +288,14 @@ mod tests {
 
     #[test]
     fn lambert_shading_follows_the_light() {
-        let lit = RenderOptions { width: 20, height: 20, supersample: 1, ambient: 0.0, light: Vec3::z(), ..Default::default() };
+        let lit = RenderOptions {
+            width: 20,
+            height: 20,
+            supersample: 1,
+            ambient: 0.0,
+            light: Vec3::z(),
+            ..Default::default()
+        };
         let img = render_mesh(&square(0.0, 1.0), None, &lit).unwrap();
         assert_eq!(img.pixel(10, 10), Some(lit.color));
         let grazing = RenderOptions { light: Vec3::new(1.0, 0.0, 1.0), ..lit.clone() };

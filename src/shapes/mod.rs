@@ -59,10 +59,6 @@ pub const TARGET_VERTICES_RANGE: std::ops::RangeInclusive<usize> = 500..=10_000;
 /// Largest accepted `count`.
 pub const MAX_COUNT: usize = 100_000;
 
-fn default_target_vertices() -> usize {
-    DEFAULT_TARGET_VERTICES
-}
-
 /// Parameters of a generated collection.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -73,22 +69,34 @@ pub struct GenerateConfig {
     pub count: usize,
     /// Seed of every random choice (the joint angles of poses 1..count).
     pub seed: u64,
-    /// Vertex count of every mesh: the decimation target, met exactly for the built-in figures at
-    /// the default, possibly a few vertices fewer where thin faces had to be collapsed after it.
+}
+
+impl GenerateConfig {
+    /// A config.
+    pub fn new(kind: FigureKind, count: usize, seed: u64) -> Self {
+        Self { kind, count, seed }
+    }
+}
+
+/// Mesh resolution of the generator (kept apart from [`GenerateConfig`] so configs written as
+/// struct literals stay valid).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct GenerateOptions {
+    /// Vertex count of every mesh, in [`TARGET_VERTICES_RANGE`]: the decimation target, met
+    /// exactly for both figures at the default; a few vertices fewer where thin faces had to be
+    /// collapsed after decimation.
     #[serde(default = "default_target_vertices")]
     pub target_vertices: usize,
 }
 
-impl GenerateConfig {
-    /// A config with the default vertex count.
-    pub fn new(kind: FigureKind, count: usize, seed: u64) -> Self {
-        Self { kind, count, seed, target_vertices: DEFAULT_TARGET_VERTICES }
-    }
+fn default_target_vertices() -> usize {
+    DEFAULT_TARGET_VERTICES
 }
 
-impl Default for GenerateConfig {
+impl Default for GenerateOptions {
     fn default() -> Self {
-        Self::new(FigureKind::Humanoid, 10, 0)
+        Self { target_vertices: DEFAULT_TARGET_VERTICES }
     }
 }
 
@@ -122,7 +130,20 @@ pub enum ShapeError {
 
 /// The rest-pose mesh of a figure with `target_vertices` vertices (closed, genus 0, outward faces).
 pub fn rest_mesh(kind: FigureKind, target_vertices: usize) -> Result<Mesh, ShapeError> {
+    check_target(target_vertices)?;
     build_rest_mesh(kind.name(), &kind.figure(), target_vertices)
+}
+
+fn check_target(target_vertices: usize) -> Result<(), ShapeError> {
+    if TARGET_VERTICES_RANGE.contains(&target_vertices) {
+        Ok(())
+    } else {
+        Err(ShapeError::InvalidConfig(format!(
+            "target_vertices must be in {}..={}, got {target_vertices}",
+            TARGET_VERTICES_RANGE.start(),
+            TARGET_VERTICES_RANGE.end()
+        )))
+    }
 }
 
 /// Smallest interior angle a rest mesh should have, degrees.
@@ -180,12 +201,21 @@ fn smallest_angle_deg(mesh: &Mesh) -> f64 {
         .to_degrees()
 }
 
-fn remesh_at_step(name: &'static str, body: &implicit::Body, lo: Vec3, hi: Vec3, step: f64, target: usize) -> Result<Mesh, ShapeError> {
+fn remesh_at_step(
+    name: &'static str,
+    body: &implicit::Body,
+    lo: Vec3,
+    hi: Vec3,
+    step: f64,
+    target: usize,
+) -> Result<Mesh, ShapeError> {
     let fine = tetra::polygonize(|p| body.value(p), lo, hi, step);
     let (pos, faces) = remesh::keep_largest_component(fine.vertices, fine.faces);
     let area: f64 = faces
         .iter()
-        .map(|t| 0.5 * (pos[t[1] as usize] - pos[t[0] as usize]).cross(&(pos[t[2] as usize] - pos[t[0] as usize])).norm())
+        .map(|t| {
+            0.5 * (pos[t[1] as usize] - pos[t[0] as usize]).cross(&(pos[t[2] as usize] - pos[t[0] as usize])).norm()
+        })
         .sum();
     // Edge length of an equilateral triangulation of that area with 2·target faces.
     let edge = (4.0 * area / (3f64.sqrt() * 2.0 * target as f64)).sqrt();
@@ -255,22 +285,22 @@ fn sample_pose(fig: &Figure, rng: &mut ChaCha8Rng) -> Vec<Mat3> {
 /// Skinning temperature: the width of the blend zone at a joint, metres.
 const SKIN_SIGMA: f64 = 0.02;
 
-/// Generates `cfg.count` posed shapes of `cfg.kind` (shape 0 in the rest pose).
+/// Generates `cfg.count` posed shapes of `cfg.kind` (shape 0 in the rest pose) with
+/// [`DEFAULT_TARGET_VERTICES`] vertices each.
 pub fn generate(cfg: &GenerateConfig) -> Result<Vec<GeneratedShape>, ShapeError> {
+    generate_with(cfg, &GenerateOptions::default())
+}
+
+/// Generates `cfg.count` posed shapes of `cfg.kind` (shape 0 in the rest pose) at the resolution
+/// of `opts`.
+pub fn generate_with(cfg: &GenerateConfig, opts: &GenerateOptions) -> Result<Vec<GeneratedShape>, ShapeError> {
     if cfg.count == 0 || cfg.count > MAX_COUNT {
         return Err(ShapeError::InvalidConfig(format!("count must be in 1..={MAX_COUNT}, got {}", cfg.count)));
     }
-    if !TARGET_VERTICES_RANGE.contains(&cfg.target_vertices) {
-        return Err(ShapeError::InvalidConfig(format!(
-            "target_vertices must be in {}..={}, got {}",
-            TARGET_VERTICES_RANGE.start(),
-            TARGET_VERTICES_RANGE.end(),
-            cfg.target_vertices
-        )));
-    }
+    check_target(opts.target_vertices)?;
     let name = cfg.kind.name();
     let fig = cfg.kind.figure();
-    let rest = build_rest_mesh(name, &fig, cfg.target_vertices)?;
+    let rest = build_rest_mesh(name, &fig, opts.target_vertices)?;
     let weights = skeleton::skinning_weights(&fig.skeleton, &fig.body, rest.vertices(), SKIN_SIGMA);
     let mut rng = ChaCha8Rng::seed_from_u64(cfg.seed);
     let mut out = Vec::with_capacity(cfg.count);

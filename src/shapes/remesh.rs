@@ -53,11 +53,8 @@ impl EditMesh {
     }
 
     fn neighbors(&self, v: u32) -> Vec<u32> {
-        let mut out: Vec<u32> = self.vertex_faces[v as usize]
-            .iter()
-            .flat_map(|&f| self.faces[f as usize])
-            .filter(|&k| k != v)
-            .collect();
+        let mut out: Vec<u32> =
+            self.vertex_faces[v as usize].iter().flat_map(|&f| self.faces[f as usize]).filter(|&k| k != v).collect();
         out.sort_unstable();
         out.dedup();
         out
@@ -274,7 +271,11 @@ impl EditMesh {
                 let n2 = tri_normal(&pd, &pb, &pc);
                 // Only nearly flat quads: a flip across a ridge would change the shape.
                 let (l1, l2, lo) = (n1.norm(), n2.norm(), n_old.norm());
-                if l1 == 0.0 || l2 == 0.0 || n1.dot(&n2) < 0.8 * l1 * l2 || n1.dot(&n_old) <= 0.0 || n2.dot(&n_old) <= 0.0
+                if l1 == 0.0
+                    || l2 == 0.0
+                    || n1.dot(&n2) < 0.8 * l1 * l2
+                    || n1.dot(&n_old) <= 0.0
+                    || n2.dot(&n_old) <= 0.0
                 {
                     continue;
                 }
@@ -400,7 +401,10 @@ mod tests {
     #[test]
     fn decimated_sphere_hits_the_target_stays_on_the_surface_and_is_well_shaped() {
         let body = Body {
-            parts: vec![Part { primitive: Primitive::Ellipsoid { center: Vec3::zeros(), radii: Vec3::repeat(1.0) }, joint: 0 }],
+            parts: vec![Part {
+                primitive: Primitive::Ellipsoid { center: Vec3::zeros(), radii: Vec3::repeat(1.0) },
+                joint: 0,
+            }],
             blend: 0.0,
         };
         let fine = polygonize(|p| body.value(p), Vec3::repeat(-1.2), Vec3::repeat(1.2), 0.06);
