@@ -313,3 +313,39 @@ fn renders_of_both_figures_are_non_trivial() {
         }
     }
 }
+
+#[test]
+#[cfg_attr(debug_assertions, ignore = "heavy: run with --release")]
+fn skinning_weights_are_local_and_follow_the_limbs() {
+    use neuromorph::shapes::skeleton::{euler_xyz, skin, skinning_weights};
+    let fig = FigureKind::Humanoid.figure();
+    let rest = neuromorph::shapes::rest_mesh(FigureKind::Humanoid, 2000).unwrap();
+    let w = skinning_weights(&fig.skeleton, &fig.body, rest.vertices(), 0.02);
+    let joint = |name: &str| fig.skeleton.joints.iter().position(|j| j.name == name).unwrap() as u32;
+    let weight = |i: usize, j: u32| w[i].iter().filter(|x| x.0 == j).map(|x| x.1).sum::<f64>();
+    for (i, p) in rest.vertices().iter().enumerate() {
+        assert!((w[i].iter().map(|x| x.1).sum::<f64>() - 1.0).abs() < 1e-12);
+        if p.x > 0.72 {
+            assert!(weight(i, joint("left_elbow")) > 0.999, "hand vertex {p:?}: {:?}", w[i]);
+        }
+        if p.y > 1.68 {
+            assert!(weight(i, joint("neck")) > 0.999, "head vertex {p:?}: {:?}", w[i]);
+        }
+        if p.x > 0.0 && p.y < 0.8 {
+            assert_eq!(weight(i, joint("right_hip")) + weight(i, joint("right_knee")), 0.0, "left leg {p:?}");
+        }
+    }
+    // Bending only the left elbow moves the left forearm and hand and nothing 20 cm or more from the
+    // elbow (the blend zone decays like exp(-d / 2 cm) and is cut below 0.1 %).
+    let mut rot = vec![neuromorph::math::Mat3::identity(); fig.skeleton.joints.len()];
+    rot[joint("left_elbow") as usize] = euler_xyz(0.0, -1.0, 0.0);
+    let posed = skin(rest.vertices(), &w, &fig.skeleton.world_transforms(&rot));
+    for (p, q) in rest.vertices().iter().zip(&posed) {
+        if p.x < 0.25 {
+            assert!((p - q).norm() < 1e-12, "{p:?} moved to {q:?}");
+        }
+        if p.x > 0.6 {
+            assert!((p - q).norm() > 0.05, "forearm vertex {p:?} did not follow the elbow");
+        }
+    }
+}
