@@ -1,4 +1,6 @@
-//! Colormaps for per-vertex scalar fields (heat maps of errors, distances).
+//! Colormaps for per-vertex scalar fields (heat maps of errors, distances) and their legend.
+
+use super::Image;
 
 /// Clamps `t` to `[0, 1]` (NaN maps to 0).
 fn unit(t: f64) -> f64 {
@@ -71,6 +73,19 @@ pub fn map_values(values: &[f64], lo: f64, hi: f64, cmap: fn(f64) -> [u8; 3]) ->
     values.iter().map(|&x| cmap(if span > 0.0 && x.is_finite() { (x - lo) / span } else { 0.0 })).collect()
 }
 
+/// A horizontal colour bar (the legend of a heat map): `cmap(0)` in the leftmost column,
+/// `cmap(1)` in the rightmost.
+pub fn colorbar(width: u32, height: u32, cmap: fn(f64) -> [u8; 3]) -> Image {
+    let mut img = Image::filled(width, height, [255, 255, 255]);
+    for x in 0..width {
+        let c = cmap(if width > 1 { x as f64 / (width - 1) as f64 } else { 0.0 });
+        for y in 0..height {
+            img.set_pixel(x, y, c);
+        }
+    }
+    img
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -102,5 +117,9 @@ mod tests {
         assert_eq!(m[0], viridis(0.0));
         assert_eq!(m[2], viridis(1.0));
         assert_eq!(m[3], viridis(0.0));
+        let bar = colorbar(11, 3, turbo);
+        assert_eq!(bar.pixel(0, 2), Some(turbo(0.0)));
+        assert_eq!(bar.pixel(5, 1), Some(turbo(0.5)));
+        assert_eq!(bar.pixel(10, 0), Some(turbo(1.0)));
     }
 }
