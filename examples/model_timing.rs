@@ -2,7 +2,7 @@
 //! forward and forward+backward of Φ and Ψ, and a whole training-like pair step with a stand-in
 //! loss (the real losses live in `model::loss`). Prints seconds and achieved GEMM GFLOP/s.
 //!
-//! Run: `cargo run --release --example model_timing [-- <shared dir> [repeats]]`.
+//! Run: `cargo run --release --example model_timing [-- <shared dir>|synthetic [repeats [pair]]]`.
 //! Timings on a shared machine are approximate; take the best of the repeats.
 
 use std::path::PathBuf;
@@ -16,6 +16,35 @@ fn shape(dir: &PathBuf, name: &str) -> anyhow::Result<ShapeInput> {
     let v = mesh.vertices_f32();
     let n = neuromorph::geometry::vertex_normals_neuromorph(&v, mesh.faces());
     Ok(ShapeInput::from_arrays(&v, &n, mesh.faces(), DType::F32, &Device::Cpu)?)
+}
+
+/// A UV sphere with `rings`·`segs` + 2 vertices (closed, genus 0; 37·54 + 2 = 2000), for runs
+/// without the shared data.
+fn uv_sphere(rings: usize, segs: usize, squash: f32) -> anyhow::Result<ShapeInput> {
+    let mut v = vec![[0.0, 1.0, 0.0]];
+    for r in 1..=rings {
+        let th = std::f32::consts::PI * r as f32 / (rings + 1) as f32;
+        for k in 0..segs {
+            let ph = 2.0 * std::f32::consts::PI * k as f32 / segs as f32;
+            v.push([th.sin() * ph.cos(), th.cos(), squash * th.sin() * ph.sin()]);
+        }
+    }
+    v.push([0.0, -1.0, 0.0]);
+    let id = |r: usize, k: usize| (1 + (r - 1) * segs + k % segs) as u32;
+    let last = (rings * segs + 1) as u32;
+    let mut f = Vec::new();
+    for k in 0..segs {
+        f.push([0, id(1, k + 1), id(1, k)]);
+        f.push([last, id(rings, k), id(rings, k + 1)]);
+    }
+    for r in 1..rings {
+        for k in 0..segs {
+            f.push([id(r, k), id(r, k + 1), id(r + 1, k)]);
+            f.push([id(r, k + 1), id(r + 1, k + 1), id(r + 1, k)]);
+        }
+    }
+    let n = neuromorph::geometry::vertex_normals_neuromorph(&v, &f);
+    Ok(ShapeInput::from_arrays(&v, &n, &f, DType::F32, &Device::Cpu)?)
 }
 
 fn best<F: FnMut() -> anyhow::Result<()>>(reps: usize, mut f: F) -> anyhow::Result<f64> {
@@ -37,14 +66,33 @@ fn main() -> anyhow::Result<()> {
     let shared = args.get(1).map(PathBuf::from).unwrap_or_else(|| PathBuf::from("../shared"));
     let reps: usize = args.get(2).and_then(|s| s.parse().ok()).unwrap_or(3);
     let dir = shared.join("fixtures/parity");
-    let (x, y) = (shape(&dir, "faust_000_n2000.off")?, shape(&dir, "faust_001_n2000.off")?);
+    let (x, y) = if shared.as_os_str() == "synthetic" {
+        println!("synthetic UV spheres (2000 vertices)");
+        (uv_sphere(37, 54, 1.0)?, uv_sphere(37, 54, 0.7)?)
+    } else {
+        (shape(&dir, "faust_000_n2000.off")?, shape(&dir, "faust_001_n2000.off")?)
+    };
     let dev = Device::Cpu;
     let (varmap, model) = NeuroMorph::init(NeuroMorphConfig::default(), 0, DType::F32, &dev)?;
     let vars = varmap.all_vars();
     let (n, e) = (x.graph.n, x.graph.n_edges());
     println!("n = {n}, directed edges = {e}, threads: rayon {}", rayon::current_num_threads());
     let fl_phi = model.feat_module.forward_flops(n, e, 1, false) / 1e9;
+    let only_pair = args.get(3).is_some_and(|a| a == "pair");
 
+    // The GEMM rate right now, for the "fraction of GEMM rate" figures: the per-edge products.
+    let a = Tensor::randn(0f32, 1.0, (e, 135), &dev)?;
+    let b = Tensor::randn(0f32, 1.0, (128, 135), &dev)?;
+    let c = Tensor::randn(0f32, 1.0, (e, 128), &dev)?;
+    let d = Tensor::randn(0f32, 1.0, (128, 128), &dev)?;
+    let t = best(reps.max(5), || {
+        drop(a.matmul(&b.t()?)?);
+        drop(c.matmul(&d.t()?)?);
+        Ok(())
+    })?;
+    report("reference GEMMs [E,135]x[135,128] + [E,128]x[128,128]", t, 2.0 * e as f64 * 128.0 * (135.0 + 128.0) / 1e9);
+
+    if !only_pair {
     let t = best(reps, || Ok(drop(model.features(&x)?)))?;
     report("Phi forward", t, fl_phi);
     let w = Tensor::randn(0f32, 1.0, (n, 128), &dev)?;
@@ -72,29 +120,34 @@ fn main() -> anyhow::Result<()> {
         })?;
         report(&format!("Psi forward+backward, {frames} frame(s)"), t, 3.0 * fl);
     }
+    }
 
-    // A pair step with a stand-in loss of the real one's cost shape: 50·mean((Π D Πᵀ − D)²) with
-    // a symmetric D, plus a quadratic on the frames and on Π_inv X(1).
+    // A pair step, network only (alignment-like stand-in loss), then with a stand-in geodesic
+    // term 50·mean((Π D Πᵀ − D)²) of the real one's cost (symmetric D; 6 cubic GEMMs by autograd).
     let d = Tensor::rand(0f32, 1.0, (n, n), &dev)?;
     let d = ((&d + d.t()?)? * 0.5)?;
     let input = PairInput { x: x.clone(), y: y.clone(), num_timesteps: 0 };
     let fl_pair = 3.0 * (2.0 * fl_phi + model.rn_ec.forward_flops(n, e, 1, true) / 1e9);
-    let mut fwd_t = f64::INFINITY;
-    let t = best(reps, || {
-        let t0 = Instant::now();
-        let out = model.forward(&input)?;
-        let geo = ((out.pi.matmul(&d)?.matmul(&out.pi.t()?)? - &d)?.sqr()?.mean_all()? * 50.0)?;
-        let x1 = out.frames.squeeze(0)?;
-        let align = ((&out.pi_y - &x1)?.sqr()?.sum_all()? + (&y.vert - out.pi_inv.matmul(&x1)?)?.sqr()?.sum_all()?)?;
-        let loss = (geo + align)?;
-        fwd_t = fwd_t.min(t0.elapsed().as_secs_f64());
-        let grads = loss.backward()?;
-        for v in &vars {
-            drop(grads.get(v));
-        }
-        Ok(())
-    })?;
-    println!("pair forward incl. stand-in loss: {:.1} ms", fwd_t * 1e3);
-    report("pair forward+backward (network GEMMs only)", t, fl_pair);
+    for geo in [false, true] {
+        let mut fwd_t = f64::INFINITY;
+        let t = best(reps, || {
+            let t0 = Instant::now();
+            let out = model.forward(&input)?;
+            let x1 = out.frames.squeeze(0)?;
+            let mut loss = ((&out.pi_y - &x1)?.sqr()?.sum_all()? + (&y.vert - out.pi_inv.matmul(&x1)?)?.sqr()?.sum_all()?)?;
+            if geo {
+                loss = (loss + ((out.pi.matmul(&d)?.matmul(&out.pi.t()?)? - &d)?.sqr()?.mean_all()? * 50.0)?)?;
+            }
+            fwd_t = fwd_t.min(t0.elapsed().as_secs_f64());
+            let grads = loss.backward()?;
+            let n_grads = vars.iter().filter(|v| grads.get(v).is_some()).count();
+            anyhow::ensure!(n_grads == vars.len(), "only {n_grads} of {} parameters got a gradient", vars.len());
+            Ok(())
+        })?;
+        let cubic = if geo { 6.0 * 2.0 * (n as f64).powi(3) / 1e9 } else { 0.0 };
+        let what = if geo { "pair fwd+bwd, T=1, + stand-in geodesic loss" } else { "pair fwd+bwd, T=1, network only" };
+        println!("{what}: forward {:.1} ms", fwd_t * 1e3);
+        report(what, t, fl_pair + cubic);
+    }
     Ok(())
 }

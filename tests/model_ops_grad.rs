@@ -171,3 +171,22 @@ fn ops_reject_mismatched_shapes_and_dtypes() {
     let u32t = Tensor::zeros((7, 3), DType::U32, &Device::Cpu).unwrap();
     assert!(ops::gather_diff_relu(&u32t, &csr).is_err());
 }
+
+#[test]
+fn add_bias_and_softmax_rows_match_candle_and_finite_differences() {
+    let mut rng = ChaCha8Rng::seed_from_u64(5);
+    let x = rand_t(&mut rng, (9, 4));
+    let b = Tensor::from_vec((0..4).map(|_| rng.gen_range(-1.0..1.0)).collect::<Vec<f64>>(), 4, &Device::Cpu).unwrap();
+    let ours = ops::add_bias(&x, &b).unwrap();
+    let theirs = x.broadcast_add(&b).unwrap();
+    assert_eq!(to2(&ours), to2(&theirs));
+    let b2 = b.unsqueeze(0).unwrap();
+    check_grad("add_bias", &[x.clone(), b2], &|t| ops::add_bias(&t[0], &t[1].squeeze(0).unwrap()).unwrap());
+    let s = rand_t(&mut rng, (5, 6));
+    let ours = to2(&ops::softmax_rows(&s, 3.0).unwrap());
+    let theirs = to2(&candle_nn::ops::softmax(&(&s * 3.0).unwrap(), 1).unwrap());
+    for (a, b) in ours.iter().flatten().zip(theirs.iter().flatten()) {
+        assert!((a - b).abs() < 1e-15);
+    }
+    check_grad("softmax_rows", &[s], &|t| ops::softmax_rows(&t[0], 3.0).unwrap());
+}

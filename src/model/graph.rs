@@ -103,6 +103,24 @@ impl MeshGraph {
         t
     }
 
+    /// The block-diagonal union of several graphs (vertex `v` of graph `k` becomes `v` plus the
+    /// vertex count of the graphs before it); used to run Φ on X and Y as one problem.
+    pub fn union(graphs: &[&MeshGraph]) -> Self {
+        let n: usize = graphs.iter().map(|g| g.n).sum();
+        let e: usize = graphs.iter().map(|g| g.n_edges()).sum();
+        let mut offsets = Vec::with_capacity(n + 1);
+        let mut neighbors = Vec::with_capacity(e);
+        let (mut vo, mut eo) = (0u32, 0u32);
+        for g in graphs {
+            offsets.extend(g.offsets[..g.n].iter().map(|&o| o + eo));
+            neighbors.extend(g.neighbors.iter().map(|&j| j + vo));
+            vo += g.n as u32;
+            eo += g.n_edges() as u32;
+        }
+        offsets.push(eo);
+        Self { n, offsets, neighbors }
+    }
+
     /// The block-diagonal union of `copies` copies of this graph (vertex `v` of copy `f` becomes
     /// `f·n + v`); used to batch the T time frames of the interpolator as one (T·n)-vertex problem.
     pub fn replicate(&self, copies: usize) -> Self {
@@ -190,6 +208,7 @@ mod tests {
         assert_eq!(r.n_edges(), 12);
         let e: Vec<_> = r.directed_edges().filter(|&(_, i)| i >= 4).collect();
         assert!(e.iter().all(|&(j, i)| j >= 4 && i >= 4));
+        assert_eq!(MeshGraph::union(&[&g, &g]), r);
         let c = Csr::new(&r);
         assert_eq!(c.src_edges.len(), 12);
         for v in 0..8 {

@@ -62,8 +62,17 @@ impl Linear {
         Ok(Self { weight, bias })
     }
 
-    /// `x`: [N, in] → [N, out].
+    /// `x`: [N, in] → [N, out] (bias by the fused [`ops::add_bias`]).
     pub fn forward(&self, x: &Tensor) -> Result<Tensor> {
+        let y = x.matmul(&self.weight.t()?)?;
+        Ok(match &self.bias {
+            Some(b) => ops::add_bias(&y, b)?,
+            None => y,
+        })
+    }
+
+    /// As [`Self::forward`] with candle's broadcast add (the reference path).
+    pub fn forward_ref(&self, x: &Tensor) -> Result<Tensor> {
         let y = x.matmul(&self.weight.t()?)?;
         Ok(match &self.bias {
             Some(b) => y.broadcast_add(b)?,
@@ -92,11 +101,11 @@ impl ResnetBlockFC {
         Ok(Self { fc_0, fc_1, shortcut, c_in, h })
     }
 
-    /// `x`: [N, C_in] → [N, H].
+    /// `x`: [N, C_in] → [N, H] (candle ops only: the reference).
     pub fn forward(&self, x: &Tensor) -> Result<Tensor> {
-        let a = self.fc_0.forward(&x.relu()?)?;
-        let d = self.fc_1.forward(&a.relu()?)?;
-        Ok((self.shortcut.forward(x)? + d)?)
+        let a = self.fc_0.forward_ref(&x.relu()?)?;
+        let d = self.fc_1.forward_ref(&a.relu()?)?;
+        Ok((self.shortcut.forward_ref(x)? + d)?)
     }
 }
 
@@ -176,9 +185,9 @@ impl EdgeConv {
     fn vertex_terms(&self, x: &Tensor, w: &SplitWeights) -> Result<(Tensor, Tensor, Tensor)> {
         let h = self.nn.h;
         let ab = x.matmul(&w.ws.t()?)?;
-        let a = ab.narrow(1, 0, h)?.broadcast_add(&w.b1)?;
+        let a = ops::add_bias(&ab.narrow(1, 0, h)?, &w.b1)?;
         let b = ab.narrow(1, h, h)?;
-        let u = x.relu()?.matmul(&w.w0a.t()?)?.broadcast_add(&w.b0)?;
+        let u = ops::add_bias(&x.relu()?.matmul(&w.w0a.t()?)?, &w.b0)?;
         Ok((a, b, u))
     }
 
@@ -257,12 +266,12 @@ impl ResnetECPos {
     /// the `frames`-fold replicated graph `g`; returns [N, c].
     pub fn forward_naive(&self, p: &Tensor, g: &GraphTensors, frames: usize) -> Result<Tensor> {
         self.check(p, g, frames)?;
-        let mut h = self.blocks[0].forward_naive(&self.fc_pos.forward(p)?, g)?;
+        let mut h = self.blocks[0].forward_naive(&self.fc_pos.forward_ref(p)?, g)?;
         for blk in &self.blocks[1..] {
             let x = Tensor::cat(&[&h, &self.pooled_full(&h, frames)?, p], 1)?;
             h = blk.forward_naive(&x, g)?;
         }
-        self.fc_c.forward(&h.relu()?)
+        self.fc_c.forward_ref(&h.relu()?)
     }
 
     /// Fast evaluation, equal to [`Self::forward_naive`] up to float summation order.

@@ -3,6 +3,7 @@
 use candle_core::{Tensor, D};
 
 use super::error::Result;
+use super::ops;
 
 /// Row-normalises features without an epsilon, as the official `match()` (a zero feature row
 /// gives NaN there too). `f`: [n, C] → [n, C].
@@ -12,9 +13,18 @@ pub fn normalize_rows(f: &Tensor) -> Result<Tensor> {
 
 /// Π = softmax_rows(σ F̂_X F̂_Yᵀ) [n, m] and Π_inv = softmax_cols(σ F̂_X F̂_Yᵀ)ᵀ [m, n], both
 /// row-stochastic, from raw features `fx` [n, C], `fy` [m, C]. Max-subtracted softmaxes with
-/// backward (`candle_nn::ops::softmax`); the column softmax runs as a row softmax of the
+/// backward, by the fused [`ops::softmax_rows`]; the column softmax runs as a row softmax of the
 /// transposed scores because reductions over dim 0 are slow in candle.
 pub fn soft_correspondence(fx: &Tensor, fy: &Tensor, sigma: f64) -> Result<(Tensor, Tensor)> {
+    let (fx, fy) = (normalize_rows(fx)?, normalize_rows(fy)?);
+    let s = fx.matmul(&fy.t()?)?;
+    let pi = ops::softmax_rows(&s, sigma)?;
+    let pi_inv = ops::softmax_rows(&s.t()?.contiguous()?, sigma)?;
+    Ok((pi, pi_inv))
+}
+
+/// As [`soft_correspondence`] with `candle_nn::ops::softmax` (the reference path).
+pub fn soft_correspondence_ref(fx: &Tensor, fy: &Tensor, sigma: f64) -> Result<(Tensor, Tensor)> {
     let (fx, fy) = (normalize_rows(fx)?, normalize_rows(fy)?);
     let s = (fx.matmul(&fy.t()?)? * sigma)?;
     let pi = candle_nn::ops::softmax(&s, D::Minus1)?;

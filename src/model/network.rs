@@ -232,10 +232,25 @@ impl NeuroMorph {
         self.forward_on(input, Path::Naive)
     }
 
+    /// Φ of X and Y. The fast path with channel pooling runs both as one block-diagonal problem
+    /// (fewer, larger GEMMs); global pooling needs each shape on its own.
+    fn features_pair(&self, x: &ShapeInput, y: &ShapeInput, path: Path) -> Result<(Tensor, Tensor)> {
+        if path == Path::Naive || self.config.global_pool {
+            return Ok((self.features_on(x, path)?, self.features_on(y, path)?));
+        }
+        let (n, m) = (x.check("features of X")?, y.check("features of Y")?);
+        let g = GraphTensors::new(&MeshGraph::union(&[&x.graph, &y.graph]), x.vert.device())?;
+        let p = Tensor::cat(&[&Tensor::cat(&[&x.vert, &x.normal], 1)?, &Tensor::cat(&[&y.vert, &y.normal], 1)?], 0)?;
+        let f = self.feat_module.forward(&p, &g, &g, 1, false)?;
+        Ok((f.narrow(0, 0, n)?, f.narrow(0, n, m)?))
+    }
+
     fn forward_on(&self, input: &PairInput, path: Path) -> Result<PairOutput> {
-        let feat_x = self.features_on(&input.x, path)?;
-        let feat_y = self.features_on(&input.y, path)?;
-        let (pi, pi_inv) = matcher::soft_correspondence(&feat_x, &feat_y, self.config.sigma)?;
+        let (feat_x, feat_y) = self.features_pair(&input.x, &input.y, path)?;
+        let (pi, pi_inv) = match path {
+            Path::Fast => matcher::soft_correspondence(&feat_x, &feat_y, self.config.sigma)?,
+            Path::Naive => matcher::soft_correspondence_ref(&feat_x, &feat_y, self.config.sigma)?,
+        };
         let pi_y = pi.matmul(&input.y.vert)?;
         let times = timesteps(input.num_timesteps);
         let frames = self.interpolate_on(&input.x, &pi_y, &times, path)?;

@@ -9,6 +9,8 @@
 //! | [`gather_diff_relu`] | D_e = relu(x_src − x_dst) | scatter ± to both endpoints |
 //! | [`edge_hidden`] | H_e = relu(P_{e mod E_P} + u_dst) | mask, segment sum, frame sum |
 //! | [`segment_max_plus`] | out_i = A_i + max_{e→i}(Q_e + B_src) (0 if no edge) | first argmax |
+//! | [`add_bias`] | x + 1bᵀ | column sums in one row-major pass |
+//! | [`softmax_rows`] | row softmax of scale·S, max-subtracted | y∘(g − Σ g∘y)·scale |
 //!
 //! Ties in a max send the whole gradient to the first maximal edge in CSR order (as PyG with
 //! torch_scatter does); the graph is deduplicated, so ties are between distinct messages only.
@@ -23,14 +25,30 @@ use rayon::prelude::*;
 use super::graph::Csr;
 
 /// Scalar types the kernels run in.
-pub trait Elem: WithDType + PartialOrd + std::ops::AddAssign + std::ops::SubAssign + Send + Sync {
+pub trait Elem:
+    WithDType
+    + PartialOrd
+    + std::ops::AddAssign
+    + std::ops::SubAssign
+    + std::ops::Mul<Output = Self>
+    + std::ops::Div<Output = Self>
+    + Send
+    + Sync
+{
     const ZERO: Self;
+    fn exp(self) -> Self;
 }
 impl Elem for f32 {
     const ZERO: Self = 0.0;
+    fn exp(self) -> Self {
+        f32::exp(self)
+    }
 }
 impl Elem for f64 {
     const ZERO: Self = 0.0;
+    fn exp(self) -> Self {
+        f64::exp(self)
+    }
 }
 
 fn data<'a, T: WithDType>(s: &'a CpuStorage, l: &Layout, op: &str) -> candle_core::Result<&'a [T]> {
@@ -454,5 +472,169 @@ impl CustomOp3 for SegMaxPlusBwd {
         let (e, h) = dims2(l1, self.name(), "q")?;
         let out = dispatch!(self.name(), s1, smp_bwd(&self.0, [(s1, l1), (s2, l2), (s3, l3)], h))?;
         Ok((out, Shape::from((e + 2 * self.0.n, h))))
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// add_bias
+
+/// `x + 1 bᵀ`. `x`: [N, H], `b`: [H]. Its backward sums the gradient over rows in one row-major
+/// pass (candle's broadcast backward reduces over dim 0, which is slow on tall matrices).
+pub fn add_bias(x: &Tensor, b: &Tensor) -> candle_core::Result<Tensor> {
+    x.contiguous()?.apply_op2(&b.contiguous()?, AddBias)
+}
+
+struct AddBias;
+
+fn ab_fwd<T: Elem>(s1: &CpuStorage, l1: &Layout, s2: &CpuStorage, l2: &Layout, h: usize) -> candle_core::Result<CpuStorage> {
+    let x = data::<T>(s1, l1, "add-bias")?;
+    let b = data::<T>(s2, l2, "add-bias")?;
+    let mut out = x.to_vec();
+    out.par_chunks_mut(h * 64).for_each(|rows| {
+        for row in rows.chunks_mut(h) {
+            for (o, &bv) in row.iter_mut().zip(b) {
+                *o += bv;
+            }
+        }
+    });
+    Ok(T::to_cpu_storage_owned(out))
+}
+
+impl CustomOp2 for AddBias {
+    fn name(&self) -> &'static str {
+        "add-bias"
+    }
+    fn cpu_fwd(&self, s1: &CpuStorage, l1: &Layout, s2: &CpuStorage, l2: &Layout) -> candle_core::Result<(CpuStorage, Shape)> {
+        let (n, h) = dims2(l1, self.name(), "x")?;
+        if l2.shape().dims() != [h] {
+            bail!("add-bias: bias {:?} for rows of {h}", l2.shape().dims());
+        }
+        let out = dispatch!(self.name(), s1, ab_fwd(s1, l1, s2, l2, h))?;
+        Ok((out, Shape::from((n, h))))
+    }
+    fn bwd(&self, _x: &Tensor, _b: &Tensor, _res: &Tensor, grad: &Tensor) -> candle_core::Result<(Option<Tensor>, Option<Tensor>)> {
+        let gb = grad.contiguous()?.apply_op1_no_bwd(&ColumnSum)?;
+        Ok((Some(grad.clone()), Some(gb)))
+    }
+}
+
+struct ColumnSum;
+
+fn cs_fwd<T: Elem>(s: &CpuStorage, l: &Layout, h: usize) -> candle_core::Result<CpuStorage> {
+    let g = data::<T>(s, l, "column-sum")?;
+    let parts: Vec<Vec<T>> = g
+        .par_chunks(h * 256)
+        .map(|rows| {
+            let mut acc = vec![T::ZERO; h];
+            for row in rows.chunks(h) {
+                for (a, &v) in acc.iter_mut().zip(row) {
+                    *a += v;
+                }
+            }
+            acc
+        })
+        .collect();
+    let mut out = vec![T::ZERO; h];
+    for p in parts {
+        for (o, v) in out.iter_mut().zip(p) {
+            *o += v;
+        }
+    }
+    Ok(T::to_cpu_storage_owned(out))
+}
+
+impl CustomOp1 for ColumnSum {
+    fn name(&self) -> &'static str {
+        "column-sum"
+    }
+    fn cpu_fwd(&self, s: &CpuStorage, l: &Layout) -> candle_core::Result<(CpuStorage, Shape)> {
+        let (_, h) = dims2(l, self.name(), "x")?;
+        let out = dispatch!(self.name(), s, cs_fwd(s, l, h))?;
+        Ok((out, Shape::from(h)))
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// softmax_rows
+
+/// Row softmax of `scale · s`, max-subtracted, in one pass per row. `s`: [R, C] → [R, C].
+/// Equal to `candle_nn::ops::softmax(&(s * scale), 1)`, with a fused backward.
+pub fn softmax_rows(s: &Tensor, scale: f64) -> candle_core::Result<Tensor> {
+    s.contiguous()?.apply_op1(SoftmaxRows(scale))
+}
+
+struct SoftmaxRows(f64);
+
+fn sm_fwd<T: Elem>(s: &CpuStorage, l: &Layout, c: usize, scale: f64) -> candle_core::Result<CpuStorage> {
+    let x = data::<T>(s, l, "softmax-rows")?;
+    let k = T::from_f64(scale);
+    let mut out = vec![T::ZERO; x.len()];
+    out.par_chunks_mut(c).zip(x.par_chunks(c)).for_each(|(o, xr)| {
+        let mut m = xr[0] * k;
+        for &v in xr {
+            if v * k > m {
+                m = v * k;
+            }
+        }
+        let mut sum = T::ZERO;
+        for (ov, &v) in o.iter_mut().zip(xr) {
+            let mut z = v * k;
+            z -= m;
+            *ov = z.exp();
+            sum += *ov;
+        }
+        for ov in o.iter_mut() {
+            *ov = *ov / sum;
+        }
+    });
+    Ok(T::to_cpu_storage_owned(out))
+}
+
+impl CustomOp1 for SoftmaxRows {
+    fn name(&self) -> &'static str {
+        "softmax-rows"
+    }
+    fn cpu_fwd(&self, s: &CpuStorage, l: &Layout) -> candle_core::Result<(CpuStorage, Shape)> {
+        let (r, c) = dims2(l, self.name(), "scores")?;
+        if c == 0 {
+            bail!("softmax-rows: rows of length 0");
+        }
+        let out = dispatch!(self.name(), s, sm_fwd(s, l, c, self.0))?;
+        Ok((out, Shape::from((r, c))))
+    }
+    fn bwd(&self, _arg: &Tensor, res: &Tensor, grad: &Tensor) -> candle_core::Result<Option<Tensor>> {
+        Ok(Some(res.apply_op2_no_bwd(&grad.contiguous()?, &SoftmaxRowsBwd(self.0))?))
+    }
+}
+
+struct SoftmaxRowsBwd(f64);
+
+fn sm_bwd<T: Elem>(s1: &CpuStorage, l1: &Layout, s2: &CpuStorage, l2: &Layout, c: usize, scale: f64) -> candle_core::Result<CpuStorage> {
+    let y = data::<T>(s1, l1, "softmax-rows-bwd")?;
+    let g = data::<T>(s2, l2, "softmax-rows-bwd")?;
+    let k = T::from_f64(scale);
+    let mut out = vec![T::ZERO; y.len()];
+    out.par_chunks_mut(c).zip(y.par_chunks(c).zip(g.par_chunks(c))).for_each(|(o, (yr, gr))| {
+        let mut dot = T::ZERO;
+        for (&yv, &gv) in yr.iter().zip(gr) {
+            dot += yv * gv;
+        }
+        for ((ov, &yv), &gv) in o.iter_mut().zip(yr).zip(gr) {
+            let mut d = gv;
+            d -= dot;
+            *ov = yv * d * k;
+        }
+    });
+    Ok(T::to_cpu_storage_owned(out))
+}
+
+impl CustomOp2 for SoftmaxRowsBwd {
+    fn name(&self) -> &'static str {
+        "softmax-rows-bwd"
+    }
+    fn cpu_fwd(&self, s1: &CpuStorage, l1: &Layout, s2: &CpuStorage, l2: &Layout) -> candle_core::Result<(CpuStorage, Shape)> {
+        let (r, c) = dims2(l1, self.name(), "res")?;
+        let out = dispatch!(self.name(), s1, sm_bwd(s1, l1, s2, l2, c, self.0))?;
+        Ok((out, Shape::from((r, c))))
     }
 }
