@@ -190,3 +190,18 @@ fn add_bias_and_softmax_rows_match_candle_and_finite_differences() {
     }
     check_grad("softmax_rows", &[s], &|t| ops::softmax_rows(&t[0], 3.0).unwrap());
 }
+
+#[test]
+fn segment_max_linear_equals_segment_max_plus_of_the_product_with_gradients() {
+    let (g, csr) = graph();
+    let mut rng = ChaCha8Rng::seed_from_u64(6);
+    let hd = rand_t(&mut rng, (g.n_edges(), 3));
+    let w1 = rand_t(&mut rng, (3, 3));
+    let b = rand_t(&mut rng, (7, 3));
+    let a = rand_t(&mut rng, (7, 3));
+    let ours = to2(&ops::segment_max_linear(&hd, &w1, &b, &a, &csr).unwrap());
+    let q = hd.matmul(&w1.t().unwrap()).unwrap();
+    let theirs = to2(&ops::segment_max_plus(&q, &b, &a, &csr).unwrap());
+    assert_eq!(ours, theirs);
+    check_grad("segment_max_linear", &[hd, w1, b, a], &|x| ops::segment_max_linear(&x[0], &x[1], &x[2], &x[3], &csr).unwrap());
+}

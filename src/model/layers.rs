@@ -202,8 +202,7 @@ impl EdgeConv {
         };
         let p = d.matmul(&w.w0b.t()?)?;
         let hid = ops::edge_hidden(&p, &u, &g.csr, frames)?;
-        let q = hid.matmul(&w.w1.t()?)?;
-        Ok(ops::segment_max_plus(&q, &b, &a, &g.csr)?)
+        Ok(ops::segment_max_linear(&hid, &w.w1, &b, &a, &g.csr)?)
     }
 }
 

@@ -638,3 +638,161 @@ impl CustomOp2 for SoftmaxRowsBwd {
         Ok((out, Shape::from((r, c))))
     }
 }
+
+// ---------------------------------------------------------------------------------------------
+// segment_max_linear
+
+/// out_i = A_i + max_{e→i} ((Hd W₁ᵀ)_e + B_src(e)) channel-wise (0 for a target without edges):
+/// the last linear map of the EdgeConv messages fused with the max. `hd`: [E, K], `w1`: [H, K],
+/// `b`, `a`: [n, H]; returns [n, H].
+///
+/// The product runs as one candle GEMM outside the autograd graph; the backward exploits that
+/// only one edge per (target, channel) receives gradient, so ∂/∂Hd and ∂/∂W₁ cost n·H·K
+/// multiply-adds instead of two dense E·H·K GEMMs.
+pub fn segment_max_linear(hd: &Tensor, w1: &Tensor, b: &Tensor, a: &Tensor, csr: &Arc<Csr>) -> candle_core::Result<Tensor> {
+    let q = hd.detach().matmul(&w1.detach().t()?)?;
+    let wba = Tensor::cat(&[w1, b, a], 0)?;
+    hd.contiguous()?.apply_op3(&q, &wba, SegMaxLinear(csr.clone()))
+}
+
+struct SegMaxLinear(Arc<Csr>);
+
+fn sml_fwd<T: Elem>(csr: &Csr, ss: [(&CpuStorage, &Layout); 2], h: usize) -> candle_core::Result<CpuStorage> {
+    let q = data::<T>(ss[0].0, ss[0].1, "segment-max-linear")?;
+    let wba = data::<T>(ss[1].0, ss[1].1, "segment-max-linear")?;
+    let n = csr.n;
+    let bb = &wba[h * h..(h + n) * h];
+    let aa = &wba[(h + n) * h..(h + 2 * n) * h];
+    let mut out = vec![T::ZERO; n * h];
+    out.par_chunks_mut(h).enumerate().for_each(|(i, row)| {
+        let seg = csr.seg(i);
+        if seg.is_empty() {
+            return;
+        }
+        let mut first = true;
+        for e in seg {
+            let j = csr.src[e] as usize;
+            let (qe, bj) = (&q[e * h..(e + 1) * h], &bb[j * h..(j + 1) * h]);
+            if first {
+                for c in 0..h {
+                    row[c] = qe[c] + bj[c];
+                }
+                first = false;
+            } else {
+                for c in 0..h {
+                    let v = qe[c] + bj[c];
+                    if v > row[c] {
+                        row[c] = v;
+                    }
+                }
+            }
+        }
+        for (o, &av) in row.iter_mut().zip(&aa[i * h..(i + 1) * h]) {
+            *o += av;
+        }
+    });
+    Ok(T::to_cpu_storage_owned(out))
+}
+
+impl CustomOp3 for SegMaxLinear {
+    fn name(&self) -> &'static str {
+        "segment-max-linear"
+    }
+    fn cpu_fwd(&self, _s1: &CpuStorage, l1: &Layout, s2: &CpuStorage, l2: &Layout, s3: &CpuStorage, l3: &Layout) -> candle_core::Result<(CpuStorage, Shape)> {
+        let (e, _k) = dims2(l1, self.name(), "hd")?;
+        let (eq, h) = dims2(l2, self.name(), "q")?;
+        let (rows, hw) = dims2(l3, self.name(), "[w1; b; a]")?;
+        let n = self.0.n;
+        if e != self.0.n_edges() || eq != e || hw != h || rows != h + 2 * n {
+            bail!("segment-max-linear: hd {e} rows, q {eq}×{h}, [w1; b; a] {rows}×{hw} do not fit a graph of {n} vertices, {} edges with H = {h}", self.0.n_edges());
+        }
+        let out = dispatch!(self.name(), s2, sml_fwd(&self.0, [(s2, l2), (s3, l3)], h))?;
+        Ok((out, Shape::from((n, h))))
+    }
+    fn bwd(&self, hd: &Tensor, q: &Tensor, wba: &Tensor, _res: &Tensor, grad: &Tensor) -> candle_core::Result<(Option<Tensor>, Option<Tensor>, Option<Tensor>)> {
+        let e = self.0.n_edges();
+        // grad [n, H] and hd [E, K] travel in one packed input: rows [0, E) hd, then grad
+        // (only when K = H, which holds for every EdgeConv here; otherwise pad).
+        let k = hd.dim(1)?;
+        let h = grad.dim(1)?;
+        if k != h {
+            candle_core::bail!("segment-max-linear backward needs K = H, got K = {k}, H = {h}");
+        }
+        let hg = Tensor::cat(&[hd, &grad.contiguous()?], 0)?;
+        let packed = hg.apply_op3_no_bwd(q, wba, &SegMaxLinearBwd(self.0.clone()))?;
+        let n = self.0.n;
+        Ok((Some(packed.narrow(0, 0, e)?), None, Some(packed.narrow(0, e, h + 2 * n)?)))
+    }
+}
+
+struct SegMaxLinearBwd(Arc<Csr>);
+
+fn sml_bwd<T: Elem>(csr: &Csr, ss: [(&CpuStorage, &Layout); 3], h: usize) -> candle_core::Result<CpuStorage> {
+    let hg = data::<T>(ss[0].0, ss[0].1, "segment-max-linear-bwd")?;
+    let q = data::<T>(ss[1].0, ss[1].1, "segment-max-linear-bwd")?;
+    let wba = data::<T>(ss[2].0, ss[2].1, "segment-max-linear-bwd")?;
+    let (e, n) = (csr.n_edges(), csr.n);
+    let (hd, g) = hg.split_at(e * h);
+    let w1 = &wba[..h * h];
+    let bb = &wba[h * h..(h + n) * h];
+    // The same sums and the same strict comparison as the forward, so the argmax is the forward's.
+    let arg = argmax_rows::<T>(csr, h, |e, c| q[e * h + c] + bb[csr.src[e] as usize * h + c]);
+    let mut out = vec![T::ZERO; (e + h + 2 * n) * h];
+    let (ghd, rest) = out.split_at_mut(e * h);
+    let (gw1, rest) = rest.split_at_mut(h * h);
+    let (gb, ga) = rest.split_at_mut(n * h);
+    // ∂/∂Hd_e = Σ_{c: argmax(dst e, c) = e} g[dst e, c] · W₁[c, :]
+    ghd.par_chunks_mut(h).enumerate().for_each(|(e, row)| {
+        let i = csr.dst[e] as usize;
+        for c in 0..h {
+            if arg[i * h + c] == e as u32 {
+                let gv = g[i * h + c];
+                for (o, &w) in row.iter_mut().zip(&w1[c * h..(c + 1) * h]) {
+                    *o += gv * w;
+                }
+            }
+        }
+    });
+    // ∂/∂W₁[c, :] = Σ_i g[i, c] · Hd[argmax(i, c), :]
+    gw1.par_chunks_mut(h).enumerate().for_each(|(c, row)| {
+        for i in 0..n {
+            let ei = arg[i * h + c];
+            if ei != u32::MAX {
+                let gv = g[i * h + c];
+                let he = &hd[ei as usize * h..(ei as usize + 1) * h];
+                for (o, &x) in row.iter_mut().zip(he) {
+                    *o += gv * x;
+                }
+            }
+        }
+    });
+    // ∂/∂B_v = Σ over (i, c) whose argmax edge has source v; by source, without conflicts.
+    gb.par_chunks_mut(h).enumerate().for_each(|(v, row)| {
+        for kk in csr.src_offsets[v] as usize..csr.src_offsets[v + 1] as usize {
+            let ed = csr.src_edges[kk] as usize;
+            let i = csr.dst[ed] as usize;
+            for c in 0..h {
+                if arg[i * h + c] == ed as u32 {
+                    row[c] += g[i * h + c];
+                }
+            }
+        }
+    });
+    ga.par_chunks_mut(h).enumerate().for_each(|(i, row)| {
+        if !csr.seg(i).is_empty() {
+            row.copy_from_slice(&g[i * h..(i + 1) * h]);
+        }
+    });
+    Ok(T::to_cpu_storage_owned(out))
+}
+
+impl CustomOp3 for SegMaxLinearBwd {
+    fn name(&self) -> &'static str {
+        "segment-max-linear-bwd"
+    }
+    fn cpu_fwd(&self, s1: &CpuStorage, l1: &Layout, s2: &CpuStorage, l2: &Layout, s3: &CpuStorage, l3: &Layout) -> candle_core::Result<(CpuStorage, Shape)> {
+        let (_, h) = dims2(l2, self.name(), "q")?;
+        let out = dispatch!(self.name(), s1, sml_bwd(&self.0, [(s1, l1), (s2, l2), (s3, l3)], h))?;
+        Ok((out, Shape::from((self.0.n_edges() + h + 2 * self.0.n, h))))
+    }
+}
