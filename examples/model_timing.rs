@@ -79,6 +79,14 @@ fn main() -> anyhow::Result<()> {
     println!("n = {n}, directed edges = {e}, threads: rayon {}", rayon::current_num_threads());
     let fl_phi = model.feat_module.forward_flops(n, e, 1, false) / 1e9;
     let only_pair = args.get(3).is_some_and(|a| a == "pair");
+    if args.get(3).is_some_and(|a| a == "psi") {
+        // Profiling aid: Ψ forward+backward only.
+        let pi_y = y.vert.clone();
+        let w3 = Tensor::randn(0f32, 1.0, (1, n, 3), &dev)?;
+        let t = best(reps, || Ok(drop((model.interpolate(&x, &pi_y, &[1.0])? * &w3)?.sum_all()?.backward()?)))?;
+        report("Psi forward+backward, 1 frame", t, 0.0);
+        return Ok(());
+    }
 
     // The GEMM rate right now, for the "fraction of GEMM rate" figures: the per-edge products.
     let a = Tensor::randn(0f32, 1.0, (e, 135), &dev)?;

@@ -191,9 +191,20 @@ impl EdgeConv {
         Ok((a, b, u))
     }
 
-    /// Fast evaluation on (possibly collapsed) inputs. `x`: [N, C′] on graph `g` → [N, H].
-    /// `shared_edge`: when the relu(x_j − x_i) term is the same for all `frames` copies of a base
-    /// graph, its single-frame value [E/frames, C′]; else `None` (computed from `x`).
+    /// Fast evaluation on (possibly collapsed) inputs as one fused autograd node
+    /// ([`super::edgeconv_op`]). `x`: [N, C′] on graph `g` → [N, H]. `shared`: the single-frame
+    /// graph and frame count when relu(x_j − x_i) is the same in all frames (then taken from the
+    /// first frame's rows).
+    fn forward_fused(&self, x: &Tensor, w: &SplitWeights, g: &GraphTensors, shared: Option<(&GraphTensors, usize)>) -> Result<Tensor> {
+        let wp = Tensor::cat(&[&w.ws, &w.w0a, &w.w0b], 0)?;
+        let w1b = Tensor::cat(&[w.w1.clone(), w.b0.unsqueeze(0)?, w.b1.unsqueeze(0)?], 0)?;
+        let shared = shared.map(|(b, t)| (b.csr.clone(), t));
+        Ok(super::edgeconv_op::fused_edge_conv(x, &wp, &w1b, &g.csr, shared)?)
+    }
+
+    /// As [`Self::forward_fused`] as a chain of separate autograd nodes (kept as a cross-check).
+    /// `shared_edge`: the single-frame relu(x_j − x_i) [E/frames, C′] when shared by all frames.
+    #[allow(dead_code)]
     fn forward_split(&self, x: &Tensor, w: &SplitWeights, g: &GraphTensors, shared_edge: Option<&Tensor>, frames: usize) -> Result<Tensor> {
         let (a, b, u) = self.vertex_terms(x, w)?;
         let (d, frames) = match shared_edge {
@@ -282,13 +293,8 @@ impl ResnetECPos {
         self.check(p, g, frames)?;
         let h0 = self.fc_pos.forward(p)?;
         let w0 = self.blocks[0].split(None)?;
-        let shared = if time_invariant_edges && frames > 1 {
-            let n = base.n();
-            Some(ops::gather_diff_relu(&h0.narrow(0, 0, n)?, &base.csr)?)
-        } else {
-            None
-        };
-        let mut h = self.blocks[0].forward_split(&h0, &w0, g, shared.as_ref(), frames)?;
+        let shared = (time_invariant_edges && frames > 1).then_some((base, frames));
+        let mut h = self.blocks[0].forward_fused(&h0, &w0, g, shared)?;
         for blk in &self.blocks[1..] {
             let (x, w) = if self.global_pool {
                 (Tensor::cat(&[&h, &self.pooled_full(&h, frames)?, p], 1)?, blk.split(None)?)
@@ -296,7 +302,7 @@ impl ResnetECPos {
                 let m = h.max_keepdim(D::Minus1)?;
                 (Tensor::cat(&[&h, &m, p], 1)?, blk.split(Some(Collapse { h: self.h, d: self.d }))?)
             };
-            h = blk.forward_split(&x, &w, g, None, 1)?;
+            h = blk.forward_fused(&x, &w, g, None)?;
         }
         self.fc_c.forward(&h.relu()?)
     }

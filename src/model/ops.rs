@@ -733,8 +733,12 @@ fn sml_bwd<T: Elem>(csr: &Csr, ss: [(&CpuStorage, &Layout); 3], h: usize) -> can
     let wba = data::<T>(ss[2].0, ss[2].1, "segment-max-linear-bwd")?;
     let (e, n) = (csr.n_edges(), csr.n);
     let (hd, g) = hg.split_at(e * h);
-    let w1 = &wba[..h * h];
-    let bb = &wba[h * h..(h + n) * h];
+    Ok(T::to_cpu_storage_owned(sml_bwd_core(csr, hd, g, q, &wba[..h * h], &wba[h * h..(h + n) * h], h)))
+}
+
+/// Backward of out_i = A_i + max_e((Hd W₁ᵀ)_e + B_src): packed [∂Hd (E rows); ∂W₁ (H); ∂B (n); ∂A (n)].
+fn sml_bwd_core<T: Elem>(csr: &Csr, hd: &[T], g: &[T], q: &[T], w1: &[T], bb: &[T], h: usize) -> Vec<T> {
+    let (e, n) = (csr.n_edges(), csr.n);
     // The same sums and the same strict comparison as the forward, so the argmax is the forward's.
     let arg = argmax_rows::<T>(csr, h, |e, c| q[e * h + c] + bb[csr.src[e] as usize * h + c]);
     let mut out = vec![T::ZERO; (e + h + 2 * n) * h];
@@ -783,7 +787,64 @@ fn sml_bwd<T: Elem>(csr: &Csr, ss: [(&CpuStorage, &Layout); 3], h: usize) -> can
             row.copy_from_slice(&g[i * h..(i + 1) * h]);
         }
     });
+    out
+}
+
+/// Reads a CPU tensor's contiguous data.
+fn read<T: Elem, R>(t: &Tensor, f: impl FnOnce(&[T]) -> R) -> candle_core::Result<R> {
+    let (g, l) = t.storage_and_layout();
+    match &*g {
+        candle_core::Storage::Cpu(s) => Ok(f(data::<T>(s, l, "read")?)),
+        _ => bail!("CPU tensors only"),
+    }
+}
+
+/// [`segment_max_linear`]'s backward with W₁ [H, H] and B [n, H] held by the op: inputs
+/// (Hd [E, H], Q [E, H], grad [n, H]); output packed [∂Hd; ∂W₁; ∂B; ∂A] ([E + H + 2n, H]).
+pub(crate) struct SegMaxLinearBwd2 {
+    pub csr: Arc<Csr>,
+    pub w1: Tensor,
+    pub b: Tensor,
+}
+
+fn sml_bwd2<T: Elem>(op: &SegMaxLinearBwd2, ss: [(&CpuStorage, &Layout); 3], h: usize) -> candle_core::Result<CpuStorage> {
+    let hd = data::<T>(ss[0].0, ss[0].1, "segment-max-linear-bwd")?;
+    let q = data::<T>(ss[1].0, ss[1].1, "segment-max-linear-bwd")?;
+    let g = data::<T>(ss[2].0, ss[2].1, "segment-max-linear-bwd")?;
+    let b = op.b.contiguous()?;
+    let out = read::<T, _>(&op.w1, |w1| read::<T, _>(&b, |bb| sml_bwd_core(&op.csr, hd, g, q, w1, bb, h)))??;
     Ok(T::to_cpu_storage_owned(out))
+}
+
+impl CustomOp3 for SegMaxLinearBwd2 {
+    fn name(&self) -> &'static str {
+        "segment-max-linear-bwd"
+    }
+    fn cpu_fwd(&self, s1: &CpuStorage, l1: &Layout, s2: &CpuStorage, l2: &Layout, s3: &CpuStorage, l3: &Layout) -> candle_core::Result<(CpuStorage, Shape)> {
+        let (e, h) = dims2(l2, self.name(), "q")?;
+        if self.w1.dims() != [h, h] || self.b.dims() != [self.csr.n, h] || dims2(l1, self.name(), "hd")? != (e, h) {
+            bail!("segment-max-linear-bwd: W₁ {:?}, B {:?}, q {e}×{h} do not fit", self.w1.dims(), self.b.dims());
+        }
+        let out = dispatch!(self.name(), s1, sml_bwd2(self, [(s1, l1), (s2, l2), (s3, l3)], h))?;
+        Ok((out, Shape::from((e + h + 2 * self.csr.n, h))))
+    }
+}
+
+/// Backward of [`edge_hidden`] from its result and output gradient: packed [∂P; ∂u] and the
+/// number of rows of ∂P.
+pub(crate) fn edge_hidden_bwd(res: &Tensor, grad: &Tensor, csr: &Arc<Csr>, frames: usize) -> candle_core::Result<(Tensor, usize)> {
+    let ep = csr.n_edges() / frames;
+    Ok((res.contiguous()?.apply_op2_no_bwd(&grad.contiguous()?, &EdgeHiddenBwd { csr: csr.clone(), frames })?, ep))
+}
+
+/// Backward of [`gather_diff_relu`] from its result D [E, C] and ∂D: ∂x [n, C].
+pub(crate) fn gather_diff_relu_bwd(d: &Tensor, grad: &Tensor, csr: &Arc<Csr>) -> candle_core::Result<Tensor> {
+    d.contiguous()?.apply_op2_no_bwd(&grad.contiguous()?, &GatherDiffReluBwd(csr.clone()))
+}
+
+/// Σ over rows: [N, H] → [H], one row-major pass (no autograd).
+pub(crate) fn column_sum(x: &Tensor) -> candle_core::Result<Tensor> {
+    x.contiguous()?.apply_op1_no_bwd(&ColumnSum)
 }
 
 impl CustomOp3 for SegMaxLinearBwd {

@@ -1,0 +1,130 @@
+//! The whole fast EdgeConv (spec §8.2–8.4) as one autograd node.
+//!
+//! Forward (outside the autograd graph, kernels of [`super::ops`] plus candle GEMMs):
+//! A = x(W_sᵃ − W_sᵇ)ᵀ + b₁, B = xW_sᵇᵀ, u = relu(x)W₀ᵃᵀ + b₀, D = relu(x_src − x_dst),
+//! Hd = relu(D W₀ᵇᵀ + u_dst), out_i = A_i + max_{e→i}((Hd W₁ᵀ)_e + B_src). The backward is
+//! written out by hand from the saved D and Hd. One node instead of a dozen means the large
+//! [E, ·] intermediates never enter candle's gradient store, whose per-node zero-fill and add
+//! dominated the backward.
+//!
+//! Parameters travel packed: `wp` = [W_sᵃ − W_sᵇ; W_sᵇ; W₀ᵃ; W₀ᵇ] ([4H, C′]) and
+//! `w1b` = [W₁; b₀; b₁] ([H + 2, H]); the packing is ordinary (differentiable) candle ops.
+
+use std::sync::Arc;
+
+use candle_core::{bail, CpuStorage, CustomOp3, Layout, Shape, Storage, Tensor};
+
+use super::graph::Csr;
+use super::ops;
+
+/// Saved forward state (all detached).
+struct Saved {
+    d: Tensor,
+    hd: Tensor,
+    q: Tensor,
+    b: Tensor,
+    out: Tensor,
+}
+
+struct FusedEdgeConv {
+    csr: Arc<Csr>,
+    /// Single-frame graph and frame count when D is shared by all frames (EC0 of Ψ).
+    shared: Option<(Arc<Csr>, usize)>,
+    saved: Saved,
+}
+
+/// The fast EdgeConv on graph `csr`. `x`: [N, C′]; `wp`: [4H, C′]; `w1b`: [H + 2, H]. With
+/// `shared = Some((base, T))`, `csr` is the T-fold replication of `base` and the edge term D is
+/// computed from the first `base.n` rows of `x` only (exact when Δx is the same in all frames).
+/// Returns [N, H]. CPU only.
+pub fn fused_edge_conv(x: &Tensor, wp: &Tensor, w1b: &Tensor, csr: &Arc<Csr>, shared: Option<(Arc<Csr>, usize)>) -> candle_core::Result<Tensor> {
+    let h = w1b.dim(1)?;
+    let (xd, wpd, w1bd) = (x.detach().contiguous()?, wp.detach(), w1b.detach());
+    if wpd.dims2()? != (4 * h, xd.dim(1)?) || w1bd.dims2()? != (h + 2, h) {
+        bail!("fused-edge-conv: x {:?}, wp {:?}, w1b {:?} do not fit", xd.dims(), wpd.dims(), w1bd.dims());
+    }
+    let (w1, b0, b1) = (w1bd.narrow(0, 0, h)?, w1bd.get(h)?, w1bd.get(h + 1)?);
+    let ab = xd.matmul(&wpd.narrow(0, 0, 2 * h)?.t()?)?;
+    let a = ops::add_bias(&ab.narrow(1, 0, h)?, &b1)?.detach();
+    let b = ab.narrow(1, h, h)?.contiguous()?;
+    let u = ops::add_bias(&xd.relu()?.matmul(&wpd.narrow(0, 2 * h, h)?.t()?)?, &b0)?.detach();
+    let (d, frames) = match &shared {
+        Some((base, t)) => (ops::gather_diff_relu(&xd.narrow(0, 0, base.n)?, base)?.detach(), *t),
+        None => (ops::gather_diff_relu(&xd, csr)?.detach(), 1),
+    };
+    let p = d.matmul(&wpd.narrow(0, 3 * h, h)?.t()?)?;
+    let hd = ops::edge_hidden(&p, &u, csr, frames)?.detach();
+    let q = hd.matmul(&w1.t()?)?;
+    let out = ops::segment_max_plus(&q, &b, &a, csr)?.detach();
+    x.contiguous()?.apply_op3(wp, w1b, FusedEdgeConv { csr: csr.clone(), shared, saved: Saved { d, hd, q, b, out } })
+}
+
+impl CustomOp3 for FusedEdgeConv {
+    fn name(&self) -> &'static str {
+        "fused-edge-conv"
+    }
+
+    fn cpu_fwd(&self, _: &CpuStorage, _: &Layout, _: &CpuStorage, _: &Layout, _: &CpuStorage, _: &Layout) -> candle_core::Result<(CpuStorage, Shape)> {
+        // The value was computed by the wrapper; this node only carries it into the graph.
+        let out = &self.saved.out;
+        let (g, l) = out.storage_and_layout();
+        let s = match &*g {
+            Storage::Cpu(s) => s,
+            _ => bail!("fused-edge-conv: CPU only"),
+        };
+        let (a, z) = l.contiguous_offsets().ok_or_else(|| candle_core::Error::Msg("fused-edge-conv: saved output not contiguous".into()))?;
+        let copy = match s {
+            CpuStorage::F32(v) => CpuStorage::F32(v[a..z].to_vec()),
+            CpuStorage::F64(v) => CpuStorage::F64(v[a..z].to_vec()),
+            _ => bail!("fused-edge-conv: f32 or f64 only"),
+        };
+        Ok((copy, out.shape().clone()))
+    }
+
+    fn bwd(&self, x: &Tensor, wp: &Tensor, w1b: &Tensor, _res: &Tensor, grad: &Tensor) -> candle_core::Result<(Option<Tensor>, Option<Tensor>, Option<Tensor>)> {
+        let s = &self.saved;
+        let g = grad.detach().contiguous()?;
+        let h = g.dim(1)?;
+        let (n, e) = (self.csr.n, self.csr.n_edges());
+        let (xd, wpd, w1bd) = (x.detach(), wp.detach(), w1b.detach());
+        let w1 = w1bd.narrow(0, 0, h)?;
+        // Max + last linear map: gradient to the argmax edge only.
+        let packed = s.hd.apply_op3_no_bwd(&s.q, &g, &ops::SegMaxLinearBwd2 { csr: self.csr.clone(), w1: w1.contiguous()?, b: s.b.clone() })?;
+        let g_hd = packed.narrow(0, 0, e)?;
+        let g_w1 = packed.narrow(0, e, h)?;
+        let g_b = packed.narrow(0, e + h, n)?;
+        let g_a = packed.narrow(0, e + h + n, n)?;
+        // relu(P + u_dst): mask, frame sum for P, segment sum for u.
+        let frames = self.shared.as_ref().map_or(1, |(_, t)| *t);
+        let (gpu, ep) = ops::edge_hidden_bwd(&s.hd, &g_hd, &self.csr, frames)?;
+        let g_p = gpu.narrow(0, 0, ep)?;
+        let g_u = gpu.narrow(0, ep, n)?;
+        let w0b = wpd.narrow(0, 3 * h, h)?;
+        let g_w0b = g_p.t()?.matmul(&s.d)?;
+        let g_d = g_p.matmul(&w0b)?;
+        let mut g_x = match &self.shared {
+            Some((base, _)) => {
+                let gx0 = ops::gather_diff_relu_bwd(&s.d, &g_d, base)?;
+                let c = gx0.dim(1)?;
+                let zeros = Tensor::zeros((n - base.n, c), gx0.dtype(), gx0.device())?;
+                Tensor::cat(&[gx0, zeros], 0)?
+            }
+            None => ops::gather_diff_relu_bwd(&s.d, &g_d, &self.csr)?,
+        };
+        // u = relu(x) W₀ᵃᵀ + b₀
+        let xr = xd.relu()?;
+        let w0a = wpd.narrow(0, 2 * h, h)?;
+        let g_w0a = g_u.t()?.matmul(&xr)?;
+        let g_b0 = ops::column_sum(&g_u)?;
+        let mask = xd.gt(0.0)?.to_dtype(xd.dtype())?;
+        g_x = (g_x + (g_u.matmul(&w0a)? * mask)?)?;
+        // [A | B] = x [W_sᵃ − W_sᵇ; W_sᵇ]ᵀ (+ b₁ on A)
+        let g_ab = Tensor::cat(&[&g_a, &g_b], 1)?;
+        let g_ws = g_ab.t()?.matmul(&xd)?;
+        let g_b1 = ops::column_sum(&g_a)?;
+        g_x = (g_x + g_ab.matmul(&wpd.narrow(0, 0, 2 * h)?)?)?;
+        let g_wp = Tensor::cat(&[g_ws, g_w0a, g_w0b], 0)?;
+        let g_w1b = Tensor::cat(&[g_w1, g_b0.unsqueeze(0)?, g_b1.unsqueeze(0)?], 0)?;
+        Ok((Some(g_x), Some(g_wp), Some(g_w1b)))
+    }
+}
