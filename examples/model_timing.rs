@@ -11,7 +11,7 @@ use std::time::Instant;
 use candle_core::{DType, Device, Tensor};
 use neuromorph::model::{NeuroMorph, NeuroMorphConfig, PairInput, ShapeInput};
 
-fn shape(dir: &PathBuf, name: &str) -> anyhow::Result<ShapeInput> {
+fn shape(dir: &std::path::Path, name: &str) -> anyhow::Result<ShapeInput> {
     let mesh = neuromorph::mesh::io::read_mesh(&dir.join(name))?;
     let v = mesh.vertices_f32();
     let n = neuromorph::geometry::vertex_normals_neuromorph(&v, mesh.faces());
@@ -83,7 +83,10 @@ fn main() -> anyhow::Result<()> {
         // Profiling aid: Ψ forward+backward only.
         let pi_y = y.vert.clone();
         let w3 = Tensor::randn(0f32, 1.0, (1, n, 3), &dev)?;
-        let t = best(reps, || Ok(drop((model.interpolate(&x, &pi_y, &[1.0])? * &w3)?.sum_all()?.backward()?)))?;
+        let t = best(reps, || {
+            (model.interpolate(&x, &pi_y, &[1.0])? * &w3)?.sum_all()?.backward()?;
+            Ok(())
+        })?;
         report("Psi forward+backward, 1 frame", t, 0.0);
         return Ok(());
     }
@@ -101,7 +104,10 @@ fn main() -> anyhow::Result<()> {
     report("reference GEMMs [E,135]x[135,128] + [E,128]x[128,128]", t, 2.0 * e as f64 * 128.0 * (135.0 + 128.0) / 1e9);
 
     if !only_pair {
-    let t = best(reps, || Ok(drop(model.features(&x)?)))?;
+    let t = best(reps, || {
+        model.features(&x)?;
+        Ok(())
+    })?;
     report("Phi forward", t, fl_phi);
     let w = Tensor::randn(0f32, 1.0, (n, 128), &dev)?;
     let t = best(reps, || {
@@ -111,14 +117,20 @@ fn main() -> anyhow::Result<()> {
         Ok(())
     })?;
     report("Phi forward+backward", t, 3.0 * fl_phi);
-    let t = best(1.max(reps / 2), || Ok(drop(model.features_naive(&x)?)))?;
+    let t = best(1.max(reps / 2), || {
+        model.features_naive(&x)?;
+        Ok(())
+    })?;
     report("Phi forward (naive reference)", t, 0.0);
 
     let pi_y = y.vert.narrow(0, 0, n)?.contiguous()?;
     for frames in [1usize, 2, 4] {
         let times: Vec<f64> = (1..=frames).map(|k| k as f64 / frames as f64).collect();
         let fl = model.rn_ec.forward_flops(n, e, frames, true) / 1e9;
-        let t = best(reps, || Ok(drop(model.interpolate(&x, &pi_y, &times)?)))?;
+        let t = best(reps, || {
+            model.interpolate(&x, &pi_y, &times)?;
+            Ok(())
+        })?;
         report(&format!("Psi forward, {frames} frame(s)"), t, fl);
         let w3 = Tensor::randn(0f32, 1.0, (frames, n, 3), &dev)?;
         let t = best(reps, || {

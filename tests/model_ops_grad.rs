@@ -69,11 +69,11 @@ fn segment_max_forward_and_gradient() {
     let m = rand_t(&mut rng, (g.n_edges(), 4));
     let out = to2(&ops::segment_max(&m, &csr).unwrap());
     let mv = to2(&m);
-    for i in 0..7 {
-        for c in 0..4 {
+    for (i, row) in out.iter().enumerate() {
+        for (c, &o) in row.iter().enumerate() {
             let seg = csr.seg(i);
             let r = if seg.is_empty() { 0.0 } else { seg.map(|e| mv[e][c]).fold(f64::NEG_INFINITY, f64::max) };
-            assert_eq!(out[i][c], r);
+            assert_eq!(o, r);
         }
     }
     assert!(out[6].iter().all(|&v| v == 0.0), "isolated vertex gets 0");
@@ -204,4 +204,13 @@ fn segment_max_linear_equals_segment_max_plus_of_the_product_with_gradients() {
     let theirs = to2(&ops::segment_max_plus(&q, &b, &a, &csr).unwrap());
     assert_eq!(ours, theirs);
     check_grad("segment_max_linear", &[hd, w1, b, a], &|x| ops::segment_max_linear(&x[0], &x[1], &x[2], &x[3], &csr).unwrap());
+}
+
+#[test]
+fn portable_segment_max_equals_the_kernel_with_gradients() {
+    let (g, csr) = graph();
+    let mut rng = ChaCha8Rng::seed_from_u64(8);
+    let m = rand_t(&mut rng, (g.n_edges(), 4));
+    assert_eq!(to2(&ops::segment_max_portable(&m, &csr).unwrap()), to2(&ops::segment_max(&m, &csr).unwrap()));
+    check_grad("segment_max_portable", &[m], &|x| ops::segment_max_portable(&x[0], &csr).unwrap());
 }

@@ -123,6 +123,16 @@ enum Path {
     Naive,
 }
 
+/// The fused kernels are CPU-only: on another device the reference path (candle ops plus the
+/// portable segment max) runs instead, with the same results and gradients, more slowly.
+fn portable(path: Path, t: &Tensor) -> Path {
+    if t.device().is_cpu() {
+        path
+    } else {
+        Path::Naive
+    }
+}
+
 /// The whole model: parameters `feat_module.*` (Φ) and `rn_ec.*` (Ψ), the official state-dict names.
 #[derive(Debug, Clone)]
 pub struct NeuroMorph {
@@ -179,6 +189,7 @@ impl NeuroMorph {
     }
 
     fn features_on(&self, s: &ShapeInput, path: Path) -> Result<Tensor> {
+        let path = portable(path, &s.vert);
         s.check("features")?;
         let g = GraphTensors::new(&s.graph, s.vert.device())?;
         let p = Tensor::cat(&[&s.vert, &s.normal], 1)?;
@@ -200,6 +211,7 @@ impl NeuroMorph {
     }
 
     fn interpolate_on(&self, x: &ShapeInput, pi_y: &Tensor, times: &[f64], path: Path) -> Result<Tensor> {
+        let path = portable(path, &x.vert);
         let n = x.check("interpolate")?;
         let nt = times.len();
         if nt == 0 || pi_y.dims2()? != (n, 3) {
@@ -246,6 +258,7 @@ impl NeuroMorph {
     }
 
     fn forward_on(&self, input: &PairInput, path: Path) -> Result<PairOutput> {
+        let path = portable(path, &input.x.vert);
         let (feat_x, feat_y) = self.features_pair(&input.x, &input.y, path)?;
         let (pi, pi_inv) = match path {
             Path::Fast => matcher::soft_correspondence(&feat_x, &feat_y, self.config.sigma)?,

@@ -14,7 +14,9 @@
 //!
 //! Ties in a max send the whole gradient to the first maximal edge in CSR order (as PyG with
 //! torch_scatter does); the graph is deduplicated, so ties are between distinct messages only.
-//! All inputs must be contiguous (the wrappers make them so). On CUDA/Metal the ops return
+//! All inputs must be contiguous (the wrappers make them so). The kernels are CPU-only; off the
+//! CPU, `segment_max`, `add_bias` and `softmax_rows` fall back to candle ops, and the network
+//! runs its reference path (see `network::NeuroMorph`); the other kernels would return
 //! candle's "no cuda implementation" error.
 
 use std::sync::Arc;
@@ -32,6 +34,7 @@ pub trait Elem:
     + std::ops::SubAssign
     + std::ops::Mul<Output = Self>
     + std::ops::Div<Output = Self>
+    + std::ops::DivAssign
     + Send
     + Sync
 {
@@ -113,8 +116,39 @@ fn argmax_rows<T: Elem>(csr: &Csr, h: usize, val: impl Fn(usize, usize) -> T + S
 
 /// Channel-wise max of edge messages over each target's incoming edges.
 /// `messages`: [E, H] in CSR edge order of `csr`; returns [n, H]; a target without edges gets 0.
+/// Off the CPU this runs [`segment_max_portable`].
 pub fn segment_max(messages: &Tensor, csr: &Arc<Csr>) -> candle_core::Result<Tensor> {
+    if !messages.device().is_cpu() {
+        return segment_max_portable(messages, csr);
+    }
     messages.contiguous()?.apply_op1(SegmentMax(csr.clone()))
+}
+
+/// [`segment_max`] from candle ops only (any device): the messages gathered into a neighbour
+/// table padded with −∞ (never with repeated neighbours, which would tie), `max` over the table,
+/// 0 for targets without edges. candle's `max` backward gives the gradient to every tied entry;
+/// between distinct real messages ties have probability zero.
+pub fn segment_max_portable(messages: &Tensor, csr: &Arc<Csr>) -> candle_core::Result<Tensor> {
+    let (e, h) = messages.dims2()?;
+    if e != csr.n_edges() {
+        bail!("segment-max: {e} messages for a graph with {} edges", csr.n_edges());
+    }
+    let k = (0..csr.n).map(|i| csr.seg(i).len()).max().unwrap_or(0).max(1);
+    let mut idx = vec![e as u32; csr.n * k];
+    let mut has = vec![0u8; csr.n];
+    for i in 0..csr.n {
+        for (s, ed) in csr.seg(i).enumerate() {
+            idx[i * k + s] = ed as u32;
+        }
+        has[i] = u8::from(!csr.seg(i).is_empty());
+    }
+    let dev = messages.device();
+    let pad = Tensor::full(f32::NEG_INFINITY, (1, h), dev)?.to_dtype(messages.dtype())?;
+    let ext = Tensor::cat(&[messages, &pad], 0)?;
+    let idx = Tensor::from_vec(idx, csr.n * k, dev)?;
+    let m = ext.index_select(&idx, 0)?.reshape((csr.n, k, h))?.max(1)?;
+    let has = Tensor::from_vec(has, (csr.n, 1), dev)?.broadcast_as((csr.n, h))?;
+    has.where_cond(&m, &m.zeros_like()?)
 }
 
 struct SegmentMax(Arc<Csr>);
@@ -481,6 +515,9 @@ impl CustomOp3 for SegMaxPlusBwd {
 /// `x + 1 bᵀ`. `x`: [N, H], `b`: [H]. Its backward sums the gradient over rows in one row-major
 /// pass (candle's broadcast backward reduces over dim 0, which is slow on tall matrices).
 pub fn add_bias(x: &Tensor, b: &Tensor) -> candle_core::Result<Tensor> {
+    if !x.device().is_cpu() {
+        return x.broadcast_add(b);
+    }
     x.contiguous()?.apply_op2(&b.contiguous()?, AddBias)
 }
 
@@ -560,6 +597,9 @@ impl CustomOp1 for ColumnSum {
 /// Row softmax of `scale · s`, max-subtracted, in one pass per row. `s`: [R, C] → [R, C].
 /// Equal to `candle_nn::ops::softmax(&(s * scale), 1)`, with a fused backward.
 pub fn softmax_rows(s: &Tensor, scale: f64) -> candle_core::Result<Tensor> {
+    if !s.device().is_cpu() {
+        return candle_nn::ops::softmax(&(s * scale)?, 1);
+    }
     s.contiguous()?.apply_op1(SoftmaxRows(scale))
 }
 
@@ -584,7 +624,7 @@ fn sm_fwd<T: Elem>(s: &CpuStorage, l: &Layout, c: usize, scale: f64) -> candle_c
             sum += *ov;
         }
         for ov in o.iter_mut() {
-            *ov = *ov / sum;
+            *ov /= sum;
         }
     });
     Ok(T::to_cpu_storage_owned(out))
