@@ -78,6 +78,7 @@ fn main() -> anyhow::Result<()> {
     let (n, e) = (x.graph.n, x.graph.n_edges());
     println!("n = {n}, directed edges = {e}, threads: rayon {}", rayon::current_num_threads());
     let fl_phi = model.feat_module.forward_flops(n, e, 1, false) / 1e9;
+    let fb_phi = fl_phi + model.feat_module.backward_flops(n, e, 1, false) / 1e9;
     let only_pair = args.get(3).is_some_and(|a| a == "pair");
     if args.get(3).is_some_and(|a| a == "psi") {
         // Profiling aid: Ψ forward+backward only.
@@ -116,7 +117,7 @@ fn main() -> anyhow::Result<()> {
         drop(g);
         Ok(())
     })?;
-    report("Phi forward+backward", t, 3.0 * fl_phi);
+    report("Phi forward+backward", t, fb_phi);
     let t = best(1.max(reps / 2), || {
         model.features_naive(&x)?;
         Ok(())
@@ -127,6 +128,7 @@ fn main() -> anyhow::Result<()> {
     for frames in [1usize, 2, 4] {
         let times: Vec<f64> = (1..=frames).map(|k| k as f64 / frames as f64).collect();
         let fl = model.rn_ec.forward_flops(n, e, frames, true) / 1e9;
+        let fb = fl + model.rn_ec.backward_flops(n, e, frames, true) / 1e9;
         let t = best(reps, || {
             model.interpolate(&x, &pi_y, &times)?;
             Ok(())
@@ -138,7 +140,7 @@ fn main() -> anyhow::Result<()> {
             drop((fr * &w3)?.sum_all()?.backward()?);
             Ok(())
         })?;
-        report(&format!("Psi forward+backward, {frames} frame(s)"), t, 3.0 * fl);
+        report(&format!("Psi forward+backward, {frames} frame(s)"), t, fb);
     }
     }
 
@@ -147,7 +149,7 @@ fn main() -> anyhow::Result<()> {
     let d = Tensor::rand(0f32, 1.0, (n, n), &dev)?;
     let d = ((&d + d.t()?)? * 0.5)?;
     let input = PairInput { x: x.clone(), y: y.clone(), num_timesteps: 0 };
-    let fl_pair = 3.0 * (2.0 * fl_phi + model.rn_ec.forward_flops(n, e, 1, true) / 1e9);
+    let fl_pair = 2.0 * fb_phi + (model.rn_ec.forward_flops(n, e, 1, true) + model.rn_ec.backward_flops(n, e, 1, true)) / 1e9;
     for geo in [false, true] {
         let mut fwd_t = f64::INFINITY;
         let t = best(reps, || {

@@ -321,4 +321,18 @@ impl ResnetECPos {
         let eck = nt * cp * 3.0 * h + et * (cp * h + h * h);
         2.0 * (nt * d * 2.0 * h + ec0 + (N_BLOCKS - 1) as f64 * eck + nt * h * c)
     }
+
+    /// FLOP of the GEMM-like work of the matching backward pass (parameter and input
+    /// gradients): two products per forward GEMM, except the last message map, whose sparse
+    /// argmax backward costs 2·n·H² multiply-adds instead of 2·E·H².
+    pub fn backward_flops(&self, n: usize, e: usize, frames: usize, time_invariant_edges: bool) -> f64 {
+        let (h, d, c) = (self.h as f64, self.d as f64, self.c as f64);
+        let (nt, et, e1) = ((n * frames) as f64, (e * frames) as f64, e as f64);
+        let cp = if self.global_pool { 2.0 * h + d } else { h + 1.0 + d };
+        let ec0_edge = if time_invariant_edges { e1 } else { et } * 2.0 * h * h;
+        let ec0 = nt * 2.0 * h * 3.0 * h + ec0_edge;
+        let eck = nt * cp * 3.0 * h + et * cp * h;
+        let sparse = N_BLOCKS as f64 * nt * h * h;
+        2.0 * 2.0 * (nt * d * 2.0 * h + ec0 + (N_BLOCKS - 1) as f64 * eck + nt * h * c + sparse)
+    }
 }
