@@ -19,6 +19,8 @@ use super::ops;
 
 /// Saved forward state (all detached).
 struct Saved {
+    /// relu(x) [N, C′].
+    xr: Tensor,
     d: Tensor,
     hd: Tensor,
     q: Tensor,
@@ -47,7 +49,8 @@ pub fn fused_edge_conv(x: &Tensor, wp: &Tensor, w1b: &Tensor, csr: &Arc<Csr>, sh
     let ab = xd.matmul(&wpd.narrow(0, 0, 2 * h)?.t()?)?;
     let a = ops::add_bias(&ab.narrow(1, 0, h)?, &b1)?.detach();
     let b = ab.narrow(1, h, h)?.contiguous()?;
-    let u = ops::add_bias(&xd.relu()?.matmul(&wpd.narrow(0, 2 * h, h)?.t()?)?, &b0)?.detach();
+    let xr = xd.relu()?;
+    let u = ops::add_bias(&xr.matmul(&wpd.narrow(0, 2 * h, h)?.t()?)?, &b0)?.detach();
     let (d, frames) = match &shared {
         Some((base, t)) => (ops::gather_diff_relu(&xd.narrow(0, 0, base.n)?, base)?.detach(), *t),
         None => (ops::gather_diff_relu(&xd, csr)?.detach(), 1),
@@ -56,7 +59,7 @@ pub fn fused_edge_conv(x: &Tensor, wp: &Tensor, w1b: &Tensor, csr: &Arc<Csr>, sh
     let hd = ops::edge_hidden(&p, &u, csr, frames)?.detach();
     let q = hd.matmul(&w1.t()?)?;
     let out = ops::segment_max_plus(&q, &b, &a, csr)?.detach();
-    x.contiguous()?.apply_op3(wp, w1b, FusedEdgeConv { csr: csr.clone(), shared, saved: Saved { d, hd, q, b, out } })
+    x.contiguous()?.apply_op3(wp, w1b, FusedEdgeConv { csr: csr.clone(), shared, saved: Saved { xr, d, hd, q, b, out } })
 }
 
 impl CustomOp3 for FusedEdgeConv {
@@ -112,12 +115,10 @@ impl CustomOp3 for FusedEdgeConv {
             None => ops::gather_diff_relu_bwd(&s.d, &g_d, &self.csr)?,
         };
         // u = relu(x) W₀ᵃᵀ + b₀
-        let xr = xd.relu()?;
         let w0a = wpd.narrow(0, 2 * h, h)?;
-        let g_w0a = g_u.t()?.matmul(&xr)?;
+        let g_w0a = g_u.t()?.matmul(&s.xr)?;
         let g_b0 = ops::column_sum(&g_u)?;
-        let mask = xd.gt(0.0)?.to_dtype(xd.dtype())?;
-        g_x = (g_x + (g_u.matmul(&w0a)? * mask)?)?;
+        g_x = ops::add_masked(&g_x, &g_u.matmul(&w0a)?, &s.xr)?;
         // [A | B] = x [W_sᵃ − W_sᵇ; W_sᵇ]ᵀ (+ b₁ on A)
         let g_ab = Tensor::cat(&[&g_a, &g_b], 1)?;
         let g_ws = g_ab.t()?.matmul(&xd)?;

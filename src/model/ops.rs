@@ -897,3 +897,44 @@ impl CustomOp3 for SegMaxLinearBwd {
         Ok((out, Shape::from((self.0.n_edges() + h + 2 * self.0.n, h))))
     }
 }
+
+// ---------------------------------------------------------------------------------------------
+// add_masked (backward helper)
+
+/// `acc + v ∘ 1[m > 0]` element-wise (no autograd); all [N, C]. The ReLU backward of a per-vertex
+/// product folded into the accumulation of an input gradient.
+pub(crate) fn add_masked(acc: &Tensor, v: &Tensor, m: &Tensor) -> candle_core::Result<Tensor> {
+    let vm = Tensor::cat(&[v.contiguous()?, m.contiguous()?], 0)?;
+    acc.contiguous()?.apply_op2_no_bwd(&vm, &AddMasked)
+}
+
+struct AddMasked;
+
+fn am_fwd<T: Elem>(s1: &CpuStorage, l1: &Layout, s2: &CpuStorage, l2: &Layout) -> candle_core::Result<CpuStorage> {
+    let acc = data::<T>(s1, l1, "add-masked")?;
+    let vm = data::<T>(s2, l2, "add-masked")?;
+    let (v, m) = vm.split_at(acc.len());
+    let mut out = acc.to_vec();
+    out.par_chunks_mut(4096).zip(v.par_chunks(4096).zip(m.par_chunks(4096))).for_each(|(o, (vc, mc))| {
+        for ((ov, &vv), &mv) in o.iter_mut().zip(vc).zip(mc) {
+            if mv > T::ZERO {
+                *ov += vv;
+            }
+        }
+    });
+    Ok(T::to_cpu_storage_owned(out))
+}
+
+impl CustomOp2 for AddMasked {
+    fn name(&self) -> &'static str {
+        "add-masked"
+    }
+    fn cpu_fwd(&self, s1: &CpuStorage, l1: &Layout, s2: &CpuStorage, l2: &Layout) -> candle_core::Result<(CpuStorage, Shape)> {
+        let (r, c) = dims2(l1, self.name(), "acc")?;
+        if dims2(l2, self.name(), "[v; m]")? != (2 * r, c) {
+            bail!("add-masked: [v; m] {:?} for acc {r}×{c}", l2.shape().dims());
+        }
+        let out = dispatch!(self.name(), s1, am_fwd(s1, l1, s2, l2))?;
+        Ok((out, Shape::from((r, c))))
+    }
+}
