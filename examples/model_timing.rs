@@ -15,7 +15,13 @@ fn shape(dir: &std::path::Path, name: &str) -> anyhow::Result<ShapeInput> {
     let mesh = neuromorph::mesh::io::read_mesh(&dir.join(name))?;
     let v = mesh.vertices_f32();
     let n = neuromorph::geometry::vertex_normals_neuromorph(&v, mesh.faces());
-    Ok(ShapeInput::from_arrays(&v, &n, mesh.faces(), DType::F32, &Device::Cpu)?)
+    Ok(ShapeInput::from_arrays(
+        &v,
+        &n,
+        mesh.faces(),
+        DType::F32,
+        &Device::Cpu,
+    )?)
 }
 
 /// A UV sphere with `rings`·`segs` + 2 vertices (closed, genus 0; 37·54 + 2 = 2000), for runs
@@ -44,7 +50,13 @@ fn uv_sphere(rings: usize, segs: usize, squash: f32) -> anyhow::Result<ShapeInpu
         }
     }
     let n = neuromorph::geometry::vertex_normals_neuromorph(&v, &f);
-    Ok(ShapeInput::from_arrays(&v, &n, &f, DType::F32, &Device::Cpu)?)
+    Ok(ShapeInput::from_arrays(
+        &v,
+        &n,
+        &f,
+        DType::F32,
+        &Device::Cpu,
+    )?)
 }
 
 fn best<F: FnMut() -> anyhow::Result<()>>(reps: usize, mut f: F) -> anyhow::Result<f64> {
@@ -58,25 +70,38 @@ fn best<F: FnMut() -> anyhow::Result<()>>(reps: usize, mut f: F) -> anyhow::Resu
 }
 
 fn report(what: &str, secs: f64, gflop: f64) {
-    println!("{what:<44} {:>8.1} ms  {gflop:>6.2} GFLOP  {:>6.1} GFLOP/s", secs * 1e3, gflop / secs);
+    println!(
+        "{what:<44} {:>8.1} ms  {gflop:>6.2} GFLOP  {:>6.1} GFLOP/s",
+        secs * 1e3,
+        gflop / secs
+    );
 }
 
 fn main() -> anyhow::Result<()> {
     let args: Vec<String> = std::env::args().collect();
-    let shared = args.get(1).map(PathBuf::from).unwrap_or_else(|| PathBuf::from("../shared"));
+    let shared = args
+        .get(1)
+        .map(PathBuf::from)
+        .unwrap_or_else(|| PathBuf::from("../shared"));
     let reps: usize = args.get(2).and_then(|s| s.parse().ok()).unwrap_or(3);
     let dir = shared.join("fixtures/parity");
     let (x, y) = if shared.as_os_str() == "synthetic" {
         println!("synthetic UV spheres (2000 vertices)");
         (uv_sphere(37, 54, 1.0)?, uv_sphere(37, 54, 0.7)?)
     } else {
-        (shape(&dir, "faust_000_n2000.off")?, shape(&dir, "faust_001_n2000.off")?)
+        (
+            shape(&dir, "faust_000_n2000.off")?,
+            shape(&dir, "faust_001_n2000.off")?,
+        )
     };
     let dev = Device::Cpu;
     let (varmap, model) = NeuroMorph::init(NeuroMorphConfig::default(), 0, DType::F32, &dev)?;
     let vars = varmap.all_vars();
     let (n, e) = (x.graph.n, x.graph.n_edges());
-    println!("n = {n}, directed edges = {e}, threads: rayon {}", rayon::current_num_threads());
+    println!(
+        "n = {n}, directed edges = {e}, threads: rayon {}",
+        rayon::current_num_threads()
+    );
     let fl_phi = model.feat_module.forward_flops(n, e, 1, false) / 1e9;
     let fb_phi = fl_phi + model.feat_module.backward_flops(n, e, 1, false) / 1e9;
     let only_pair = args.get(3).is_some_and(|a| a == "pair");
@@ -85,7 +110,9 @@ fn main() -> anyhow::Result<()> {
         let pi_y = y.vert.clone();
         let w3 = Tensor::randn(0f32, 1.0, (1, n, 3), &dev)?;
         let t = best(reps, || {
-            (model.interpolate(&x, &pi_y, &[1.0])? * &w3)?.sum_all()?.backward()?;
+            (model.interpolate(&x, &pi_y, &[1.0])? * &w3)?
+                .sum_all()?
+                .backward()?;
             Ok(())
         })?;
         report("Psi forward+backward, 1 frame", t, 0.0);
@@ -102,72 +129,99 @@ fn main() -> anyhow::Result<()> {
         drop(c.matmul(&d.t()?)?);
         Ok(())
     })?;
-    report("reference GEMMs [E,135]x[135,128] + [E,128]x[128,128]", t, 2.0 * e as f64 * 128.0 * (135.0 + 128.0) / 1e9);
+    report(
+        "reference GEMMs [E,135]x[135,128] + [E,128]x[128,128]",
+        t,
+        2.0 * e as f64 * 128.0 * (135.0 + 128.0) / 1e9,
+    );
 
     if !only_pair {
-    let t = best(reps, || {
-        model.features(&x)?;
-        Ok(())
-    })?;
-    report("Phi forward", t, fl_phi);
-    let w = Tensor::randn(0f32, 1.0, (n, 128), &dev)?;
-    let t = best(reps, || {
-        let f = model.features(&x)?;
-        let g = (f * &w)?.sum_all()?.backward()?;
-        drop(g);
-        Ok(())
-    })?;
-    report("Phi forward+backward", t, fb_phi);
-    let t = best(1.max(reps / 2), || {
-        model.features_naive(&x)?;
-        Ok(())
-    })?;
-    report("Phi forward (naive reference)", t, 0.0);
+        let t = best(reps, || {
+            model.features(&x)?;
+            Ok(())
+        })?;
+        report("Phi forward", t, fl_phi);
+        let w = Tensor::randn(0f32, 1.0, (n, 128), &dev)?;
+        let t = best(reps, || {
+            let f = model.features(&x)?;
+            let g = (f * &w)?.sum_all()?.backward()?;
+            drop(g);
+            Ok(())
+        })?;
+        report("Phi forward+backward", t, fb_phi);
+        let t = best(1.max(reps / 2), || {
+            model.features_naive(&x)?;
+            Ok(())
+        })?;
+        report("Phi forward (naive reference)", t, 0.0);
 
-    let pi_y = y.vert.narrow(0, 0, n)?.contiguous()?;
-    for frames in [1usize, 2, 4] {
-        let times: Vec<f64> = (1..=frames).map(|k| k as f64 / frames as f64).collect();
-        let fl = model.rn_ec.forward_flops(n, e, frames, true) / 1e9;
-        let fb = fl + model.rn_ec.backward_flops(n, e, frames, true) / 1e9;
-        let t = best(reps, || {
-            model.interpolate(&x, &pi_y, &times)?;
-            Ok(())
-        })?;
-        report(&format!("Psi forward, {frames} frame(s)"), t, fl);
-        let w3 = Tensor::randn(0f32, 1.0, (frames, n, 3), &dev)?;
-        let t = best(reps, || {
-            let fr = model.interpolate(&x, &pi_y, &times)?;
-            drop((fr * &w3)?.sum_all()?.backward()?);
-            Ok(())
-        })?;
-        report(&format!("Psi forward+backward, {frames} frame(s)"), t, fb);
-    }
+        let pi_y = y.vert.narrow(0, 0, n)?.contiguous()?;
+        for frames in [1usize, 2, 4] {
+            let times: Vec<f64> = (1..=frames).map(|k| k as f64 / frames as f64).collect();
+            let fl = model.rn_ec.forward_flops(n, e, frames, true) / 1e9;
+            let fb = fl + model.rn_ec.backward_flops(n, e, frames, true) / 1e9;
+            let t = best(reps, || {
+                model.interpolate(&x, &pi_y, &times)?;
+                Ok(())
+            })?;
+            report(&format!("Psi forward, {frames} frame(s)"), t, fl);
+            let w3 = Tensor::randn(0f32, 1.0, (frames, n, 3), &dev)?;
+            let t = best(reps, || {
+                let fr = model.interpolate(&x, &pi_y, &times)?;
+                drop((fr * &w3)?.sum_all()?.backward()?);
+                Ok(())
+            })?;
+            report(&format!("Psi forward+backward, {frames} frame(s)"), t, fb);
+        }
     }
 
     // A pair step, network only (alignment-like stand-in loss), then with a stand-in geodesic
     // term 50·mean((Π D Πᵀ − D)²) of the real one's cost (symmetric D; 6 cubic GEMMs by autograd).
     let d = Tensor::rand(0f32, 1.0, (n, n), &dev)?;
     let d = ((&d + d.t()?)? * 0.5)?;
-    let input = PairInput { x: x.clone(), y: y.clone(), num_timesteps: 0 };
-    let fl_pair = 2.0 * fb_phi + (model.rn_ec.forward_flops(n, e, 1, true) + model.rn_ec.backward_flops(n, e, 1, true)) / 1e9;
+    let input = PairInput {
+        x: x.clone(),
+        y: y.clone(),
+        num_timesteps: 0,
+    };
+    let fl_pair = 2.0 * fb_phi
+        + (model.rn_ec.forward_flops(n, e, 1, true) + model.rn_ec.backward_flops(n, e, 1, true))
+            / 1e9;
     for geo in [false, true] {
         let mut fwd_t = f64::INFINITY;
         let t = best(reps, || {
             let t0 = Instant::now();
             let out = model.forward(&input)?;
             let x1 = out.frames.squeeze(0)?;
-            let mut loss = ((&out.pi_y - &x1)?.sqr()?.sum_all()? + (&y.vert - out.pi_inv.matmul(&x1)?)?.sqr()?.sum_all()?)?;
+            let mut loss = ((&out.pi_y - &x1)?.sqr()?.sum_all()?
+                + (&y.vert - out.pi_inv.matmul(&x1)?)?.sqr()?.sum_all()?)?;
             if geo {
-                loss = (loss + ((out.pi.matmul(&d)?.matmul(&out.pi.t()?)? - &d)?.sqr()?.mean_all()? * 50.0)?)?;
+                loss = (loss
+                    + ((out.pi.matmul(&d)?.matmul(&out.pi.t()?)? - &d)?
+                        .sqr()?
+                        .mean_all()?
+                        * 50.0)?)?;
             }
             fwd_t = fwd_t.min(t0.elapsed().as_secs_f64());
             let grads = loss.backward()?;
             let n_grads = vars.iter().filter(|v| grads.get(v).is_some()).count();
-            anyhow::ensure!(n_grads == vars.len(), "only {n_grads} of {} parameters got a gradient", vars.len());
+            anyhow::ensure!(
+                n_grads == vars.len(),
+                "only {n_grads} of {} parameters got a gradient",
+                vars.len()
+            );
             Ok(())
         })?;
-        let cubic = if geo { 6.0 * 2.0 * (n as f64).powi(3) / 1e9 } else { 0.0 };
-        let what = if geo { "pair fwd+bwd, T=1, + stand-in geodesic loss" } else { "pair fwd+bwd, T=1, network only" };
+        let cubic = if geo {
+            6.0 * 2.0 * (n as f64).powi(3) / 1e9
+        } else {
+            0.0
+        };
+        let what = if geo {
+            "pair fwd+bwd, T=1, + stand-in geodesic loss"
+        } else {
+            "pair fwd+bwd, T=1, network only"
+        };
         println!("{what}: forward {:.1} ms", fwd_t * 1e3);
         report(what, t, fl_pair + cubic);
     }

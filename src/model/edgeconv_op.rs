@@ -39,11 +39,22 @@ struct FusedEdgeConv {
 /// `shared = Some((base, T))`, `csr` is the T-fold replication of `base` and the edge term D is
 /// computed from the first `base.n` rows of `x` only (exact when Δx is the same in all frames).
 /// Returns [N, H]. CPU only.
-pub fn fused_edge_conv(x: &Tensor, wp: &Tensor, w1b: &Tensor, csr: &Arc<Csr>, shared: Option<(Arc<Csr>, usize)>) -> candle_core::Result<Tensor> {
+pub fn fused_edge_conv(
+    x: &Tensor,
+    wp: &Tensor,
+    w1b: &Tensor,
+    csr: &Arc<Csr>,
+    shared: Option<(Arc<Csr>, usize)>,
+) -> candle_core::Result<Tensor> {
     let h = w1b.dim(1)?;
     let (xd, wpd, w1bd) = (x.detach().contiguous()?, wp.detach(), w1b.detach());
     if wpd.dims2()? != (4 * h, xd.dim(1)?) || w1bd.dims2()? != (h + 2, h) {
-        bail!("fused-edge-conv: x {:?}, wp {:?}, w1b {:?} do not fit", xd.dims(), wpd.dims(), w1bd.dims());
+        bail!(
+            "fused-edge-conv: x {:?}, wp {:?}, w1b {:?} do not fit",
+            xd.dims(),
+            wpd.dims(),
+            w1bd.dims()
+        );
     }
     let (w1, b0, b1) = (w1bd.narrow(0, 0, h)?, w1bd.get(h)?, w1bd.get(h + 1)?);
     let ab = xd.matmul(&wpd.narrow(0, 0, 2 * h)?.t()?)?;
@@ -52,14 +63,32 @@ pub fn fused_edge_conv(x: &Tensor, wp: &Tensor, w1b: &Tensor, csr: &Arc<Csr>, sh
     let xr = xd.relu()?;
     let u = ops::add_bias(&xr.matmul(&wpd.narrow(0, 2 * h, h)?.t()?)?, &b0)?.detach();
     let (d, frames) = match &shared {
-        Some((base, t)) => (ops::gather_diff_relu(&xd.narrow(0, 0, base.n)?, base)?.detach(), *t),
+        Some((base, t)) => (
+            ops::gather_diff_relu(&xd.narrow(0, 0, base.n)?, base)?.detach(),
+            *t,
+        ),
         None => (ops::gather_diff_relu(&xd, csr)?.detach(), 1),
     };
     let p = d.matmul(&wpd.narrow(0, 3 * h, h)?.t()?)?;
     let hd = ops::edge_hidden(&p, &u, csr, frames)?.detach();
     let q = hd.matmul(&w1.t()?)?;
     let out = ops::segment_max_plus(&q, &b, &a, csr)?.detach();
-    x.contiguous()?.apply_op3(wp, w1b, FusedEdgeConv { csr: csr.clone(), shared, saved: Saved { xr, d, hd, q, b, out } })
+    x.contiguous()?.apply_op3(
+        wp,
+        w1b,
+        FusedEdgeConv {
+            csr: csr.clone(),
+            shared,
+            saved: Saved {
+                xr,
+                d,
+                hd,
+                q,
+                b,
+                out,
+            },
+        },
+    )
 }
 
 impl CustomOp3 for FusedEdgeConv {
@@ -67,7 +96,15 @@ impl CustomOp3 for FusedEdgeConv {
         "fused-edge-conv"
     }
 
-    fn cpu_fwd(&self, _: &CpuStorage, _: &Layout, _: &CpuStorage, _: &Layout, _: &CpuStorage, _: &Layout) -> candle_core::Result<(CpuStorage, Shape)> {
+    fn cpu_fwd(
+        &self,
+        _: &CpuStorage,
+        _: &Layout,
+        _: &CpuStorage,
+        _: &Layout,
+        _: &CpuStorage,
+        _: &Layout,
+    ) -> candle_core::Result<(CpuStorage, Shape)> {
         // The value was computed by the wrapper; this node only carries it into the graph.
         let out = &self.saved.out;
         let (g, l) = out.storage_and_layout();
@@ -75,7 +112,9 @@ impl CustomOp3 for FusedEdgeConv {
             Storage::Cpu(s) => s,
             _ => bail!("fused-edge-conv: CPU only"),
         };
-        let (a, z) = l.contiguous_offsets().ok_or_else(|| candle_core::Error::Msg("fused-edge-conv: saved output not contiguous".into()))?;
+        let (a, z) = l.contiguous_offsets().ok_or_else(|| {
+            candle_core::Error::Msg("fused-edge-conv: saved output not contiguous".into())
+        })?;
         let copy = match s {
             CpuStorage::F32(v) => CpuStorage::F32(v[a..z].to_vec()),
             CpuStorage::F64(v) => CpuStorage::F64(v[a..z].to_vec()),
@@ -84,7 +123,14 @@ impl CustomOp3 for FusedEdgeConv {
         Ok((copy, out.shape().clone()))
     }
 
-    fn bwd(&self, x: &Tensor, wp: &Tensor, w1b: &Tensor, _res: &Tensor, grad: &Tensor) -> candle_core::Result<(Option<Tensor>, Option<Tensor>, Option<Tensor>)> {
+    fn bwd(
+        &self,
+        x: &Tensor,
+        wp: &Tensor,
+        w1b: &Tensor,
+        _res: &Tensor,
+        grad: &Tensor,
+    ) -> candle_core::Result<(Option<Tensor>, Option<Tensor>, Option<Tensor>)> {
         let s = &self.saved;
         let g = grad.detach().contiguous()?;
         let h = g.dim(1)?;
@@ -92,7 +138,15 @@ impl CustomOp3 for FusedEdgeConv {
         let (xd, wpd, w1bd) = (x.detach(), wp.detach(), w1b.detach());
         let w1 = w1bd.narrow(0, 0, h)?;
         // Max + last linear map: gradient to the argmax edge only.
-        let packed = s.hd.apply_op3_no_bwd(&s.q, &g, &ops::SegMaxLinearBwd2 { csr: self.csr.clone(), w1: w1.contiguous()?, b: s.b.clone() })?;
+        let packed = s.hd.apply_op3_no_bwd(
+            &s.q,
+            &g,
+            &ops::SegMaxLinearBwd2 {
+                csr: self.csr.clone(),
+                w1: w1.contiguous()?,
+                b: s.b.clone(),
+            },
+        )?;
         let g_hd = packed.narrow(0, 0, e)?;
         let g_w1 = packed.narrow(0, e, h)?;
         let g_b = packed.narrow(0, e + h, n)?;

@@ -56,7 +56,9 @@ impl MeshGraph {
                 )));
             }
             if i == j {
-                return Err(ModelError::Graph(format!("edge {k} is a self loop at vertex {i}")));
+                return Err(ModelError::Graph(format!(
+                    "edge {k} is a self loop at vertex {i}"
+                )));
             }
             pairs.push((i, j));
         }
@@ -67,7 +69,10 @@ impl MeshGraph {
 
     fn from_sorted_pairs(n: usize, pairs: &[(u32, u32)]) -> Result<Self, ModelError> {
         if pairs.len() >= u32::MAX as usize || n >= u32::MAX as usize {
-            return Err(ModelError::Graph(format!("graph too large: {n} vertices, {} edges", pairs.len())));
+            return Err(ModelError::Graph(format!(
+                "graph too large: {n} vertices, {} edges",
+                pairs.len()
+            )));
         }
         let mut offsets = vec![0u32; n + 1];
         for &(i, _) in pairs {
@@ -77,7 +82,11 @@ impl MeshGraph {
             offsets[i + 1] += offsets[i];
         }
         let neighbors = pairs.iter().map(|&(_, j)| j).collect();
-        Ok(Self { n, offsets, neighbors })
+        Ok(Self {
+            n,
+            offsets,
+            neighbors,
+        })
     }
 
     /// Number of directed edges E.
@@ -118,7 +127,11 @@ impl MeshGraph {
             eo += g.n_edges() as u32;
         }
         offsets.push(eo);
-        Self { n, offsets, neighbors }
+        Self {
+            n,
+            offsets,
+            neighbors,
+        }
     }
 
     /// The block-diagonal union of `copies` copies of this graph (vertex `v` of copy `f` becomes
@@ -133,7 +146,11 @@ impl MeshGraph {
             neighbors.extend(self.neighbors.iter().map(|&j| j + vo));
         }
         offsets.push((copies * e) as u32);
-        Self { n: copies * self.n, offsets, neighbors }
+        Self {
+            n: copies * self.n,
+            offsets,
+            neighbors,
+        }
     }
 }
 
@@ -169,7 +186,14 @@ impl Csr {
             src_edges[fill[j as usize] as usize] = e as u32;
             fill[j as usize] += 1;
         }
-        Self { n: g.n, offsets: g.offsets.clone(), src: g.neighbors.clone(), dst, src_offsets, src_edges }
+        Self {
+            n: g.n,
+            offsets: g.offsets.clone(),
+            src: g.neighbors.clone(),
+            dst,
+            src_offsets,
+            src_edges,
+        }
     }
 
     pub fn n_edges(&self) -> usize {

@@ -33,7 +33,11 @@ impl GraphTensors {
         let csr = Csr::new(g);
         let src = Tensor::from_slice(&csr.src, csr.src.len(), device)?;
         let dst = Tensor::from_slice(&csr.dst, csr.dst.len(), device)?;
-        Ok(Self { csr: Arc::new(csr), src, dst })
+        Ok(Self {
+            csr: Arc::new(csr),
+            src,
+            dst,
+        })
     }
     pub fn n(&self) -> usize {
         self.csr.n
@@ -54,11 +58,21 @@ impl Linear {
     }
 
     /// As `new`, with an explicit weight init (e.g. zeros); the bias keeps the default.
-    pub fn with_weight_init(in_dim: usize, out_dim: usize, bias: bool, w_init: Option<Init>, vb: VarBuilder) -> Result<Self> {
+    pub fn with_weight_init(
+        in_dim: usize,
+        out_dim: usize,
+        bias: bool,
+        w_init: Option<Init>,
+        vb: VarBuilder,
+    ) -> Result<Self> {
         let k = 1.0 / (in_dim as f64).sqrt();
         let uni = Init::Uniform { lo: -k, up: k };
         let weight = vb.get_with_hints((out_dim, in_dim), "weight", w_init.unwrap_or(uni))?;
-        let bias = if bias { Some(vb.get_with_hints(out_dim, "bias", uni)?) } else { None };
+        let bias = if bias {
+            Some(vb.get_with_hints(out_dim, "bias", uni)?)
+        } else {
+            None
+        };
         Ok(Self { weight, bias })
     }
 
@@ -96,9 +110,21 @@ impl ResnetBlockFC {
     /// `zero_init_fc1`: the ONet intent (W₁ = 0); the official code overwrites it (spec §2.3).
     pub fn new(c_in: usize, h: usize, zero_init_fc1: bool, vb: VarBuilder) -> Result<Self> {
         let fc_0 = Linear::new(c_in, h, true, vb.pp("fc_0"))?;
-        let fc_1 = Linear::with_weight_init(h, h, true, zero_init_fc1.then_some(Init::Const(0.0)), vb.pp("fc_1"))?;
+        let fc_1 = Linear::with_weight_init(
+            h,
+            h,
+            true,
+            zero_init_fc1.then_some(Init::Const(0.0)),
+            vb.pp("fc_1"),
+        )?;
         let shortcut = Linear::new(c_in, h, false, vb.pp("shortcut"))?;
-        Ok(Self { fc_0, fc_1, shortcut, c_in, h })
+        Ok(Self {
+            fc_0,
+            fc_1,
+            shortcut,
+            c_in,
+            h,
+        })
     }
 
     /// `x`: [N, C_in] → [N, H] (candle ops only: the reference).
@@ -131,7 +157,11 @@ struct Collapse {
 /// Sums the H columns that multiply the broadcast pooled channel into one: [H, 2H+d] → [H, H+1+d].
 fn collapse_cols(w: &Tensor, c: Collapse) -> Result<Tensor> {
     Ok(Tensor::cat(
-        &[w.narrow(1, 0, c.h)?, w.narrow(1, c.h, c.h)?.sum_keepdim(1)?, w.narrow(1, 2 * c.h, c.d)?],
+        &[
+            w.narrow(1, 0, c.h)?,
+            w.narrow(1, c.h, c.h)?.sum_keepdim(1)?,
+            w.narrow(1, 2 * c.h, c.d)?,
+        ],
         1,
     )?)
 }
@@ -146,7 +176,9 @@ pub struct EdgeConv {
 impl EdgeConv {
     /// `c_in` is the message width (twice the vertex feature width).
     pub fn new(c_in: usize, h: usize, zero_init_fc1: bool, vb: VarBuilder) -> Result<Self> {
-        Ok(Self { nn: ResnetBlockFC::new(c_in, h, zero_init_fc1, vb.pp("nn"))? })
+        Ok(Self {
+            nn: ResnetBlockFC::new(c_in, h, zero_init_fc1, vb.pp("nn"))?,
+        })
     }
 
     /// Reference evaluation. `x`: [N, C_in/2] → [N, H].
@@ -170,7 +202,11 @@ impl EdgeConv {
         let wsf = &self.nn.shortcut.weight;
         let (wsa, wsb) = (f(wsf.narrow(1, 0, half)?)?, f(wsf.narrow(1, half, half)?)?);
         let ws = Tensor::cat(&[(&wsa - &wsb)?, wsb], 0)?;
-        let bias = |l: &Linear| l.bias.clone().ok_or_else(|| ModelError::Input("ResnetBlockFC linear without bias".into()));
+        let bias = |l: &Linear| {
+            l.bias
+                .clone()
+                .ok_or_else(|| ModelError::Input("ResnetBlockFC linear without bias".into()))
+        };
         Ok(SplitWeights {
             ws,
             w0a: f(w0.narrow(1, 0, half)?)?,
@@ -195,17 +231,32 @@ impl EdgeConv {
     /// ([`super::edgeconv_op`]). `x`: [N, C′] on graph `g` → [N, H]. `shared`: the single-frame
     /// graph and frame count when relu(x_j − x_i) is the same in all frames (then taken from the
     /// first frame's rows).
-    fn forward_fused(&self, x: &Tensor, w: &SplitWeights, g: &GraphTensors, shared: Option<(&GraphTensors, usize)>) -> Result<Tensor> {
+    fn forward_fused(
+        &self,
+        x: &Tensor,
+        w: &SplitWeights,
+        g: &GraphTensors,
+        shared: Option<(&GraphTensors, usize)>,
+    ) -> Result<Tensor> {
         let wp = Tensor::cat(&[&w.ws, &w.w0a, &w.w0b], 0)?;
         let w1b = Tensor::cat(&[w.w1.clone(), w.b0.unsqueeze(0)?, w.b1.unsqueeze(0)?], 0)?;
         let shared = shared.map(|(b, t)| (b.csr.clone(), t));
-        Ok(super::edgeconv_op::fused_edge_conv(x, &wp, &w1b, &g.csr, shared)?)
+        Ok(super::edgeconv_op::fused_edge_conv(
+            x, &wp, &w1b, &g.csr, shared,
+        )?)
     }
 
     /// As [`Self::forward_fused`] as a chain of separate autograd nodes (kept as a cross-check).
     /// `shared_edge`: the single-frame relu(x_j − x_i) [E/frames, C′] when shared by all frames.
     #[allow(dead_code)]
-    fn forward_split(&self, x: &Tensor, w: &SplitWeights, g: &GraphTensors, shared_edge: Option<&Tensor>, frames: usize) -> Result<Tensor> {
+    fn forward_split(
+        &self,
+        x: &Tensor,
+        w: &SplitWeights,
+        g: &GraphTensors,
+        shared_edge: Option<&Tensor>,
+        frames: usize,
+    ) -> Result<Tensor> {
         let (a, b, u) = self.vertex_terms(x, w)?;
         let (d, frames) = match shared_edge {
             Some(d) => (d.clone(), frames),
@@ -237,15 +288,35 @@ pub struct ResnetECPos {
 pub const N_BLOCKS: usize = 5;
 
 impl ResnetECPos {
-    pub fn new(d: usize, c: usize, h: usize, global_pool: bool, zero_init_fc1: bool, vb: VarBuilder) -> Result<Self> {
+    pub fn new(
+        d: usize,
+        c: usize,
+        h: usize,
+        global_pool: bool,
+        zero_init_fc1: bool,
+        vb: VarBuilder,
+    ) -> Result<Self> {
         let fc_pos = Linear::new(d, 2 * h, true, vb.pp("fc_pos"))?;
         let mut blocks = Vec::with_capacity(N_BLOCKS);
         blocks.push(EdgeConv::new(4 * h, h, zero_init_fc1, vb.pp("block_0"))?);
         for k in 1..N_BLOCKS {
-            blocks.push(EdgeConv::new(4 * h + 2 * d, h, zero_init_fc1, vb.pp(format!("block_{k}")))?);
+            blocks.push(EdgeConv::new(
+                4 * h + 2 * d,
+                h,
+                zero_init_fc1,
+                vb.pp(format!("block_{k}")),
+            )?);
         }
         let fc_c = Linear::new(h, c, true, vb.pp("fc_c"))?;
-        Ok(Self { fc_pos, blocks, fc_c, d, c, h, global_pool })
+        Ok(Self {
+            fc_pos,
+            blocks,
+            fc_c,
+            d,
+            c,
+            h,
+            global_pool,
+        })
     }
 
     fn check(&self, p: &Tensor, g: &GraphTensors, frames: usize) -> Result<()> {
@@ -268,7 +339,9 @@ impl ResnetECPos {
             let m = h.reshape((frames, per, hd))?.max_keepdim(1)?;
             Ok(m.broadcast_as((frames, per, hd))?.reshape((n, hd))?)
         } else {
-            Ok(h.max_keepdim(D::Minus1)?.broadcast_as((n, hd))?.contiguous()?)
+            Ok(h.max_keepdim(D::Minus1)?
+                .broadcast_as((n, hd))?
+                .contiguous()?)
         }
     }
 
@@ -289,7 +362,14 @@ impl ResnetECPos {
     /// (the same as `g` when frames = 1). The relu(Δh₀) edge term of EC0 depends on Δp only; when
     /// the frames differ only in the last input column (the interpolator's t, which cancels in Δp)
     /// pass `time_invariant_edges = true` to compute it once.
-    pub fn forward(&self, p: &Tensor, g: &GraphTensors, base: &GraphTensors, frames: usize, time_invariant_edges: bool) -> Result<Tensor> {
+    pub fn forward(
+        &self,
+        p: &Tensor,
+        g: &GraphTensors,
+        base: &GraphTensors,
+        frames: usize,
+        time_invariant_edges: bool,
+    ) -> Result<Tensor> {
         self.check(p, g, frames)?;
         let h0 = self.fc_pos.forward(p)?;
         let w0 = self.blocks[0].split(None)?;
@@ -297,10 +377,19 @@ impl ResnetECPos {
         let mut h = self.blocks[0].forward_fused(&h0, &w0, g, shared)?;
         for blk in &self.blocks[1..] {
             let (x, w) = if self.global_pool {
-                (Tensor::cat(&[&h, &self.pooled_full(&h, frames)?, p], 1)?, blk.split(None)?)
+                (
+                    Tensor::cat(&[&h, &self.pooled_full(&h, frames)?, p], 1)?,
+                    blk.split(None)?,
+                )
             } else {
                 let m = h.max_keepdim(D::Minus1)?;
-                (Tensor::cat(&[&h, &m, p], 1)?, blk.split(Some(Collapse { h: self.h, d: self.d }))?)
+                (
+                    Tensor::cat(&[&h, &m, p], 1)?,
+                    blk.split(Some(Collapse {
+                        h: self.h,
+                        d: self.d,
+                    }))?,
+                )
             };
             h = blk.forward_fused(&x, &w, g, None)?;
         }
@@ -312,10 +401,20 @@ impl ResnetECPos {
     /// Multiply-add count ×2 (FLOP) of the GEMMs of one fast forward pass on `frames` copies of
     /// a graph with `n` vertices and `e` directed edges (backward ≈ 2× this). The kernels'
     /// element-wise work (O((n + e)·H) per block) is not counted.
-    pub fn forward_flops(&self, n: usize, e: usize, frames: usize, time_invariant_edges: bool) -> f64 {
+    pub fn forward_flops(
+        &self,
+        n: usize,
+        e: usize,
+        frames: usize,
+        time_invariant_edges: bool,
+    ) -> f64 {
         let (h, d, c) = (self.h as f64, self.d as f64, self.c as f64);
         let (nt, et, e1) = ((n * frames) as f64, (e * frames) as f64, e as f64);
-        let cp = if self.global_pool { 2.0 * h + d } else { h + 1.0 + d };
+        let cp = if self.global_pool {
+            2.0 * h + d
+        } else {
+            h + 1.0 + d
+        };
         let ec0_edge = if time_invariant_edges { e1 } else { et } * 2.0 * h * h + et * h * h;
         let ec0 = nt * 2.0 * h * 3.0 * h + ec0_edge;
         let eck = nt * cp * 3.0 * h + et * (cp * h + h * h);
@@ -325,10 +424,20 @@ impl ResnetECPos {
     /// FLOP of the GEMM-like work of the matching backward pass (parameter and input
     /// gradients): two products per forward GEMM, except the last message map, whose sparse
     /// argmax backward costs 2·n·H² multiply-adds instead of 2·E·H².
-    pub fn backward_flops(&self, n: usize, e: usize, frames: usize, time_invariant_edges: bool) -> f64 {
+    pub fn backward_flops(
+        &self,
+        n: usize,
+        e: usize,
+        frames: usize,
+        time_invariant_edges: bool,
+    ) -> f64 {
         let (h, d, c) = (self.h as f64, self.d as f64, self.c as f64);
         let (nt, et, e1) = ((n * frames) as f64, (e * frames) as f64, e as f64);
-        let cp = if self.global_pool { 2.0 * h + d } else { h + 1.0 + d };
+        let cp = if self.global_pool {
+            2.0 * h + d
+        } else {
+            h + 1.0 + d
+        };
         let ec0_edge = if time_invariant_edges { e1 } else { et } * 2.0 * h * h;
         let ec0 = nt * 2.0 * h * 3.0 * h + ec0_edge;
         let eck = nt * cp * 3.0 * h + et * cp * h;

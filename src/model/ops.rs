@@ -21,7 +21,10 @@
 
 use std::sync::Arc;
 
-use candle_core::{bail, backend::BackendStorage, CpuStorage, CustomOp1, CustomOp2, CustomOp3, DType, Layout, Shape, Tensor, WithDType};
+use candle_core::{
+    backend::BackendStorage, bail, CpuStorage, CustomOp1, CustomOp2, CustomOp3, DType, Layout,
+    Shape, Tensor, WithDType,
+};
 use rayon::prelude::*;
 
 use super::graph::Csr;
@@ -131,9 +134,16 @@ pub fn segment_max(messages: &Tensor, csr: &Arc<Csr>) -> candle_core::Result<Ten
 pub fn segment_max_portable(messages: &Tensor, csr: &Arc<Csr>) -> candle_core::Result<Tensor> {
     let (e, h) = messages.dims2()?;
     if e != csr.n_edges() {
-        bail!("segment-max: {e} messages for a graph with {} edges", csr.n_edges());
+        bail!(
+            "segment-max: {e} messages for a graph with {} edges",
+            csr.n_edges()
+        );
     }
-    let k = (0..csr.n).map(|i| csr.seg(i).len()).max().unwrap_or(0).max(1);
+    let k = (0..csr.n)
+        .map(|i| csr.seg(i).len())
+        .max()
+        .unwrap_or(0)
+        .max(1);
     let mut idx = vec![e as u32; csr.n * k];
     let mut has = vec![0u8; csr.n];
     for i in 0..csr.n {
@@ -179,23 +189,50 @@ impl CustomOp1 for SegmentMax {
     fn cpu_fwd(&self, s: &CpuStorage, l: &Layout) -> candle_core::Result<(CpuStorage, Shape)> {
         let (e, h) = dims2(l, self.name(), "messages")?;
         if e != self.0.n_edges() {
-            bail!("segment-max: {e} messages for a graph with {} edges", self.0.n_edges());
+            bail!(
+                "segment-max: {e} messages for a graph with {} edges",
+                self.0.n_edges()
+            );
         }
         let out = dispatch!(self.name(), s, segment_max_fwd_dyn(&self.0, s, l, h))?;
         Ok((out, Shape::from((self.0.n, h))))
     }
-    fn bwd(&self, arg: &Tensor, _res: &Tensor, grad: &Tensor) -> candle_core::Result<Option<Tensor>> {
-        Ok(Some(arg.apply_op2_no_bwd(&grad.contiguous()?, &SegmentMaxBwd(self.0.clone()))?))
+    fn bwd(
+        &self,
+        arg: &Tensor,
+        _res: &Tensor,
+        grad: &Tensor,
+    ) -> candle_core::Result<Option<Tensor>> {
+        Ok(Some(arg.apply_op2_no_bwd(
+            &grad.contiguous()?,
+            &SegmentMaxBwd(self.0.clone()),
+        )?))
     }
 }
 
-fn segment_max_fwd_dyn<T: Elem>(csr: &Csr, s: &CpuStorage, l: &Layout, h: usize) -> candle_core::Result<CpuStorage> {
-    Ok(segment_max_fwd::<T>(csr, data::<T>(s, l, "segment-max")?, h))
+fn segment_max_fwd_dyn<T: Elem>(
+    csr: &Csr,
+    s: &CpuStorage,
+    l: &Layout,
+    h: usize,
+) -> candle_core::Result<CpuStorage> {
+    Ok(segment_max_fwd::<T>(
+        csr,
+        data::<T>(s, l, "segment-max")?,
+        h,
+    ))
 }
 
 struct SegmentMaxBwd(Arc<Csr>);
 
-fn segment_max_bwd<T: Elem>(csr: &Csr, s1: &CpuStorage, l1: &Layout, s2: &CpuStorage, l2: &Layout, h: usize) -> candle_core::Result<CpuStorage> {
+fn segment_max_bwd<T: Elem>(
+    csr: &Csr,
+    s1: &CpuStorage,
+    l1: &Layout,
+    s2: &CpuStorage,
+    l2: &Layout,
+    h: usize,
+) -> candle_core::Result<CpuStorage> {
     let m = data::<T>(s1, l1, "segment-max-bwd")?;
     let g = data::<T>(s2, l2, "segment-max-bwd")?;
     let arg = argmax_rows::<T>(csr, h, |e, c| m[e * h + c]);
@@ -215,7 +252,13 @@ impl CustomOp2 for SegmentMaxBwd {
     fn name(&self) -> &'static str {
         "segment-max-bwd"
     }
-    fn cpu_fwd(&self, s1: &CpuStorage, l1: &Layout, s2: &CpuStorage, l2: &Layout) -> candle_core::Result<(CpuStorage, Shape)> {
+    fn cpu_fwd(
+        &self,
+        s1: &CpuStorage,
+        l1: &Layout,
+        s2: &CpuStorage,
+        l2: &Layout,
+    ) -> candle_core::Result<(CpuStorage, Shape)> {
         let (e, h) = dims2(l1, self.name(), "messages")?;
         let out = dispatch!(self.name(), s1, segment_max_bwd(&self.0, s1, l1, s2, l2, h))?;
         Ok((out, Shape::from((e, h))))
@@ -232,7 +275,12 @@ pub fn gather_diff_relu(x: &Tensor, csr: &Arc<Csr>) -> candle_core::Result<Tenso
 
 struct GatherDiffRelu(Arc<Csr>);
 
-fn gdr_fwd<T: Elem>(csr: &Csr, s: &CpuStorage, l: &Layout, c: usize) -> candle_core::Result<CpuStorage> {
+fn gdr_fwd<T: Elem>(
+    csr: &Csr,
+    s: &CpuStorage,
+    l: &Layout,
+    c: usize,
+) -> candle_core::Result<CpuStorage> {
     let x = data::<T>(s, l, "gather-diff-relu")?;
     let mut out = vec![T::ZERO; csr.n_edges() * c];
     out.par_chunks_mut(c).enumerate().for_each(|(e, row)| {
@@ -252,33 +300,57 @@ impl CustomOp1 for GatherDiffRelu {
     fn cpu_fwd(&self, s: &CpuStorage, l: &Layout) -> candle_core::Result<(CpuStorage, Shape)> {
         let (n, c) = dims2(l, self.name(), "x")?;
         if n != self.0.n {
-            bail!("gather-diff-relu: {n} rows for a graph with {} vertices", self.0.n);
+            bail!(
+                "gather-diff-relu: {n} rows for a graph with {} vertices",
+                self.0.n
+            );
         }
         let out = dispatch!(self.name(), s, gdr_fwd(&self.0, s, l, c))?;
         Ok((out, Shape::from((self.0.n_edges(), c))))
     }
-    fn bwd(&self, _arg: &Tensor, res: &Tensor, grad: &Tensor) -> candle_core::Result<Option<Tensor>> {
-        Ok(Some(res.apply_op2_no_bwd(&grad.contiguous()?, &GatherDiffReluBwd(self.0.clone()))?))
+    fn bwd(
+        &self,
+        _arg: &Tensor,
+        res: &Tensor,
+        grad: &Tensor,
+    ) -> candle_core::Result<Option<Tensor>> {
+        Ok(Some(res.apply_op2_no_bwd(
+            &grad.contiguous()?,
+            &GatherDiffReluBwd(self.0.clone()),
+        )?))
     }
 }
 
 struct GatherDiffReluBwd(Arc<Csr>);
 
-fn gdr_bwd<T: Elem>(csr: &Csr, s1: &CpuStorage, l1: &Layout, s2: &CpuStorage, l2: &Layout, c: usize) -> candle_core::Result<CpuStorage> {
+fn gdr_bwd<T: Elem>(
+    csr: &Csr,
+    s1: &CpuStorage,
+    l1: &Layout,
+    s2: &CpuStorage,
+    l2: &Layout,
+    c: usize,
+) -> candle_core::Result<CpuStorage> {
     let d = data::<T>(s1, l1, "gather-diff-relu-bwd")?;
     let g = data::<T>(s2, l2, "gather-diff-relu-bwd")?;
     let mut out = vec![T::ZERO; csr.n * c];
     out.par_chunks_mut(c).enumerate().for_each(|(v, row)| {
         for k in csr.src_offsets[v] as usize..csr.src_offsets[v + 1] as usize {
             let e = csr.src_edges[k] as usize;
-            for (o, (&dv, &gv)) in row.iter_mut().zip(d[e * c..(e + 1) * c].iter().zip(&g[e * c..(e + 1) * c])) {
+            for (o, (&dv, &gv)) in row
+                .iter_mut()
+                .zip(d[e * c..(e + 1) * c].iter().zip(&g[e * c..(e + 1) * c]))
+            {
                 if dv > T::ZERO {
                     *o += gv;
                 }
             }
         }
         for e in csr.seg(v) {
-            for (o, (&dv, &gv)) in row.iter_mut().zip(d[e * c..(e + 1) * c].iter().zip(&g[e * c..(e + 1) * c])) {
+            for (o, (&dv, &gv)) in row
+                .iter_mut()
+                .zip(d[e * c..(e + 1) * c].iter().zip(&g[e * c..(e + 1) * c]))
+            {
                 if dv > T::ZERO {
                     *o -= gv;
                 }
@@ -292,7 +364,13 @@ impl CustomOp2 for GatherDiffReluBwd {
     fn name(&self) -> &'static str {
         "gather-diff-relu-bwd"
     }
-    fn cpu_fwd(&self, s1: &CpuStorage, l1: &Layout, s2: &CpuStorage, l2: &Layout) -> candle_core::Result<(CpuStorage, Shape)> {
+    fn cpu_fwd(
+        &self,
+        s1: &CpuStorage,
+        l1: &Layout,
+        s2: &CpuStorage,
+        l2: &Layout,
+    ) -> candle_core::Result<(CpuStorage, Shape)> {
         let (_, c) = dims2(l1, self.name(), "res")?;
         let out = dispatch!(self.name(), s1, gdr_bwd(&self.0, s1, l1, s2, l2, c))?;
         Ok((out, Shape::from((self.0.n, c))))
@@ -305,8 +383,19 @@ impl CustomOp2 for GatherDiffReluBwd {
 /// relu(P_{e mod E_P} + u_dst(e)) for every edge of `csr` (the T-fold replicated graph when
 /// `frames` = T > 1: a time-invariant P of E_P = E/T rows is shared by all frames).
 /// `p`: [E_P, H]; `u`: [n, H]; returns [E, H].
-pub fn edge_hidden(p: &Tensor, u: &Tensor, csr: &Arc<Csr>, frames: usize) -> candle_core::Result<Tensor> {
-    p.contiguous()?.apply_op2(&u.contiguous()?, EdgeHidden { csr: csr.clone(), frames })
+pub fn edge_hidden(
+    p: &Tensor,
+    u: &Tensor,
+    csr: &Arc<Csr>,
+    frames: usize,
+) -> candle_core::Result<Tensor> {
+    p.contiguous()?.apply_op2(
+        &u.contiguous()?,
+        EdgeHidden {
+            csr: csr.clone(),
+            frames,
+        },
+    )
 }
 
 struct EdgeHidden {
@@ -314,14 +403,26 @@ struct EdgeHidden {
     frames: usize,
 }
 
-fn eh_fwd<T: Elem>(csr: &Csr, ep: usize, s1: &CpuStorage, l1: &Layout, s2: &CpuStorage, l2: &Layout, h: usize) -> candle_core::Result<CpuStorage> {
+fn eh_fwd<T: Elem>(
+    csr: &Csr,
+    ep: usize,
+    s1: &CpuStorage,
+    l1: &Layout,
+    s2: &CpuStorage,
+    l2: &Layout,
+    h: usize,
+) -> candle_core::Result<CpuStorage> {
     let p = data::<T>(s1, l1, "edge-hidden")?;
     let u = data::<T>(s2, l2, "edge-hidden")?;
     let mut out = vec![T::ZERO; csr.n_edges() * h];
     out.par_chunks_mut(h).enumerate().for_each(|(e, row)| {
         let i = csr.dst[e] as usize;
         let pe = e % ep;
-        for ((o, &a), &b) in row.iter_mut().zip(&p[pe * h..(pe + 1) * h]).zip(&u[i * h..(i + 1) * h]) {
+        for ((o, &a), &b) in row
+            .iter_mut()
+            .zip(&p[pe * h..(pe + 1) * h])
+            .zip(&u[i * h..(i + 1) * h])
+        {
             *o = relu(a + b);
         }
     });
@@ -332,7 +433,13 @@ impl CustomOp2 for EdgeHidden {
     fn name(&self) -> &'static str {
         "edge-hidden"
     }
-    fn cpu_fwd(&self, s1: &CpuStorage, l1: &Layout, s2: &CpuStorage, l2: &Layout) -> candle_core::Result<(CpuStorage, Shape)> {
+    fn cpu_fwd(
+        &self,
+        s1: &CpuStorage,
+        l1: &Layout,
+        s2: &CpuStorage,
+        l2: &Layout,
+    ) -> candle_core::Result<(CpuStorage, Shape)> {
         let (ep, h) = dims2(l1, self.name(), "p")?;
         let (n, h2) = dims2(l2, self.name(), "u")?;
         let e = self.csr.n_edges();
@@ -342,10 +449,25 @@ impl CustomOp2 for EdgeHidden {
         let out = dispatch!(self.name(), s1, eh_fwd(&self.csr, ep, s1, l1, s2, l2, h))?;
         Ok((out, Shape::from((e, h))))
     }
-    fn bwd(&self, arg1: &Tensor, _arg2: &Tensor, res: &Tensor, grad: &Tensor) -> candle_core::Result<(Option<Tensor>, Option<Tensor>)> {
+    fn bwd(
+        &self,
+        arg1: &Tensor,
+        _arg2: &Tensor,
+        res: &Tensor,
+        grad: &Tensor,
+    ) -> candle_core::Result<(Option<Tensor>, Option<Tensor>)> {
         let ep = arg1.dim(0)?;
-        let packed = res.apply_op2_no_bwd(&grad.contiguous()?, &EdgeHiddenBwd { csr: self.csr.clone(), frames: self.frames })?;
-        Ok((Some(packed.narrow(0, 0, ep)?), Some(packed.narrow(0, ep, self.csr.n)?)))
+        let packed = res.apply_op2_no_bwd(
+            &grad.contiguous()?,
+            &EdgeHiddenBwd {
+                csr: self.csr.clone(),
+                frames: self.frames,
+            },
+        )?;
+        Ok((
+            Some(packed.narrow(0, 0, ep)?),
+            Some(packed.narrow(0, ep, self.csr.n)?),
+        ))
     }
 }
 
@@ -354,7 +476,15 @@ struct EdgeHiddenBwd {
     frames: usize,
 }
 
-fn eh_bwd<T: Elem>(csr: &Csr, frames: usize, s1: &CpuStorage, l1: &Layout, s2: &CpuStorage, l2: &Layout, h: usize) -> candle_core::Result<CpuStorage> {
+fn eh_bwd<T: Elem>(
+    csr: &Csr,
+    frames: usize,
+    s1: &CpuStorage,
+    l1: &Layout,
+    s2: &CpuStorage,
+    l2: &Layout,
+    h: usize,
+) -> candle_core::Result<CpuStorage> {
     let r = data::<T>(s1, l1, "edge-hidden-bwd")?;
     let g = data::<T>(s2, l2, "edge-hidden-bwd")?;
     let e = csr.n_edges();
@@ -364,7 +494,10 @@ fn eh_bwd<T: Elem>(csr: &Csr, frames: usize, s1: &CpuStorage, l1: &Layout, s2: &
     gp.par_chunks_mut(h).enumerate().for_each(|(e0, row)| {
         for f in 0..frames {
             let e = f * ep + e0;
-            for (o, (&rv, &gv)) in row.iter_mut().zip(r[e * h..(e + 1) * h].iter().zip(&g[e * h..(e + 1) * h])) {
+            for (o, (&rv, &gv)) in row
+                .iter_mut()
+                .zip(r[e * h..(e + 1) * h].iter().zip(&g[e * h..(e + 1) * h]))
+            {
                 if rv > T::ZERO {
                     *o += gv;
                 }
@@ -373,7 +506,10 @@ fn eh_bwd<T: Elem>(csr: &Csr, frames: usize, s1: &CpuStorage, l1: &Layout, s2: &
     });
     gu.par_chunks_mut(h).enumerate().for_each(|(i, row)| {
         for e in csr.seg(i) {
-            for (o, (&rv, &gv)) in row.iter_mut().zip(r[e * h..(e + 1) * h].iter().zip(&g[e * h..(e + 1) * h])) {
+            for (o, (&rv, &gv)) in row
+                .iter_mut()
+                .zip(r[e * h..(e + 1) * h].iter().zip(&g[e * h..(e + 1) * h]))
+            {
                 if rv > T::ZERO {
                     *o += gv;
                 }
@@ -387,9 +523,19 @@ impl CustomOp2 for EdgeHiddenBwd {
     fn name(&self) -> &'static str {
         "edge-hidden-bwd"
     }
-    fn cpu_fwd(&self, s1: &CpuStorage, l1: &Layout, s2: &CpuStorage, l2: &Layout) -> candle_core::Result<(CpuStorage, Shape)> {
+    fn cpu_fwd(
+        &self,
+        s1: &CpuStorage,
+        l1: &Layout,
+        s2: &CpuStorage,
+        l2: &Layout,
+    ) -> candle_core::Result<(CpuStorage, Shape)> {
         let (e, h) = dims2(l1, self.name(), "res")?;
-        let out = dispatch!(self.name(), s1, eh_bwd(&self.csr, self.frames, s1, l1, s2, l2, h))?;
+        let out = dispatch!(
+            self.name(),
+            s1,
+            eh_bwd(&self.csr, self.frames, s1, l1, s2, l2, h)
+        )?;
         Ok((out, Shape::from((e / self.frames + self.csr.n, h))))
     }
 }
@@ -399,13 +545,23 @@ impl CustomOp2 for EdgeHiddenBwd {
 
 /// out_i = A_i + max_{e→i} (Q_e + B_src(e)) channel-wise; a target without edges gets 0 (the
 /// whole EdgeConv output of an isolated vertex is 0). `q`: [E, H]; `b`, `a`: [n, H]; returns [n, H].
-pub fn segment_max_plus(q: &Tensor, b: &Tensor, a: &Tensor, csr: &Arc<Csr>) -> candle_core::Result<Tensor> {
-    q.contiguous()?.apply_op3(&b.contiguous()?, &a.contiguous()?, SegMaxPlus(csr.clone()))
+pub fn segment_max_plus(
+    q: &Tensor,
+    b: &Tensor,
+    a: &Tensor,
+    csr: &Arc<Csr>,
+) -> candle_core::Result<Tensor> {
+    q.contiguous()?
+        .apply_op3(&b.contiguous()?, &a.contiguous()?, SegMaxPlus(csr.clone()))
 }
 
 struct SegMaxPlus(Arc<Csr>);
 
-fn smp_fwd<T: Elem>(csr: &Csr, ss: [(&CpuStorage, &Layout); 3], h: usize) -> candle_core::Result<CpuStorage> {
+fn smp_fwd<T: Elem>(
+    csr: &Csr,
+    ss: [(&CpuStorage, &Layout); 3],
+    h: usize,
+) -> candle_core::Result<CpuStorage> {
     let q = data::<T>(ss[0].0, ss[0].1, "segment-max-plus")?;
     let b = data::<T>(ss[1].0, ss[1].1, "segment-max-plus")?;
     let a = data::<T>(ss[2].0, ss[2].1, "segment-max-plus")?;
@@ -444,26 +600,53 @@ impl CustomOp3 for SegMaxPlus {
     fn name(&self) -> &'static str {
         "segment-max-plus"
     }
-    fn cpu_fwd(&self, s1: &CpuStorage, l1: &Layout, s2: &CpuStorage, l2: &Layout, s3: &CpuStorage, l3: &Layout) -> candle_core::Result<(CpuStorage, Shape)> {
+    fn cpu_fwd(
+        &self,
+        s1: &CpuStorage,
+        l1: &Layout,
+        s2: &CpuStorage,
+        l2: &Layout,
+        s3: &CpuStorage,
+        l3: &Layout,
+    ) -> candle_core::Result<(CpuStorage, Shape)> {
         let (e, h) = dims2(l1, self.name(), "q")?;
         let (nb, hb) = dims2(l2, self.name(), "b")?;
         let (na, ha) = dims2(l3, self.name(), "a")?;
         if e != self.0.n_edges() || nb != self.0.n || na != self.0.n || hb != h || ha != h {
             bail!("segment-max-plus: q {e}×{h}, b {nb}×{hb}, a {na}×{ha} do not fit a graph of {} vertices, {} edges", self.0.n, self.0.n_edges());
         }
-        let out = dispatch!(self.name(), s1, smp_fwd(&self.0, [(s1, l1), (s2, l2), (s3, l3)], h))?;
+        let out = dispatch!(
+            self.name(),
+            s1,
+            smp_fwd(&self.0, [(s1, l1), (s2, l2), (s3, l3)], h)
+        )?;
         Ok((out, Shape::from((self.0.n, h))))
     }
-    fn bwd(&self, q: &Tensor, b: &Tensor, _a: &Tensor, _res: &Tensor, grad: &Tensor) -> candle_core::Result<(Option<Tensor>, Option<Tensor>, Option<Tensor>)> {
+    fn bwd(
+        &self,
+        q: &Tensor,
+        b: &Tensor,
+        _a: &Tensor,
+        _res: &Tensor,
+        grad: &Tensor,
+    ) -> candle_core::Result<(Option<Tensor>, Option<Tensor>, Option<Tensor>)> {
         let (e, n) = (self.0.n_edges(), self.0.n);
         let packed = q.apply_op3_no_bwd(b, &grad.contiguous()?, &SegMaxPlusBwd(self.0.clone()))?;
-        Ok((Some(packed.narrow(0, 0, e)?), Some(packed.narrow(0, e, n)?), Some(packed.narrow(0, e + n, n)?)))
+        Ok((
+            Some(packed.narrow(0, 0, e)?),
+            Some(packed.narrow(0, e, n)?),
+            Some(packed.narrow(0, e + n, n)?),
+        ))
     }
 }
 
 struct SegMaxPlusBwd(Arc<Csr>);
 
-fn smp_bwd<T: Elem>(csr: &Csr, ss: [(&CpuStorage, &Layout); 3], h: usize) -> candle_core::Result<CpuStorage> {
+fn smp_bwd<T: Elem>(
+    csr: &Csr,
+    ss: [(&CpuStorage, &Layout); 3],
+    h: usize,
+) -> candle_core::Result<CpuStorage> {
     let q = data::<T>(ss[0].0, ss[0].1, "segment-max-plus-bwd")?;
     let b = data::<T>(ss[1].0, ss[1].1, "segment-max-plus-bwd")?;
     let g = data::<T>(ss[2].0, ss[2].1, "segment-max-plus-bwd")?;
@@ -502,9 +685,21 @@ impl CustomOp3 for SegMaxPlusBwd {
     fn name(&self) -> &'static str {
         "segment-max-plus-bwd"
     }
-    fn cpu_fwd(&self, s1: &CpuStorage, l1: &Layout, s2: &CpuStorage, l2: &Layout, s3: &CpuStorage, l3: &Layout) -> candle_core::Result<(CpuStorage, Shape)> {
+    fn cpu_fwd(
+        &self,
+        s1: &CpuStorage,
+        l1: &Layout,
+        s2: &CpuStorage,
+        l2: &Layout,
+        s3: &CpuStorage,
+        l3: &Layout,
+    ) -> candle_core::Result<(CpuStorage, Shape)> {
         let (e, h) = dims2(l1, self.name(), "q")?;
-        let out = dispatch!(self.name(), s1, smp_bwd(&self.0, [(s1, l1), (s2, l2), (s3, l3)], h))?;
+        let out = dispatch!(
+            self.name(),
+            s1,
+            smp_bwd(&self.0, [(s1, l1), (s2, l2), (s3, l3)], h)
+        )?;
         Ok((out, Shape::from((e + 2 * self.0.n, h))))
     }
 }
@@ -523,7 +718,13 @@ pub fn add_bias(x: &Tensor, b: &Tensor) -> candle_core::Result<Tensor> {
 
 struct AddBias;
 
-fn ab_fwd<T: Elem>(s1: &CpuStorage, l1: &Layout, s2: &CpuStorage, l2: &Layout, h: usize) -> candle_core::Result<CpuStorage> {
+fn ab_fwd<T: Elem>(
+    s1: &CpuStorage,
+    l1: &Layout,
+    s2: &CpuStorage,
+    l2: &Layout,
+    h: usize,
+) -> candle_core::Result<CpuStorage> {
     let x = data::<T>(s1, l1, "add-bias")?;
     let b = data::<T>(s2, l2, "add-bias")?;
     let mut out = x.to_vec();
@@ -541,7 +742,13 @@ impl CustomOp2 for AddBias {
     fn name(&self) -> &'static str {
         "add-bias"
     }
-    fn cpu_fwd(&self, s1: &CpuStorage, l1: &Layout, s2: &CpuStorage, l2: &Layout) -> candle_core::Result<(CpuStorage, Shape)> {
+    fn cpu_fwd(
+        &self,
+        s1: &CpuStorage,
+        l1: &Layout,
+        s2: &CpuStorage,
+        l2: &Layout,
+    ) -> candle_core::Result<(CpuStorage, Shape)> {
         let (n, h) = dims2(l1, self.name(), "x")?;
         if l2.shape().dims() != [h] {
             bail!("add-bias: bias {:?} for rows of {h}", l2.shape().dims());
@@ -549,7 +756,13 @@ impl CustomOp2 for AddBias {
         let out = dispatch!(self.name(), s1, ab_fwd(s1, l1, s2, l2, h))?;
         Ok((out, Shape::from((n, h))))
     }
-    fn bwd(&self, _x: &Tensor, _b: &Tensor, _res: &Tensor, grad: &Tensor) -> candle_core::Result<(Option<Tensor>, Option<Tensor>)> {
+    fn bwd(
+        &self,
+        _x: &Tensor,
+        _b: &Tensor,
+        _res: &Tensor,
+        grad: &Tensor,
+    ) -> candle_core::Result<(Option<Tensor>, Option<Tensor>)> {
         let gb = grad.contiguous()?.apply_op1_no_bwd(&ColumnSum)?;
         Ok((Some(grad.clone()), Some(gb)))
     }
@@ -605,28 +818,35 @@ pub fn softmax_rows(s: &Tensor, scale: f64) -> candle_core::Result<Tensor> {
 
 struct SoftmaxRows(f64);
 
-fn sm_fwd<T: Elem>(s: &CpuStorage, l: &Layout, c: usize, scale: f64) -> candle_core::Result<CpuStorage> {
+fn sm_fwd<T: Elem>(
+    s: &CpuStorage,
+    l: &Layout,
+    c: usize,
+    scale: f64,
+) -> candle_core::Result<CpuStorage> {
     let x = data::<T>(s, l, "softmax-rows")?;
     let k = T::from_f64(scale);
     let mut out = vec![T::ZERO; x.len()];
-    out.par_chunks_mut(c).zip(x.par_chunks(c)).for_each(|(o, xr)| {
-        let mut m = xr[0] * k;
-        for &v in xr {
-            if v * k > m {
-                m = v * k;
+    out.par_chunks_mut(c)
+        .zip(x.par_chunks(c))
+        .for_each(|(o, xr)| {
+            let mut m = xr[0] * k;
+            for &v in xr {
+                if v * k > m {
+                    m = v * k;
+                }
             }
-        }
-        let mut sum = T::ZERO;
-        for (ov, &v) in o.iter_mut().zip(xr) {
-            let mut z = v * k;
-            z -= m;
-            *ov = z.exp();
-            sum += *ov;
-        }
-        for ov in o.iter_mut() {
-            *ov /= sum;
-        }
-    });
+            let mut sum = T::ZERO;
+            for (ov, &v) in o.iter_mut().zip(xr) {
+                let mut z = v * k;
+                z -= m;
+                *ov = z.exp();
+                sum += *ov;
+            }
+            for ov in o.iter_mut() {
+                *ov /= sum;
+            }
+        });
     Ok(T::to_cpu_storage_owned(out))
 }
 
@@ -642,29 +862,46 @@ impl CustomOp1 for SoftmaxRows {
         let out = dispatch!(self.name(), s, sm_fwd(s, l, c, self.0))?;
         Ok((out, Shape::from((r, c))))
     }
-    fn bwd(&self, _arg: &Tensor, res: &Tensor, grad: &Tensor) -> candle_core::Result<Option<Tensor>> {
-        Ok(Some(res.apply_op2_no_bwd(&grad.contiguous()?, &SoftmaxRowsBwd(self.0))?))
+    fn bwd(
+        &self,
+        _arg: &Tensor,
+        res: &Tensor,
+        grad: &Tensor,
+    ) -> candle_core::Result<Option<Tensor>> {
+        Ok(Some(res.apply_op2_no_bwd(
+            &grad.contiguous()?,
+            &SoftmaxRowsBwd(self.0),
+        )?))
     }
 }
 
 struct SoftmaxRowsBwd(f64);
 
-fn sm_bwd<T: Elem>(s1: &CpuStorage, l1: &Layout, s2: &CpuStorage, l2: &Layout, c: usize, scale: f64) -> candle_core::Result<CpuStorage> {
+fn sm_bwd<T: Elem>(
+    s1: &CpuStorage,
+    l1: &Layout,
+    s2: &CpuStorage,
+    l2: &Layout,
+    c: usize,
+    scale: f64,
+) -> candle_core::Result<CpuStorage> {
     let y = data::<T>(s1, l1, "softmax-rows-bwd")?;
     let g = data::<T>(s2, l2, "softmax-rows-bwd")?;
     let k = T::from_f64(scale);
     let mut out = vec![T::ZERO; y.len()];
-    out.par_chunks_mut(c).zip(y.par_chunks(c).zip(g.par_chunks(c))).for_each(|(o, (yr, gr))| {
-        let mut dot = T::ZERO;
-        for (&yv, &gv) in yr.iter().zip(gr) {
-            dot += yv * gv;
-        }
-        for ((ov, &yv), &gv) in o.iter_mut().zip(yr).zip(gr) {
-            let mut d = gv;
-            d -= dot;
-            *ov = yv * d * k;
-        }
-    });
+    out.par_chunks_mut(c)
+        .zip(y.par_chunks(c).zip(g.par_chunks(c)))
+        .for_each(|(o, (yr, gr))| {
+            let mut dot = T::ZERO;
+            for (&yv, &gv) in yr.iter().zip(gr) {
+                dot += yv * gv;
+            }
+            for ((ov, &yv), &gv) in o.iter_mut().zip(yr).zip(gr) {
+                let mut d = gv;
+                d -= dot;
+                *ov = yv * d * k;
+            }
+        });
     Ok(T::to_cpu_storage_owned(out))
 }
 
@@ -672,7 +909,13 @@ impl CustomOp2 for SoftmaxRowsBwd {
     fn name(&self) -> &'static str {
         "softmax-rows-bwd"
     }
-    fn cpu_fwd(&self, s1: &CpuStorage, l1: &Layout, s2: &CpuStorage, l2: &Layout) -> candle_core::Result<(CpuStorage, Shape)> {
+    fn cpu_fwd(
+        &self,
+        s1: &CpuStorage,
+        l1: &Layout,
+        s2: &CpuStorage,
+        l2: &Layout,
+    ) -> candle_core::Result<(CpuStorage, Shape)> {
         let (r, c) = dims2(l1, self.name(), "res")?;
         let out = dispatch!(self.name(), s1, sm_bwd(s1, l1, s2, l2, c, self.0))?;
         Ok((out, Shape::from((r, c))))
@@ -689,15 +932,26 @@ impl CustomOp2 for SoftmaxRowsBwd {
 /// The product runs as one candle GEMM outside the autograd graph; the backward exploits that
 /// only one edge per (target, channel) receives gradient, so ∂/∂Hd and ∂/∂W₁ cost n·H·K
 /// multiply-adds instead of two dense E·H·K GEMMs.
-pub fn segment_max_linear(hd: &Tensor, w1: &Tensor, b: &Tensor, a: &Tensor, csr: &Arc<Csr>) -> candle_core::Result<Tensor> {
+pub fn segment_max_linear(
+    hd: &Tensor,
+    w1: &Tensor,
+    b: &Tensor,
+    a: &Tensor,
+    csr: &Arc<Csr>,
+) -> candle_core::Result<Tensor> {
     let q = hd.detach().matmul(&w1.detach().t()?)?;
     let wba = Tensor::cat(&[w1, b, a], 0)?;
-    hd.contiguous()?.apply_op3(&q, &wba, SegMaxLinear(csr.clone()))
+    hd.contiguous()?
+        .apply_op3(&q, &wba, SegMaxLinear(csr.clone()))
 }
 
 struct SegMaxLinear(Arc<Csr>);
 
-fn sml_fwd<T: Elem>(csr: &Csr, ss: [(&CpuStorage, &Layout); 2], h: usize) -> candle_core::Result<CpuStorage> {
+fn sml_fwd<T: Elem>(
+    csr: &Csr,
+    ss: [(&CpuStorage, &Layout); 2],
+    h: usize,
+) -> candle_core::Result<CpuStorage> {
     let q = data::<T>(ss[0].0, ss[0].1, "segment-max-linear")?;
     let wba = data::<T>(ss[1].0, ss[1].1, "segment-max-linear")?;
     let n = csr.n;
@@ -738,7 +992,15 @@ impl CustomOp3 for SegMaxLinear {
     fn name(&self) -> &'static str {
         "segment-max-linear"
     }
-    fn cpu_fwd(&self, _s1: &CpuStorage, l1: &Layout, s2: &CpuStorage, l2: &Layout, s3: &CpuStorage, l3: &Layout) -> candle_core::Result<(CpuStorage, Shape)> {
+    fn cpu_fwd(
+        &self,
+        _s1: &CpuStorage,
+        l1: &Layout,
+        s2: &CpuStorage,
+        l2: &Layout,
+        s3: &CpuStorage,
+        l3: &Layout,
+    ) -> candle_core::Result<(CpuStorage, Shape)> {
         let (e, _k) = dims2(l1, self.name(), "hd")?;
         let (eq, h) = dims2(l2, self.name(), "q")?;
         let (rows, hw) = dims2(l3, self.name(), "[w1; b; a]")?;
@@ -749,7 +1011,14 @@ impl CustomOp3 for SegMaxLinear {
         let out = dispatch!(self.name(), s2, sml_fwd(&self.0, [(s2, l2), (s3, l3)], h))?;
         Ok((out, Shape::from((n, h))))
     }
-    fn bwd(&self, hd: &Tensor, q: &Tensor, wba: &Tensor, _res: &Tensor, grad: &Tensor) -> candle_core::Result<(Option<Tensor>, Option<Tensor>, Option<Tensor>)> {
+    fn bwd(
+        &self,
+        hd: &Tensor,
+        q: &Tensor,
+        wba: &Tensor,
+        _res: &Tensor,
+        grad: &Tensor,
+    ) -> candle_core::Result<(Option<Tensor>, Option<Tensor>, Option<Tensor>)> {
         let e = self.0.n_edges();
         // grad [n, H] and hd [E, K] travel in one packed input: rows [0, E) hd, then grad
         // (only when K = H, which holds for every EdgeConv here; otherwise pad).
@@ -761,26 +1030,52 @@ impl CustomOp3 for SegMaxLinear {
         let hg = Tensor::cat(&[hd, &grad.contiguous()?], 0)?;
         let packed = hg.apply_op3_no_bwd(q, wba, &SegMaxLinearBwd(self.0.clone()))?;
         let n = self.0.n;
-        Ok((Some(packed.narrow(0, 0, e)?), None, Some(packed.narrow(0, e, h + 2 * n)?)))
+        Ok((
+            Some(packed.narrow(0, 0, e)?),
+            None,
+            Some(packed.narrow(0, e, h + 2 * n)?),
+        ))
     }
 }
 
 struct SegMaxLinearBwd(Arc<Csr>);
 
-fn sml_bwd<T: Elem>(csr: &Csr, ss: [(&CpuStorage, &Layout); 3], h: usize) -> candle_core::Result<CpuStorage> {
+fn sml_bwd<T: Elem>(
+    csr: &Csr,
+    ss: [(&CpuStorage, &Layout); 3],
+    h: usize,
+) -> candle_core::Result<CpuStorage> {
     let hg = data::<T>(ss[0].0, ss[0].1, "segment-max-linear-bwd")?;
     let q = data::<T>(ss[1].0, ss[1].1, "segment-max-linear-bwd")?;
     let wba = data::<T>(ss[2].0, ss[2].1, "segment-max-linear-bwd")?;
     let (e, n) = (csr.n_edges(), csr.n);
     let (hd, g) = hg.split_at(e * h);
-    Ok(T::to_cpu_storage_owned(sml_bwd_core(csr, hd, g, q, &wba[..h * h], &wba[h * h..(h + n) * h], h)))
+    Ok(T::to_cpu_storage_owned(sml_bwd_core(
+        csr,
+        hd,
+        g,
+        q,
+        &wba[..h * h],
+        &wba[h * h..(h + n) * h],
+        h,
+    )))
 }
 
 /// Backward of out_i = A_i + max_e((Hd W₁ᵀ)_e + B_src): packed [∂Hd (E rows); ∂W₁ (H); ∂B (n); ∂A (n)].
-fn sml_bwd_core<T: Elem>(csr: &Csr, hd: &[T], g: &[T], q: &[T], w1: &[T], bb: &[T], h: usize) -> Vec<T> {
+fn sml_bwd_core<T: Elem>(
+    csr: &Csr,
+    hd: &[T],
+    g: &[T],
+    q: &[T],
+    w1: &[T],
+    bb: &[T],
+    h: usize,
+) -> Vec<T> {
     let (e, n) = (csr.n_edges(), csr.n);
     // The same sums and the same strict comparison as the forward, so the argmax is the forward's.
-    let arg = argmax_rows::<T>(csr, h, |e, c| q[e * h + c] + bb[csr.src[e] as usize * h + c]);
+    let arg = argmax_rows::<T>(csr, h, |e, c| {
+        q[e * h + c] + bb[csr.src[e] as usize * h + c]
+    });
     let mut out = vec![T::ZERO; (e + h + 2 * n) * h];
     let (ghd, rest) = out.split_at_mut(e * h);
     let (gw1, rest) = rest.split_at_mut(h * h);
@@ -847,12 +1142,18 @@ pub(crate) struct SegMaxLinearBwd2 {
     pub b: Tensor,
 }
 
-fn sml_bwd2<T: Elem>(op: &SegMaxLinearBwd2, ss: [(&CpuStorage, &Layout); 3], h: usize) -> candle_core::Result<CpuStorage> {
+fn sml_bwd2<T: Elem>(
+    op: &SegMaxLinearBwd2,
+    ss: [(&CpuStorage, &Layout); 3],
+    h: usize,
+) -> candle_core::Result<CpuStorage> {
     let hd = data::<T>(ss[0].0, ss[0].1, "segment-max-linear-bwd")?;
     let q = data::<T>(ss[1].0, ss[1].1, "segment-max-linear-bwd")?;
     let g = data::<T>(ss[2].0, ss[2].1, "segment-max-linear-bwd")?;
     let b = op.b.contiguous()?;
-    let out = read::<T, _>(&op.w1, |w1| read::<T, _>(&b, |bb| sml_bwd_core(&op.csr, hd, g, q, w1, bb, h)))??;
+    let out = read::<T, _>(&op.w1, |w1| {
+        read::<T, _>(&b, |bb| sml_bwd_core(&op.csr, hd, g, q, w1, bb, h))
+    })??;
     Ok(T::to_cpu_storage_owned(out))
 }
 
@@ -860,26 +1161,64 @@ impl CustomOp3 for SegMaxLinearBwd2 {
     fn name(&self) -> &'static str {
         "segment-max-linear-bwd"
     }
-    fn cpu_fwd(&self, s1: &CpuStorage, l1: &Layout, s2: &CpuStorage, l2: &Layout, s3: &CpuStorage, l3: &Layout) -> candle_core::Result<(CpuStorage, Shape)> {
+    fn cpu_fwd(
+        &self,
+        s1: &CpuStorage,
+        l1: &Layout,
+        s2: &CpuStorage,
+        l2: &Layout,
+        s3: &CpuStorage,
+        l3: &Layout,
+    ) -> candle_core::Result<(CpuStorage, Shape)> {
         let (e, h) = dims2(l2, self.name(), "q")?;
-        if self.w1.dims() != [h, h] || self.b.dims() != [self.csr.n, h] || dims2(l1, self.name(), "hd")? != (e, h) {
-            bail!("segment-max-linear-bwd: W₁ {:?}, B {:?}, q {e}×{h} do not fit", self.w1.dims(), self.b.dims());
+        if self.w1.dims() != [h, h]
+            || self.b.dims() != [self.csr.n, h]
+            || dims2(l1, self.name(), "hd")? != (e, h)
+        {
+            bail!(
+                "segment-max-linear-bwd: W₁ {:?}, B {:?}, q {e}×{h} do not fit",
+                self.w1.dims(),
+                self.b.dims()
+            );
         }
-        let out = dispatch!(self.name(), s1, sml_bwd2(self, [(s1, l1), (s2, l2), (s3, l3)], h))?;
+        let out = dispatch!(
+            self.name(),
+            s1,
+            sml_bwd2(self, [(s1, l1), (s2, l2), (s3, l3)], h)
+        )?;
         Ok((out, Shape::from((e + h + 2 * self.csr.n, h))))
     }
 }
 
 /// Backward of [`edge_hidden`] from its result and output gradient: packed [∂P; ∂u] and the
 /// number of rows of ∂P.
-pub(crate) fn edge_hidden_bwd(res: &Tensor, grad: &Tensor, csr: &Arc<Csr>, frames: usize) -> candle_core::Result<(Tensor, usize)> {
+pub(crate) fn edge_hidden_bwd(
+    res: &Tensor,
+    grad: &Tensor,
+    csr: &Arc<Csr>,
+    frames: usize,
+) -> candle_core::Result<(Tensor, usize)> {
     let ep = csr.n_edges() / frames;
-    Ok((res.contiguous()?.apply_op2_no_bwd(&grad.contiguous()?, &EdgeHiddenBwd { csr: csr.clone(), frames })?, ep))
+    Ok((
+        res.contiguous()?.apply_op2_no_bwd(
+            &grad.contiguous()?,
+            &EdgeHiddenBwd {
+                csr: csr.clone(),
+                frames,
+            },
+        )?,
+        ep,
+    ))
 }
 
 /// Backward of [`gather_diff_relu`] from its result D [E, C] and ∂D: ∂x [n, C].
-pub(crate) fn gather_diff_relu_bwd(d: &Tensor, grad: &Tensor, csr: &Arc<Csr>) -> candle_core::Result<Tensor> {
-    d.contiguous()?.apply_op2_no_bwd(&grad.contiguous()?, &GatherDiffReluBwd(csr.clone()))
+pub(crate) fn gather_diff_relu_bwd(
+    d: &Tensor,
+    grad: &Tensor,
+    csr: &Arc<Csr>,
+) -> candle_core::Result<Tensor> {
+    d.contiguous()?
+        .apply_op2_no_bwd(&grad.contiguous()?, &GatherDiffReluBwd(csr.clone()))
 }
 
 /// Σ over rows: [N, H] → [H], one row-major pass (no autograd).
@@ -891,9 +1230,21 @@ impl CustomOp3 for SegMaxLinearBwd {
     fn name(&self) -> &'static str {
         "segment-max-linear-bwd"
     }
-    fn cpu_fwd(&self, s1: &CpuStorage, l1: &Layout, s2: &CpuStorage, l2: &Layout, s3: &CpuStorage, l3: &Layout) -> candle_core::Result<(CpuStorage, Shape)> {
+    fn cpu_fwd(
+        &self,
+        s1: &CpuStorage,
+        l1: &Layout,
+        s2: &CpuStorage,
+        l2: &Layout,
+        s3: &CpuStorage,
+        l3: &Layout,
+    ) -> candle_core::Result<(CpuStorage, Shape)> {
         let (_, h) = dims2(l2, self.name(), "q")?;
-        let out = dispatch!(self.name(), s1, sml_bwd(&self.0, [(s1, l1), (s2, l2), (s3, l3)], h))?;
+        let out = dispatch!(
+            self.name(),
+            s1,
+            sml_bwd(&self.0, [(s1, l1), (s2, l2), (s3, l3)], h)
+        )?;
         Ok((out, Shape::from((self.0.n_edges() + h + 2 * self.0.n, h))))
     }
 }
@@ -910,18 +1261,25 @@ pub(crate) fn add_masked(acc: &Tensor, v: &Tensor, m: &Tensor) -> candle_core::R
 
 struct AddMasked;
 
-fn am_fwd<T: Elem>(s1: &CpuStorage, l1: &Layout, s2: &CpuStorage, l2: &Layout) -> candle_core::Result<CpuStorage> {
+fn am_fwd<T: Elem>(
+    s1: &CpuStorage,
+    l1: &Layout,
+    s2: &CpuStorage,
+    l2: &Layout,
+) -> candle_core::Result<CpuStorage> {
     let acc = data::<T>(s1, l1, "add-masked")?;
     let vm = data::<T>(s2, l2, "add-masked")?;
     let (v, m) = vm.split_at(acc.len());
     let mut out = acc.to_vec();
-    out.par_chunks_mut(4096).zip(v.par_chunks(4096).zip(m.par_chunks(4096))).for_each(|(o, (vc, mc))| {
-        for ((ov, &vv), &mv) in o.iter_mut().zip(vc).zip(mc) {
-            if mv > T::ZERO {
-                *ov += vv;
+    out.par_chunks_mut(4096)
+        .zip(v.par_chunks(4096).zip(m.par_chunks(4096)))
+        .for_each(|(o, (vc, mc))| {
+            for ((ov, &vv), &mv) in o.iter_mut().zip(vc).zip(mc) {
+                if mv > T::ZERO {
+                    *ov += vv;
+                }
             }
-        }
-    });
+        });
     Ok(T::to_cpu_storage_owned(out))
 }
 
@@ -929,7 +1287,13 @@ impl CustomOp2 for AddMasked {
     fn name(&self) -> &'static str {
         "add-masked"
     }
-    fn cpu_fwd(&self, s1: &CpuStorage, l1: &Layout, s2: &CpuStorage, l2: &Layout) -> candle_core::Result<(CpuStorage, Shape)> {
+    fn cpu_fwd(
+        &self,
+        s1: &CpuStorage,
+        l1: &Layout,
+        s2: &CpuStorage,
+        l2: &Layout,
+    ) -> candle_core::Result<(CpuStorage, Shape)> {
         let (r, c) = dims2(l1, self.name(), "acc")?;
         if dims2(l2, self.name(), "[v; m]")? != (2 * r, c) {
             bail!("add-masked: [v; m] {:?} for acc {r}×{c}", l2.shape().dims());
