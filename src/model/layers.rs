@@ -217,16 +217,6 @@ impl EdgeConv {
         })
     }
 
-    /// Per-vertex terms: A = (W_sᵃ − W_sᵇ)x + b₁, B = W_sᵇ x, u = W₀ᵃ relu(x) + b₀; each [N, H].
-    fn vertex_terms(&self, x: &Tensor, w: &SplitWeights) -> Result<(Tensor, Tensor, Tensor)> {
-        let h = self.nn.h;
-        let ab = x.matmul(&w.ws.t()?)?;
-        let a = ops::add_bias(&ab.narrow(1, 0, h)?, &w.b1)?;
-        let b = ab.narrow(1, h, h)?;
-        let u = ops::add_bias(&x.relu()?.matmul(&w.w0a.t()?)?, &w.b0)?;
-        Ok((a, b, u))
-    }
-
     /// Fast evaluation on (possibly collapsed) inputs as one fused autograd node
     /// ([`super::edgeconv_op`]). `x`: [N, C′] on graph `g` → [N, H]. `shared`: the single-frame
     /// graph and frame count when relu(x_j − x_i) is the same in all frames (then taken from the
@@ -244,27 +234,6 @@ impl EdgeConv {
         Ok(super::edgeconv_op::fused_edge_conv(
             x, &wp, &w1b, &g.csr, shared,
         )?)
-    }
-
-    /// As [`Self::forward_fused`] as a chain of separate autograd nodes (kept as a cross-check).
-    /// `shared_edge`: the single-frame relu(x_j − x_i) [E/frames, C′] when shared by all frames.
-    #[allow(dead_code)]
-    fn forward_split(
-        &self,
-        x: &Tensor,
-        w: &SplitWeights,
-        g: &GraphTensors,
-        shared_edge: Option<&Tensor>,
-        frames: usize,
-    ) -> Result<Tensor> {
-        let (a, b, u) = self.vertex_terms(x, w)?;
-        let (d, frames) = match shared_edge {
-            Some(d) => (d.clone(), frames),
-            None => (ops::gather_diff_relu(x, &g.csr)?, 1),
-        };
-        let p = d.matmul(&w.w0b.t()?)?;
-        let hid = ops::edge_hidden(&p, &u, &g.csr, frames)?;
-        Ok(ops::segment_max_linear(&hid, &w.w1, &b, &a, &g.csr)?)
     }
 }
 
