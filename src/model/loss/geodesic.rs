@@ -50,9 +50,18 @@ impl CustomOp1 for GeodesicLossOp {
             candle_core::bail!("geodesic loss: Π must be contiguous");
         };
         let shape = layout.shape().clone();
+        // Subnormal entries are flushed to zero: a σ = 100 softmax has many (in f32, weights
+        // between 1e-45 and 1e-38), and x86 arithmetic on subnormals makes the two cubic products
+        // ~10× slower. The change is below 1.2e-38 per entry of a row summing to 1.
         let pi = match storage {
-            CpuStorage::F32(v) => Tensor::from_slice(&v[start..end], shape, &Device::Cpu)?,
-            CpuStorage::F64(v) => Tensor::from_slice(&v[start..end], shape, &Device::Cpu)?,
+            CpuStorage::F32(v) => {
+                let flushed: Vec<f32> = v[start..end].iter().map(|&x| if x.is_subnormal() { 0.0 } else { x }).collect();
+                Tensor::from_vec(flushed, shape, &Device::Cpu)?
+            }
+            CpuStorage::F64(v) => {
+                let flushed: Vec<f64> = v[start..end].iter().map(|&x| if x.is_subnormal() { 0.0 } else { x }).collect();
+                Tensor::from_vec(flushed, shape, &Device::Cpu)?
+            }
             other => {
                 return Err(candle_core::Error::UnsupportedDTypeForOp(candle_core::backend::BackendStorage::dtype(other), "neuromorph-geodesic-loss"))
             }
