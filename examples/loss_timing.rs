@@ -70,18 +70,19 @@ fn main() -> Result<()> {
         for (name, fast) in [("custom op (3 cubic matmuls)", true), ("plain autograd", false)] {
             let t = median_secs(|| {
                 let pi = candle_nn::ops::softmax(&(logits.as_tensor() * 100.0)?, 1)?;
-                let l = if fast { geodesic_loss(&pi, &d_y, &d_x, 50.0)? } else { geodesic_loss_plain(&pi, &d_y, &d_x, 50.0)? };
+                let l = if fast {
+                    geodesic_loss(&pi, &d_y, &d_x, 50.0)?
+                } else {
+                    geodesic_loss_plain(&pi, &d_y, &d_x, 50.0)?
+                };
                 let g = l.backward()?;
                 g.get(logits.as_tensor()).context("no gradient")?;
                 Ok(())
             })?;
             println!("| {n} | geodesic | {name} | {t:.3} |");
         }
-        let faces: Vec<[u32; 3]> = get("X.faces")?
-            .to_vec2::<i64>()?
-            .into_iter()
-            .map(|f| [f[0] as u32, f[1] as u32, f[2] as u32])
-            .collect();
+        let faces: Vec<[u32; 3]> =
+            get("X.faces")?.to_vec2::<i64>()?.into_iter().map(|f| [f[0] as u32, f[1] as u32, f[2] as u32]).collect();
         let graph = ArapGraph::from_faces(n, &faces)?;
         for frames in [1usize, 2, 4, 8] {
             let noise = Tensor::randn(0f32, 0.01, (frames, n, 3), &Device::Cpu)?;

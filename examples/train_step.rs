@@ -87,8 +87,20 @@ fn main() -> Result<()> {
     for run in 0..warmups + runs {
         let start = Instant::now();
         // Fresh inputs per run, as the official step builds fresh Shape objects.
-        let x = ShapeInput::from_arrays(&vx, &neuromorph::geometry::vertex_normals_neuromorph(&vx, &fx_), &fx_, DType::F32, &Device::Cpu)?;
-        let y = ShapeInput::from_arrays(&vy, &neuromorph::geometry::vertex_normals_neuromorph(&vy, &fy), &fy, DType::F32, &Device::Cpu)?;
+        let x = ShapeInput::from_arrays(
+            &vx,
+            &neuromorph::geometry::vertex_normals_neuromorph(&vx, &fx_),
+            &fx_,
+            DType::F32,
+            &Device::Cpu,
+        )?;
+        let y = ShapeInput::from_arrays(
+            &vy,
+            &neuromorph::geometry::vertex_normals_neuromorph(&vy, &fy),
+            &fy,
+            DType::F32,
+            &Device::Cpu,
+        )?;
         let graph = ArapGraph::from_faces(n, &fx_)?;
         let out = model.forward(&PairInput { x: x.clone(), y: y.clone(), num_timesteps })?;
         let inputs = LossInputs {

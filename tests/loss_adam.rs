@@ -31,7 +31,11 @@ fn adam_matches_torch_formula_and_candle_adamw() {
     let theta0: Vec<f64> = (0..n).map(|_| rng.gen_range(-0.1..0.1)).collect();
     // Gradients spanning many magnitudes, including ones near ε and exact zeros.
     let grads: Vec<Vec<f64>> = (0..5)
-        .map(|_| (0..n).map(|i| if i % 17 == 0 { 0.0 } else { rng.gen_range(-1.0..1.0) * 10f64.powi(rng.gen_range(-9..2)) }).collect())
+        .map(|_| {
+            (0..n)
+                .map(|i| if i % 17 == 0 { 0.0 } else { rng.gen_range(-1.0..1.0) * 10f64.powi(rng.gen_range(-9..2)) })
+                .collect()
+        })
         .collect();
     let p = ParamsAdam::default();
     let expected = reference(&theta0, &grads, &p);
@@ -41,7 +45,11 @@ fn adam_matches_torch_formula_and_candle_adamw() {
     let theirs = Var::from_vec(theta0.clone(), n, &dev).unwrap();
     let frozen = Var::from_vec(theta0.clone(), n, &dev).unwrap();
     let mut adam = Adam::new(vec![ours.clone(), frozen.clone()], p).unwrap();
-    let mut adamw = AdamW::new(vec![theirs.clone()], ParamsAdamW { lr: p.lr, beta1: p.beta1, beta2: p.beta2, eps: p.eps, weight_decay: 0.0 }).unwrap();
+    let mut adamw = AdamW::new(
+        vec![theirs.clone()],
+        ParamsAdamW { lr: p.lr, beta1: p.beta1, beta2: p.beta2, eps: p.eps, weight_decay: 0.0 },
+    )
+    .unwrap();
     for g in &grads {
         let gt = Tensor::new(g.as_slice(), &dev).unwrap();
         // loss = Σ g∘θ has gradient g for `ours` / `theirs`, and none for `frozen`.
@@ -58,7 +66,9 @@ fn adam_matches_torch_formula_and_candle_adamw() {
         worst_ref = worst_ref.max((a[i] - expected[i]).abs() / delta);
         worst_w = worst_w.max((b[i] - a[i]).abs() / delta);
     }
-    eprintln!("Adam vs torch formula: worst rel err of the update {worst_ref:.3e}; vs candle AdamW(wd 0) {worst_w:.3e}");
+    eprintln!(
+        "Adam vs torch formula: worst rel err of the update {worst_ref:.3e}; vs candle AdamW(wd 0) {worst_w:.3e}"
+    );
     assert!(worst_ref < 1e-10 && worst_w < 1e-8);
     assert_eq!(frozen.as_tensor().to_vec1::<f64>().unwrap(), theta0);
     let st = adam.state();
@@ -73,7 +83,10 @@ fn adam_matches_torch_formula_and_candle_adamw() {
     }
     let a32 = ours32.as_tensor().to_dtype(DType::F64).unwrap().to_vec1::<f64>().unwrap();
     for i in 0..n {
-        assert!((a32[i] - expected[i]).abs() <= 1e-7 * theta0[i].abs().max(1e-3) + 1e-3 * (expected[i] - theta0[i]).abs(), "{i}");
+        assert!(
+            (a32[i] - expected[i]).abs() <= 1e-7 * theta0[i].abs().max(1e-3) + 1e-3 * (expected[i] - theta0[i]).abs(),
+            "{i}"
+        );
     }
     // Restoring a mismatched state fails.
     assert!(adam32.set_state(vec![]).is_err());

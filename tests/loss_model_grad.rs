@@ -27,10 +27,21 @@ impl Fixture {
         self.0.get(k).unwrap_or_else(|| panic!("fixture lacks {k}"))
     }
     fn faces(&self, s: &str) -> Vec<[u32; 3]> {
-        self.get(&format!("input.{s}.faces")).to_vec2::<i64>().unwrap().into_iter().map(|f| [f[0] as u32, f[1] as u32, f[2] as u32]).collect()
+        self.get(&format!("input.{s}.faces"))
+            .to_vec2::<i64>()
+            .unwrap()
+            .into_iter()
+            .map(|f| [f[0] as u32, f[1] as u32, f[2] as u32])
+            .collect()
     }
     fn shape(&self, s: &str) -> ShapeInput {
-        let v: Vec<[f32; 3]> = self.get(&format!("input.{s}.vert")).to_vec2::<f32>().unwrap().into_iter().map(|v| [v[0], v[1], v[2]]).collect();
+        let v: Vec<[f32; 3]> = self
+            .get(&format!("input.{s}.vert"))
+            .to_vec2::<f32>()
+            .unwrap()
+            .into_iter()
+            .map(|v| [v[0], v[1], v[2]])
+            .collect();
         let f = self.faces(s);
         let nrm = neuromorph::geometry::vertex_normals_neuromorph(&v, &f);
         ShapeInput::from_arrays(&v, &nrm, &f, DType::F32, &Device::Cpu).unwrap()
@@ -38,7 +49,8 @@ impl Fixture {
     /// A trainable model holding the official initial weights; parameters by official name.
     fn trainable_model(&self) -> (VarMap, NeuroMorph, Vec<(String, Var)>) {
         let (varmap, model) = NeuroMorph::init(NeuroMorphConfig::default(), 0, DType::F32, &Device::Cpu).unwrap();
-        let mut params: Vec<(String, Var)> = varmap.data().lock().unwrap().iter().map(|(k, v)| (k.clone(), v.clone())).collect();
+        let mut params: Vec<(String, Var)> =
+            varmap.data().lock().unwrap().iter().map(|(k, v)| (k.clone(), v.clone())).collect();
         params.sort_by(|a, b| a.0.cmp(&b.0));
         assert_eq!(params.len(), 58);
         for (name, var) in &params {
@@ -48,7 +60,14 @@ impl Fixture {
     }
 }
 
-fn loss_of(model: &NeuroMorph, fx: &Fixture, x: &ShapeInput, y: &ShapeInput, graph: &ArapGraph, num_timesteps: usize) -> LossTerms {
+fn loss_of(
+    model: &NeuroMorph,
+    fx: &Fixture,
+    x: &ShapeInput,
+    y: &ShapeInput,
+    graph: &ArapGraph,
+    num_timesteps: usize,
+) -> LossTerms {
     let input = PairInput { x: x.clone(), y: y.clone(), num_timesteps };
     let out = model.forward(&input).unwrap();
     let inputs = LossInputs {
@@ -87,7 +106,10 @@ fn gradients_of_every_parameter_match_official() {
     let terms = loss_of(&model, &fx, &x, &y, &graph, 1);
     let total = terms.total.to_scalar::<f32>().unwrap() as f64;
     let expected = vec64(fx.get("T1.loss_total"))[0];
-    println!("T1 geo50 total loss: ours {total:.8} official {expected:.8} rel {:.3e}", (total - expected).abs() / expected);
+    println!(
+        "T1 geo50 total loss: ours {total:.8} official {expected:.8} rel {:.3e}",
+        (total - expected).abs() / expected
+    );
     assert!((total - expected).abs() <= 1e-4 * expected);
     let grads = terms.total.backward().unwrap();
     let (mut num, mut den, mut ours_sq, mut worst) = (0.0f64, 0.0f64, 0.0f64, (String::new(), 0.0f64));
@@ -142,7 +164,10 @@ fn three_adam_steps_match_official() {
         );
         assert!((total - loss_ref[step]).abs() <= 1e-4 * loss_ref[step], "step {step}");
         for k in 1..3 {
-            assert!((logged[k] - comp_ref[3 * step + k]).abs() <= 1e-4 * comp_ref[3 * step + k].abs(), "step {step} comp {k}");
+            assert!(
+                (logged[k] - comp_ref[3 * step + k]).abs() <= 1e-4 * comp_ref[3 * step + k].abs(),
+                "step {step} comp {k}"
+            );
         }
         adam.step(&terms.total.backward().unwrap()).unwrap();
     }
@@ -177,7 +202,10 @@ fn three_adam_steps_match_official() {
             worst_d = (name.clone(), rel_d);
         }
     }
-    println!("worst final-weight rel err {} {:.3e}; worst update rel L2 err {} {:.3e}", worst_w.0, worst_w.1, worst_d.0, worst_d.1);
+    println!(
+        "worst final-weight rel err {} {:.3e}; worst update rel L2 err {} {:.3e}",
+        worst_w.0, worst_w.1, worst_d.0, worst_d.1
+    );
     let global = (num_all / den_all).sqrt();
     println!("updates differing by more than lr: {flipped} of {count}; global update rel L2 err {global:.3e}; max |Δθ| {max_abs:.3e}");
     // Adam moves an element by at most ≈ lr per step whatever its gradient, so elements whose

@@ -12,7 +12,8 @@ use rand_chacha::ChaCha8Rng;
 type M3 = Matrix3<f64>;
 
 fn random_rotation(rng: &mut ChaCha8Rng) -> M3 {
-    let axis = Unit::new_normalize(Vector3::new(rng.gen_range(-1.0..1.0), rng.gen_range(-1.0..1.0), rng.gen_range(-1.0..1.0)));
+    let axis =
+        Unit::new_normalize(Vector3::new(rng.gen_range(-1.0..1.0), rng.gen_range(-1.0..1.0), rng.gen_range(-1.0..1.0)));
     Rotation3::from_axis_angle(&axis, rng.gen_range(-3.1..3.1)).into_inner()
 }
 
@@ -86,7 +87,11 @@ fn polar_rotation_maximises_trace_slow_reference() {
         let r = polar_rotation(&s);
         let best = (r.transpose() * s).trace();
         for _ in 0..200 {
-            let axis = Unit::new_normalize(Vector3::new(rng.gen_range(-1.0..1.0), rng.gen_range(-1.0..1.0), rng.gen_range(-1.0..1.0)));
+            let axis = Unit::new_normalize(Vector3::new(
+                rng.gen_range(-1.0..1.0),
+                rng.gen_range(-1.0..1.0),
+                rng.gen_range(-1.0..1.0),
+            ));
             let p = Rotation3::from_axis_angle(&axis, rng.gen_range(-0.5..0.5)).into_inner();
             assert!(((r * p).transpose() * s).trace() <= best + 1e-12);
         }
@@ -104,7 +109,8 @@ fn fd_check(s: &M3, c: &M3) -> f64 {
             sp[(i, j)] += h;
             let mut sm = *s;
             sm[(i, j)] -= h;
-            fd[(i, j)] = (polar_rotation(&sp).component_mul(c).sum() - polar_rotation(&sm).component_mul(c).sum()) / (2.0 * h);
+            fd[(i, j)] =
+                (polar_rotation(&sp).component_mul(c).sum() - polar_rotation(&sm).component_mul(c).sum()) / (2.0 * h);
         }
     }
     max_abs(&(fd - g)) / max_abs(&fd).max(1e-300)
@@ -187,14 +193,40 @@ fn polar_op_forward_backward_match_scalar_functions() {
 fn test_mesh() -> (Vec<[f64; 3]>, Vec<[u32; 3]>) {
     let p = (1.0 + 5f64.sqrt()) / 2.0;
     let mut v = vec![
-        [-1.0, p, 0.0], [1.0, p, 0.0], [-1.0, -p, 0.0], [1.0, -p, 0.0],
-        [0.0, -1.0, p], [0.0, 1.0, p], [0.0, -1.0, -p], [0.0, 1.0, -p],
-        [p, 0.0, -1.0], [p, 0.0, 1.0], [-p, 0.0, -1.0], [-p, 0.0, 1.0],
+        [-1.0, p, 0.0],
+        [1.0, p, 0.0],
+        [-1.0, -p, 0.0],
+        [1.0, -p, 0.0],
+        [0.0, -1.0, p],
+        [0.0, 1.0, p],
+        [0.0, -1.0, -p],
+        [0.0, 1.0, -p],
+        [p, 0.0, -1.0],
+        [p, 0.0, 1.0],
+        [-p, 0.0, -1.0],
+        [-p, 0.0, 1.0],
     ];
     let mut f: Vec<[u32; 3]> = vec![
-        [0, 11, 5], [0, 5, 1], [0, 1, 7], [0, 7, 10], [0, 10, 11], [1, 5, 9], [5, 11, 4], [11, 10, 2],
-        [10, 7, 6], [7, 1, 8], [3, 9, 4], [3, 4, 2], [3, 2, 6], [3, 6, 8], [3, 8, 9], [4, 9, 5],
-        [2, 4, 11], [6, 2, 10], [8, 6, 7], [9, 8, 1],
+        [0, 11, 5],
+        [0, 5, 1],
+        [0, 1, 7],
+        [0, 7, 10],
+        [0, 10, 11],
+        [1, 5, 9],
+        [5, 11, 4],
+        [11, 10, 2],
+        [10, 7, 6],
+        [7, 1, 8],
+        [3, 9, 4],
+        [3, 4, 2],
+        [3, 2, 6],
+        [3, 6, 8],
+        [3, 8, 9],
+        [4, 9, 5],
+        [2, 4, 11],
+        [6, 2, 10],
+        [8, 6, 7],
+        [9, 8, 1],
     ];
     for i in 0..3 {
         for j in 0..3 {
@@ -216,14 +248,20 @@ fn deform(v: &[[f64; 3]], rng: &mut ChaCha8Rng, amp: f64) -> Vec<[f64; 3]> {
     v.iter()
         .map(|p| {
             let q = r * Vector3::from(*p);
-            [q[0] + amp * rng.gen_range(-1.0..1.0), q[1] + amp * rng.gen_range(-1.0..1.0), q[2] + amp * rng.gen_range(-1.0..1.0)]
+            [
+                q[0] + amp * rng.gen_range(-1.0..1.0),
+                q[1] + amp * rng.gen_range(-1.0..1.0),
+                q[2] + amp * rng.gen_range(-1.0..1.0),
+            ]
         })
         .collect()
 }
 
 /// Slow reference: the official loop over `neigh` (3F ordered pairs, duplicates kept), f64.
 fn arap_reference(vn: &[[f64; 3]], vr: &[[f64; 3]], faces: &[[u32; 3]]) -> f64 {
-    let neigh: Vec<(usize, usize)> = faces.iter().map(|f| (f[0] as usize, f[1] as usize))
+    let neigh: Vec<(usize, usize)> = faces
+        .iter()
+        .map(|f| (f[0] as usize, f[1] as usize))
         .chain(faces.iter().map(|f| (f[0] as usize, f[2] as usize)))
         .chain(faces.iter().map(|f| (f[1] as usize, f[2] as usize)))
         .collect();
@@ -246,7 +284,10 @@ fn arap_reference(vn: &[[f64; 3]], vr: &[[f64; 3]], faces: &[[u32; 3]]) -> f64 {
 }
 
 fn to_tensor(v: &[[f64; 3]], dtype: DType) -> Tensor {
-    Tensor::from_vec(v.iter().flatten().copied().collect::<Vec<_>>(), (v.len(), 3), &Device::Cpu).unwrap().to_dtype(dtype).unwrap()
+    Tensor::from_vec(v.iter().flatten().copied().collect::<Vec<_>>(), (v.len(), 3), &Device::Cpu)
+        .unwrap()
+        .to_dtype(dtype)
+        .unwrap()
 }
 
 #[test]
@@ -290,7 +331,11 @@ fn arap_energy_matches_reference_and_finite_differences() {
                         let h = 1e-6;
                         let eval = |delta: f64| {
                             let (mut p, mut q) = (vn.clone(), vr.clone());
-                            if which == 0 { p[i][c] += delta } else { q[i][c] += delta }
+                            if which == 0 {
+                                p[i][c] += delta
+                            } else {
+                                q[i][c] += delta
+                            }
                             arap_reference(&p, &q, &f)
                         };
                         let fd = (eval(h) - eval(-h)) / (2.0 * h);
@@ -328,7 +373,8 @@ fn arap_batched_and_path_match_single_calls() {
     let total = arap_path_loss(&x, &stacked, &g).unwrap().to_scalar::<f64>().unwrap();
     assert!((total - expected.iter().sum::<f64>()).abs() <= 1e-12 * total);
     // arap_energies on a batch equals the single calls.
-    let batch = arap_energies(&stacked, &Tensor::stack(&[&x, &x, &x], 0).unwrap(), &g).unwrap().to_vec1::<f64>().unwrap();
+    let batch =
+        arap_energies(&stacked, &Tensor::stack(&[&x, &x, &x], 0).unwrap(), &g).unwrap().to_vec1::<f64>().unwrap();
     for k in 0..3 {
         let single = arap_energy(&ft[k], &x, &g).unwrap().to_scalar::<f64>().unwrap();
         assert!((batch[k] - single).abs() <= 1e-13 * single);
@@ -362,7 +408,12 @@ fn align_loss_matches_reference() {
     let xt = random_tensor(&mut rng, n, 3);
     let pi_y = pi.matmul(&y).unwrap();
     let l = align_loss(&pi_y, &xt, &y, &pi_inv, 201.0).unwrap().to_scalar::<f64>().unwrap();
-    let (pyv, xv, yv, piv) = (pi_y.to_vec2::<f64>().unwrap(), xt.to_vec2::<f64>().unwrap(), y.to_vec2::<f64>().unwrap(), pi_inv.to_vec2::<f64>().unwrap());
+    let (pyv, xv, yv, piv) = (
+        pi_y.to_vec2::<f64>().unwrap(),
+        xt.to_vec2::<f64>().unwrap(),
+        y.to_vec2::<f64>().unwrap(),
+        pi_inv.to_vec2::<f64>().unwrap(),
+    );
     let mut s = 0.0;
     for i in 0..n {
         for c in 0..3 {

@@ -67,12 +67,8 @@ fn arap_standalone_energy_rotations_and_gradients() {
     let vt = get(&fx, "arap.vert_t");
     let graph = ArapGraph::from_faces(v0.dims()[0], &x_faces).unwrap();
     // The official neigh list gives the same graph.
-    let neigh: Vec<[u32; 2]> = get(&fx, "input.X.neigh")
-        .to_vec2::<i64>()
-        .unwrap()
-        .into_iter()
-        .map(|p| [p[0] as u32, p[1] as u32])
-        .collect();
+    let neigh: Vec<[u32; 2]> =
+        get(&fx, "input.X.neigh").to_vec2::<i64>().unwrap().into_iter().map(|p| [p[0] as u32, p[1] as u32]).collect();
     assert_eq!(ArapGraph::from_pairs(v0.dims()[0], &neigh).unwrap(), graph);
 
     let mut worst = 0.0f64;
@@ -120,23 +116,42 @@ fn every_loss_term_matches_for_recorded_timesteps() {
         let (rel, _) = compare(&format!("T{t}.arap_calls"), &calls, get(&fx, &format!("T{t}.arap_calls")));
         assert!(rel <= FWD_REL);
         for (lambda, suffix) in [(50.0, ""), (0.0, "_geo0")] {
-            let inputs = LossInputs { x, y, frames: &fr, pi_y: &pi_y, pi, pi_inv, graph: &graph, distances: Some((d_x, d_y)) };
+            let inputs =
+                LossInputs { x, y, frames: &fr, pi_y: &pi_y, pi, pi_inv, graph: &graph, distances: Some((d_x, d_y)) };
             let terms = neuromorph_loss(&inputs, &LossConfig { n_normalize: 201.0, lambda_geo: lambda }).unwrap();
-            let (rel, _) = compare(&format!("T{t}.loss_total{suffix}"), &scalar(&terms.total), get(&fx, &format!("T{t}.loss_total{suffix}")));
+            let (rel, _) = compare(
+                &format!("T{t}.loss_total{suffix}"),
+                &scalar(&terms.total),
+                get(&fx, &format!("T{t}.loss_total{suffix}")),
+            );
             assert!(rel <= FWD_REL);
-            let comp = get(&fx, &format!("T{t}.loss_comp{suffix}")).to_dtype(DType::F64).unwrap().to_vec1::<f64>().unwrap();
+            let comp =
+                get(&fx, &format!("T{t}.loss_comp{suffix}")).to_dtype(DType::F64).unwrap().to_vec1::<f64>().unwrap();
             let logged = terms.logged().unwrap();
             let ours = Tensor::new(&logged, &Device::Cpu).unwrap();
-            let (_, abs) = compare(&format!("T{t}.loss_comp{suffix}"), &ours, &Tensor::new(comp.as_slice(), &Device::Cpu).unwrap());
+            let (_, abs) = compare(
+                &format!("T{t}.loss_comp{suffix}"),
+                &ours,
+                &Tensor::new(comp.as_slice(), &Device::Cpu).unwrap(),
+            );
             // Entry 0 is ℓ − ℓ_align − ℓ_geo in float32 on both sides: compare it against a few
             // ulps of the total (cancellation); entries 1, 2 relative.
             let total = terms.total.to_dtype(DType::F64).unwrap().to_scalar::<f64>().unwrap();
-            assert!((logged[0] - comp[0]).abs() <= 8.0 * f32::EPSILON as f64 * total, "T{t}{suffix} arap part: abs {abs}");
+            assert!(
+                (logged[0] - comp[0]).abs() <= 8.0 * f32::EPSILON as f64 * total,
+                "T{t}{suffix} arap part: abs {abs}"
+            );
             for k in 1..3 {
                 assert!((logged[k] - comp[k]).abs() <= FWD_REL * comp[k].abs().max(1e-30), "T{t}{suffix} comp {k}");
             }
             // The directly summed ARAP term against the official per-call energies.
-            let direct: f64 = get(&fx, &format!("T{t}.arap_calls")).to_dtype(DType::F64).unwrap().sum_all().unwrap().to_scalar().unwrap();
+            let direct: f64 = get(&fx, &format!("T{t}.arap_calls"))
+                .to_dtype(DType::F64)
+                .unwrap()
+                .sum_all()
+                .unwrap()
+                .to_scalar()
+                .unwrap();
             let ours_arap = terms.arap.to_dtype(DType::F64).unwrap().to_scalar::<f64>().unwrap();
             assert!((ours_arap - direct).abs() <= FWD_REL * direct, "T{t} arap {ours_arap} vs {direct}");
             if lambda == 0.0 {
@@ -146,7 +161,11 @@ fn every_loss_term_matches_for_recorded_timesteps() {
         // The terms one by one, through the public functions.
         let x_t = fr.get(fr.dims()[0] - 1).unwrap();
         let align = align_loss(&pi_y, &x_t, y, pi_inv, 201.0).unwrap();
-        let (rel, _) = compare(&format!("T{t}.align"), &scalar(&align), &get(&fx, &format!("T{t}.loss_comp")).narrow(0, 1, 1).unwrap());
+        let (rel, _) = compare(
+            &format!("T{t}.align"),
+            &scalar(&align),
+            &get(&fx, &format!("T{t}.loss_comp")).narrow(0, 1, 1).unwrap(),
+        );
         assert!(rel <= FWD_REL);
     }
     let geo = geodesic_loss(pi, d_y, d_x, 50.0).unwrap();

@@ -92,7 +92,11 @@ impl Adam {
         }
         for (k, (slot, st)) in self.slots.iter_mut().zip(state).enumerate() {
             if st.exp_avg.shape() != slot.var.shape() || st.exp_avg_sq.shape() != slot.var.shape() {
-                candle_core::bail!("Adam state entry {k}: shape {:?}, parameter {:?}", st.exp_avg.shape(), slot.var.shape());
+                candle_core::bail!(
+                    "Adam state entry {k}: shape {:?}, parameter {:?}",
+                    st.exp_avg.shape(),
+                    slot.var.shape()
+                );
             }
             slot.state = st;
         }

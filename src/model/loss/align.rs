@@ -12,7 +12,13 @@ pub const N_NORMALIZE: f64 = 201.0;
 ///
 /// `pi_y` [n,3] = ΠY (computed once and shared with the interpolator input), `x_t` [n,3] = X(1),
 /// `y` [m,3], `pi_inv` [m,n] → scalar.
-pub fn align_loss(pi_y: &Tensor, x_t: &Tensor, y: &Tensor, pi_inv: &Tensor, n_normalize: f64) -> Result<Tensor, LossError> {
+pub fn align_loss(
+    pi_y: &Tensor,
+    x_t: &Tensor,
+    y: &Tensor,
+    pi_inv: &Tensor,
+    n_normalize: f64,
+) -> Result<Tensor, LossError> {
     let n = match x_t.dims() {
         &[n, 3] => n,
         other => return Err(LossError::Shape { what: "X_T", expected: "[n, 3]".into(), got: other.to_vec() }),

@@ -29,10 +29,7 @@ impl ArapGraph {
     /// Graph of the official `neigh` list of a triangle mesh: pairs (f0,f1), (f0,f2), (f1,f2) of
     /// every face, deduplicated with multiplicities (2 for interior edges of a closed manifold).
     pub fn from_faces(n_vertices: usize, faces: &[[u32; 3]]) -> Result<Self, LossError> {
-        let pairs: Vec<[u32; 2]> = faces
-            .iter()
-            .flat_map(|f| [[f[0], f[1]], [f[0], f[2]], [f[1], f[2]]])
-            .collect();
+        let pairs: Vec<[u32; 2]> = faces.iter().flat_map(|f| [[f[0], f[1]], [f[0], f[2]], [f[1], f[2]]]).collect();
         Self::from_pairs(n_vertices, &pairs)
     }
 
@@ -82,7 +79,12 @@ impl ArapGraph {
 
     /// Endpoint index tensors [batch·E] (u32) for `batch` stacked copies of the shape, and the
     /// weights [batch·E, 1].
-    fn batched_tensors(&self, batch: usize, dtype: DType, device: &Device) -> candle_core::Result<(Tensor, Tensor, Tensor)> {
+    fn batched_tensors(
+        &self,
+        batch: usize,
+        dtype: DType,
+        device: &Device,
+    ) -> candle_core::Result<(Tensor, Tensor, Tensor)> {
         let e = self.n_edges();
         let n = self.n_vertices as u32;
         let mut a = Vec::with_capacity(batch * e);
@@ -189,7 +191,11 @@ pub fn arap_path_energies(x: &Tensor, frames: &Tensor, graph: &ArapGraph) -> Res
     check_vertices("ARAP path start X", x, None, n)?;
     let t = frames.dims().first().copied().unwrap_or(0);
     if t == 0 {
-        return Err(LossError::Shape { what: "ARAP path frames", expected: format!("[T ≥ 1, {n}, 3]"), got: frames.dims().to_vec() });
+        return Err(LossError::Shape {
+            what: "ARAP path frames",
+            expected: format!("[T ≥ 1, {n}, 3]"),
+            got: frames.dims().to_vec(),
+        });
     }
     check_vertices("ARAP path frames", frames, Some(t), n)?;
     let seq = Tensor::cat(&[&x.unsqueeze(0)?, frames], 0)?; // [T+1, n, 3]

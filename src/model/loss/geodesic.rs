@@ -63,7 +63,10 @@ impl CustomOp1 for GeodesicLossOp {
                 Tensor::from_vec(flushed, shape, &Device::Cpu)?
             }
             other => {
-                return Err(candle_core::Error::UnsupportedDTypeForOp(candle_core::backend::BackendStorage::dtype(other), "neuromorph-geodesic-loss"))
+                return Err(candle_core::Error::UnsupportedDTypeForOp(
+                    candle_core::backend::BackendStorage::dtype(other),
+                    "neuromorph-geodesic-loss",
+                ))
             }
         };
         let (m, r) = self.products(&pi)?;
@@ -72,7 +75,8 @@ impl CustomOp1 for GeodesicLossOp {
             CpuStorage::F32(_) => CpuStorage::F32(vec![loss.to_scalar::<f32>()?]),
             _ => CpuStorage::F64(vec![loss.to_scalar::<f64>()?]),
         };
-        let mut cache = self.cache.lock().map_err(|_| candle_core::Error::Msg("geodesic loss cache poisoned".into()))?;
+        let mut cache =
+            self.cache.lock().map_err(|_| candle_core::Error::Msg("geodesic loss cache poisoned".into()))?;
         cache.m = Some(m);
         cache.r = Some(r);
         Ok((out, Shape::from(())))
@@ -80,7 +84,8 @@ impl CustomOp1 for GeodesicLossOp {
 
     fn bwd(&self, arg: &Tensor, _res: &Tensor, grad_res: &Tensor) -> candle_core::Result<Option<Tensor>> {
         let cached = {
-            let cache = self.cache.lock().map_err(|_| candle_core::Error::Msg("geodesic loss cache poisoned".into()))?;
+            let cache =
+                self.cache.lock().map_err(|_| candle_core::Error::Msg("geodesic loss cache poisoned".into()))?;
             cache.m.clone().zip(cache.r.clone())
         };
         let (m, r) = match cached {

@@ -9,7 +9,7 @@ pub mod svd3;
 use candle_core::{DType, Tensor};
 
 pub use align::{align_loss, N_NORMALIZE};
-pub use arap::{arap_energies, arap_energy, arap_rotations, arap_path_energies, arap_path_loss, ArapGraph};
+pub use arap::{arap_energies, arap_energy, arap_path_energies, arap_path_loss, arap_rotations, ArapGraph};
 pub use geodesic::{geodesic_loss, geodesic_loss_plain};
 pub use svd3::{polar_rotation, polar_rotation_grad, polar_rotations, svd3, Svd3};
 
@@ -122,7 +122,11 @@ impl Default for LossConfig {
 pub fn neuromorph_loss(inp: &LossInputs<'_>, cfg: &LossConfig) -> Result<LossTerms, LossError> {
     let t = inp.frames.dims().first().copied().unwrap_or(0);
     if t == 0 {
-        return Err(LossError::Shape { what: "frames", expected: "[T ≥ 1, n, 3]".into(), got: inp.frames.dims().to_vec() });
+        return Err(LossError::Shape {
+            what: "frames",
+            expected: "[T ≥ 1, n, 3]".into(),
+            got: inp.frames.dims().to_vec(),
+        });
     }
     let arap = arap_path_loss(inp.x, inp.frames, inp.graph)?;
     let x_t = inp.frames.get(t - 1)?;

@@ -88,7 +88,11 @@ pub fn svd3(s: &Mat3) -> Svd3 {
         let u1 = if sigma[1] > floor {
             let v = b.column(1) - u0 * u0.dot(&b.column(1));
             let nv = v.norm();
-            if nv > floor { Some(v / nv) } else { None }
+            if nv > floor {
+                Some(v / nv)
+            } else {
+                None
+            }
         } else {
             None
         };
@@ -131,7 +135,7 @@ pub fn polar_rotation(s: &Mat3) -> Mat3 {
 /// S = 0 gives a zero gradient.
 pub fn polar_rotation_grad(s: &Mat3, g: &Mat3) -> Mat3 {
     let svd = svd3(s);
-    if !(svd.sigma[0] > 0.0) {
+    if svd.sigma[0].is_nan() || svd.sigma[0] <= 0.0 {
         return Mat3::zeros();
     }
     let sign = reflection_sign(&svd);
@@ -221,7 +225,10 @@ impl CustomOp1 for PolarRotation {
             }
             CpuStorage::F64(v) => CpuStorage::F64(polar_all(&v[start..end])),
             other => {
-                return Err(candle_core::Error::UnsupportedDTypeForOp(candle_core::backend::BackendStorage::dtype(other), "polar-rotation3"))
+                return Err(candle_core::Error::UnsupportedDTypeForOp(
+                    candle_core::backend::BackendStorage::dtype(other),
+                    "polar-rotation3",
+                ))
             }
         };
         Ok((out, layout.shape().clone()))
@@ -245,9 +252,6 @@ pub fn polar_rotations(s: &Tensor) -> Result<Tensor> {
         s.contiguous()?.apply_op1(PolarRotation)
     } else {
         let device = s.device().clone();
-        s.to_device(&candle_core::Device::Cpu)?
-            .contiguous()?
-            .apply_op1(PolarRotation)?
-            .to_device(&device)
+        s.to_device(&candle_core::Device::Cpu)?.contiguous()?.apply_op1(PolarRotation)?.to_device(&device)
     }
 }
