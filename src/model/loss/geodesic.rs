@@ -50,11 +50,23 @@ impl CustomOp1 for GeodesicLossOp {
             candle_core::bail!("geodesic loss: Π must be contiguous");
         };
         let shape = layout.shape().clone();
+        // Subnormal entries are flushed to zero: a σ = 100 softmax has many (in f32, weights
+        // between 1e-45 and 1e-38), and x86 arithmetic on subnormals makes the two cubic products
+        // ~10× slower. The change is below 1.2e-38 per entry of a row summing to 1.
         let pi = match storage {
-            CpuStorage::F32(v) => Tensor::from_slice(&v[start..end], shape, &Device::Cpu)?,
-            CpuStorage::F64(v) => Tensor::from_slice(&v[start..end], shape, &Device::Cpu)?,
+            CpuStorage::F32(v) => {
+                let flushed: Vec<f32> = v[start..end].iter().map(|&x| if x.is_subnormal() { 0.0 } else { x }).collect();
+                Tensor::from_vec(flushed, shape, &Device::Cpu)?
+            }
+            CpuStorage::F64(v) => {
+                let flushed: Vec<f64> = v[start..end].iter().map(|&x| if x.is_subnormal() { 0.0 } else { x }).collect();
+                Tensor::from_vec(flushed, shape, &Device::Cpu)?
+            }
             other => {
-                return Err(candle_core::Error::UnsupportedDTypeForOp(candle_core::backend::BackendStorage::dtype(other), "neuromorph-geodesic-loss"))
+                return Err(candle_core::Error::UnsupportedDTypeForOp(
+                    candle_core::backend::BackendStorage::dtype(other),
+                    "neuromorph-geodesic-loss",
+                ))
             }
         };
         let (m, r) = self.products(&pi)?;
@@ -63,7 +75,8 @@ impl CustomOp1 for GeodesicLossOp {
             CpuStorage::F32(_) => CpuStorage::F32(vec![loss.to_scalar::<f32>()?]),
             _ => CpuStorage::F64(vec![loss.to_scalar::<f64>()?]),
         };
-        let mut cache = self.cache.lock().map_err(|_| candle_core::Error::Msg("geodesic loss cache poisoned".into()))?;
+        let mut cache =
+            self.cache.lock().map_err(|_| candle_core::Error::Msg("geodesic loss cache poisoned".into()))?;
         cache.m = Some(m);
         cache.r = Some(r);
         Ok((out, Shape::from(())))
@@ -71,7 +84,8 @@ impl CustomOp1 for GeodesicLossOp {
 
     fn bwd(&self, arg: &Tensor, _res: &Tensor, grad_res: &Tensor) -> candle_core::Result<Option<Tensor>> {
         let cached = {
-            let cache = self.cache.lock().map_err(|_| candle_core::Error::Msg("geodesic loss cache poisoned".into()))?;
+            let cache =
+                self.cache.lock().map_err(|_| candle_core::Error::Msg("geodesic loss cache poisoned".into()))?;
             cache.m.clone().zip(cache.r.clone())
         };
         let (m, r) = match cached {
