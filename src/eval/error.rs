@@ -1,4 +1,8 @@
-//! Errors of the evaluation metrics: inputs that do not fit together.
+//! Errors of the evaluation: inputs that do not fit together, files that cannot be read.
+
+use std::path::PathBuf;
+
+use crate::geometry::geodesic::GeodesicError;
 
 /// An evaluation input that cannot be measured.
 #[derive(Debug, thiserror::Error, Clone, PartialEq)]
@@ -24,4 +28,38 @@ pub enum EvalError {
     /// A volume ratio needs two non-zero volumes.
     #[error("volume change is undefined for a zero volume (reference {reference}, frame {volume})")]
     ZeroVolume { reference: f64, volume: f64 },
+    /// A file could not be read or written (the OS error or the mesh reader's message).
+    #[error("{}: {message}", path.display())]
+    Io { path: PathBuf, message: String },
+    /// A malformed line in a text input (keypoint file, map file, cache file).
+    #[error("{}: line {line}: {message}", path.display())]
+    Parse { path: PathBuf, line: usize, message: String },
+    /// A point map has the wrong number of entries for its source shape.
+    #[error("map {what} has {got} entries, its source shape has {expected} vertices")]
+    MapLength { what: String, expected: usize, got: usize },
+    /// A point map (or ground-truth list) names a vertex the target does not have.
+    #[error("{what}: entry {entry} is vertex {index}, the shape has {n_vertices} vertices")]
+    IndexOutOfRange { what: String, entry: usize, index: u64, n_vertices: usize },
+    /// The identity map needs both shapes to share one vertex set.
+    #[error("identity map {source_shape} → {target_shape}: {n_source} vs {n_target} vertices (no shared topology)")]
+    TopologyMismatch { source_shape: String, target_shape: String, n_source: usize, n_target: usize },
+    /// Geodesic distances failed.
+    #[error("geodesics on {shape}: {error}")]
+    Geodesic { shape: String, error: GeodesicError },
+    /// A shape without area cannot normalise a geodesic error.
+    #[error("shape {shape} has zero total area: the geodesic error (÷√area) is undefined")]
+    ZeroArea { shape: String },
+    /// The configuration is inconsistent (named field, why).
+    #[error("evaluation config: {field}: {message}")]
+    Config { field: &'static str, message: String },
+    /// A pair with no ground-truth point to evaluate.
+    #[error("pair {source_shape} → {target_shape} has no ground-truth point in common")]
+    NoCommonPoints { source_shape: String, target_shape: String },
+}
+
+impl EvalError {
+    /// An IO error at `path`.
+    pub fn io(path: impl Into<PathBuf>, e: impl std::fmt::Display) -> Self {
+        Self::Io { path: path.into(), message: e.to_string() }
+    }
 }

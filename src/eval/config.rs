@@ -1,0 +1,388 @@
+//! What an evaluation runs on: shapes, ground truth, pairs, methods, geodesics, curve, sequences.
+//! Deserialises from the `[evaluate]` table of a pipeline TOML (unknown keys rejected).
+
+use std::path::PathBuf;
+
+use serde::{Deserialize, Serialize};
+
+use crate::geometry::geodesic::GeodesicMethod;
+use crate::mesh::io::IndexBase;
+
+use super::baselines::{IdentityMap, MapFiles, MapProvider, NearestNeighbourMap, RandomMap};
+use super::error::EvalError;
+
+/// An evaluation run.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct EvaluationConfig {
+    /// Folder of the full-resolution shapes (`<shapes_dir>/<name>.<shape_extension>`).
+    pub shapes_dir: PathBuf,
+    /// Mesh file extension (off, obj, ply).
+    #[serde(default = "default_shape_extension")]
+    pub shape_extension: String,
+    /// Shape names, in order (pairs are formed in this order).
+    pub shapes: ShapeList,
+    /// The ground truth.
+    pub ground_truth: GroundTruthConfig,
+    /// Which (source, target) pairs.
+    #[serde(default)]
+    pub pairs: PairSelection,
+    /// Methods to score; each a predicted map or a baseline.
+    pub methods: Vec<MethodConfig>,
+    /// Geodesic distances.
+    #[serde(default)]
+    pub geodesics: GeodesicConfig,
+    /// Cumulative curve and reported thresholds.
+    #[serde(default)]
+    pub curve: CurveConfig,
+    /// Evaluate only this many ground-truth points per pair, evenly strided (`None`: all, the protocol).
+    #[serde(default)]
+    pub max_points: Option<usize>,
+    /// Shape whose per-vertex mean error (over the pairs it is the source of) is drawn as a heat
+    /// map (`None`: the first shape).
+    #[serde(default)]
+    pub heat_map_shape: Option<String>,
+    /// Interpolation sequences to measure (conformal distortion, MIPS, volume, Chamfer).
+    #[serde(default)]
+    pub sequences: Vec<SequenceConfig>,
+}
+
+fn default_shape_extension() -> String {
+    "off".into()
+}
+
+impl EvaluationConfig {
+    /// The FAUST_r protocol on the test split 080–099: template ground truth (0-based `.vts`),
+    /// 190 unordered pairs, full-resolution fast marching; methods to be filled in.
+    pub fn faust_r_test(faust_r_dir: impl Into<PathBuf>) -> Self {
+        let d: PathBuf = faust_r_dir.into();
+        Self {
+            shapes_dir: d.join("shapes"),
+            shape_extension: "off".into(),
+            shapes: ShapeList::Range { first: 80, last: 99, width: 3 },
+            ground_truth: GroundTruthConfig::Template {
+                dir: d.join("correspondences"),
+                extension: "vts".into(),
+                one_based: false,
+            },
+            pairs: PairSelection::Unordered,
+            methods: Vec::new(),
+            geodesics: GeodesicConfig::default(),
+            curve: CurveConfig::default(),
+            max_points: None,
+            heat_map_shape: None,
+            sequences: Vec::new(),
+        }
+    }
+
+    /// Checks what can be checked without reading files.
+    pub fn validate(&self) -> Result<(), EvalError> {
+        let names = self.shapes.names();
+        if names.is_empty() {
+            return Err(EvalError::Config { field: "shapes", message: "no shapes".into() });
+        }
+        let mut seen = std::collections::HashSet::new();
+        if let Some(d) = names.iter().find(|n| !seen.insert(n.as_str())) {
+            return Err(EvalError::Config { field: "shapes", message: format!("shape {d:?} listed twice") });
+        }
+        if let PairSelection::List(l) = &self.pairs {
+            if let Some(bad) = l.iter().flatten().find(|n| !seen.contains(n.as_str())) {
+                return Err(EvalError::Config { field: "pairs", message: format!("shape {bad:?} is not in `shapes`") });
+            }
+        }
+        let mut labels = std::collections::HashSet::new();
+        for m in &self.methods {
+            if !labels.insert(m.label()) {
+                return Err(EvalError::Config { field: "methods", message: format!("label {:?} used twice", m.label()) });
+            }
+        }
+        if self.curve.n_thresholds < 2 || !(self.curve.max_threshold > 0.0) {
+            return Err(EvalError::Config {
+                field: "curve",
+                message: "need n_thresholds ≥ 2 and max_threshold > 0".into(),
+            });
+        }
+        if self.max_points == Some(0) {
+            return Err(EvalError::Config { field: "max_points", message: "must be positive".into() });
+        }
+        if let Some(h) = &self.heat_map_shape {
+            if !seen.contains(h.as_str()) {
+                return Err(EvalError::Config { field: "heat_map_shape", message: format!("{h:?} is not in `shapes`") });
+            }
+        }
+        Ok(())
+    }
+
+    /// The ordered (source, target) pairs, as indices into `shapes`.
+    pub fn pair_indices(&self) -> Vec<(usize, usize)> {
+        let names = self.shapes.names();
+        let n = names.len();
+        match &self.pairs {
+            PairSelection::Unordered => (0..n).flat_map(|i| (i + 1..n).map(move |j| (i, j))).collect(),
+            PairSelection::Ordered => (0..n).flat_map(|i| (0..n).filter(move |&j| j != i).map(move |j| (i, j))).collect(),
+            PairSelection::List(l) => {
+                let at = |s: &str| names.iter().position(|n| n == s);
+                l.iter().filter_map(|[a, b]| Some((at(a)?, at(b)?))).collect()
+            }
+        }
+    }
+}
+
+/// Shape names: a list, or a zero-padded number range (FAUST_r `080`..`099`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum ShapeList {
+    /// Explicit names (file stems).
+    Names(Vec<String>),
+    /// `first..=last`, formatted with `width` digits.
+    Range {
+        /// First number.
+        first: u32,
+        /// Last number (included).
+        last: u32,
+        /// Zero-padded width.
+        width: usize,
+    },
+}
+
+impl ShapeList {
+    /// The names, in order.
+    pub fn names(&self) -> Vec<String> {
+        match self {
+            Self::Names(v) => v.clone(),
+            Self::Range { first, last, width } => (*first..=*last).map(|i| format!("{i:0w$}", w = *width)).collect(),
+        }
+    }
+}
+
+/// The ground truth of the dataset.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+pub enum GroundTruthConfig {
+    /// Template points per shape (`<dir>/<name>.<extension>`, one vertex a line): point k of S
+    /// corresponds to point k of T. FAUST_r: 0-based; SMAL_r: 1-based.
+    Template {
+        /// Folder of the files.
+        dir: PathBuf,
+        /// File extension.
+        #[serde(default = "default_vts")]
+        extension: String,
+        /// Indices start at 1.
+        #[serde(default)]
+        one_based: bool,
+    },
+    /// All shapes share one vertex set (FAUST registrations, SMPL): vertex i ↔ vertex i.
+    SharedTopology,
+    /// Dense ground-truth maps per pair, one target vertex per source vertex.
+    DenseMaps {
+        /// Folder of the files.
+        dir: PathBuf,
+        /// File name with `{source}` and `{target}`.
+        #[serde(default = "default_pattern")]
+        pattern: String,
+        /// Indices start at 1.
+        #[serde(default)]
+        one_based: bool,
+    },
+    /// Sparse keypoints per shape (`keypoint_id vertex_index` lines, see [`super::keypoints`]).
+    Keypoints {
+        /// Folder of the files.
+        dir: PathBuf,
+        /// File extension.
+        #[serde(default = "default_txt")]
+        extension: String,
+    },
+}
+
+fn default_vts() -> String {
+    "vts".into()
+}
+fn default_txt() -> String {
+    "txt".into()
+}
+fn default_pattern() -> String {
+    "{source}_to_{target}".into()
+}
+
+/// Which pairs are evaluated. Source i is mapped onto target j and measured on j.
+#[derive(Debug, Clone, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum PairSelection {
+    /// (i, j) for i < j in shape order: n(n−1)/2 pairs (190 on FAUST_r test), the FAUST protocol.
+    #[default]
+    Unordered,
+    /// (i, j) for all i ≠ j: both directions, n(n−1) pairs (380 on FAUST_r test).
+    Ordered,
+    /// Explicit `[source, target]` name pairs.
+    List(Vec<[String; 2]>),
+}
+
+/// A method to score.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
+pub enum MethodConfig {
+    /// The ground truth itself (scores exactly 0; a check of the pipeline).
+    GroundTruth {
+        /// Label in reports.
+        #[serde(default)]
+        label: Option<String>,
+    },
+    /// Vertex i → vertex i (shared topology only).
+    Identity {
+        /// Label in reports.
+        #[serde(default)]
+        label: Option<String>,
+    },
+    /// Nearest vertex in 3-D after the official normalisation.
+    NearestNeighbour {
+        /// Label in reports.
+        #[serde(default)]
+        label: Option<String>,
+    },
+    /// Uniform random target vertices.
+    Random {
+        /// Label in reports.
+        #[serde(default)]
+        label: Option<String>,
+        /// Seed.
+        #[serde(default)]
+        seed: u64,
+    },
+    /// Predicted maps from files (`<dir>/<pattern>`, line i = target vertex of source vertex i).
+    MapFiles {
+        /// Label in reports.
+        #[serde(default)]
+        label: Option<String>,
+        /// Folder.
+        dir: PathBuf,
+        /// File name with `{source}` and `{target}`.
+        #[serde(default = "default_pattern")]
+        pattern: String,
+        /// Indices start at 1.
+        #[serde(default)]
+        one_based: bool,
+    },
+}
+
+impl MethodConfig {
+    /// The label shown in reports.
+    pub fn label(&self) -> String {
+        let (l, d) = match self {
+            Self::GroundTruth { label } => (label, "ground_truth"),
+            Self::Identity { label } => (label, "identity"),
+            Self::NearestNeighbour { label } => (label, "nearest_neighbour"),
+            Self::Random { label, .. } => (label, "random"),
+            Self::MapFiles { label, .. } => (label, "map_files"),
+        };
+        l.clone().unwrap_or_else(|| d.to_string())
+    }
+
+    /// The provider of the method's maps (`None` for the ground truth, which predicts the true points).
+    pub fn provider(&self) -> Option<Box<dyn MapProvider>> {
+        match self {
+            Self::GroundTruth { .. } => None,
+            Self::Identity { .. } => Some(Box::new(IdentityMap)),
+            Self::NearestNeighbour { .. } => Some(Box::new(NearestNeighbourMap)),
+            Self::Random { seed, .. } => Some(Box::new(RandomMap { seed: *seed })),
+            Self::MapFiles { dir, pattern, one_based, .. } => Some(Box::new(MapFiles {
+                dir: dir.clone(),
+                pattern: pattern.clone(),
+                base: if *one_based { IndexBase::One } else { IndexBase::Zero },
+            })),
+        }
+    }
+}
+
+/// Geodesic distances.
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct GeodesicConfig {
+    /// Fast marching (default) or Dijkstra.
+    #[serde(default)]
+    pub method: GeodesicMethod,
+    /// Disk cache of per-shape rows (`None`: computed each run).
+    #[serde(default)]
+    pub cache_dir: Option<PathBuf>,
+}
+
+/// The cumulative error curve.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CurveConfig {
+    /// Largest threshold (√area units).
+    #[serde(default = "default_max_threshold")]
+    pub max_threshold: f64,
+    /// Thresholds from 0 to `max_threshold`, both included.
+    #[serde(default = "default_n_thresholds")]
+    pub n_thresholds: usize,
+    /// Thresholds whose fraction gets its own CSV column and summary entry.
+    #[serde(default = "default_report_thresholds")]
+    pub report_thresholds: Vec<f64>,
+}
+
+fn default_max_threshold() -> f64 {
+    0.25
+}
+fn default_n_thresholds() -> usize {
+    101
+}
+fn default_report_thresholds() -> Vec<f64> {
+    vec![0.05, 0.1, 0.25]
+}
+
+impl Default for CurveConfig {
+    fn default() -> Self {
+        Self {
+            max_threshold: default_max_threshold(),
+            n_thresholds: default_n_thresholds(),
+            report_thresholds: default_report_thresholds(),
+        }
+    }
+}
+
+/// An interpolation sequence on disk: frames are meshes with the reference's connectivity.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct SequenceConfig {
+    /// Label.
+    pub name: String,
+    /// The reference X (rest positions, triangles).
+    pub reference: PathBuf,
+    /// Frames X(t), in time order.
+    pub frames: Vec<PathBuf>,
+    /// The target Y, for the Chamfer distance of each frame to it.
+    #[serde(default)]
+    pub target: Option<PathBuf>,
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn toml_and_pairs() {
+        let c: EvaluationConfig = toml::from_str(
+            r#"
+            shapes_dir = "/d/shapes"
+            shapes = { first = 80, last = 99, width = 3 }
+            ground_truth = { kind = "template", dir = "/d/correspondences" }
+            methods = [{ kind = "nearest_neighbour" }, { kind = "random", seed = 4, label = "rnd" }]
+            "#,
+        )
+        .unwrap();
+        c.validate().unwrap();
+        assert_eq!(c.shapes.names()[0], "080");
+        assert_eq!(c.pair_indices().len(), 190);
+        assert_eq!(c.methods[1].label(), "rnd");
+        let mut o = c.clone();
+        o.pairs = PairSelection::Ordered;
+        assert_eq!(o.pair_indices().len(), 380);
+        o.pairs = PairSelection::List(vec![["081".into(), "080".into()]]);
+        assert_eq!(o.pair_indices(), vec![(1, 0)]);
+        o.pairs = PairSelection::List(vec![["081".into(), "zzz".into()]]);
+        assert!(o.validate().is_err());
+        assert!(toml::from_str::<EvaluationConfig>("shapes_dir='a'\nshapes=['a']\nground_truth={kind='shared_topology'}\nmethods=[]\nbogus=1").is_err());
+        let t: EvaluationConfig = toml::from_str("shapes_dir='a'\nshapes=['a','b']\npairs='ordered'\nground_truth={kind='shared_topology'}\nmethods=[{kind='identity'},{kind='identity'}]").unwrap();
+        assert!(matches!(t.validate(), Err(EvalError::Config { field: "methods", .. })));
+    }
+}

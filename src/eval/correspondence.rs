@@ -1,0 +1,129 @@
+//! Point-to-point maps between two shapes: for each vertex of a source, a vertex of a target.
+//!
+//! File format (the camel `maps/A_to_B` format): one integer a line, line i holds the 0-based
+//! target vertex of source vertex i; blank lines are skipped. MATLAB exports (1-based) are read
+//! with `IndexBase::One`.
+
+use std::io::Write;
+use std::path::Path;
+
+use crate::mesh::io::{read_point_map, IndexBase};
+use crate::mesh::VertexId;
+
+use super::error::EvalError;
+
+/// A vertex-to-vertex map from a source shape to a target shape, `(n_source_vertices)` entries,
+/// each `< n_target`.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct PointMap {
+    targets: Vec<VertexId>,
+    n_target: usize,
+}
+
+/// The same type under the name the pipeline uses for a predicted correspondence.
+pub type Correspondence = PointMap;
+
+impl PointMap {
+    /// Builds a map, checking every entry against the target's vertex count.
+    pub fn new(targets: Vec<VertexId>, n_target: usize) -> Result<Self, EvalError> {
+        check_range("point map", &targets, n_target)?;
+        Ok(Self { targets, n_target })
+    }
+
+    /// The identity map on `n` vertices (shared topology).
+    pub fn identity(n: usize) -> Self {
+        Self { targets: (0..n as VertexId).collect(), n_target: n }
+    }
+
+    /// Reads a map file and checks its length against the source and its entries against the target.
+    pub fn read(path: &Path, base: IndexBase, n_source: usize, n_target: usize) -> Result<Self, EvalError> {
+        let targets = read_point_map(path, base).map_err(|e| EvalError::io(path, e.kind))?;
+        if targets.len() != n_source {
+            return Err(EvalError::MapLength {
+                what: path.display().to_string(),
+                expected: n_source,
+                got: targets.len(),
+            });
+        }
+        check_range(&path.display().to_string(), &targets, n_target)?;
+        Ok(Self { targets, n_target })
+    }
+
+    /// Writes the map (0-based, one line per source vertex) atomically.
+    pub fn write(&self, path: &Path) -> Result<(), EvalError> {
+        crate::atomic::write_atomic_with(path, |w| {
+            for t in &self.targets {
+                writeln!(w, "{t}")?;
+            }
+            Ok(())
+        })
+        .map_err(|e| EvalError::io(path, e))
+    }
+
+    /// Target vertex of source vertex `v` (`None` if `v` is not a source vertex).
+    pub fn get(&self, v: VertexId) -> Option<VertexId> {
+        self.targets.get(v as usize).copied()
+    }
+
+    /// All entries, `(n_source_vertices)`.
+    pub fn as_slice(&self) -> &[VertexId] {
+        &self.targets
+    }
+
+    /// Number of source vertices.
+    pub fn n_source(&self) -> usize {
+        self.targets.len()
+    }
+
+    /// Number of target vertices.
+    pub fn n_target(&self) -> usize {
+        self.n_target
+    }
+
+    /// `other ∘ self`: source → self's target → other's target. `None` if the shapes do not chain.
+    pub fn then(&self, other: &PointMap) -> Option<PointMap> {
+        if other.n_source() != self.n_target {
+            return None;
+        }
+        Some(PointMap {
+            targets: self.targets.iter().map(|&t| other.targets[t as usize]).collect(),
+            n_target: other.n_target,
+        })
+    }
+}
+
+pub(crate) fn check_range(what: &str, indices: &[VertexId], n_vertices: usize) -> Result<(), EvalError> {
+    match indices.iter().position(|&i| i as usize >= n_vertices) {
+        Some(entry) => Err(EvalError::IndexOutOfRange {
+            what: what.to_string(),
+            entry,
+            index: indices[entry] as u64,
+            n_vertices,
+        }),
+        None => Ok(()),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn roundtrip_and_checks() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("0_to_1");
+        let m = PointMap::new(vec![2, 0, 1, 1], 3).unwrap();
+        m.write(&p).unwrap();
+        assert_eq!(PointMap::read(&p, IndexBase::Zero, 4, 3).unwrap(), m);
+        assert!(matches!(PointMap::read(&p, IndexBase::Zero, 5, 3), Err(EvalError::MapLength { got: 4, .. })));
+        assert!(matches!(
+            PointMap::read(&p, IndexBase::Zero, 4, 2),
+            Err(EvalError::IndexOutOfRange { entry: 0, index: 2, .. })
+        ));
+        assert!(PointMap::new(vec![3], 3).is_err());
+        let back = PointMap::new(vec![1, 2, 0], 4).unwrap();
+        assert_eq!(m.then(&back).unwrap().as_slice(), &[0, 1, 2, 2]);
+        assert_eq!(PointMap::identity(3).then(&back), Some(back.clone()));
+        assert!(back.then(&back).is_none());
+    }
+}

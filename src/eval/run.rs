@@ -1,0 +1,524 @@
+//! The evaluation stage: loads shapes and ground truth, forms pairs, computes each target's
+//! geodesic rows once, scores every method on every pair, aggregates, measures sequences.
+//!
+//! Cost model (FAUST_r test: 20 shapes × ≈5000 vertices, 5000 template points of which ≈3500
+//! are distinct per shape). The rows a target needs are those of its distinct true points, the
+//! same for every pair it is the target of, so pairs are grouped by target: one target's rows
+//! are computed (or loaded from the disk cache) and then serve all its pairs and methods, and are
+//! dropped before the next target (≈70 MB f32 per FAUST_r shape in memory at a time). With a
+//! warm disk cache the run is IO plus table lookups.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+use crate::mesh::io::{parse_mesh, read_point_map, read_vts_checked, IndexBase, MeshFormat};
+use crate::mesh::{Mesh, VertexId};
+
+use super::baselines::{MapProvider, PairContext};
+use super::config::{EvaluationConfig, GroundTruthConfig};
+use super::correspondence::check_range;
+use super::error::EvalError;
+use super::geodesic_error::{curve_thresholds, geodesic_errors, per_vertex_mean, sorted_unique, GeodesicStore, RowsOrigin};
+use super::keypoints::Keypoints;
+use super::sequence::{evaluate_sequence, InterpolationSequence, MeshData, SequenceResult};
+use super::summary::{MethodSummary, PairStats};
+
+/// Everything an evaluation produced (serialisable: the `evaluate` stage writes it, the
+/// `report` stage reads it).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct EvaluationResult {
+    /// The configuration that ran.
+    pub config: EvaluationConfig,
+    /// blake3 of the configuration's JSON.
+    pub config_hash: String,
+    /// Curve thresholds, `(n_thresholds)`.
+    pub thresholds: Vec<f64>,
+    /// One entry per method, in config order (then in-memory providers).
+    pub methods: Vec<MethodResult>,
+    /// Pairs a method could not be scored on (the batch goes on).
+    pub failures: Vec<PairFailure>,
+    /// Interpolation sequences.
+    pub sequences: Vec<SequenceResult>,
+    /// Per-vertex mean error on one shape, per method.
+    pub heat_map: Option<HeatMap>,
+    /// blake3 of every file read.
+    pub inputs: Vec<InputHash>,
+    /// Wall-clock phases of this run (not serialised: outputs stay deterministic).
+    #[serde(skip)]
+    pub timing: Timing,
+}
+
+/// One method's results.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct MethodResult {
+    /// Label.
+    pub label: String,
+    /// Per pair, in pair order (failed pairs left out).
+    pub pairs: Vec<PairResult>,
+    /// Aggregate.
+    pub summary: MethodSummary,
+}
+
+/// One pair of one method.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PairResult {
+    /// Source shape.
+    pub source: String,
+    /// Target shape (the errors are geodesics on it).
+    pub target: String,
+    /// Statistics.
+    pub stats: PairStats,
+}
+
+/// A pair a method failed on.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PairFailure {
+    /// Method label.
+    pub method: String,
+    /// Source shape.
+    pub source: String,
+    /// Target shape.
+    pub target: String,
+    /// Why.
+    pub error: String,
+}
+
+/// Per-vertex mean error on `shape`, over the pairs it is the source of.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct HeatMap {
+    /// Shape name.
+    pub shape: String,
+    /// Its mesh.
+    pub mesh: MeshData,
+    /// (method label, `(n_vertices)` mean error; `None` where no ground-truth point lies).
+    pub per_vertex: Vec<(String, Vec<Option<f64>>)>,
+}
+
+/// A file and its content hash.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+pub struct InputHash {
+    /// Path as read.
+    pub path: String,
+    /// blake3, hex.
+    pub blake3: String,
+    /// Size in bytes.
+    pub bytes: u64,
+}
+
+/// Wall-clock seconds per phase and where geodesic rows came from.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct Timing {
+    /// Reading shapes and ground truth.
+    pub load_s: f64,
+    /// Geodesic rows (marching or cache reads).
+    pub geodesics_s: f64,
+    /// Maps and errors.
+    pub errors_s: f64,
+    /// Interpolation sequences.
+    pub sequences_s: f64,
+    /// Whole run.
+    pub total_s: f64,
+    /// Shapes whose rows were computed / read from disk / reused from memory.
+    pub rows_computed: usize,
+    /// See `rows_computed`.
+    pub rows_from_disk: usize,
+    /// See `rows_computed`.
+    pub rows_from_memory: usize,
+}
+
+/// Extra inputs given in memory: predicted maps of methods run in-process and sequences.
+#[derive(Default)]
+pub struct EvaluationInputs<'a> {
+    /// (label, provider), scored after the config's methods.
+    pub maps: Vec<(String, &'a dyn MapProvider)>,
+    /// Sequences, measured after the config's.
+    pub sequences: Vec<InterpolationSequence>,
+}
+
+/// Runs the evaluation of `config` (geodesic disk cache as configured, no in-memory reuse).
+pub fn run_evaluation(config: &EvaluationConfig) -> Result<EvaluationResult, EvalError> {
+    let store = GeodesicStore::new(config.geodesics.method, config.geodesics.cache_dir.clone(), false);
+    run_evaluation_with(config, &store, EvaluationInputs::default())
+}
+
+struct Shape {
+    name: String,
+    mesh: Mesh,
+}
+
+enum Method<'a> {
+    Truth,
+    Owned(Box<dyn MapProvider>),
+    Borrowed(&'a dyn MapProvider),
+}
+
+impl Method<'_> {
+    fn provider(&self) -> Option<&dyn MapProvider> {
+        match self {
+            Method::Truth => None,
+            Method::Owned(b) => Some(b.as_ref()),
+            Method::Borrowed(b) => Some(*b),
+        }
+    }
+}
+
+/// Ground-truth points of a pair: source vertices and their true target vertices.
+struct GtPoints {
+    source: Vec<VertexId>,
+    truth: Vec<VertexId>,
+}
+
+/// Runs the evaluation with a given geodesic store (e.g. one kept in memory across runs) and
+/// in-memory inputs.
+pub fn run_evaluation_with(
+    config: &EvaluationConfig,
+    store: &GeodesicStore,
+    extra: EvaluationInputs<'_>,
+) -> Result<EvaluationResult, EvalError> {
+    let t0 = Instant::now();
+    config.validate()?;
+    let mut timing = Timing::default();
+    let names = config.shapes.names();
+    let mut inputs = Vec::new();
+
+    let loaded: Vec<(Mesh, InputHash)> = names
+        .par_iter()
+        .map(|n| read_mesh_hashed(&config.shapes_dir.join(format!("{n}.{}", config.shape_extension))))
+        .collect::<Result<_, _>>()?;
+    let shapes: Vec<Shape> = names
+        .iter()
+        .zip(loaded)
+        .map(|(n, (mesh, h))| {
+            inputs.push(h);
+            Shape { name: n.clone(), mesh }
+        })
+        .collect();
+    let per_shape_gt = load_shape_ground_truth(config, &shapes, &mut inputs)?;
+    let pairs = config.pair_indices();
+    if pairs.is_empty() {
+        return Err(EvalError::Config { field: "pairs", message: "no pair to evaluate".into() });
+    }
+    let gt: Vec<GtPoints> = pairs
+        .iter()
+        .map(|&(s, t)| pair_ground_truth(config, &shapes, &per_shape_gt, s, t, &mut inputs))
+        .collect::<Result<_, _>>()?;
+    timing.load_s = t0.elapsed().as_secs_f64();
+
+    let mut methods: Vec<(String, Method)> = config
+        .methods
+        .iter()
+        .map(|m| (m.label(), m.provider().map_or(Method::Truth, Method::Owned)))
+        .collect();
+    for (label, p) in extra.maps {
+        if methods.iter().any(|(l, _)| *l == label) {
+            return Err(EvalError::Config { field: "methods", message: format!("label {label:?} used twice") });
+        }
+        methods.push((label, Method::Borrowed(p)));
+    }
+    let thresholds = curve_thresholds(config.curve.max_threshold, config.curve.n_thresholds);
+    let reported = &config.curve.report_thresholds;
+
+    // Per pair, per method: the statistics and the point errors (kept until aggregation).
+    type Scored = Result<(PairStats, Vec<f64>), String>;
+    let mut scored: Vec<Vec<Scored>> = (0..pairs.len()).map(|_| Vec::new()).collect();
+    let mut by_target: BTreeMap<usize, Vec<usize>> = BTreeMap::new();
+    for (p, &(_, t)) in pairs.iter().enumerate() {
+        by_target.entry(t).or_default().push(p);
+    }
+    for (&t, members) in &by_target {
+        let needed: Vec<VertexId> = sorted_unique(&members.iter().flat_map(|&p| gt[p].truth.iter().copied()).collect::<Vec<_>>());
+        let tg = Instant::now();
+        let (rows, origin) = store.rows(&shapes[t].name, &shapes[t].mesh, &needed)?;
+        timing.geodesics_s += tg.elapsed().as_secs_f64();
+        match origin {
+            RowsOrigin::Computed => timing.rows_computed += 1,
+            RowsOrigin::Disk => timing.rows_from_disk += 1,
+            RowsOrigin::Memory => timing.rows_from_memory += 1,
+        }
+        if rows.sqrt_area() <= 0.0 {
+            return Err(EvalError::ZeroArea { shape: shapes[t].name.clone() });
+        }
+        let te = Instant::now();
+        let results: Vec<(usize, Vec<Scored>)> = members
+            .par_iter()
+            .map(|&p| {
+                let (s, _) = pairs[p];
+                let ctx = PairContext {
+                    source: &shapes[s].name,
+                    target: &shapes[t].name,
+                    source_mesh: &shapes[s].mesh,
+                    target_mesh: &shapes[t].mesh,
+                };
+                let g = &gt[p];
+                let per_method = methods
+                    .iter()
+                    .map(|(_, m)| {
+                        let predicted = match m.provider() {
+                            None => g.truth.clone(),
+                            Some(prov) => {
+                                let map = prov.map(&ctx).map_err(|e| e.to_string())?;
+                                g.source.iter().map(|&v| map.as_slice()[v as usize]).collect()
+                            }
+                        };
+                        let e = geodesic_errors(&rows, &g.truth, &predicted).map_err(|e| e.to_string())?;
+                        Ok((PairStats::of(&e.errors, e.n_unreachable, &thresholds, reported), e.errors))
+                    })
+                    .collect();
+                (p, per_method)
+            })
+            .collect();
+        for (p, r) in results {
+            scored[p] = r;
+        }
+        timing.errors_s += te.elapsed().as_secs_f64();
+    }
+
+    let heat_shape = config.heat_map_shape.clone().unwrap_or_else(|| names[0].clone());
+    let heat_idx = names.iter().position(|n| *n == heat_shape).unwrap_or(0);
+    let mut failures = Vec::new();
+    let mut method_results = Vec::new();
+    let mut heat = Vec::new();
+    for (mi, (label, m)) in methods.iter().enumerate() {
+        let mut pair_results = Vec::new();
+        let mut pooled = Vec::new();
+        let mut heat_src = Vec::new();
+        let mut heat_err = Vec::new();
+        for (p, &(s, t)) in pairs.iter().enumerate() {
+            match &scored[p][mi] {
+                Ok((stats, errors)) => {
+                    pooled.extend_from_slice(errors);
+                    if s == heat_idx {
+                        heat_src.extend_from_slice(&gt[p].source);
+                        heat_err.extend_from_slice(errors);
+                    }
+                    pair_results.push(PairResult {
+                        source: names[s].clone(),
+                        target: names[t].clone(),
+                        stats: stats.clone(),
+                    });
+                }
+                Err(e) => failures.push(PairFailure {
+                    method: label.clone(),
+                    source: names[s].clone(),
+                    target: names[t].clone(),
+                    error: e.clone(),
+                }),
+            }
+            if let Some(prov) = m.provider() {
+                let ctx = PairContext {
+                    source: &names[s],
+                    target: &names[t],
+                    source_mesh: &shapes[s].mesh,
+                    target_mesh: &shapes[t].mesh,
+                };
+                for f in prov.input_files(&ctx) {
+                    if let Ok(h) = hash_file(&f) {
+                        inputs.push(h);
+                    }
+                }
+            }
+        }
+        let stats: Vec<&PairStats> = pair_results.iter().map(|p| &p.stats).collect();
+        let summary = MethodSummary::of(&stats, &mut pooled, pairs.len() - pair_results.len(), &thresholds, reported);
+        if !heat_src.is_empty() {
+            let pv = per_vertex_mean(shapes[heat_idx].mesh.n_vertices(), &heat_src, &heat_err);
+            heat.push((label.clone(), pv.into_iter().map(|v| (!v.is_nan()).then_some(v)).collect()));
+        }
+        method_results.push(MethodResult { label: label.clone(), pairs: pair_results, summary });
+    }
+    let heat_map = (!heat.is_empty()).then(|| HeatMap {
+        shape: names[heat_idx].clone(),
+        mesh: MeshData::of(&shapes[heat_idx].mesh),
+        per_vertex: heat,
+    });
+
+    let ts = Instant::now();
+    let mut sequences = Vec::new();
+    for c in &config.sequences {
+        let s = InterpolationSequence::read(c)?;
+        for p in std::iter::once(&c.reference).chain(&c.frames).chain(&c.target) {
+            inputs.push(hash_file(p)?);
+        }
+        sequences.push(evaluate_sequence(&s)?);
+    }
+    for s in &extra.sequences {
+        sequences.push(evaluate_sequence(s)?);
+    }
+    timing.sequences_s = ts.elapsed().as_secs_f64();
+
+    inputs.sort_by(|a, b| a.path.cmp(&b.path));
+    inputs.dedup();
+    let config_hash = blake3::hash(&serde_json::to_vec(config).unwrap_or_default()).to_hex().to_string();
+    timing.total_s = t0.elapsed().as_secs_f64();
+    tracing::info!(
+        pairs = pairs.len(),
+        methods = method_results.len(),
+        geodesics_s = timing.geodesics_s,
+        errors_s = timing.errors_s,
+        "evaluation done"
+    );
+    Ok(EvaluationResult {
+        config: config.clone(),
+        config_hash,
+        thresholds,
+        methods: method_results,
+        failures,
+        sequences,
+        heat_map,
+        inputs,
+        timing,
+    })
+}
+
+impl EvaluationResult {
+    /// Writes the result as JSON atomically (what the `report` stage reads).
+    pub fn write_json(&self, path: &Path) -> Result<(), EvalError> {
+        let bytes = serde_json::to_vec(self).map_err(|e| EvalError::io(path, e))?;
+        crate::atomic::write_atomic(path, &bytes).map_err(|e| EvalError::io(path, e))
+    }
+
+    /// Reads a result written by [`write_json`](Self::write_json).
+    pub fn read_json(path: &Path) -> Result<Self, EvalError> {
+        let bytes = std::fs::read(path).map_err(|e| EvalError::io(path, e))?;
+        serde_json::from_slice(&bytes).map_err(|e| EvalError::io(path, e))
+    }
+
+    /// The result of the method labelled `label`.
+    pub fn method(&self, label: &str) -> Option<&MethodResult> {
+        self.methods.iter().find(|m| m.label == label)
+    }
+}
+
+fn hash_bytes(path: &Path, bytes: &[u8]) -> InputHash {
+    InputHash { path: path.display().to_string(), blake3: blake3::hash(bytes).to_hex().to_string(), bytes: bytes.len() as u64 }
+}
+
+fn hash_file(path: &Path) -> Result<InputHash, EvalError> {
+    let bytes = std::fs::read(path).map_err(|e| EvalError::io(path, e))?;
+    Ok(hash_bytes(path, &bytes))
+}
+
+fn read_mesh_hashed(path: &Path) -> Result<(Mesh, InputHash), EvalError> {
+    let format = MeshFormat::from_path(path).ok_or_else(|| EvalError::io(path, "unknown mesh format"))?;
+    let bytes = std::fs::read(path).map_err(|e| EvalError::io(path, e))?;
+    let mesh = parse_mesh(&bytes, format, path).map_err(|e| EvalError::io(path, e.kind))?;
+    Ok((mesh, hash_bytes(path, &bytes)))
+}
+
+/// Ground truth that belongs to one shape (template points or keypoints).
+enum ShapeGt {
+    None,
+    Template(Vec<Vec<VertexId>>),
+    Keypoints(Vec<Keypoints>),
+}
+
+fn load_shape_ground_truth(
+    config: &EvaluationConfig,
+    shapes: &[Shape],
+    inputs: &mut Vec<InputHash>,
+) -> Result<ShapeGt, EvalError> {
+    match &config.ground_truth {
+        GroundTruthConfig::Template { dir, extension, one_based } => {
+            let base = if *one_based { IndexBase::One } else { IndexBase::Zero };
+            let mut all = Vec::new();
+            for s in shapes {
+                let p = dir.join(format!("{}.{extension}", s.name));
+                let v = read_vts_checked(&p, base, s.mesh.n_vertices()).map_err(|e| EvalError::io(&p, e.kind))?;
+                inputs.push(hash_file(&p)?);
+                all.push(v);
+            }
+            Ok(ShapeGt::Template(all))
+        }
+        GroundTruthConfig::Keypoints { dir, extension } => {
+            let mut all = Vec::new();
+            for s in shapes {
+                let p = dir.join(format!("{}.{extension}", s.name));
+                let k = Keypoints::read(&p)?;
+                let vs: Vec<VertexId> = k.iter().map(|(_, v)| v).collect();
+                check_range(&p.display().to_string(), &vs, s.mesh.n_vertices())?;
+                inputs.push(hash_file(&p)?);
+                all.push(k);
+            }
+            Ok(ShapeGt::Keypoints(all))
+        }
+        GroundTruthConfig::SharedTopology | GroundTruthConfig::DenseMaps { .. } => Ok(ShapeGt::None),
+    }
+}
+
+/// Evenly strided subset of `0..n` of size `m` (all when `m ≥ n`).
+fn strided(n: usize, m: Option<usize>) -> Vec<usize> {
+    match m {
+        Some(m) if m < n => (0..m).map(|i| i * n / m).collect(),
+        _ => (0..n).collect(),
+    }
+}
+
+fn pair_ground_truth(
+    config: &EvaluationConfig,
+    shapes: &[Shape],
+    gt: &ShapeGt,
+    s: usize,
+    t: usize,
+    inputs: &mut Vec<InputHash>,
+) -> Result<GtPoints, EvalError> {
+    let (src, tgt) = (&shapes[s], &shapes[t]);
+    let (source, truth): (Vec<VertexId>, Vec<VertexId>) = match (&config.ground_truth, gt) {
+        (GroundTruthConfig::Template { .. }, ShapeGt::Template(v)) => {
+            let (a, b) = (&v[s], &v[t]);
+            if a.len() != b.len() {
+                return Err(EvalError::MapLength {
+                    what: format!("template points of {} (vs {})", tgt.name, src.name),
+                    expected: a.len(),
+                    got: b.len(),
+                });
+            }
+            strided(a.len(), config.max_points).into_iter().map(|k| (a[k], b[k])).unzip()
+        }
+        (GroundTruthConfig::Keypoints { .. }, ShapeGt::Keypoints(k)) => {
+            let (_, a, b) = k[s].shared_with(&k[t]);
+            strided(a.len(), config.max_points).into_iter().map(|i| (a[i], b[i])).unzip()
+        }
+        (GroundTruthConfig::SharedTopology, _) => {
+            let n = src.mesh.n_vertices();
+            if n != tgt.mesh.n_vertices() {
+                return Err(EvalError::TopologyMismatch {
+                    source_shape: src.name.clone(),
+                    target_shape: tgt.name.clone(),
+                    n_source: n,
+                    n_target: tgt.mesh.n_vertices(),
+                });
+            }
+            strided(n, config.max_points).into_iter().map(|v| (v as VertexId, v as VertexId)).unzip()
+        }
+        (GroundTruthConfig::DenseMaps { dir, pattern, one_based }, _) => {
+            let p: PathBuf = dir.join(pattern.replace("{source}", &src.name).replace("{target}", &tgt.name));
+            let base = if *one_based { IndexBase::One } else { IndexBase::Zero };
+            let m = read_point_map(&p, base).map_err(|e| EvalError::io(&p, e.kind))?;
+            if m.len() != src.mesh.n_vertices() {
+                return Err(EvalError::MapLength {
+                    what: p.display().to_string(),
+                    expected: src.mesh.n_vertices(),
+                    got: m.len(),
+                });
+            }
+            check_range(&p.display().to_string(), &m, tgt.mesh.n_vertices())?;
+            inputs.push(hash_file(&p)?);
+            strided(m.len(), config.max_points).into_iter().map(|v| (v as VertexId, m[v])).unzip()
+        }
+        _ => unreachable_gt(),
+    };
+    if source.is_empty() {
+        return Err(EvalError::NoCommonPoints { source_shape: src.name.clone(), target_shape: tgt.name.clone() });
+    }
+    Ok(GtPoints { source, truth })
+}
+
+fn unreachable_gt() -> (Vec<VertexId>, Vec<VertexId>) {
+    // `load_shape_ground_truth` returns the variant matching the config; an empty point list
+    // here turns into `NoCommonPoints` rather than a panic.
+    (Vec::new(), Vec::new())
+}
