@@ -15,4 +15,5 @@ pub mod model;
 pub mod pipeline;
 pub mod preprocess;
 pub mod render;
+pub mod report;
 pub mod shapes;

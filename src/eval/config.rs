@@ -113,6 +113,15 @@ impl EvaluationConfig {
         Ok(())
     }
 
+    /// `unordered`, `ordered` or `list`.
+    pub fn pairs_label(&self) -> &'static str {
+        match self.pairs {
+            PairSelection::Unordered => "unordered",
+            PairSelection::Ordered => "ordered",
+            PairSelection::List(_) => "list",
+        }
+    }
+
     /// The ordered (source, target) pairs, as indices into `shapes`.
     pub fn pair_indices(&self) -> Vec<(usize, usize)> {
         let names = self.shapes.names();

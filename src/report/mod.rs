@@ -1,0 +1,52 @@
+//! Reports of an evaluation: the per-pair CSV, the summary JSON and one self-contained HTML page
+//! (inline SVG: cumulative error curves, per-vertex error heat map, conformal distortion per
+//! frame, a strip of interpolation frames). Renders eval outputs and nothing else.
+
+pub mod colormap;
+pub mod error;
+pub mod html;
+pub mod mesh_svg;
+pub mod plots;
+pub mod tables;
+
+use std::path::{Path, PathBuf};
+
+pub use error::ReportError;
+
+use crate::eval::EvaluationResult;
+
+/// File names [`write_report`] writes inside its folder.
+pub const PAIRS_CSV: &str = "pairs.csv";
+/// See [`PAIRS_CSV`].
+pub const SUMMARY_JSON: &str = "summary.json";
+/// See [`PAIRS_CSV`].
+pub const REPORT_HTML: &str = "report.html";
+
+/// What [`write_report`] wrote.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct ReportFiles {
+    /// Per-pair CSV.
+    pub pairs_csv: PathBuf,
+    /// Summary JSON.
+    pub summary_json: PathBuf,
+    /// HTML page.
+    pub html: PathBuf,
+}
+
+/// Writes `pairs.csv`, `summary.json` and `report.html` into `out_dir` (created if needed), each
+/// atomically.
+pub fn write_report(result: &EvaluationResult, out_dir: &Path) -> Result<ReportFiles, ReportError> {
+    std::fs::create_dir_all(out_dir).map_err(|e| ReportError::io(out_dir, e))?;
+    let files = ReportFiles {
+        pairs_csv: out_dir.join(PAIRS_CSV),
+        summary_json: out_dir.join(SUMMARY_JSON),
+        html: out_dir.join(REPORT_HTML),
+    };
+    let write = |p: &Path, bytes: &[u8]| crate::atomic::write_atomic(p, bytes).map_err(|e| ReportError::io(p, e));
+    write(&files.pairs_csv, &tables::pairs_csv(result)?)?;
+    let json = serde_json::to_vec_pretty(&tables::summary(result))
+        .map_err(|e| ReportError::Result(format!("summary json: {e}")))?;
+    write(&files.summary_json, &json)?;
+    write(&files.html, html::report_html(result)?.as_bytes())?;
+    Ok(files)
+}
