@@ -84,7 +84,8 @@ fn faust_r_test_pairs_ground_truth_is_zero_and_baselines_give_curves() {
     let rows = ShapeGeodesics::compute(&b, GeodesicMethod::FastMarching, &truth, "081").unwrap();
     let e = geodesic_errors(&rows, &truth, &pred).unwrap().errors;
     let by_hand = e.iter().sum::<f64>() / e.len() as f64;
-    let p = r.method("nearest_neighbour").unwrap().pairs.iter().find(|p| p.source == "080" && p.target == "081").unwrap();
+    let p =
+        r.method("nearest_neighbour").unwrap().pairs.iter().find(|p| p.source == "080" && p.target == "081").unwrap();
     assert!((p.stats.mean - by_hand).abs() < 1e-12, "{} vs {by_hand}", p.stats.mean);
 }
 
@@ -126,7 +127,12 @@ fn sparse_keypoints_and_map_files_on_faust_r() {
     cfg.methods = vec![
         MethodConfig::GroundTruth { label: None },
         MethodConfig::NearestNeighbour { label: None },
-        MethodConfig::MapFiles { label: Some("nn_from_files".into()), dir: map_dir, pattern: "{source}_to_{target}".into(), one_based: false },
+        MethodConfig::MapFiles {
+            label: Some("nn_from_files".into()),
+            dir: map_dir,
+            pattern: "{source}_to_{target}".into(),
+            one_based: false,
+        },
     ];
     let r = run_evaluation_with(&cfg, store(), EvaluationInputs::default()).unwrap();
     let gt = r.method("ground_truth").unwrap();
@@ -177,7 +183,11 @@ fn smal_r_one_based_ground_truth_scores_zero() {
     let cfg = EvaluationConfig {
         shapes_dir: smal.join("shapes_test"),
         shapes: ShapeList::Names(names),
-        ground_truth: GroundTruthConfig::Template { dir: smal.join("corres"), extension: "vts".into(), one_based: true },
+        ground_truth: GroundTruthConfig::Template {
+            dir: smal.join("corres"),
+            extension: "vts".into(),
+            one_based: true,
+        },
         pairs: PairSelection::Ordered,
         methods: baselines(),
         max_points: Some(300),

@@ -88,7 +88,11 @@ fn perturbed_ground_truth_matches_exact_geodesics() {
             100.0 * worst,
             res["cpu_s"].as_f64().unwrap_or(0.0)
         );
-        assert!(rel_mean < 0.02, "{s} → {t}: mean geodesic error differs by {:.2}% from the exact one", 100.0 * rel_mean);
+        assert!(
+            rel_mean < 0.02,
+            "{s} → {t}: mean geodesic error differs by {:.2}% from the exact one",
+            100.0 * rel_mean
+        );
         assert!(worst < 0.10, "{s} → {t}: a point differs by {:.1}%", 100.0 * worst);
     }
 }

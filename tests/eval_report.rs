@@ -92,7 +92,12 @@ fn report_of_a_small_evaluation_has_every_output_and_figure() {
             meshes[0].vertices().iter().zip(meshes[1].vertices()).map(|(a, b)| a * (1.0 - t) + b * t).collect()
         })
         .collect();
-    let seq = InterpolationSequence { name: "a → b".into(), reference: meshes[0].clone(), frames, target: Some(meshes[1].clone()) };
+    let seq = InterpolationSequence {
+        name: "a → b".into(),
+        reference: meshes[0].clone(),
+        frames,
+        target: Some(meshes[1].clone()),
+    };
     let store = GeodesicStore::new(GeodesicMethod::FastMarching, Some(tmp.path().join("cache")), false);
     let inputs = EvaluationInputs { maps: vec![("shifted".into(), &mem)], sequences: vec![seq] };
     let r = run_evaluation_with(&cfg, &store, inputs).unwrap();
@@ -115,7 +120,10 @@ fn report_of_a_small_evaluation_has_every_output_and_figure() {
     // CSV: a header and one row per (method, pair).
     let csv = std::fs::read_to_string(&files.pairs_csv).unwrap();
     let lines: Vec<&str> = csv.lines().collect();
-    assert_eq!(lines[0], "method,source,target,n_points,n_unreachable,mean,median,p90,max,under_0.05,under_0.1,under_0.25,auc");
+    assert_eq!(
+        lines[0],
+        "method,source,target,n_points,n_unreachable,mean,median,p90,max,under_0.05,under_0.1,under_0.25,auc"
+    );
     assert_eq!(lines.len(), 1 + 4 * 3);
     assert!(lines[1].starts_with("ground_truth,a,b,"));
 

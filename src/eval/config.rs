@@ -93,13 +93,20 @@ impl EvaluationConfig {
         let mut labels = std::collections::HashSet::new();
         for m in &self.methods {
             if !labels.insert(m.label()) {
-                return Err(EvalError::Config { field: "methods", message: format!("label {:?} used twice", m.label()) });
+                return Err(EvalError::Config {
+                    field: "methods",
+                    message: format!("label {:?} used twice", m.label()),
+                });
             }
         }
-        if self.curve.n_thresholds < 2 || !(self.curve.max_threshold > 0.0) {
+        let positive = |t: f64| t.is_finite() && t > 0.0;
+        if self.curve.n_thresholds < 2
+            || !positive(self.curve.max_threshold)
+            || !self.curve.report_thresholds.iter().all(|&t| positive(t))
+        {
             return Err(EvalError::Config {
                 field: "curve",
-                message: "need n_thresholds ≥ 2 and max_threshold > 0".into(),
+                message: "need n_thresholds ≥ 2 and finite positive thresholds".into(),
             });
         }
         if self.max_points == Some(0) {
@@ -107,7 +114,10 @@ impl EvaluationConfig {
         }
         if let Some(h) = &self.heat_map_shape {
             if !seen.contains(h.as_str()) {
-                return Err(EvalError::Config { field: "heat_map_shape", message: format!("{h:?} is not in `shapes`") });
+                return Err(EvalError::Config {
+                    field: "heat_map_shape",
+                    message: format!("{h:?} is not in `shapes`"),
+                });
             }
         }
         Ok(())
@@ -128,7 +138,9 @@ impl EvaluationConfig {
         let n = names.len();
         match &self.pairs {
             PairSelection::Unordered => (0..n).flat_map(|i| (i + 1..n).map(move |j| (i, j))).collect(),
-            PairSelection::Ordered => (0..n).flat_map(|i| (0..n).filter(move |&j| j != i).map(move |j| (i, j))).collect(),
+            PairSelection::Ordered => {
+                (0..n).flat_map(|i| (0..n).filter(move |&j| j != i).map(move |j| (i, j))).collect()
+            }
             PairSelection::List(l) => {
                 let at = |s: &str| names.iter().position(|n| n == s);
                 l.iter().filter_map(|[a, b]| Some((at(a)?, at(b)?))).collect()
@@ -390,7 +402,10 @@ mod tests {
         assert_eq!(o.pair_indices(), vec![(1, 0)]);
         o.pairs = PairSelection::List(vec![["081".into(), "zzz".into()]]);
         assert!(o.validate().is_err());
-        assert!(toml::from_str::<EvaluationConfig>("shapes_dir='a'\nshapes=['a']\nground_truth={kind='shared_topology'}\nmethods=[]\nbogus=1").is_err());
+        assert!(toml::from_str::<EvaluationConfig>(
+            "shapes_dir='a'\nshapes=['a']\nground_truth={kind='shared_topology'}\nmethods=[]\nbogus=1"
+        )
+        .is_err());
         let t: EvaluationConfig = toml::from_str("shapes_dir='a'\nshapes=['a','b']\npairs='ordered'\nground_truth={kind='shared_topology'}\nmethods=[{kind='identity'},{kind='identity'}]").unwrap();
         assert!(matches!(t.validate(), Err(EvalError::Config { field: "methods", .. })));
     }

@@ -94,12 +94,9 @@ impl PointMap {
 
 pub(crate) fn check_range(what: &str, indices: &[VertexId], n_vertices: usize) -> Result<(), EvalError> {
     match indices.iter().position(|&i| i as usize >= n_vertices) {
-        Some(entry) => Err(EvalError::IndexOutOfRange {
-            what: what.to_string(),
-            entry,
-            index: indices[entry] as u64,
-            n_vertices,
-        }),
+        Some(entry) => {
+            Err(EvalError::IndexOutOfRange { what: what.to_string(), entry, index: indices[entry] as u64, n_vertices })
+        }
         None => Ok(()),
     }
 }

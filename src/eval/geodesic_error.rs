@@ -140,12 +140,15 @@ impl ShapeGeodesics {
         if expected != Some(bytes.len()) {
             return Err(bad("file size does not match its header"));
         }
-        let sources: Vec<u32> =
-            bytes[header..header + 4 * m].chunks_exact(4).map(|c| u32::from_le_bytes([c[0], c[1], c[2], c[3]])).collect();
+        let sources: Vec<u32> = bytes[header..header + 4 * m]
+            .chunks_exact(4)
+            .map(|c| u32::from_le_bytes([c[0], c[1], c[2], c[3]]))
+            .collect();
         if sources.iter().any(|&s| s as usize >= n) || sources.windows(2).any(|w| w[0] >= w[1]) {
             return Err(bad("source list out of range or unsorted"));
         }
-        let data = bytes[header + 4 * m..].chunks_exact(4).map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]])).collect();
+        let data =
+            bytes[header + 4 * m..].chunks_exact(4).map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]])).collect();
         Self::from_rows(n, sources, data, sqrt_area).map(Some)
     }
 }
@@ -273,9 +276,17 @@ pub struct PointErrors {
 
 /// err_k = D_T(truth_k, predicted_k) / √A_T for every point, with the rows of `geo` (which must
 /// cover every true point).
-pub fn geodesic_errors(geo: &ShapeGeodesics, truth: &[VertexId], predicted: &[VertexId]) -> Result<PointErrors, EvalError> {
+pub fn geodesic_errors(
+    geo: &ShapeGeodesics,
+    truth: &[VertexId],
+    predicted: &[VertexId],
+) -> Result<PointErrors, EvalError> {
     if truth.len() != predicted.len() {
-        return Err(EvalError::MapLength { what: "predicted points".into(), expected: truth.len(), got: predicted.len() });
+        return Err(EvalError::MapLength {
+            what: "predicted points".into(),
+            expected: truth.len(),
+            got: predicted.len(),
+        });
     }
     super::correspondence::check_range("predicted points", predicted, geo.n_vertices)?;
     if geo.sqrt_area <= 0.0 {

@@ -22,7 +22,9 @@ use super::baselines::{MapProvider, PairContext};
 use super::config::{EvaluationConfig, GroundTruthConfig};
 use super::correspondence::check_range;
 use super::error::EvalError;
-use super::geodesic_error::{curve_thresholds, geodesic_errors, per_vertex_mean, sorted_unique, GeodesicStore, RowsOrigin};
+use super::geodesic_error::{
+    curve_thresholds, geodesic_errors, per_vertex_mean, sorted_unique, GeodesicStore, RowsOrigin,
+};
 use super::keypoints::Keypoints;
 use super::sequence::{evaluate_sequence, InterpolationSequence, MeshData, SequenceResult};
 use super::summary::{MethodSummary, PairStats};
@@ -208,11 +210,8 @@ pub fn run_evaluation_with(
         .collect::<Result<_, _>>()?;
     timing.load_s = t0.elapsed().as_secs_f64();
 
-    let mut methods: Vec<(String, Method)> = config
-        .methods
-        .iter()
-        .map(|m| (m.label(), m.provider().map_or(Method::Truth, Method::Owned)))
-        .collect();
+    let mut methods: Vec<(String, Method)> =
+        config.methods.iter().map(|m| (m.label(), m.provider().map_or(Method::Truth, Method::Owned))).collect();
     for (label, p) in extra.maps {
         if methods.iter().any(|(l, _)| *l == label) {
             return Err(EvalError::Config { field: "methods", message: format!("label {label:?} used twice") });
@@ -230,7 +229,8 @@ pub fn run_evaluation_with(
         by_target.entry(t).or_default().push(p);
     }
     for (&t, members) in &by_target {
-        let needed: Vec<VertexId> = sorted_unique(&members.iter().flat_map(|&p| gt[p].truth.iter().copied()).collect::<Vec<_>>());
+        let needed: Vec<VertexId> =
+            sorted_unique(&members.iter().flat_map(|&p| gt[p].truth.iter().copied()).collect::<Vec<_>>());
         let tg = Instant::now();
         let (rows, origin) = store.rows(&shapes[t].name, &shapes[t].mesh, &needed)?;
         timing.geodesics_s += tg.elapsed().as_secs_f64();
@@ -394,7 +394,11 @@ impl EvaluationResult {
 }
 
 fn hash_bytes(path: &Path, bytes: &[u8]) -> InputHash {
-    InputHash { path: path.display().to_string(), blake3: blake3::hash(bytes).to_hex().to_string(), bytes: bytes.len() as u64 }
+    InputHash {
+        path: path.display().to_string(),
+        blake3: blake3::hash(bytes).to_hex().to_string(),
+        bytes: bytes.len() as u64,
+    }
 }
 
 fn hash_file(path: &Path) -> Result<InputHash, EvalError> {

@@ -117,8 +117,9 @@ pub fn evaluate_sequence(s: &InterpolationSequence) -> Result<SequenceResult, Ev
         }
     }
     let n = s.frames.len();
-    let mut picks: Vec<usize> =
-        (0..STRIP_FRAMES.min(n)).map(|i| if STRIP_FRAMES.min(n) == 1 { n - 1 } else { i * (n - 1) / (STRIP_FRAMES.min(n) - 1) }).collect();
+    let mut picks: Vec<usize> = (0..STRIP_FRAMES.min(n))
+        .map(|i| if STRIP_FRAMES.min(n) == 1 { n - 1 } else { i * (n - 1) / (STRIP_FRAMES.min(n) - 1) })
+        .collect();
     picks.dedup();
     Ok(SequenceResult {
         name: s.name.clone(),

@@ -128,7 +128,8 @@ impl MethodSummary {
         let mut means: Vec<f64> = pairs.iter().map(|p| p.mean).collect();
         means.sort_by(f64::total_cmp);
         let n = pairs.len().max(1) as f64;
-        let curve: Vec<f64> = (0..thresholds.len()).map(|i| pairs.iter().map(|p| p.curve[i]).sum::<f64>() / n).collect();
+        let curve: Vec<f64> =
+            (0..thresholds.len()).map(|i| pairs.iter().map(|p| p.curve[i]).sum::<f64>() / n).collect();
         let under = reported
             .iter()
             .enumerate()

@@ -116,11 +116,15 @@ pub fn report_html(r: &EvaluationResult) -> Result<String, ReportError> {
         x_label: "geodesic error (÷ √area)".into(),
         y_label: "% of points".into(),
         x_range: (0.0, c.curve.max_threshold),
-        y_range: (0.0, 100.0),
+        y_range: (0.0, 101.0),
         size: (760, 440),
         markers: false,
     };
-    let _ = write!(h, "<figure>{}<figcaption>Mean over pairs of each pair's cumulative curve.</figcaption></figure>", line_plot_svg(&spec, &lines)?);
+    let _ = write!(
+        h,
+        "<figure>{}<figcaption>Mean over pairs of each pair's cumulative curve.</figcaption></figure>",
+        line_plot_svg(&spec, &lines)?
+    );
 
     // 2. Heat map.
     h.push_str("<h2 id=\"heat-map\">Per-vertex mean geodesic error</h2>");
@@ -162,11 +166,21 @@ pub fn report_html(r: &EvaluationResult) -> Result<String, ReportError> {
     }
     let _ = write!(h, "<h2 id=\"inputs\">Inputs</h2><details><summary>{} files (blake3)</summary><table><tr><th class=\"l\">file</th><th>bytes</th><th class=\"l\">blake3</th></tr>", r.inputs.len());
     for i in &r.inputs {
-        let _ = write!(h, "<tr><td class=\"l\">{}</td><td>{}</td><td class=\"l\"><code>{}</code></td></tr>", escape(&i.path), i.bytes, &i.blake3);
+        let _ = write!(
+            h,
+            "<tr><td class=\"l\">{}</td><td>{}</td><td class=\"l\"><code>{}</code></td></tr>",
+            escape(&i.path),
+            i.bytes,
+            &i.blake3
+        );
     }
     h.push_str("</table></details>");
     let cfg = serde_json::to_string_pretty(&r.config).map_err(|e| ReportError::Result(e.to_string()))?;
-    let _ = write!(h, "<h2 id=\"config\">Configuration</h2><details><summary>JSON</summary><pre>{}</pre></details></body></html>", escape(&cfg));
+    let _ = write!(
+        h,
+        "<h2 id=\"config\">Configuration</h2><details><summary>JSON</summary><pre>{}</pre></details></body></html>",
+        escape(&cfg)
+    );
     Ok(h)
 }
 
@@ -191,7 +205,8 @@ fn colorbar_svg(lo: f64, hi: f64) -> String {
 }
 
 fn heat_map_section(hm: &HeatMap, fallback_hi: f64) -> String {
-    let mut known: Vec<f64> = hm.per_vertex.iter().take(MAX_HEAT_MAP_METHODS).flat_map(|(_, v)| v.iter().flatten().copied()).collect();
+    let mut known: Vec<f64> =
+        hm.per_vertex.iter().take(MAX_HEAT_MAP_METHODS).flat_map(|(_, v)| v.iter().flatten().copied()).collect();
     known.sort_by(f64::total_cmp);
     // One scale for all methods; the 95th percentile keeps a few outliers from washing it out.
     let hi = quantile_sorted(&known, 0.95);
@@ -209,7 +224,11 @@ fn heat_map_section(hm: &HeatMap, fallback_hi: f64) -> String {
         let cols = face_colors_from_vertices(&hm.mesh, &filled, 0.0, hi, viridis, Rgb(180, 180, 180));
         let mut views = String::new();
         for yaw in [0.0, 180.0] {
-            views.push_str(&mesh_svg(&hm.mesh, &cols, &MeshView { width: 170, height: 300, yaw_deg: yaw, ..Default::default() }));
+            views.push_str(&mesh_svg(
+                &hm.mesh,
+                &cols,
+                &MeshView { width: 170, height: 300, yaw_deg: yaw, ..Default::default() },
+            ));
         }
         let _ = write!(s, "<figure><div>{views}</div><figcaption>{}</figcaption></figure>", escape(label));
     }
@@ -237,7 +256,8 @@ pub fn fill_from_nearest(mesh: &MeshData, values: &[Option<f64>]) -> Vec<Option<
 
 fn distortion_section(seqs: &[SequenceResult]) -> Result<String, ReportError> {
     let n_max = seqs.iter().map(|s| s.conformal_distortion.len()).max().unwrap_or(1);
-    let y_max = seqs.iter().flat_map(|s| s.conformal_distortion.iter().copied()).filter(|v| v.is_finite()).fold(0.0, f64::max);
+    let y_max =
+        seqs.iter().flat_map(|s| s.conformal_distortion.iter().copied()).filter(|v| v.is_finite()).fold(0.0, f64::max);
     let lines: Vec<Line> = seqs
         .iter()
         .map(|s| {
@@ -257,7 +277,10 @@ fn distortion_section(seqs: &[SequenceResult]) -> Result<String, ReportError> {
         size: (760, 380),
         markers: n_max <= 40,
     };
-    let mut s = format!("<figure>{}<figcaption>Frame k of n at t = (k+1)/n.</figcaption></figure>", line_plot_svg(&spec, &lines)?);
+    let mut s = format!(
+        "<figure>{}<figcaption>Frame k of n at t = (k+1)/n.</figcaption></figure>",
+        line_plot_svg(&spec, &lines)?
+    );
     s.push_str("<table><tr><th class=\"l\">sequence</th><th>frames</th><th>mean conformal distortion</th><th>mean MIPS</th><th>last-frame volume change</th><th>last-frame Chamfer to target</th></tr>");
     for q in seqs {
         let mips = q.mips.iter().sum::<f64>() / q.mips.len().max(1) as f64;
@@ -287,11 +310,17 @@ fn strip_section(s: &SequenceResult) -> String {
     all.extend(s.target.iter());
     // One view box for the whole strip, so motion and size changes stay visible.
     let boxes: Vec<_> = all.iter().filter_map(|m| view_box(&view_positions(m, 0.0))).collect();
-    let frame = boxes.iter().copied().reduce(|a, b| {
-        ([a.0[0].min(b.0[0]), a.0[1].min(b.0[1])], [a.1[0].max(b.1[0]), a.1[1].max(b.1[1])])
-    });
+    let frame = boxes
+        .iter()
+        .copied()
+        .reduce(|a, b| ([a.0[0].min(b.0[0]), a.0[1].min(b.0[1])], [a.1[0].max(b.1[0]), a.1[1].max(b.1[1])]));
     let view = MeshView { width: 150, height: 240, frame, ..Default::default() };
-    let mut h = format!("<p class=\"note\">{}: {} of {} frames, then the target.</p><div class=\"row\">", escape(&s.name), s.strip.len(), n);
+    let mut h = format!(
+        "<p class=\"note\">{}: {} of {} frames, then the target.</p><div class=\"row\">",
+        escape(&s.name),
+        s.strip.len(),
+        n
+    );
     for (k, m) in &s.strip {
         let svg = mesh_svg(m, &uniform_colors(m, Rgb(150, 180, 225)), &view);
         let _ = write!(
@@ -302,7 +331,11 @@ fn strip_section(s: &SequenceResult) -> String {
         );
     }
     if let Some(t) = &s.target {
-        let _ = write!(h, "<figure>{}<figcaption>target</figcaption></figure>", mesh_svg(t, &uniform_colors(t, Rgb(225, 190, 150)), &view));
+        let _ = write!(
+            h,
+            "<figure>{}<figcaption>target</figcaption></figure>",
+            mesh_svg(t, &uniform_colors(t, Rgb(225, 190, 150)), &view)
+        );
     }
     h.push_str("</div>");
     h

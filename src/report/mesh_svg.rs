@@ -72,7 +72,8 @@ pub fn mesh_svg(mesh: &MeshData, face_colors: &[Rgb], view: &MeshView) -> String
 
     let mut order: Vec<(f64, usize, f64)> = Vec::with_capacity(mesh.faces.len());
     for (f, t) in mesh.faces.iter().enumerate() {
-        let Some([a, b, c]) = t.iter().map(|&k| p.get(k as usize)).collect::<Option<Vec<_>>>().map(|v| [*v[0], *v[1], *v[2]])
+        let Some([a, b, c]) =
+            t.iter().map(|&k| p.get(k as usize)).collect::<Option<Vec<_>>>().map(|v| [*v[0], *v[1], *v[2]])
         else {
             continue;
         };
@@ -92,10 +93,8 @@ pub fn mesh_svg(mesh: &MeshData, face_colors: &[Rgb], view: &MeshView) -> String
         let col = face_colors.get(f).copied().unwrap_or(Rgb(180, 180, 180)).scaled(shade);
         let [(x0, y0), (x1, y1), (x2, y2)] = t.map(|k| to_screen(&p[k as usize]));
         let hex = col.hex();
-        let _ = write!(
-            out,
-            r#"<path d="M{x0:.1} {y0:.1}L{x1:.1} {y1:.1}L{x2:.1} {y2:.1}Z" fill="{hex}" stroke="{hex}"/>"#
-        );
+        let _ =
+            write!(out, r#"<path d="M{x0:.1} {y0:.1}L{x1:.1} {y1:.1}L{x2:.1} {y2:.1}Z" fill="{hex}" stroke="{hex}"/>"#);
     }
     out.push_str("</g></svg>");
     out
@@ -138,7 +137,15 @@ mod tests {
     fn draws_front_faces_far_to_near() {
         // Two parallel triangles facing +z; the far one (z = 0) must come first.
         let m = MeshData {
-            vertices: vec![[0., 0., 1.], [1., 0., 1.], [0., 1., 1.], [0., 0., 0.], [1., 0., 0.], [0., 1., 0.], [0., 0., 2.]],
+            vertices: vec![
+                [0., 0., 1.],
+                [1., 0., 1.],
+                [0., 1., 1.],
+                [0., 0., 0.],
+                [1., 0., 0.],
+                [0., 1., 0.],
+                [0., 0., 2.],
+            ],
             faces: vec![[0, 1, 2], [3, 4, 5], [0, 2, 1]],
         };
         let cols = vec![Rgb(255, 0, 0), Rgb(0, 0, 255), Rgb(0, 255, 0)];

@@ -52,10 +52,10 @@ pub fn line_plot_svg(spec: &PlotSpec, lines: &[Line]) -> Result<String, ReportEr
         let (y0, y1) = spec.y_range;
         let (x1, y1) = (if x1 > x0 { x1 } else { x0 + 1.0 }, if y1 > y0 { y1 } else { y0 + 1.0 });
         let mut chart = ChartBuilder::on(&root)
-            .caption(&spec.title, ("sans-serif", 18))
+            .caption(&spec.title, ("sans-serif", 20))
             .margin(12)
-            .x_label_area_size(42)
-            .y_label_area_size(58)
+            .x_label_area_size(48)
+            .y_label_area_size(64)
             .build_cartesian_2d(x0..x1, y0..y1)
             .map_err(plot_err)?;
         chart
@@ -63,6 +63,8 @@ pub fn line_plot_svg(spec: &PlotSpec, lines: &[Line]) -> Result<String, ReportEr
             .x_desc(spec.x_label.as_str())
             .y_desc(spec.y_label.as_str())
             .light_line_style(RGBColor(235, 235, 235))
+            .label_style(("sans-serif", 14))
+            .axis_desc_style(("sans-serif", 15))
             .draw()
             .map_err(plot_err)?;
         for (i, l) in lines.iter().enumerate() {
@@ -74,15 +76,14 @@ pub fn line_plot_svg(spec: &PlotSpec, lines: &[Line]) -> Result<String, ReportEr
                 .label(l.label.as_str())
                 .legend(move |(x, y)| PathElement::new(vec![(x, y), (x + 18, y)], style));
             if spec.markers {
-                chart
-                    .draw_series(l.points.iter().map(|&p| Circle::new(p, 3, c.filled())))
-                    .map_err(plot_err)?;
+                chart.draw_series(l.points.iter().map(|&p| Circle::new(p, 3, c.filled()))).map_err(plot_err)?;
             }
         }
         if !lines.is_empty() {
             chart
                 .configure_series_labels()
                 .position(SeriesLabelPosition::LowerRight)
+                .label_font(("sans-serif", 14))
                 .border_style(RGBColor(160, 160, 160))
                 .background_style(WHITE.mix(0.85))
                 .draw()

@@ -17,7 +17,9 @@ pub fn pairs_csv(result: &EvaluationResult) -> Result<Vec<u8>, ReportError> {
     let mut w = csv::Writer::from_writer(Vec::new());
     let reported = &result.config.curve.report_thresholds;
     let mut header: Vec<String> =
-        ["method", "source", "target", "n_points", "n_unreachable", "mean", "median", "p90", "max"].map(String::from).to_vec();
+        ["method", "source", "target", "n_points", "n_unreachable", "mean", "median", "p90", "max"]
+            .map(String::from)
+            .to_vec();
     header.extend(reported.iter().map(|t| format!("under_{t}")));
     header.push("auc".into());
     w.write_record(&header).map_err(csv_err)?;
@@ -113,7 +115,11 @@ pub fn summary(result: &EvaluationResult) -> Summary<'_> {
         methods: result
             .methods
             .iter()
-            .map(|m| MethodEntry { label: &m.label, mean_error_x100: 100.0 * m.summary.mean_error, summary: &m.summary })
+            .map(|m| MethodEntry {
+                label: &m.label,
+                mean_error_x100: 100.0 * m.summary.mean_error,
+                summary: &m.summary,
+            })
             .collect(),
         failures: &result.failures,
         sequences: result
