@@ -232,4 +232,13 @@ fn faust_registrations_identity_is_exact_under_shared_topology() {
     assert_eq!(r.failures.len(), 1);
     assert!(r.failures[0].error.contains("no shared topology"));
     assert_eq!(r.method("ground_truth").unwrap().summary.n_pairs, 1);
+    // A method without any scored pair (NaN summary) still writes, reloads and reports.
+    assert!(r.method("identity").unwrap().summary.mean_error.is_nan());
+    let tmp = tempfile::tempdir().unwrap();
+    r.write_json(&tmp.path().join("evaluation.json")).unwrap();
+    let back = neuromorph::eval::EvaluationResult::read_json(&tmp.path().join("evaluation.json")).unwrap();
+    assert!(back.method("identity").unwrap().summary.mean_error.is_nan());
+    let files = neuromorph::report::write_report(&back, tmp.path()).unwrap();
+    let html = std::fs::read_to_string(files.html).unwrap();
+    assert!(html.contains("no shared topology") && !html.contains("NaN"));
 }

@@ -38,8 +38,8 @@ pub struct EvaluationConfig {
     /// Evaluate only this many ground-truth points per pair, evenly strided (`None`: all, the protocol).
     #[serde(default)]
     pub max_points: Option<usize>,
-    /// Shape whose per-vertex mean error (over the pairs it is the source of) is drawn as a heat
-    /// map (`None`: the first shape).
+    /// Shape whose per-vertex mean error (over the pairs it is part of) is drawn as a heat map
+    /// (`None`: the first shape).
     #[serde(default)]
     pub heat_map_shape: Option<String>,
     /// Interpolation sequences to measure (conformal distortion, MIPS, volume, Chamfer).

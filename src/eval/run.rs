@@ -89,7 +89,8 @@ pub struct PairFailure {
     pub error: String,
 }
 
-/// Per-vertex mean error on `shape`, over the pairs it is the source of.
+/// Per-vertex mean error on `shape` over the pairs it is part of: a point's error is placed on its
+/// source vertex when `shape` is the source, on its true target vertex when it is the target.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct HeatMap {
     /// Shape name.
@@ -291,8 +292,13 @@ pub fn run_evaluation_with(
             match &scored[p][mi] {
                 Ok((stats, errors)) => {
                     pooled.extend_from_slice(errors);
+                    // A point's error is shown where it lies on the heat-map shape: at the source
+                    // vertex when the shape is the source, at the true vertex when it is the target.
                     if s == heat_idx {
                         heat_src.extend_from_slice(&gt[p].source);
+                        heat_err.extend_from_slice(errors);
+                    } else if t == heat_idx {
+                        heat_src.extend_from_slice(&gt[p].truth);
                         heat_err.extend_from_slice(errors);
                     }
                     pair_results.push(PairResult {

@@ -74,15 +74,19 @@ pub struct SequenceResult {
     /// Label.
     pub name: String,
     /// Official conformal distortion, exact mean over triangles, `(n_frames)`.
+    #[serde(deserialize_with = "super::summary::nan_as_null::vec")]
     pub conformal_distortion: Vec<f64>,
     /// Mean MIPS energy σ₁/σ₂ + σ₂/σ₁ (2 for a conformal frame), `(n_frames)`.
+    #[serde(deserialize_with = "super::summary::nan_as_null::vec")]
     pub mips: Vec<f64>,
     /// Volume change V/V₀ + V₀/V − 2, `(n_frames)` (`None` where a volume is zero).
     pub volume_change: Vec<Option<f64>>,
     /// One-sided Chamfer distance frame → target (unsquared, mean over frame vertices), `(n_frames)`;
     /// empty without a target.
+    #[serde(deserialize_with = "super::summary::nan_as_null::vec")]
     pub chamfer_to_target: Vec<f64>,
     /// Mean conformal distortion over frames.
+    #[serde(deserialize_with = "super::summary::nan_as_null::f64")]
     pub mean_conformal_distortion: f64,
     /// Up to [`STRIP_FRAMES`] frames (evenly chosen, last included) for drawing, with their indices.
     pub strip: Vec<(usize, MeshData)>,

@@ -5,6 +5,29 @@ use serde::{Deserialize, Serialize};
 
 use super::geodesic_error::cumulative_curve;
 
+/// Deserialisers that read JSON `null` as NaN: serde_json writes non-finite floats as `null`
+/// (e.g. the mean of a method whose every pair failed, an infinite MIPS energy), and a result
+/// must load back. An infinity therefore loads as NaN.
+pub mod nan_as_null {
+    use serde::{Deserialize, Deserializer};
+
+    /// One float.
+    pub fn f64<'de, D: Deserializer<'de>>(d: D) -> Result<f64, D::Error> {
+        Ok(Option::<f64>::deserialize(d)?.unwrap_or(f64::NAN))
+    }
+    /// A list of floats.
+    pub fn vec<'de, D: Deserializer<'de>>(d: D) -> Result<Vec<f64>, D::Error> {
+        Ok(Vec::<Option<f64>>::deserialize(d)?.into_iter().map(|v| v.unwrap_or(f64::NAN)).collect())
+    }
+    /// A list of (q, value) pairs.
+    pub fn pairs<'de, D: Deserializer<'de>>(d: D) -> Result<Vec<(f64, f64)>, D::Error> {
+        Ok(Vec::<(Option<f64>, Option<f64>)>::deserialize(d)?
+            .into_iter()
+            .map(|(a, b)| (a.unwrap_or(f64::NAN), b.unwrap_or(f64::NAN)))
+            .collect())
+    }
+}
+
 /// Quantiles reported in summaries.
 pub const SUMMARY_QUANTILES: [f64; 7] = [0.05, 0.1, 0.25, 0.5, 0.75, 0.9, 0.95];
 
@@ -104,20 +127,27 @@ pub struct MethodSummary {
     /// Unreachable predictions over all pairs.
     pub n_unreachable: usize,
     /// Mean over pairs of the per-pair mean error: the number papers report (×100 in tables).
+    #[serde(deserialize_with = "nan_as_null::f64")]
     pub mean_error: f64,
     /// Median over pairs of the per-pair mean error.
+    #[serde(deserialize_with = "nan_as_null::f64")]
     pub median_pair_mean: f64,
     /// Quantiles of the per-pair mean errors, `SUMMARY_QUANTILES`.
+    #[serde(deserialize_with = "nan_as_null::pairs")]
     pub pair_mean_quantiles: Vec<(f64, f64)>,
     /// Mean over all points pooled (weights pairs by their point counts).
+    #[serde(deserialize_with = "nan_as_null::f64")]
     pub pooled_mean: f64,
     /// Quantiles of all point errors pooled, `SUMMARY_QUANTILES` (median at 0.5).
+    #[serde(deserialize_with = "nan_as_null::pairs")]
     pub pooled_quantiles: Vec<(f64, f64)>,
     /// Mean over pairs of the fraction at or below each reported threshold.
     pub under: Vec<AtThreshold>,
     /// Mean over pairs of the per-pair curves, `(n_thresholds)`.
+    #[serde(deserialize_with = "nan_as_null::vec")]
     pub curve: Vec<f64>,
     /// Area under `curve` over the threshold range.
+    #[serde(deserialize_with = "nan_as_null::f64")]
     pub auc: f64,
 }
 
@@ -177,5 +207,10 @@ mod tests {
         assert!((m.mean_error - 0.35 / 2.0).abs() < 1e-12);
         assert_eq!(m.curve, vec![0.75, 0.875, 1.0]);
         assert_eq!((m.n_pairs, m.n_failed, m.n_points), (2, 1, 6));
+        // A method whose every pair failed: NaN numbers survive a JSON round trip.
+        let none = MethodSummary::of(&[], &mut [], 3, &t, &[0.5]);
+        assert!(none.mean_error.is_nan() && none.n_failed == 3);
+        let back: MethodSummary = serde_json::from_str(&serde_json::to_string(&none).unwrap()).unwrap();
+        assert!(back.mean_error.is_nan() && back.pooled_quantiles[3].1.is_nan());
     }
 }

@@ -33,6 +33,14 @@ pub fn escape(s: &str) -> String {
     o
 }
 
+fn f2(x: f64) -> String {
+    if x.is_finite() {
+        format!("{x:.2}")
+    } else {
+        "–".into()
+    }
+}
+
 fn f4(x: f64) -> String {
     if x.is_finite() {
         format!("{x:.4}")
@@ -86,11 +94,11 @@ pub fn report_html(r: &EvaluationResult) -> Result<String, ReportError> {
         let pooled_median = s.pooled_quantiles.iter().find(|q| q.0 == 0.5).map_or(f64::NAN, |q| q.1);
         let _ = write!(
             h,
-            "<tr><td class=\"l\">{}</td><td>{}</td><td>{}</td><td>{:.2}</td><td>{}</td><td>{}</td>",
+            "<tr><td class=\"l\">{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td>",
             escape(&m.label),
             s.n_pairs,
             s.n_failed,
-            100.0 * s.mean_error,
+            f2(100.0 * s.mean_error),
             f4(s.median_pair_mean),
             f4(pooled_median)
         );
@@ -103,9 +111,11 @@ pub fn report_html(r: &EvaluationResult) -> Result<String, ReportError> {
 
     // 1. Cumulative curves.
     h.push_str("<h2 id=\"cumulative-curves\">Cumulative geodesic error</h2>");
+    // A method without any scored pair has no curve (its summary is all NaN).
     let lines: Vec<Line> = r
         .methods
         .iter()
+        .filter(|m| m.summary.n_pairs > 0)
         .map(|m| Line {
             label: format!("{} (mean {:.2})", m.label, 100.0 * m.summary.mean_error),
             points: r.thresholds.iter().zip(&m.summary.curve).map(|(&t, &f)| (t, 100.0 * f)).collect(),
@@ -212,8 +222,8 @@ fn heat_map_section(hm: &HeatMap, fallback_hi: f64) -> String {
     let hi = quantile_sorted(&known, 0.95);
     let hi = if hi.is_finite() && hi > 0.0 { hi } else { fallback_hi };
     let mut s = format!(
-        "<p class=\"note\">Shape <b>{}</b> as the source: each vertex shows the mean error of the ground-truth \
-         points on it over all pairs it is the source of; a vertex without a point shows its nearest (3-D) vertex's \
+        "<p class=\"note\">Shape <b>{}</b> : each vertex shows the mean error of the ground-truth points on it \
+         over all pairs the shape is part of (as source: at the point's source vertex; as target: at its true vertex); a vertex without a point shows its nearest (3-D) vertex's \
          value (front and back; colour scale 0 – {} shared by all methods, \
          values above are drawn at the top colour).</p><div class=\"row\">",
         escape(&hm.shape),
