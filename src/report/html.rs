@@ -222,7 +222,7 @@ fn heat_map_section(hm: &HeatMap, fallback_hi: f64) -> String {
     let hi = quantile_sorted(&known, 0.95);
     let hi = if hi.is_finite() && hi > 0.0 { hi } else { fallback_hi };
     let mut s = format!(
-        "<p class=\"note\">Shape <b>{}</b> : each vertex shows the mean error of the ground-truth points on it \
+        "<p class=\"note\">Shape <b>{}</b>: each vertex shows the mean error of the ground-truth points on it \
          over all pairs the shape is part of (as source: at the point's source vertex; as target: at its true vertex); a vertex without a point shows its nearest (3-D) vertex's \
          value (front and back; colour scale 0 – {} shared by all methods, \
          values above are drawn at the top colour).</p><div class=\"row\">",
