@@ -242,3 +242,44 @@ fn faust_registrations_identity_is_exact_under_shared_topology() {
     let html = std::fs::read_to_string(files.html).unwrap();
     assert!(html.contains("no shared topology") && !html.contains("NaN"));
 }
+
+#[test]
+#[cfg_attr(debug_assertions, ignore = "heavy: run with --release")]
+fn camel_dense_ground_truth_maps() {
+    let Some(d) = data() else { return common::skip("../shared/data not found") };
+    let camel = d.join("camel_gallop");
+    let name = |i: u32| format!("camel-gallop-{i:02}");
+    let pairs: Vec<[String; 2]> = [(1, 3), (3, 1), (2, 10), (8, 9)].iter().map(|&(a, b)| [name(a), name(b)]).collect();
+    let cfg = EvaluationConfig {
+        shapes_dir: camel.clone(),
+        shapes: ShapeList::Names((1..=10).map(name).collect()),
+        ground_truth: GroundTruthConfig::DenseMaps {
+            dir: camel.join("maps"),
+            pattern: "{source_num}_to_{target_num}".into(),
+            one_based: false,
+        },
+        pairs: PairSelection::List(pairs),
+        methods: vec![
+            MethodConfig::GroundTruth { label: None },
+            MethodConfig::MapFiles {
+                label: Some("gt_as_prediction".into()),
+                dir: camel.join("maps"),
+                pattern: "{source_num}_to_{target_num}".into(),
+                one_based: false,
+            },
+            MethodConfig::NearestNeighbour { label: None },
+        ],
+        max_points: Some(400),
+        ..EvaluationConfig::faust_r_test(&camel)
+    };
+    let r = run_evaluation_with(&cfg, store(), EvaluationInputs::default()).unwrap();
+    assert!(r.failures.is_empty(), "{:?}", r.failures);
+    for label in ["ground_truth", "gt_as_prediction"] {
+        let s = &r.method(label).unwrap().summary;
+        assert_eq!((s.n_pairs, s.mean_error), (4, 0.0), "{label}");
+    }
+    let nn = &r.method("nearest_neighbour").unwrap().summary;
+    println!("camel (4 pairs, dense ground truth): NN mean {:.4}, ≤0.05 {:.1}%", nn.mean_error, 100.0 * nn.under[0].fraction);
+    assert!(nn.mean_error > 0.0 && nn.mean_error < 0.3);
+    assert!(r.inputs.iter().any(|i| i.path.ends_with("maps/1_to_3")), "ground-truth maps are hashed");
+}

@@ -123,7 +123,8 @@ pub fn pair_seed(seed: u64, source: &str, target: &str) -> u64 {
 }
 
 /// Map files on disk: `<dir>/<pattern>` with `{source}` and `{target}` replaced by the shape names
-/// (default pattern `{source}_to_{target}`, the camel `maps/` naming); one target vertex a line.
+/// (default pattern `{source}_to_{target}`; `{source_num}_to_{target_num}` gives the camel `maps/`
+/// naming, see [`super::correspondence::expand_pair_pattern`]); one target vertex a line.
 #[derive(Debug, Clone)]
 pub struct MapFiles {
     /// Folder of the files.
@@ -137,7 +138,7 @@ pub struct MapFiles {
 impl MapFiles {
     /// The file of a pair.
     pub fn path(&self, source: &str, target: &str) -> PathBuf {
-        self.dir.join(self.pattern.replace("{source}", source).replace("{target}", target))
+        self.dir.join(super::correspondence::expand_pair_pattern(&self.pattern, source, target))
     }
 }
 

@@ -198,7 +198,8 @@ pub enum GroundTruthConfig {
     DenseMaps {
         /// Folder of the files.
         dir: PathBuf,
-        /// File name with `{source}` and `{target}`.
+        /// File name with `{source}` and `{target}` (names) or `{source_num}` and `{target_num}`
+        /// (trailing numbers: the camel `maps/` files are `{source_num}_to_{target_num}`).
         #[serde(default = "default_pattern")]
         pattern: String,
         /// Indices start at 1.

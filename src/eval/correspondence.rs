@@ -92,6 +92,30 @@ impl PointMap {
     }
 }
 
+/// A per-pair file name: `{source}` and `{target}` become the shape names, `{source_num}` and
+/// `{target_num}` the number the name ends with, without leading zeros (`camel-gallop-01` → `1`,
+/// for the camel `maps/1_to_3` naming; the whole name if it ends with no digit).
+pub fn expand_pair_pattern(pattern: &str, source: &str, target: &str) -> String {
+    pattern
+        .replace("{source_num}", &trailing_number(source))
+        .replace("{target_num}", &trailing_number(target))
+        .replace("{source}", source)
+        .replace("{target}", target)
+}
+
+fn trailing_number(name: &str) -> String {
+    let digits = &name[name.trim_end_matches(|c: char| c.is_ascii_digit()).len()..];
+    if digits.is_empty() {
+        return name.to_string();
+    }
+    let t = digits.trim_start_matches('0');
+    if t.is_empty() {
+        "0".into()
+    } else {
+        t.into()
+    }
+}
+
 pub(crate) fn check_range(what: &str, indices: &[VertexId], n_vertices: usize) -> Result<(), EvalError> {
     match indices.iter().position(|&i| i as usize >= n_vertices) {
         Some(entry) => {
@@ -122,5 +146,11 @@ mod tests {
         assert_eq!(m.then(&back).unwrap().as_slice(), &[0, 1, 2, 2]);
         assert_eq!(PointMap::identity(3).then(&back), Some(back.clone()));
         assert!(back.then(&back).is_none());
+        assert_eq!(
+            expand_pair_pattern("{source_num}_to_{target_num}", "camel-gallop-01", "camel-gallop-10"),
+            "1_to_10"
+        );
+        assert_eq!(expand_pair_pattern("{source}_to_{target}.txt", "a00", "b"), "a00_to_b.txt");
+        assert_eq!(expand_pair_pattern("{source_num}", "x000", ""), "0");
     }
 }

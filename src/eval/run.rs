@@ -505,7 +505,7 @@ fn pair_ground_truth(
             strided(n, config.max_points).into_iter().map(|v| (v as VertexId, v as VertexId)).unzip()
         }
         (GroundTruthConfig::DenseMaps { dir, pattern, one_based }, _) => {
-            let p: PathBuf = dir.join(pattern.replace("{source}", &src.name).replace("{target}", &tgt.name));
+            let p: PathBuf = dir.join(super::correspondence::expand_pair_pattern(pattern, &src.name, &tgt.name));
             let base = if *one_based { IndexBase::One } else { IndexBase::Zero };
             let m = read_point_map(&p, base).map_err(|e| EvalError::io(&p, e.kind))?;
             if m.len() != src.mesh.n_vertices() {
