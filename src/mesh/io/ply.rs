@@ -367,7 +367,7 @@ fn read_ascii(payload: &[u8], header_lines: usize, header: &Header, out: &mut Co
                         let k = parse_count(next(expected)?, line)?;
                         let keep = INDEX_NAMES.contains(&pname.as_str());
                         for _ in 0..k {
-                            let tok = next(expected + k as usize)?;
+                            let tok = next(expected.saturating_add(usize::try_from(k).unwrap_or(usize::MAX)))?;
                             if keep {
                                 item.indices.push(parse_int(tok, line)?);
                             }
