@@ -27,7 +27,7 @@ fn awkward_mesh(seed: u64) -> Mesh {
     v.extend([
         Vec3::new(-0.0, 1e-30, 1e30),
         Vec3::new(f32::MIN_POSITIVE as f64 / 8.0, 0.1, 1.0 / 3.0),
-        Vec3::new(f32::MAX as f64, -(f32::MAX as f64), 123456789.123456789),
+        Vec3::new(f32::MAX as f64, -(f32::MAX as f64), 123_456_789.123_456_79),
     ]);
     let n = v.len() as u32;
     let f = (0..300).map(|_| [rng.gen_range(0..n), rng.gen_range(0..n), rng.gen_range(0..n)]).collect();
@@ -271,7 +271,7 @@ g top\nusemtl m\nf 1/1/1 2/1/1 3/1/1 4/1/1\ng side\nv 0 0 1\nv 1 0 1\nf 1//1 2//
     assert_eq!(ours.vertices()[4], Vec3::new(9.0, 9.0, 9.0));
     assert_eq!(ours.faces(), &[[0, 1, 2], [0, 2, 3], [0, 1, 6], [5, 6, 2], [5, 2, 3]]);
 
-    let opts = tobj::LoadOptions { single_index: false, triangulate: true, ignore_points: true, ignore_lines: true, ..Default::default() };
+    let opts = tobj::LoadOptions { single_index: false, triangulate: true, ignore_points: true, ignore_lines: true };
     let (models, _) = tobj::load_obj_buf(&mut text.as_bytes(), &opts, |_| Err(tobj::LoadError::OpenFileFailed)).unwrap();
     let mut theirs: Vec<[[f64; 3]; 3]> = Vec::new();
     for model in &models {
@@ -363,4 +363,35 @@ fn error_messages_name_file_and_place() {
     assert_eq!(e.to_string(), "shapes/a.off: face 0 refers to vertex 5, but there are 3 vertices (line 6)");
     let e = parse_mesh(b"OFF\n3 1 0\n0 0 0\n", MeshFormat::Off, Path::new("b.off")).unwrap_err();
     assert_eq!(e.to_string(), "b.off: file ends after 1 of 3 declared vertex elements (line 3)");
+}
+
+/// Our readers against the oracle's trimesh on real files: same vertices (bit for bit) and faces.
+#[test]
+fn oracle_trimesh_agrees_on_real_files() {
+    let Some(py) = common::oracle_python() else { return common::skip("oracle python missing (NEUROMORPH_ORACLE_PYTHON)") };
+    let files: Vec<PathBuf> = ["faust_r/shapes/000.off", "faust_reg/tr_reg_000.ply", "camel_gallop/camel-gallop-01.off"]
+        .iter()
+        .filter_map(|r| data(r))
+        .collect();
+    if files.len() < 3 {
+        return common::skip("../shared/data meshes missing");
+    }
+    let script = r#"
+import sys, json, trimesh, numpy as np
+out = []
+for p in sys.argv[1:]:
+    t = trimesh.load(p, process=False, maintain_order=True, force="mesh")
+    out.append({"v": np.ascontiguousarray(t.vertices, dtype=np.float64).view(np.uint64).tolist(), "f": np.asarray(t.faces).tolist()})
+print(json.dumps(out))
+"#;
+    let o = std::process::Command::new(py).arg("-c").arg(script).args(&files).output().unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let parsed: Vec<serde_json::Value> = serde_json::from_slice(&o.stdout).unwrap();
+    for (p, r) in files.iter().zip(parsed) {
+        let m = read_mesh(p).unwrap();
+        let v: Vec<[u64; 3]> = serde_json::from_value(r["v"].clone()).unwrap();
+        let f: Vec<[u32; 3]> = serde_json::from_value(r["f"].clone()).unwrap();
+        assert_eq!(f, m.faces(), "{}", p.display());
+        assert_eq!(v, f64_bits(&m), "{}", p.display());
+    }
 }
