@@ -15,7 +15,7 @@ pub mod ply;
 pub mod write;
 
 use std::io::Write;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 pub use correspondence::{read_point_map, read_vts, read_vts_checked, validate_indices, IndexBase};
 pub use error::{MeshIoError, MeshIoErrorKind};
@@ -76,9 +76,9 @@ pub fn parse_mesh(bytes: &[u8], format: MeshFormat, origin: &Path) -> Result<Mes
 }
 
 /// Reads many meshes on the rayon pool; results in input order.
-pub fn read_meshes_parallel(paths: &[PathBuf]) -> Vec<Result<Mesh, MeshIoError>> {
+pub fn read_meshes_parallel<P: AsRef<Path> + Sync>(paths: &[P]) -> Vec<Result<Mesh, MeshIoError>> {
     use rayon::prelude::*;
-    paths.par_iter().map(|p| read_mesh(p)).collect()
+    paths.par_iter().map(|p| read_mesh(p.as_ref())).collect()
 }
 
 /// Writes a mesh with default options (f32 coordinates; binary little-endian PLY).
