@@ -55,12 +55,12 @@ impl<'a> Lines<'a> {
 }
 
 fn memchr_nl(s: &[u8]) -> Option<usize> {
-    s.iter().position(|&b| b == b'\n')
+    memchr::memchr(b'\n', s)
 }
 
 /// The part of a line before a `#`.
 pub(crate) fn strip_comment(l: &[u8]) -> &[u8] {
-    match l.iter().position(|&b| b == b'#') {
+    match memchr::memchr(b'#', l) {
         Some(i) => &l[..i],
         None => l,
     }
@@ -72,8 +72,26 @@ pub(crate) fn is_space(b: u8) -> bool {
 }
 
 /// Whitespace-separated tokens of a line.
-pub(crate) fn tokens(l: &[u8]) -> impl Iterator<Item = &[u8]> {
-    l.split(|&b| is_space(b)).filter(|t| !t.is_empty())
+pub(crate) fn tokens(l: &[u8]) -> Tokens<'_> {
+    Tokens { rest: l }
+}
+
+/// Iterator of [`tokens`].
+pub(crate) struct Tokens<'a> {
+    rest: &'a [u8],
+}
+
+impl<'a> Iterator for Tokens<'a> {
+    type Item = &'a [u8];
+
+    #[inline]
+    fn next(&mut self) -> Option<&'a [u8]> {
+        let start = self.rest.iter().position(|&b| !is_space(b))?;
+        let r = &self.rest[start..];
+        let end = r.iter().position(|&b| is_space(b)).unwrap_or(r.len());
+        self.rest = &r[end..];
+        Some(&r[..end])
+    }
 }
 
 /// A floating-point token (Rust's shortest-round-trip-exact parser; accepts `nan`/`inf`, which

@@ -51,7 +51,7 @@ fn parse(bytes: &[u8]) -> Result<Mesh, MeshIoErrorKind> {
             Some(b"v") => {
                 let mut c = [0.0f64; 3];
                 for (k, slot) in c.iter_mut().enumerate() {
-                    let t = toks.next().ok_or(MeshIoErrorKind::TooFewValues { line, element: "vertex", expected: 3, found: k })?;
+                    let t = toks.next().ok_or_else(|| MeshIoErrorKind::TooFewValues { line, element: "vertex", expected: 3, found: k })?;
                     *slot = parse_f64(t, line)?;
                 }
                 if c.iter().any(|x| !x.is_finite()) {

@@ -173,14 +173,14 @@ fn check_header(h: &Header, scan: &HeaderScan) -> Result<(), MeshIoErrorKind> {
     if h.elements.len() != scan.elements || n_props != scan.properties {
         return Err(MeshIoErrorKind::Header { line: None, message: "duplicate element or property name".into() });
     }
-    let vertex = h.elements.get("vertex").ok_or(MeshIoErrorKind::MissingElement { element: "vertex".into() })?;
+    let vertex = h.elements.get("vertex").ok_or_else(|| MeshIoErrorKind::MissingElement { element: "vertex".into() })?;
     for axis in ["x", "y", "z"] {
         match vertex.properties.get(axis).map(|p| &p.data_type) {
             Some(PropertyType::Scalar(_)) => {}
             _ => return Err(MeshIoErrorKind::MissingProperty { element: "vertex".into(), property: axis.into() }),
         }
     }
-    let face = h.elements.get("face").ok_or(MeshIoErrorKind::MissingElement { element: "face".into() })?;
+    let face = h.elements.get("face").ok_or_else(|| MeshIoErrorKind::MissingElement { element: "face".into() })?;
     let list = INDEX_NAMES.iter().find_map(|n| face.properties.get(*n)).map(|p| &p.data_type);
     match list {
         Some(PropertyType::List(c, t)) if is_integer(c) && is_integer(t) => {}
@@ -348,7 +348,7 @@ fn read_ascii(payload: &[u8], header_lines: usize, header: &Header, out: &mut Co
             let mut toks = tokens(l);
             let mut found = 0usize;
             let mut next = |need: usize| {
-                let t = toks.next().ok_or(MeshIoErrorKind::TooFewValues { line, element: label, expected: need, found });
+                let t = toks.next().ok_or_else(|| MeshIoErrorKind::TooFewValues { line, element: label, expected: need, found });
                 found += 1;
                 t
             };
