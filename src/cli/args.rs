@@ -2,7 +2,7 @@
 
 use clap::{Args, Parser, Subcommand};
 
-use crate::cli::commands::{generate::GenerateArgs, run::RunArgs, scan::ScanArgs};
+use crate::cli::commands::{generate::GenerateArgs, preprocess::PreprocessArgs, run::RunArgs, scan::ScanArgs};
 
 /// NeuroMorph shape correspondence and interpolation as a batch pipeline: generate or scan mesh
 /// collections and run TOML-defined pipelines with per-stage caching.
@@ -42,4 +42,7 @@ pub enum Command {
     /// Run a pipeline file: each stage in order, skipping stages whose inputs, parameters and
     /// outputs are unchanged since the last run.
     Run(RunArgs),
+    /// Preprocess a folder of meshes: decimate, remesh and compute geodesics, one artifact per
+    /// shape; shapes already done with the same parameters are skipped.
+    Preprocess(PreprocessArgs),
 }

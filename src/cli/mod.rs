@@ -17,6 +17,7 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitStatus> {
         Command::Generate(a) => commands::generate::run(a, &cli.global),
         Command::Scan(a) => commands::scan::run(a, &cli.global),
         Command::Run(a) => commands::run::run(a, &cli.global),
+        Command::Preprocess(a) => commands::preprocess::run(a, &cli.global),
     }
 }
 

@@ -18,6 +18,7 @@ use std::path::{Path, PathBuf};
 use serde::{Deserialize, Serialize};
 
 use crate::pipeline::stage::generate::GenerateSpec;
+use crate::pipeline::stage::preprocess::PreprocessSpec;
 use crate::pipeline::stage::scan::ScanSpec;
 use crate::pipeline::stage::Stage;
 use crate::pipeline::PipelineError;
@@ -54,6 +55,8 @@ pub enum StageSpec {
     Generate(GenerateSpec),
     /// Per-file mesh statistics ([`crate::pipeline::stage::scan`]).
     Scan(ScanSpec),
+    /// Per-shape preprocessing artifacts ([`crate::pipeline::stage::preprocess`]).
+    Preprocess(PreprocessSpec),
 }
 
 impl StageSpec {
@@ -62,6 +65,7 @@ impl StageSpec {
         Ok(match self {
             Self::Generate(s) => Box::new(s.build()?),
             Self::Scan(s) => Box::new(s.build()?),
+            Self::Preprocess(s) => Box::new(s.build()?),
         })
     }
 }

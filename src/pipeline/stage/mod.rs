@@ -3,6 +3,7 @@
 //! of [`crate::pipeline::spec::StageSpec`] and its arm in `StageSpec::build`.
 
 pub mod generate;
+pub mod preprocess;
 pub mod scan;
 
 use std::path::{Path, PathBuf};
