@@ -6,8 +6,19 @@ use std::path::{Path, PathBuf};
 use assert_cmd::Command;
 use serde_json::Value;
 
+/// The generate → scan part of `pipelines/demo.toml` (the demo itself grows stages; these tests
+/// are about the runner, so they keep this fixed two-stage pipeline).
 fn demo() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("pipelines/demo.toml")
+    static PATH: std::sync::OnceLock<PathBuf> = std::sync::OnceLock::new();
+    PATH.get_or_init(|| {
+        let demo = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("pipelines/demo.toml");
+        let text = std::fs::read_to_string(demo).unwrap();
+        let keep: Vec<&str> = text.split("[[stage]]").take(3).collect();
+        let p = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join(format!("demo-generate-scan-{}.toml", std::process::id()));
+        std::fs::write(&p, keep.join("[[stage]]")).unwrap();
+        p
+    })
+    .clone()
 }
 
 /// Runs `neuromorph run <pipeline> --out <out> <extra>` and returns (exit code, stdout, stderr).
