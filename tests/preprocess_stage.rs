@@ -36,8 +36,8 @@ fn humanoids(count: usize, vertices: usize) -> Vec<Mesh> {
     shapes.into_iter().map(|s| s.mesh).collect()
 }
 
-/// Two good shapes and the bad ones: a non-manifold fin, a 3-vertex mesh, garbage bytes, and a
-/// two-component mesh (handled).
+/// Two good shapes and the bad ones: a non-manifold fin, a 3-vertex mesh, garbage bytes, a
+/// zero-area mesh, and a two-component mesh (handled).
 fn mixed_folder(dir: &Path) {
     std::fs::create_dir_all(dir).unwrap();
     let h = humanoids(3, 600);
@@ -52,6 +52,10 @@ fn mixed_folder(dir: &Path) {
 
     std::fs::write(dir.join("tri.off"), "OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n").unwrap();
     std::fs::write(dir.join("garbage.off"), b"\x00\xff not a mesh at all \x01").unwrap();
+    // Degenerate: every face has zero area (collinear vertices), though the connectivity is a
+    // closed tetrahedron.
+    std::fs::write(dir.join("flat.off"), "OFF\n4 4 0\n0 0 0\n1 0 0\n2 0 0\n3 0 0\n3 0 2 1\n3 0 1 3\n3 0 3 2\n3 1 2 3\n")
+        .unwrap();
 
     let (v0, f0) = h[0].clone().into_parts();
     let n0 = v0.len() as u32;
@@ -109,12 +113,12 @@ fn bad_shapes_fail_alone_with_one_named_line_and_the_others_are_made() {
     let want: Vec<String> =
         ["good_a", "good_b", "two"].iter().map(|s| out.join(format!("{s}.safetensors")).display().to_string()).collect();
     assert_eq!(made, want, "{stderr}");
-    assert_eq!(counts(&stderr), (3, 0, 3), "{stderr}");
+    assert_eq!(counts(&stderr), (3, 0, 4), "{stderr}");
     assert!(!stderr.contains("panic"), "{stderr}");
 
     let failed: Vec<&str> = stderr.lines().filter(|l| l.starts_with("failed: ")).collect();
-    assert_eq!(failed.len(), 3, "{stderr}");
-    for (file, cause) in [("fin.off", "edge-manifold"), ("garbage.off", ""), ("tri.off", "too small")] {
+    assert_eq!(failed.len(), 4, "{stderr}");
+    for (file, cause) in [("fin.off", "edge-manifold"), ("flat.off", "degenerate"), ("garbage.off", ""), ("tri.off", "too small")] {
         let path = input.join(file).display().to_string();
         let line = failed.iter().find(|l| l.contains(&path)).unwrap_or_else(|| panic!("{file} not named: {stderr}"));
         assert!(line.to_lowercase().contains(cause), "{line}");
@@ -133,7 +137,7 @@ fn bad_shapes_fail_alone_with_one_named_line_and_the_others_are_made() {
     // The good shapes are up to date; the bad ones are tried again (and fail again).
     let (code, _, stderr) = run(&args(&input, &out, &SMALL), &[]);
     assert_eq!(code, 1);
-    assert_eq!(counts(&stderr), (0, 3, 3), "{stderr}");
+    assert_eq!(counts(&stderr), (0, 3, 4), "{stderr}");
 
     // Nothing to do at all is exit 1 with a message, a missing folder a usage error.
     let (code, _, stderr) = run(&args(&input, &out, &["--pattern", "*.nothing"]), &[]);
@@ -162,16 +166,21 @@ fn the_stage_goes_on_past_bad_shapes_and_the_manifest_lists_them() {
     let run_args = ["run", pipeline.to_str().unwrap(), "--out", run_dir.to_str().unwrap()];
     let (code, stdout, stderr) = run(&run_args, &[]);
     assert_eq!(code, 1, "{stdout}\n{stderr}");
-    assert!(stdout.contains("partial") && stdout.contains("3 items failed"), "{stdout}");
+    assert!(stdout.contains("partial") && stdout.contains("4 items failed"), "{stdout}");
+    assert!(stderr.contains("7 shapes: 3 done, 0 up to date, 4 skipped"), "{stderr}");
+    for bad in ["fin.off", "flat.off", "garbage.off", "tri.off"] {
+        let path = input.join(bad).display().to_string();
+        assert!(stderr.lines().any(|l| l.contains("skipped") && l.contains(&path)), "{bad}: {stderr}");
+    }
 
     let m: Value = serde_json::from_slice(&std::fs::read(run_dir.join("manifest.json")).unwrap()).unwrap();
     let s = &m["stages"][0];
     assert_eq!((s["kind"].as_str(), s["status"].as_str()), (Some("preprocess"), Some("partial")));
-    assert_eq!(s["items"]["failed"], 3);
+    assert_eq!(s["items"]["failed"], 4);
     assert_eq!(s["summary"]["ok"], 3);
     let failed = s["summary"]["failed"].as_array().unwrap();
     let names: Vec<&str> = failed.iter().map(|f| f["shape"].as_str().unwrap()).collect();
-    assert_eq!(names, ["fin.off", "garbage.off", "tri.off"]);
+    assert_eq!(names, ["fin.off", "flat.off", "garbage.off", "tri.off"]);
     for f in failed {
         let e = f["error"].as_str().unwrap();
         assert!(e.contains(&input.join(f["shape"].as_str().unwrap()).display().to_string()), "{e}");
@@ -185,7 +194,7 @@ fn the_stage_goes_on_past_bad_shapes_and_the_manifest_lists_them() {
     assert_components_separated(&two);
 
     // A partial stage runs again, redoing only the failed shapes; once they are gone it completes.
-    for bad in ["fin.off", "garbage.off", "tri.off"] {
+    for bad in ["fin.off", "flat.off", "garbage.off", "tri.off"] {
         std::fs::remove_file(input.join(bad)).unwrap();
     }
     std::fs::write(run_dir.join("pre/stray.bin"), "x").unwrap();

@@ -127,7 +127,7 @@ impl PreprocessSpec {
         }
         self.config().validate().map_err(invalid)?;
         let matcher = build_matcher(&self.patterns).map_err(invalid)?;
-        Ok(PreprocessStage { name, spec: self, matcher, own_out })
+        Ok(PreprocessStage { name, spec: self, matcher, own_out, log_summary: own_out })
     }
 }
 
@@ -151,6 +151,8 @@ pub struct PreprocessStage {
     /// Remove files in `out` that are not this run's artifacts (the pipeline stage owns its
     /// folder; the command line writes into a user folder and leaves other files alone).
     own_out: bool,
+    /// Log the counts and the skipped shapes at the end (the command line prints its own).
+    log_summary: bool,
 }
 
 /// One input mesh.
@@ -306,13 +308,17 @@ impl Stage for PreprocessStage {
             let path = ctx.path(&rel);
             let t0 = Instant::now();
             let cfg = PreprocessConfig { seed: shape_seed(ctx.seed, &input.stem), ..base.clone() };
-            let result = preprocess_file(&input.path, &cfg).and_then(|a| a.save(&path).map(|_| a).map_err(Into::into));
+            let result = preprocess_file(&input.path, &cfg).map_err(BoxError::from).and_then(|a| {
+                check_area(&a)?;
+                a.save(&path)?;
+                Ok(a)
+            });
             let artifact = match result {
                 Ok(a) => a,
                 Err(e) => {
                     // A failed shape has no artifact: an older one would not match these parameters.
                     let _ = std::fs::remove_file(&path);
-                    let msg = crate::pipeline::error_chain(&e);
+                    let msg = crate::pipeline::error_chain(e.as_ref());
                     let shown = input.path.display().to_string();
                     let msg = msg.strip_prefix(&format!("{shown}: ")).unwrap_or(&msg).to_string();
                     return Err(format!("{shown}: {msg}").into());
@@ -341,7 +347,7 @@ impl Stage for PreprocessStage {
                 notes,
             };
             for n in &info.notes {
-                tracing::warn!(stage = %ctx.stage, "{}: {n}", input.path.display());
+                tracing::debug!(stage = %ctx.stage, "{}: {n}", input.path.display());
             }
             Ok(ItemOutput { files: vec![rel], data: serde_json::to_value(&info)? })
         })?;
@@ -359,6 +365,13 @@ impl Stage for PreprocessStage {
                 &self.name,
                 format!("every shape failed; first: {}", summary.failures[0].error),
             ));
+        }
+        if self.log_summary {
+            let c = &summary.counts;
+            tracing::info!("{} shapes: {} done, {} up to date, {} skipped", c.selected, c.done, c.reused, c.failed);
+            for f in &summary.failures {
+                tracing::warn!("skipped {}", f.error);
+            }
         }
         let notes: Vec<serde_json::Value> = summary
             .records
@@ -385,6 +398,17 @@ impl Stage for PreprocessStage {
             }),
         })
     }
+}
+
+/// Refuses a sub-mesh without area (every face degenerate, e.g. collinear vertices): it has no
+/// surface to take geodesics on, and normalisation could not scale it.
+fn check_area(a: &crate::preprocess::ShapeArtifact) -> Result<(), BoxError> {
+    let area = crate::geometry::total_area(&a.sub);
+    let diag = crate::geometry::bounding_box(&a.sub).map_or(0.0, |b| b.diagonal());
+    if !(area > 1e-12 * diag * diag) {
+        return Err(format!("degenerate mesh: total area {area:e} (bounding-box diagonal {diag:e})").into());
+    }
+    Ok(())
 }
 
 fn failures_json(f: &[ItemFailure]) -> Vec<serde_json::Value> {
