@@ -14,7 +14,8 @@ fn demo() -> PathBuf {
         let demo = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("pipelines/demo.toml");
         let text = std::fs::read_to_string(demo).unwrap();
         let keep: Vec<&str> = text.split("[[stage]]").take(3).collect();
-        let p = PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join(format!("demo-generate-scan-{}.toml", std::process::id()));
+        let p =
+            PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join(format!("demo-generate-scan-{}.toml", std::process::id()));
         std::fs::write(&p, keep.join("[[stage]]")).unwrap();
         p
     })

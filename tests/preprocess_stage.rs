@@ -54,8 +54,11 @@ fn mixed_folder(dir: &Path) {
     std::fs::write(dir.join("garbage.off"), b"\x00\xff not a mesh at all \x01").unwrap();
     // Degenerate: every face has zero area (collinear vertices), though the connectivity is a
     // closed tetrahedron.
-    std::fs::write(dir.join("flat.off"), "OFF\n4 4 0\n0 0 0\n1 0 0\n2 0 0\n3 0 0\n3 0 2 1\n3 0 1 3\n3 0 3 2\n3 1 2 3\n")
-        .unwrap();
+    std::fs::write(
+        dir.join("flat.off"),
+        "OFF\n4 4 0\n0 0 0\n1 0 0\n2 0 0\n3 0 0\n3 0 2 1\n3 0 1 3\n3 0 3 2\n3 1 2 3\n",
+    )
+    .unwrap();
 
     let (v0, f0) = h[0].clone().into_parts();
     let n0 = v0.len() as u32;
@@ -110,15 +113,19 @@ fn bad_shapes_fail_alone_with_one_named_line_and_the_others_are_made() {
     let (code, stdout, stderr) = run(&args(&input, &out, &SMALL), &[]);
     assert_eq!(code, 1, "{stderr}");
     let made: Vec<&str> = stdout.lines().collect();
-    let want: Vec<String> =
-        ["good_a", "good_b", "two"].iter().map(|s| out.join(format!("{s}.safetensors")).display().to_string()).collect();
+    let want: Vec<String> = ["good_a", "good_b", "two"]
+        .iter()
+        .map(|s| out.join(format!("{s}.safetensors")).display().to_string())
+        .collect();
     assert_eq!(made, want, "{stderr}");
     assert_eq!(counts(&stderr), (3, 0, 4), "{stderr}");
     assert!(!stderr.contains("panic"), "{stderr}");
 
     let failed: Vec<&str> = stderr.lines().filter(|l| l.starts_with("failed: ")).collect();
     assert_eq!(failed.len(), 4, "{stderr}");
-    for (file, cause) in [("fin.off", "edge-manifold"), ("flat.off", "degenerate"), ("garbage.off", ""), ("tri.off", "too small")] {
+    for (file, cause) in
+        [("fin.off", "edge-manifold"), ("flat.off", "degenerate"), ("garbage.off", ""), ("tri.off", "too small")]
+    {
         let path = input.join(file).display().to_string();
         let line = failed.iter().find(|l| l.contains(&path)).unwrap_or_else(|| panic!("{file} not named: {stderr}"));
         assert!(line.to_lowercase().contains(cause), "{line}");
@@ -202,7 +209,10 @@ fn the_stage_goes_on_past_bad_shapes_and_the_manifest_lists_them() {
     assert_eq!(code, 0, "{stdout}\n{stderr}");
     let m: Value = serde_json::from_slice(&std::fs::read(run_dir.join("manifest.json")).unwrap()).unwrap();
     assert_eq!(m["stages"][0]["status"], "complete");
-    assert_eq!((m["stages"][0]["items"]["reused"].as_u64(), m["stages"][0]["items"]["done"].as_u64()), (Some(3), Some(0)));
+    assert_eq!(
+        (m["stages"][0]["items"]["reused"].as_u64(), m["stages"][0]["items"]["done"].as_u64()),
+        (Some(3), Some(0))
+    );
     assert!(!run_dir.join("pre/stray.bin").exists(), "the stage owns its folder");
     let (_, stdout, _) = run(&run_args, &[]);
     assert!(stdout.contains("cached"), "{stdout}");

@@ -74,8 +74,8 @@ pub struct PreprocessArgs {
 /// Preprocesses the folder; prints each artifact path on stdout, a summary and the failed shapes
 /// on stderr. Exit 1 when some shape failed or none matched.
 pub fn run(args: PreprocessArgs, global: &GlobalArgs) -> anyhow::Result<ExitStatus> {
-    let input = std::fs::canonicalize(&args.input_dir)
-        .with_context(|| format!("input folder {}", args.input_dir.display()))?;
+    let input =
+        std::fs::canonicalize(&args.input_dir).with_context(|| format!("input folder {}", args.input_dir.display()))?;
     anyhow::ensure!(input.is_dir(), "{}: not a folder", args.input_dir.display());
     let spec = PreprocessSpec {
         name: None,
@@ -131,7 +131,12 @@ pub fn run(args: PreprocessArgs, global: &GlobalArgs) -> anyhow::Result<ExitStat
         )?;
         for h in s["handled"].as_array().into_iter().flatten() {
             for n in h["notes"].as_array().into_iter().flatten() {
-                writeln!(stderr, "handled: {}: {}", h["shape"].as_str().unwrap_or_default(), n.as_str().unwrap_or_default())?;
+                writeln!(
+                    stderr,
+                    "handled: {}: {}",
+                    h["shape"].as_str().unwrap_or_default(),
+                    n.as_str().unwrap_or_default()
+                )?;
             }
         }
     }

@@ -353,11 +353,8 @@ impl Stage for PreprocessStage {
         })?;
 
         if ctx.shard.is_none() {
-            let keep: BTreeSet<PathBuf> = summary
-                .records
-                .iter()
-                .flat_map(|r| r.outputs.iter().map(|f| ctx.path(Path::new(&f.path))))
-                .collect();
+            let keep: BTreeSet<PathBuf> =
+                summary.records.iter().flat_map(|r| r.outputs.iter().map(|f| ctx.path(Path::new(&f.path)))).collect();
             remove_stale(&out_dir, &keep, self.own_out)?;
         }
         if summary.counts.selected > 0 && summary.failures.len() == summary.counts.selected {
