@@ -402,7 +402,9 @@ impl Stage for PreprocessStage {
 fn check_area(a: &crate::preprocess::ShapeArtifact) -> Result<(), BoxError> {
     let area = crate::geometry::total_area(&a.sub);
     let diag = crate::geometry::bounding_box(&a.sub).map_or(0.0, |b| b.diagonal());
-    if !(area > 1e-12 * diag * diag) {
+    // Written so that a NaN area also counts as degenerate.
+    let has_area = area > 1e-12 * diag * diag;
+    if !has_area {
         return Err(format!("degenerate mesh: total area {area:e} (bounding-box diagonal {diag:e})").into());
     }
     Ok(())
