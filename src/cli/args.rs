@@ -3,6 +3,7 @@
 use clap::{Args, Parser, Subcommand};
 
 use crate::cli::commands::{generate::GenerateArgs, run::RunArgs, scan::ScanArgs};
+use crate::cli::commands::{evaluate::EvaluateArgs, report::ReportArgs};
 
 /// NeuroMorph shape correspondence and interpolation as a batch pipeline: generate or scan mesh
 /// collections and run TOML-defined pipelines with per-stage caching.
@@ -42,4 +43,9 @@ pub enum Command {
     /// Run a pipeline file: each stage in order, skipping stages whose inputs, parameters and
     /// outputs are unchanged since the last run.
     Run(RunArgs),
+    /// Score correspondences (baselines, predicted map files) by the geodesic error and write
+    /// `evaluation.json` and the report (CSV, summary JSON, HTML).
+    Evaluate(EvaluateArgs),
+    /// Re-render the report of a saved evaluation (`DIR/evaluation.json`).
+    Report(ReportArgs),
 }

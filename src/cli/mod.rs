@@ -17,6 +17,8 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitStatus> {
         Command::Generate(a) => commands::generate::run(a, &cli.global),
         Command::Scan(a) => commands::scan::run(a, &cli.global),
         Command::Run(a) => commands::run::run(a, &cli.global),
+        Command::Evaluate(a) => commands::evaluate::run(a, &cli.global),
+        Command::Report(a) => commands::report::run(a, &cli.global),
     }
 }
 

@@ -17,7 +17,9 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
+use crate::pipeline::stage::evaluate::EvaluateSpec;
 use crate::pipeline::stage::generate::GenerateSpec;
+use crate::pipeline::stage::report::ReportSpec;
 use crate::pipeline::stage::scan::ScanSpec;
 use crate::pipeline::stage::Stage;
 use crate::pipeline::PipelineError;
@@ -54,6 +56,10 @@ pub enum StageSpec {
     Generate(GenerateSpec),
     /// Per-file mesh statistics ([`crate::pipeline::stage::scan`]).
     Scan(ScanSpec),
+    /// Geodesic errors of baselines and predicted maps ([`crate::pipeline::stage::evaluate`]).
+    Evaluate(EvaluateSpec),
+    /// HTML, CSV and JSON report of an evaluation ([`crate::pipeline::stage::report`]).
+    Report(ReportSpec),
 }
 
 impl StageSpec {
@@ -62,6 +68,8 @@ impl StageSpec {
         Ok(match self {
             Self::Generate(s) => Box::new(s.build()?),
             Self::Scan(s) => Box::new(s.build()?),
+            Self::Evaluate(s) => Box::new(s.build()?),
+            Self::Report(s) => Box::new(s.build()?),
         })
     }
 }

@@ -1,5 +1,7 @@
 //! One module per subcommand.
 
+pub mod evaluate;
 pub mod generate;
+pub mod report;
 pub mod run;
 pub mod scan;

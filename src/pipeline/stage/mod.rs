@@ -2,7 +2,9 @@
 //! `deny_unknown_fields` TOML parameters — and the type implementing [`Stage`]), plus one variant
 //! of [`crate::pipeline::spec::StageSpec`] and its arm in `StageSpec::build`.
 
+pub mod evaluate;
 pub mod generate;
+pub mod report;
 pub mod scan;
 
 use std::path::{Path, PathBuf};
