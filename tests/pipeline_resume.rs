@@ -6,8 +6,21 @@ use std::path::{Path, PathBuf};
 use assert_cmd::Command;
 use serde_json::Value;
 
+/// The demo's first two stages (generate, scan): the later stages (evaluate, report, ...) have
+/// their own tests, and these caching tests stay fast and independent of them.
 fn demo() -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("pipelines/demo.toml")
+    static DEMO: std::sync::OnceLock<(tempfile::TempDir, PathBuf)> = std::sync::OnceLock::new();
+    DEMO.get_or_init(|| {
+        let text =
+            std::fs::read_to_string(PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("pipelines/demo.toml")).unwrap();
+        let cut = text.match_indices("[[stage]]").nth(2).map_or(text.len(), |(i, _)| i);
+        let d = tempfile::tempdir().unwrap();
+        let p = d.path().join("demo.toml");
+        std::fs::write(&p, &text[..cut]).unwrap();
+        (d, p)
+    })
+    .1
+    .clone()
 }
 
 /// Runs `neuromorph run <pipeline> --out <out> <extra>` and returns (exit code, stdout, stderr).

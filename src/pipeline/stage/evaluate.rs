@@ -105,7 +105,12 @@ pub fn evaluation_inputs(config: &EvaluationConfig) -> Vec<PathBuf> {
             v.extend(names.iter().map(|n| dir.join(format!("{n}.{extension}"))));
         }
         GroundTruthConfig::DenseMaps { dir, pattern, .. } => {
-            v.extend(config.pair_indices().into_iter().map(|(s, t)| dir.join(expand_pair_pattern(pattern, &names[s], &names[t]))));
+            v.extend(
+                config
+                    .pair_indices()
+                    .into_iter()
+                    .map(|(s, t)| dir.join(expand_pair_pattern(pattern, &names[s], &names[t]))),
+            );
         }
         GroundTruthConfig::SharedTopology => {}
     }
@@ -176,8 +181,7 @@ impl Stage for EvaluateStage {
         let mut result = crate::eval::run_evaluation(&resolved).map_err(|e| PipelineError::stage(&self.name, e))?;
         // Record paths as declared, so the result does not depend on where the run folder lives.
         result.config = self.spec.config.clone();
-        result.config_hash =
-            blake3::hash(&serde_json::to_vec(&result.config).unwrap_or_default()).to_hex().to_string();
+        result.config_hash = blake3::hash(&serde_json::to_vec(&result.config).unwrap_or_default()).to_hex().to_string();
         for i in &mut result.inputs {
             if let Ok(rel) = Path::new(&i.path).strip_prefix(&ctx.run_dir) {
                 i.path = slash_path(rel);
@@ -190,7 +194,9 @@ impl Stage for EvaluateStage {
         let failures: Vec<ItemFailure> = result
             .failures
             .iter()
-            .map(|f| ItemFailure { item: format!("{}: {} → {}", f.method, f.source, f.target), error: f.error.clone() })
+            .map(|f| ItemFailure {
+                item: format!("{}: {} → {}", f.method, f.source, f.target), error: f.error.clone()
+            })
             .collect();
         for f in &failures {
             tracing::warn!(stage = %self.name, "{}: {}", f.item, f.error);

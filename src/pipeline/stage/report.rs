@@ -72,8 +72,8 @@ impl Stage for ReportStage {
     }
 
     fn run(&self, ctx: &StageContext) -> Result<StageReport, PipelineError> {
-        let result =
-            EvaluationResult::read_json(&ctx.path(&self.spec.input)).map_err(|e| PipelineError::stage(&self.name, e))?;
+        let result = EvaluationResult::read_json(&ctx.path(&self.spec.input))
+            .map_err(|e| PipelineError::stage(&self.name, e))?;
         let files = crate::report::write_report(&result, &ctx.path(&self.spec.out))
             .map_err(|e| PipelineError::stage(&self.name, e))?;
         tracing::info!("report: {}", files.html.display());
