@@ -137,7 +137,7 @@ fn config_file_runs_and_a_bad_config_is_a_one_line_error() {
         assert!(err.starts_with("error: ") && err.contains(needle) && err.lines().count() == 1, "{needle}: {err}");
     }
     // Unknown key: the message points at its line.
-    std::fs::write(&cfg, &cases_line(&good)).unwrap();
+    std::fs::write(&cfg, cases_line(&good)).unwrap();
     let (_, _, err) = output(neuromorph().arg("evaluate").arg("--config").arg(&cfg));
     assert!(err.contains("eval.toml:5:"), "{err}");
     let (code, _, err) = output(neuromorph().arg("evaluate").arg("--shapes").arg(&s));
