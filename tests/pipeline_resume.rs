@@ -6,19 +6,20 @@ use std::path::{Path, PathBuf};
 use assert_cmd::Command;
 use serde_json::Value;
 
-/// The generate → scan part of `pipelines/demo.toml` (the demo itself grows stages; these tests
-/// are about the runner, so they keep this fixed two-stage pipeline).
+/// The demo's first two stages (generate, scan): the later stages (evaluate, report, ...) have
+/// their own tests, and these caching tests stay fast and independent of them.
 fn demo() -> PathBuf {
-    static PATH: std::sync::OnceLock<PathBuf> = std::sync::OnceLock::new();
-    PATH.get_or_init(|| {
-        let demo = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("pipelines/demo.toml");
-        let text = std::fs::read_to_string(demo).unwrap();
-        let keep: Vec<&str> = text.split("[[stage]]").take(3).collect();
-        let p =
-            PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join(format!("demo-generate-scan-{}.toml", std::process::id()));
-        std::fs::write(&p, keep.join("[[stage]]")).unwrap();
-        p
+    static DEMO: std::sync::OnceLock<(tempfile::TempDir, PathBuf)> = std::sync::OnceLock::new();
+    DEMO.get_or_init(|| {
+        let text =
+            std::fs::read_to_string(PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("pipelines/demo.toml")).unwrap();
+        let cut = text.match_indices("[[stage]]").nth(2).map_or(text.len(), |(i, _)| i);
+        let d = tempfile::tempdir().unwrap();
+        let p = d.path().join("demo.toml");
+        std::fs::write(&p, &text[..cut]).unwrap();
+        (d, p)
     })
+    .1
     .clone()
 }
 

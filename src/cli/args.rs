@@ -3,6 +3,7 @@
 use clap::{Args, Parser, Subcommand};
 
 use crate::cli::commands::{generate::GenerateArgs, preprocess::PreprocessArgs, run::RunArgs, scan::ScanArgs};
+use crate::cli::commands::{evaluate::EvaluateArgs, report::ReportArgs};
 
 /// NeuroMorph shape correspondence and interpolation as a batch pipeline: generate or scan mesh
 /// collections and run TOML-defined pipelines with per-stage caching.
@@ -45,4 +46,9 @@ pub enum Command {
     /// Preprocess a folder of meshes: decimate, remesh and compute geodesics, one artifact per
     /// shape; shapes already done with the same parameters are skipped.
     Preprocess(PreprocessArgs),
+    /// Score correspondences (baselines, predicted map files) by the geodesic error and write
+    /// `evaluation.json` and the report (CSV, summary JSON, HTML).
+    Evaluate(EvaluateArgs),
+    /// Re-render the report of a saved evaluation (`DIR/evaluation.json`).
+    Report(ReportArgs),
 }

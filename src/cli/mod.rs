@@ -18,6 +18,8 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitStatus> {
         Command::Scan(a) => commands::scan::run(a, &cli.global),
         Command::Run(a) => commands::run::run(a, &cli.global),
         Command::Preprocess(a) => commands::preprocess::run(a, &cli.global),
+        Command::Evaluate(a) => commands::evaluate::run(a, &cli.global),
+        Command::Report(a) => commands::report::run(a, &cli.global),
     }
 }
 

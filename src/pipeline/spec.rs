@@ -17,8 +17,10 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
+use crate::pipeline::stage::evaluate::EvaluateSpec;
 use crate::pipeline::stage::generate::GenerateSpec;
 use crate::pipeline::stage::preprocess::PreprocessSpec;
+use crate::pipeline::stage::report::ReportSpec;
 use crate::pipeline::stage::scan::ScanSpec;
 use crate::pipeline::stage::Stage;
 use crate::pipeline::PipelineError;
@@ -57,6 +59,10 @@ pub enum StageSpec {
     Scan(ScanSpec),
     /// Per-shape preprocessing artifacts ([`crate::pipeline::stage::preprocess`]).
     Preprocess(PreprocessSpec),
+    /// Geodesic errors of baselines and predicted maps ([`crate::pipeline::stage::evaluate`]).
+    Evaluate(EvaluateSpec),
+    /// HTML, CSV and JSON report of an evaluation ([`crate::pipeline::stage::report`]).
+    Report(ReportSpec),
 }
 
 impl StageSpec {
@@ -66,6 +72,8 @@ impl StageSpec {
             Self::Generate(s) => Box::new(s.build()?),
             Self::Scan(s) => Box::new(s.build()?),
             Self::Preprocess(s) => Box::new(s.build()?),
+            Self::Evaluate(s) => Box::new(s.build()?),
+            Self::Report(s) => Box::new(s.build()?),
         })
     }
 }
