@@ -1,0 +1,137 @@
+//! The epoch schedule of the number of intermediate time steps and λ_geo (spec §5).
+
+use serde::{Deserialize, Serialize};
+
+/// From epoch `from_epoch` on (until the next phase): `num_timesteps` intermediate steps
+/// (T = num_timesteps + 1 frames) and the geodesic-loss weight `lambda_geo` (0 = off).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Phase {
+    /// First epoch (0-based) of this phase.
+    pub from_epoch: u64,
+    /// Intermediate time steps (0 → one frame t = 1).
+    pub num_timesteps: usize,
+    /// Weight of the geodesic loss.
+    pub lambda_geo: f64,
+}
+
+/// Phases sorted by `from_epoch`, the first starting at epoch 0.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(try_from = "Vec<Phase>", into = "Vec<Phase>")]
+pub struct Schedule {
+    phases: Vec<Phase>,
+}
+
+impl Schedule {
+    /// Validates: at least one phase, the first at epoch 0, strictly increasing epochs,
+    /// finite non-negative λ_geo, at most 63 time steps.
+    pub fn new(phases: Vec<Phase>) -> Result<Self, String> {
+        let first = phases.first().ok_or("the schedule needs at least one phase")?;
+        if first.from_epoch != 0 {
+            return Err(format!("the first phase starts at epoch {}, not 0", first.from_epoch));
+        }
+        for w in phases.windows(2) {
+            if w[1].from_epoch <= w[0].from_epoch {
+                return Err(format!("phase epochs must increase: {} then {}", w[0].from_epoch, w[1].from_epoch));
+            }
+        }
+        for p in &phases {
+            if !(p.lambda_geo.is_finite() && p.lambda_geo >= 0.0) {
+                return Err(format!("lambda_geo = {} at epoch {} (need finite ≥ 0)", p.lambda_geo, p.from_epoch));
+            }
+            if p.num_timesteps > 63 {
+                return Err(format!("num_timesteps = {} at epoch {} (at most 63)", p.num_timesteps, p.from_epoch));
+            }
+        }
+        Ok(Self { phases })
+    }
+
+    /// The official FAUST schedule (`SettingsFaust(increase_thresh = 300)`): epochs 0–299 T0 with
+    /// λ_geo = 50, 300–449 T1, 450–524 T3, 525–… T7, geodesic loss off after epoch 299.
+    pub fn official_faust() -> Self {
+        Self::scaled_official(600)
+    }
+
+    /// The official schedule compressed to `epochs` epochs with the same proportions
+    /// (½, ¾, ⅞ of the run); `scaled_official(600)` is the official one.
+    pub fn scaled_official(epochs: u64) -> Self {
+        let at = |num: u64| (epochs * num) / 8;
+        let mut phases = vec![Phase { from_epoch: 0, num_timesteps: 0, lambda_geo: 50.0 }];
+        for (num, t) in [(4, 1), (6, 3), (7, 7)] {
+            let e = at(num);
+            if e > phases.last().map_or(0, |p| p.from_epoch) {
+                phases.push(Phase { from_epoch: e, num_timesteps: t, lambda_geo: 0.0 });
+            }
+        }
+        Self { phases }
+    }
+
+    /// The phase in force at `epoch`.
+    pub fn at(&self, epoch: u64) -> Phase {
+        *self.phases.iter().rev().find(|p| p.from_epoch <= epoch).unwrap_or(&self.phases[0])
+    }
+
+    /// The phases.
+    pub fn phases(&self) -> &[Phase] {
+        &self.phases
+    }
+}
+
+impl Default for Schedule {
+    fn default() -> Self {
+        Self::official_faust()
+    }
+}
+
+impl TryFrom<Vec<Phase>> for Schedule {
+    type Error = String;
+    fn try_from(v: Vec<Phase>) -> Result<Self, String> {
+        Self::new(v)
+    }
+}
+
+impl From<Schedule> for Vec<Phase> {
+    fn from(s: Schedule) -> Self {
+        s.phases
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn official_faust_schedule() {
+        let s = Schedule::official_faust();
+        let p = |e| {
+            let p = s.at(e);
+            (p.num_timesteps, p.lambda_geo)
+        };
+        assert_eq!(p(0), (0, 50.0));
+        assert_eq!(p(299), (0, 50.0));
+        assert_eq!(p(300), (1, 0.0));
+        assert_eq!(p(449), (1, 0.0));
+        assert_eq!(p(450), (3, 0.0));
+        assert_eq!(p(524), (3, 0.0));
+        assert_eq!(p(525), (7, 0.0));
+        assert_eq!(p(10_000), (7, 0.0));
+    }
+
+    #[test]
+    fn validation_and_toml() {
+        assert!(Schedule::new(vec![]).is_err());
+        assert!(Schedule::new(vec![Phase { from_epoch: 1, num_timesteps: 0, lambda_geo: 0.0 }]).is_err());
+        let text = "schedule = [{ from_epoch = 0, num_timesteps = 0, lambda_geo = 50.0 }, \
+                    { from_epoch = 5, num_timesteps = 1, lambda_geo = 0.0 }]";
+        #[derive(Deserialize)]
+        struct T {
+            schedule: Schedule,
+        }
+        let t: T = toml::from_str(text).unwrap();
+        assert_eq!(t.schedule.at(7).num_timesteps, 1);
+        let bad = text.replace("from_epoch = 5", "from_epoch = 0");
+        assert!(toml::from_str::<T>(&bad).is_err());
+        assert_eq!(Schedule::scaled_official(8).phases().len(), 4);
+        assert_eq!(Schedule::scaled_official(2).phases().len(), 2);
+    }
+}

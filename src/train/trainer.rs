@@ -1,0 +1,588 @@
+//! The training loop (spec §5): Adam (torch-exact, lr 1e-4, no weight decay), gradients summed
+//! over `pairs_per_step` pairs (the official 16: a step when (i+1) mod 16 = 0 and once more at
+//! the end of the epoch), the epoch schedule, validation every k epochs, checkpoints, and exact
+//! resume at any pair.
+
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
+
+use candle_core::{DType, Device, Tensor, Var};
+use candle_nn::VarMap;
+use serde::{Deserialize, Serialize};
+
+use crate::model::loss::{neuromorph_loss, LossConfig, LossInputs, N_NORMALIZE};
+use crate::model::optim::{Adam, AdamState, ParamsAdam};
+use crate::model::{NeuroMorph, NeuroMorphConfig};
+
+use super::checkpoint::{set_vars, sorted_vars, Checkpoint, CheckpointMeta, CHECKPOINT_VERSION};
+use super::dataset::{DatasetConfig, PairDataset, PairSample};
+use super::error::{Result, TrainError};
+use super::log::{LogRow, TrainLog};
+use super::rng::DERIVATION;
+use super::schedule::{Phase, Schedule};
+
+/// File name of the latest checkpoint in the output folder.
+pub const LAST_CHECKPOINT: &str = "ckpt_last.safetensors";
+/// File name of the training log in the output folder.
+pub const LOG_FILE: &str = "train_log.csv";
+
+/// Training hyper-parameters. `Default` is the official FAUST run (600 epochs of all pairs,
+/// 16 pairs a step, lr 1e-4, the official schedule, validation and checkpoints every 10 epochs).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TrainConfig {
+    /// Network hyper-parameters.
+    pub model: NeuroMorphConfig,
+    /// Number of epochs.
+    pub epochs: u64,
+    /// Pairs whose gradients are summed per Adam step (official 16).
+    pub pairs_per_step: usize,
+    /// Pairs per epoch: a random subset of this size per epoch (`None`: all pairs).
+    pub pairs_per_epoch: Option<usize>,
+    /// Adam learning rate.
+    pub lr: f64,
+    /// Time steps and λ_geo by epoch.
+    pub schedule: Schedule,
+    /// Validate every this many epochs (after epochs e with (e+1) mod k = 0; 0 = never).
+    pub validate_every: u64,
+    /// Validation pairs (a fixed random subset; `None`: all).
+    pub val_pairs: Option<usize>,
+    /// Checkpoint every this many epochs (0 = only at the end and on interruption).
+    pub checkpoint_every: u64,
+    /// Also checkpoint every this many Adam steps (0 = off).
+    pub checkpoint_every_steps: u64,
+    /// Keep `ckpt_ep{e}.safetensors` of every epoch checkpoint besides `ckpt_last`.
+    pub keep_epoch_checkpoints: bool,
+    /// Pair formation and augmentation.
+    pub dataset: DatasetConfig,
+    /// n_normalize of the alignment loss (official 201).
+    pub n_normalize: f64,
+    /// The seed of every random choice (initial weights, orders, draws).
+    pub seed: u64,
+}
+
+impl Default for TrainConfig {
+    fn default() -> Self {
+        Self {
+            model: NeuroMorphConfig::default(),
+            epochs: 600,
+            pairs_per_step: 16,
+            pairs_per_epoch: None,
+            lr: 1e-4,
+            schedule: Schedule::official_faust(),
+            validate_every: 10,
+            val_pairs: None,
+            checkpoint_every: 10,
+            checkpoint_every_steps: 0,
+            keep_epoch_checkpoints: false,
+            dataset: DatasetConfig::default(),
+            n_normalize: N_NORMALIZE,
+            seed: 0,
+        }
+    }
+}
+
+impl TrainConfig {
+    /// Checks ranges.
+    pub fn validate(&self) -> Result<()> {
+        let bad = |m: String| Err(TrainError::Config(m));
+        if self.epochs == 0 {
+            return bad("epochs must be at least 1".into());
+        }
+        if self.pairs_per_step == 0 {
+            return bad("pairs_per_step must be at least 1".into());
+        }
+        if self.pairs_per_epoch == Some(0) || self.val_pairs == Some(0) {
+            return bad("pairs_per_epoch and val_pairs must be at least 1 when given".into());
+        }
+        if !(self.lr.is_finite() && self.lr > 0.0) {
+            return bad(format!("lr = {} (need > 0)", self.lr));
+        }
+        if self.model.hidden == 0 {
+            return bad("model.hidden must be at least 1".into());
+        }
+        Ok(())
+    }
+
+    /// blake3 of everything that determines the sequence of weights: changing any of it makes a
+    /// checkpoint unusable for resume. The number of epochs, validation and checkpoint cadence
+    /// are left out (a run may be extended).
+    pub fn trajectory_hash(&self, shape_names: &[String]) -> String {
+        let v = serde_json::json!({
+            "model": self.model, "pairs_per_step": self.pairs_per_step, "pairs_per_epoch": self.pairs_per_epoch,
+            "lr": self.lr, "schedule": self.schedule, "dataset": self.dataset, "n_normalize": self.n_normalize,
+            "seed": self.seed, "shapes": shape_names, "version": CHECKPOINT_VERSION,
+        });
+        blake3::hash(v.to_string().as_bytes()).to_hex().to_string()
+    }
+}
+
+/// Limits and controls of one training session.
+#[derive(Debug, Clone, Copy)]
+pub struct RunControl<'a> {
+    /// Checked between pairs: when set, the trainer writes a checkpoint and returns.
+    pub stop: &'a AtomicBool,
+    /// Stop after this many training pairs in this session.
+    pub max_pairs: Option<u64>,
+    /// Stop after this much wall time in this session.
+    pub max_duration: Option<Duration>,
+    /// Draw a progress bar on stderr.
+    pub progress: bool,
+}
+
+/// Why a session ended before the last epoch.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum StopReason {
+    /// The stop flag (Ctrl-C).
+    Interrupted,
+    /// `max_pairs` reached.
+    PairLimit,
+    /// `max_duration` reached.
+    TimeLimit,
+}
+
+/// The result of one training session.
+#[derive(Debug, Clone, Serialize)]
+pub struct TrainOutcome {
+    /// `None` when all epochs are done.
+    pub stopped: Option<StopReason>,
+    /// Epoch in progress (= epochs when finished).
+    pub epoch: u64,
+    /// Adam steps so far.
+    pub step: u64,
+    /// Training pairs so far (all sessions).
+    pub pairs_seen: u64,
+    /// Training pairs of this session.
+    pub session_pairs: u64,
+    /// Wall time of this session's training pairs, seconds.
+    pub session_train_s: f64,
+    /// Latest validation loss.
+    pub last_val_loss: Option<f64>,
+    /// Mean total loss of the latest step.
+    pub last_train_loss: Option<f64>,
+    /// Whether this session resumed a checkpoint.
+    pub resumed: bool,
+    /// The latest checkpoint.
+    pub checkpoint: PathBuf,
+}
+
+/// What to do with an existing `ckpt_last` in the output folder.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ResumePolicy {
+    /// Resume it when it belongs to the same run (trajectory hash), else start over.
+    Auto,
+    /// Start over.
+    Never,
+    /// Resume it; fail when it is missing or belongs to another run.
+    Require,
+}
+
+#[derive(Debug, Clone, Default)]
+struct Position {
+    epoch: u64,
+    pos: usize,
+    step: u64,
+    pairs_seen: u64,
+    accum_pairs: usize,
+    accum_terms: [f64; 4],
+    wall_s: f64,
+    last_val: Option<f64>,
+}
+
+/// A training run over a data set of pairs.
+pub struct Trainer {
+    cfg: TrainConfig,
+    train: PairDataset,
+    val: Option<PairDataset>,
+    out_dir: PathBuf,
+    device: Device,
+    varmap: VarMap,
+    model: NeuroMorph,
+    names: Vec<String>,
+    vars: Vec<Var>,
+    adam: Adam,
+    accum: Vec<Option<Tensor>>,
+    at: Position,
+    config_hash: String,
+    resolution: Option<usize>,
+    resumed: bool,
+}
+
+impl Trainer {
+    /// A trainer writing to `out_dir` (checkpoints, log). `resolution` is recorded for inference.
+    pub fn new(
+        cfg: TrainConfig,
+        train: PairDataset,
+        val: Option<PairDataset>,
+        out_dir: &Path,
+        device: &Device,
+        resolution: Option<usize>,
+        resume: ResumePolicy,
+    ) -> Result<Self> {
+        cfg.validate()?;
+        std::fs::create_dir_all(out_dir).map_err(|e| TrainError::io(out_dir, e))?;
+        let names_of = |d: &PairDataset| d.shapes().iter().map(|s| s.name.clone()).collect::<Vec<_>>();
+        let config_hash = cfg.trajectory_hash(&names_of(&train));
+        let (varmap, model) = NeuroMorph::init(cfg.model.clone(), cfg.seed, DType::F32, device)?;
+        let sorted = sorted_vars(&varmap)?;
+        let names: Vec<String> = sorted.iter().map(|(n, _)| n.clone()).collect();
+        let vars: Vec<Var> = sorted.into_iter().map(|(_, v)| v).collect();
+        let params = ParamsAdam { lr: cfg.lr, ..ParamsAdam::default() };
+        let adam = Adam::new(vars.clone(), params)?;
+        let accum = vec![None; vars.len()];
+        let mut t = Self {
+            cfg,
+            train,
+            val,
+            out_dir: out_dir.to_path_buf(),
+            device: device.clone(),
+            varmap,
+            model,
+            names,
+            vars,
+            adam,
+            accum,
+            at: Position::default(),
+            config_hash,
+            resolution,
+            resumed: false,
+        };
+        let last = t.out_dir.join(LAST_CHECKPOINT);
+        match resume {
+            ResumePolicy::Never => {}
+            ResumePolicy::Auto | ResumePolicy::Require if last.exists() => {
+                let ck = Checkpoint::load(&last, device)?;
+                if ck.meta.config_hash == t.config_hash {
+                    t.restore(ck, &last)?;
+                } else if resume == ResumePolicy::Require {
+                    return Err(TrainError::ckpt(&last, "belongs to another run (configuration or shapes differ)"));
+                } else {
+                    tracing::warn!("{}: another run's checkpoint (configuration changed); starting over", last.display());
+                }
+            }
+            ResumePolicy::Require => return Err(TrainError::ckpt(&last, "no checkpoint to resume")),
+            ResumePolicy::Auto => {}
+        }
+        Ok(t)
+    }
+
+    fn restore(&mut self, ck: Checkpoint, path: &Path) -> Result<()> {
+        set_vars(&self.varmap, &ck.meta.params, &ck.weights, path)?;
+        let state = ck
+            .exp_avg
+            .into_iter()
+            .zip(ck.exp_avg_sq)
+            .zip(&ck.meta.adam_steps)
+            .map(|((m, v), &step)| AdamState { exp_avg: m, exp_avg_sq: v, step })
+            .collect();
+        self.adam.set_state(state)?;
+        self.accum = ck.accum;
+        let m = &ck.meta;
+        self.at = Position {
+            epoch: m.epoch,
+            pos: m.pos_in_epoch,
+            step: m.step,
+            pairs_seen: m.pairs_seen,
+            accum_pairs: m.accum_pairs,
+            accum_terms: m.accum_terms,
+            wall_s: m.wall_s,
+            last_val: m.last_val_loss,
+        };
+        self.resumed = true;
+        tracing::info!(
+            "resumed {} at epoch {}, pair {} of the epoch, step {}",
+            path.display(),
+            m.epoch,
+            m.pos_in_epoch,
+            m.step
+        );
+        Ok(())
+    }
+
+    /// The model being trained.
+    pub fn model(&self) -> &NeuroMorph {
+        &self.model
+    }
+
+    /// The parameters sorted by name, with their current values.
+    pub fn parameters(&self) -> Vec<(String, Tensor)> {
+        self.names.iter().cloned().zip(self.vars.iter().map(|v| v.as_tensor().clone())).collect()
+    }
+
+    /// The path of the latest checkpoint.
+    pub fn last_checkpoint(&self) -> PathBuf {
+        self.out_dir.join(LAST_CHECKPOINT)
+    }
+
+    fn epoch_len(&self) -> usize {
+        self.cfg.pairs_per_epoch.map_or(self.train.len(), |l| l.min(self.train.len()))
+    }
+
+    fn meta(&self) -> CheckpointMeta {
+        let phase = self.cfg.schedule.at(self.at.epoch);
+        CheckpointMeta {
+            format_version: CHECKPOINT_VERSION,
+            model: self.cfg.model.clone(),
+            params: self.names.clone(),
+            epoch: self.at.epoch,
+            pos_in_epoch: self.at.pos,
+            step: self.at.step,
+            pairs_seen: self.at.pairs_seen,
+            accum_pairs: self.at.accum_pairs,
+            accum_terms: self.at.accum_terms,
+            adam_steps: self.adam.state().iter().map(|s| s.step).collect(),
+            seed: self.cfg.seed,
+            rng: DERIVATION.into(),
+            config_hash: self.config_hash.clone(),
+            train_config: serde_json::to_value(&self.cfg).unwrap_or(serde_json::Value::Null),
+            num_timesteps: phase.num_timesteps,
+            lambda_geo: phase.lambda_geo,
+            wall_s: self.at.wall_s,
+            last_val_loss: self.at.last_val,
+            finished: self.at.epoch >= self.cfg.epochs,
+            resolution: self.resolution,
+        }
+    }
+
+    /// Writes `ckpt_last` (and, when `epoch_copy`, `ckpt_ep{e}` for the epoch just finished).
+    pub fn save_checkpoint(&self, epoch_copy: Option<u64>) -> Result<PathBuf> {
+        let state = self.adam.state();
+        let ck = Checkpoint {
+            meta: self.meta(),
+            weights: self.vars.iter().map(|v| v.as_tensor().clone()).collect(),
+            exp_avg: state.iter().map(|s| s.exp_avg.clone()).collect(),
+            exp_avg_sq: state.iter().map(|s| s.exp_avg_sq.clone()).collect(),
+            accum: self.accum.clone(),
+        };
+        let last = self.last_checkpoint();
+        ck.save(&last)?;
+        if let Some(e) = epoch_copy.filter(|_| self.cfg.keep_epoch_checkpoints) {
+            ck.save(&self.out_dir.join(format!("ckpt_ep{e:04}.safetensors")))?;
+        }
+        Ok(last)
+    }
+
+    /// Forward pass and loss terms [logged arap, reg, geo, total] of one drawn pair.
+    fn pair_loss(&self, sample: &PairSample, phase: Phase) -> Result<(Tensor, [f64; 4])> {
+        let pt = sample.tensors(phase.num_timesteps, DType::F32, &self.device)?;
+        let out = self.model.forward(&pt.input)?;
+        let inputs = LossInputs {
+            x: &pt.input.x.vert,
+            y: &pt.input.y.vert,
+            frames: &out.frames,
+            pi_y: &out.pi_y,
+            pi: &out.pi,
+            pi_inv: &out.pi_inv,
+            graph: &pt.arap,
+            distances: pt.dist.as_ref().map(|(a, b)| (a, b)),
+        };
+        let lc = LossConfig { n_normalize: self.cfg.n_normalize, lambda_geo: phase.lambda_geo };
+        let terms = neuromorph_loss(&inputs, &lc)?;
+        let [a, r, g] = terms.logged()?;
+        let total = terms.total.to_dtype(DType::F64)?.to_scalar::<f64>()?;
+        Ok((terms.total, [a, r, g, total]))
+    }
+
+    fn check_finite(&self, v: f64, epoch: u64, sample: &PairSample) -> Result<()> {
+        if v.is_finite() {
+            return Ok(());
+        }
+        Err(TrainError::NonFinite { value: v, epoch, pair: sample.pair, x: sample.x.name.clone(), y: sample.y.name.clone() })
+    }
+
+    /// Mean total loss over the validation pairs (a fixed subset, drawn once: epoch 0 draws),
+    /// with the schedule phase of `epoch`.
+    pub fn validate(&self, epoch: u64) -> Result<Option<f64>> {
+        let Some(val) = &self.val else { return Ok(None) };
+        let phase = self.cfg.schedule.at(epoch);
+        let order = val.epoch_order(0, self.cfg.val_pairs);
+        let mut sum = 0.0;
+        for &k in &order {
+            let sample = val.draw(0, k)?;
+            let (_, terms) = self.pair_loss(&sample, phase)?;
+            self.check_finite(terms[3], epoch, &sample)?;
+            sum += terms[3];
+        }
+        Ok(Some(sum / order.len() as f64))
+    }
+
+    /// Trains until the last epoch or a stop condition; always leaves a checkpoint behind.
+    pub fn run(&mut self, ctl: &RunControl<'_>) -> Result<TrainOutcome> {
+        let log_path = self.out_dir.join(LOG_FILE);
+        let mut log = TrainLog::open(&log_path, self.resumed.then_some(self.at.step))?;
+        let epoch_len = self.epoch_len();
+        let total_pairs = self.cfg.epochs.saturating_mul(epoch_len as u64);
+        let done_pairs = (self.at.epoch * epoch_len as u64 + self.at.pos as u64).min(total_pairs);
+        let bar = progress_bar(ctl.progress, total_pairs, done_pairs);
+        let session_start = Instant::now();
+        let mut session_pairs = 0u64;
+        let mut train_s = 0.0f64;
+        let mut last_train_loss = None;
+        let stopped = loop {
+            if self.at.epoch >= self.cfg.epochs {
+                break None;
+            }
+            let epoch = self.at.epoch;
+            let phase = self.cfg.schedule.at(epoch);
+            let order = self.train.epoch_order(epoch, self.cfg.pairs_per_epoch);
+            let mut stop = None;
+            while self.at.pos < order.len() {
+                stop = if ctl.stop.load(Ordering::SeqCst) {
+                    Some(StopReason::Interrupted)
+                } else if ctl.max_pairs.is_some_and(|m| session_pairs >= m) {
+                    Some(StopReason::PairLimit)
+                } else if ctl.max_duration.is_some_and(|d| session_start.elapsed() >= d) {
+                    Some(StopReason::TimeLimit)
+                } else {
+                    None
+                };
+                if stop.is_some() {
+                    break;
+                }
+                let t0 = Instant::now();
+                let sample = self.train.draw(epoch, order[self.at.pos])?;
+                let (loss, terms) = self.pair_loss(&sample, phase)?;
+                self.check_finite(terms[3], epoch, &sample)?;
+                let mut grads = loss.backward()?;
+                for (k, var) in self.vars.iter().enumerate() {
+                    if let Some(g) = grads.get(var.as_tensor()) {
+                        self.accum[k] = Some(match self.accum[k].take() {
+                            Some(a) => (a + g)?,
+                            None => g.clone(),
+                        });
+                    }
+                }
+                for (acc, t) in self.at.accum_terms.iter_mut().zip(terms) {
+                    *acc += t;
+                }
+                self.at.accum_pairs += 1;
+                self.at.pos += 1;
+                self.at.pairs_seen += 1;
+                session_pairs += 1;
+                let mut stepped = false;
+                if self.at.pos % self.cfg.pairs_per_step == 0 || self.at.pos == order.len() {
+                    for (k, var) in self.vars.iter().enumerate() {
+                        if let Some(a) = self.accum[k].take() {
+                            grads.insert(var.as_tensor(), a);
+                        }
+                    }
+                    self.adam.step(&grads)?;
+                    self.at.step += 1;
+                    stepped = true;
+                }
+                drop(grads);
+                let dt = t0.elapsed().as_secs_f64();
+                train_s += dt;
+                self.at.wall_s += dt;
+                if stepped {
+                    let c = self.at.accum_pairs as f64;
+                    let m = self.at.accum_terms.map(|s| s / c);
+                    last_train_loss = Some(m[3]);
+                    log.write(&LogRow {
+                        kind: "train".into(),
+                        step: self.at.step,
+                        epoch,
+                        pairs: self.at.pairs_seen,
+                        num_timesteps: phase.num_timesteps,
+                        lambda_geo: phase.lambda_geo,
+                        arap: Some(m[0]),
+                        reg: Some(m[1]),
+                        geo: Some(m[2]),
+                        total: Some(m[3]),
+                        val_loss: None,
+                        wall_s: self.at.wall_s,
+                    })?;
+                    self.at.accum_pairs = 0;
+                    self.at.accum_terms = [0.0; 4];
+                    if let Some(b) = &bar {
+                        b.set_message(format!(
+                            "ep {epoch} T{} arap {:.4} reg {:.4} geo {:.4}",
+                            phase.num_timesteps, m[0], m[1], m[2]
+                        ));
+                    }
+                    if self.cfg.checkpoint_every_steps > 0 && self.at.step % self.cfg.checkpoint_every_steps == 0 {
+                        self.save_checkpoint(None)?;
+                    }
+                }
+                if let Some(b) = &bar {
+                    b.inc(1);
+                }
+            }
+            if stop.is_some() {
+                break stop;
+            }
+            // End of the epoch: validation, then the next epoch, then the epoch checkpoint.
+            let k = self.cfg.validate_every;
+            if k > 0 && (epoch + 1) % k == 0 {
+                if let Some(v) = self.validate(epoch)? {
+                    tracing::info!("epoch {epoch}: validation loss {v:.6}");
+                    self.at.last_val = Some(v);
+                    log.write(&LogRow {
+                        kind: "val".into(),
+                        step: self.at.step,
+                        epoch,
+                        pairs: self.at.pairs_seen,
+                        num_timesteps: phase.num_timesteps,
+                        lambda_geo: phase.lambda_geo,
+                        arap: None,
+                        reg: None,
+                        geo: None,
+                        total: None,
+                        val_loss: Some(v),
+                        wall_s: self.at.wall_s,
+                    })?;
+                }
+            }
+            self.at.epoch += 1;
+            self.at.pos = 0;
+            let c = self.cfg.checkpoint_every;
+            if (c > 0 && (epoch + 1) % c == 0) || self.at.epoch == self.cfg.epochs {
+                self.save_checkpoint(Some(epoch))?;
+            }
+        };
+        let checkpoint = self.save_checkpoint(None)?;
+        if let Some(b) = bar {
+            b.finish_and_clear();
+        }
+        let out = TrainOutcome {
+            stopped,
+            epoch: self.at.epoch,
+            step: self.at.step,
+            pairs_seen: self.at.pairs_seen,
+            session_pairs,
+            session_train_s: train_s,
+            last_val_loss: self.at.last_val,
+            last_train_loss,
+            resumed: self.resumed,
+            checkpoint,
+        };
+        match stopped {
+            Some(r) => tracing::info!(
+                "stopped ({r:?}) at epoch {}, pair {} of the epoch; checkpoint {}",
+                self.at.epoch,
+                self.at.pos,
+                out.checkpoint.display()
+            ),
+            None => tracing::info!("training finished: {} epochs, {} steps", self.at.epoch, self.at.step),
+        }
+        Ok(out)
+    }
+}
+
+fn progress_bar(show: bool, total: u64, done: u64) -> Option<indicatif::ProgressBar> {
+    if !show {
+        return None;
+    }
+    let b = indicatif::ProgressBar::new(total);
+    b.set_position(done);
+    b.reset_eta();
+    let style = indicatif::ProgressStyle::with_template(
+        "{spinner} [{elapsed_precise}] {bar:30} {pos}/{len} pairs {per_sec} eta {eta} {msg}",
+    )
+    .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar());
+    b.set_style(style);
+    b.set_draw_target(indicatif::ProgressDrawTarget::stderr());
+    Some(b)
+}
