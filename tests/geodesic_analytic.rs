@@ -43,7 +43,9 @@ fn plane_grid_fmm_close_dijkstra_worse() {
     let two = geodesic_distances(&m, &[0, 40 * 41 + 40], GeodesicMethod::FastMarching).unwrap();
     let a = geodesic_distances(&m, &[0], GeodesicMethod::FastMarching).unwrap();
     let b = geodesic_distances(&m, &[40 * 41 + 40], GeodesicMethod::FastMarching).unwrap();
-    let worst = (0..m.n_vertices()).map(|i| two[i] - a[i].min(b[i])).fold(0.0, |w: f64, x| if x.abs() > w.abs() { x } else { w });
+    let worst = (0..m.n_vertices())
+        .map(|i| two[i] - a[i].min(b[i]))
+        .fold(0.0, |w: f64, x| if x.abs() > w.abs() { x } else { w });
     eprintln!("two sources vs min of single-source fields: worst difference {worst:.3e}");
     assert!(worst.abs() < 1e-12);
 }
@@ -179,10 +181,10 @@ fn matrix_symmetric_zero_diagonal_deterministic() {
     for i in 0..n {
         assert_eq!(d1.get(i, i), 0.0);
         let row = solver.distances_from(&[i as u32]).unwrap();
-        for j in 0..n {
+        for (j, &r) in row.iter().enumerate() {
             assert_eq!(d1.get(i, j), d1.get(j, i));
             assert!(d1.get(i, j).is_finite());
-            asym = asym.max((row[j] - d1.get(i, j) as f64).abs());
+            asym = asym.max((r - d1.get(i, j) as f64).abs());
         }
     }
     // The raw fields are nearly symmetric already: symmetrising only averages first-order errors.
