@@ -6,7 +6,7 @@ mod train_support;
 use std::sync::atomic::AtomicBool;
 
 use candle_core::Device;
-use neuromorph::geometry::RemeshOptions;
+use neuromorph::preprocess::{PreprocessConfig, RemeshConfig};
 use neuromorph::model::NeuroMorphConfig;
 use neuromorph::train::{
     log::TrainLog, DatasetConfig, PairDataset, Phase, ResumePolicy, RunControl, Schedule, StopReason, TrainConfig,
@@ -15,11 +15,16 @@ use neuromorph::train::{
 
 fn shapes(names: &[&str], seed: u64) -> Vec<TrainShape> {
     let base = train_support::blob(6, 12);
-    let remesh = RemeshOptions { count: 4, r_min: 40, seed, ..RemeshOptions::default() };
+    let pre = PreprocessConfig {
+        target_vertices: 60,
+        remeshings: RemeshConfig { count: 4, r_min: 40, r_max: None },
+        seed,
+        ..PreprocessConfig::default()
+    };
     train_support::poses(&base, names.len(), seed)
         .iter()
         .zip(names)
-        .map(|(m, n)| TrainShape::from_mesh(n, m, 60, &remesh).unwrap())
+        .map(|(m, n)| TrainShape::from_mesh(n, m, &pre).unwrap())
         .collect()
 }
 

@@ -2,7 +2,10 @@
 
 use clap::{Args, Parser, Subcommand};
 
-use crate::cli::commands::{generate::GenerateArgs, run::RunArgs, scan::ScanArgs};
+use crate::cli::commands::{
+    generate::GenerateArgs, interpolate::InterpolateArgs, match_pair::MatchArgs, run::RunArgs, scan::ScanArgs,
+    train::TrainArgs,
+};
 
 /// NeuroMorph shape correspondence and interpolation as a batch pipeline: generate or scan mesh
 /// collections and run TOML-defined pipelines with per-stage caching.
@@ -42,4 +45,11 @@ pub enum Command {
     /// Run a pipeline file: each stage in order, skipping stages whose inputs, parameters and
     /// outputs are unchanged since the last run.
     Run(RunArgs),
+    /// Train NeuroMorph on a folder of shapes (or a pipeline's train stage); Ctrl-C stops after
+    /// writing a checkpoint, and the same command resumes it.
+    Train(TrainArgs),
+    /// Correspondence of two meshes with a trained checkpoint: a full-resolution map file (and JSON).
+    Match(MatchArgs),
+    /// Interpolation frames between two meshes with a trained checkpoint, one mesh file per time.
+    Interpolate(InterpolateArgs),
 }

@@ -17,6 +17,9 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitStatus> {
         Command::Generate(a) => commands::generate::run(a, &cli.global),
         Command::Scan(a) => commands::scan::run(a, &cli.global),
         Command::Run(a) => commands::run::run(a, &cli.global),
+        Command::Train(a) => commands::train::run(a, &cli.global),
+        Command::Match(a) => commands::match_pair::run(a, &cli.global),
+        Command::Interpolate(a) => commands::interpolate::run(a, &cli.global),
     }
 }
 

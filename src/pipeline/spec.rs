@@ -19,6 +19,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::pipeline::stage::generate::GenerateSpec;
 use crate::pipeline::stage::scan::ScanSpec;
+use crate::pipeline::stage::train::TrainSpec;
 use crate::pipeline::stage::Stage;
 use crate::pipeline::PipelineError;
 
@@ -54,6 +55,8 @@ pub enum StageSpec {
     Generate(GenerateSpec),
     /// Per-file mesh statistics ([`crate::pipeline::stage::scan`]).
     Scan(ScanSpec),
+    /// Training ([`crate::pipeline::stage::train`]).
+    Train(TrainSpec),
 }
 
 impl StageSpec {
@@ -62,6 +65,7 @@ impl StageSpec {
         Ok(match self {
             Self::Generate(s) => Box::new(s.build()?),
             Self::Scan(s) => Box::new(s.build()?),
+            Self::Train(s) => Box::new(crate::pipeline::stage::train::build(s)?),
         })
     }
 }

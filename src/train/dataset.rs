@@ -11,11 +11,8 @@ use rand::seq::SliceRandom;
 use rand::Rng;
 use serde::{Deserialize, Serialize};
 
-use crate::geometry::geodesic::{distance_matrix, DistanceMatrix, GeodesicMethod};
-use crate::geometry::{
-    decimate, normalize_official, random_remeshings, rotation_about_axis, vertex_normals_neuromorph, Axis,
-    DecimateOptions, RemeshOptions, Remeshing, OFFICIAL_TOTAL_AREA,
-};
+use crate::geometry::geodesic::DistanceMatrix;
+use crate::geometry::{rotation_about_axis, vertex_normals_neuromorph, Axis, Remeshing};
 use crate::mesh::Mesh;
 use crate::model::loss::ArapGraph;
 use crate::model::{PairInput, ShapeInput};
@@ -63,23 +60,18 @@ impl TrainShape {
         Ok(Self { name, sub, remeshings, geodesics: geodesics.map(DistanceMatrix::clamped) })
     }
 
-    /// Preprocesses an in-memory mesh the way the preprocessing stage does (official
-    /// normalisation, decimation to `resolution`, `remesh.count` random remeshings, fast-marching
-    /// geodesics on the sub-mesh): for tests, demos and collections that were never written as
-    /// artifacts.
-    pub fn from_mesh(name: &str, mesh: &Mesh, resolution: usize, remesh: &RemeshOptions) -> Result<Self> {
-        let fail = |what: &str, e: &dyn std::fmt::Display| TrainError::Dataset(format!("{name}: {what}: {e}"));
-        let (full, _) = normalize_official(mesh, OFFICIAL_TOTAL_AREA).map_err(|e| fail("normalisation", &e))?;
-        let opts = DecimateOptions { target_vertices: resolution, seed: remesh.seed, ..DecimateOptions::default() };
-        let sub = decimate(&full, &opts).map_err(|e| fail("decimation", &e))?.mesh;
-        let remeshings = if remesh.count > 0 {
-            let r = RemeshOptions { r_min: remesh.r_min.min(sub.n_vertices()), ..*remesh };
-            random_remeshings(&sub, &r).map_err(|e| fail("remeshing", &e))?
-        } else {
-            Vec::new()
-        };
-        let d = distance_matrix(&sub, GeodesicMethod::FastMarching).map_err(|e| fail("geodesics", &e))?;
-        Self::new(name.to_string(), sub, remeshings, Some(&d))
+    /// From a preprocessing artifact (spec §1: sub-mesh, remeshings, geodesics).
+    pub fn from_artifact(a: &crate::preprocess::ShapeArtifact) -> Result<Self> {
+        Self::new(a.name.clone(), a.sub.clone(), a.remeshings.clone(), Some(&a.geodesics))
+    }
+
+    /// Preprocesses an in-memory mesh exactly as the preprocessing stage does
+    /// ([`crate::preprocess::preprocess_shape`]).
+    pub fn from_mesh(name: &str, mesh: &Mesh, cfg: &crate::preprocess::PreprocessConfig) -> Result<Self> {
+        let mut a = crate::preprocess::preprocess_shape(mesh, cfg)
+            .map_err(|e| TrainError::Dataset(format!("{name}: preprocessing: {e}")))?;
+        a.name = name.to_string();
+        Self::from_artifact(&a)
     }
 }
 

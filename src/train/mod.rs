@@ -8,8 +8,10 @@
 //! in the epoch, so a resumed run continues bit for bit (same thread count, same build).
 
 pub mod checkpoint;
+pub mod collection;
 pub mod dataset;
 pub mod error;
+pub mod job;
 pub mod log;
 pub mod preset;
 pub mod rng;

@@ -1,5 +1,8 @@
 //! One module per subcommand.
 
 pub mod generate;
+pub mod interpolate;
+pub mod match_pair;
 pub mod run;
 pub mod scan;
+pub mod train;

@@ -4,6 +4,7 @@
 
 pub mod generate;
 pub mod scan;
+pub mod train;
 
 use std::path::{Path, PathBuf};
 

@@ -1,0 +1,144 @@
+//! `neuromorph train`: train on a folder of shapes (artifacts or meshes), or run the `train`
+//! stage of a pipeline file (with the stages before it).
+
+use std::io::Write;
+use std::path::PathBuf;
+
+use anyhow::{bail, Context};
+
+use crate::cli::{ExitStatus, GlobalArgs};
+use crate::pipeline::{Plan, RunOptions, StageAction};
+use crate::train::job::{install_ctrlc_handler, run_job, TrainJobSpec};
+use crate::train::Preset;
+
+/// Arguments of `train`.
+#[derive(Debug, clap::Args)]
+pub struct TrainArgs {
+    /// Run the pipeline file's stages up to and including its (first) `train` stage, with caching;
+    /// an interrupted training resumes. Excludes the other options except --out and --stage.
+    #[arg(long, value_name = "FILE", conflicts_with_all = ["data", "preset"])]
+    pub pipeline: Option<PathBuf>,
+    /// With --pipeline: the train stage's name (default: the first stage of kind train).
+    #[arg(long, value_name = "NAME", requires = "pipeline")]
+    pub stage: Option<String>,
+    /// Folder of training shapes: preprocessing artifacts (*.safetensors) or meshes (.off/.obj/.ply,
+    /// preprocessed at the preset's resolution), in sorted file order.
+    #[arg(long, value_name = "DIR", required_unless_present = "pipeline")]
+    pub data: Option<PathBuf>,
+    /// Positions A..B of the sorted training files (e.g. 0..80 for the FAUST_r train split).
+    #[arg(long, value_name = "A..B", value_parser = parse_range)]
+    pub range: Option<[usize; 2]>,
+    /// Folder of validation shapes (default: none; may equal --data with another --val-range).
+    #[arg(long, value_name = "DIR")]
+    pub val_data: Option<PathBuf>,
+    /// Positions A..B of the sorted validation files.
+    #[arg(long, value_name = "A..B", value_parser = parse_range)]
+    pub val_range: Option<[usize; 2]>,
+    /// Settings preset (docs/train.md).
+    #[arg(long, value_enum, default_value_t = Preset::Cpu)]
+    pub preset: Preset,
+    /// Override: sub-mesh resolution of mesh inputs.
+    #[arg(long)]
+    pub resolution: Option<usize>,
+    /// Override: number of epochs.
+    #[arg(long)]
+    pub epochs: Option<u64>,
+    /// Override: random pairs per epoch.
+    #[arg(long)]
+    pub pairs_per_epoch: Option<usize>,
+    /// Override: hidden width H.
+    #[arg(long)]
+    pub hidden: Option<usize>,
+    /// Stop after this many minutes (checkpoint written; run the same command again to resume).
+    #[arg(long, value_name = "MIN")]
+    pub max_minutes: Option<f64>,
+    /// Seed of every random choice.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Output folder (checkpoints, train_log.csv); with --pipeline, the run folder.
+    #[arg(long, value_name = "DIR")]
+    pub out: Option<PathBuf>,
+    /// Start over even if the output folder holds a checkpoint of the same run.
+    #[arg(long)]
+    pub fresh: bool,
+    /// Tensor device: cpu, or cuda (needs a build with the `cuda` feature).
+    #[arg(long, default_value = "cpu")]
+    pub device: String,
+}
+
+fn parse_range(s: &str) -> Result<[usize; 2], String> {
+    let (a, b) = s.split_once("..").ok_or_else(|| format!("{s:?}: expected A..B"))?;
+    let p = |v: &str| v.trim().parse::<usize>().map_err(|e| format!("{s:?}: {e}"));
+    let (a, b) = (p(a)?, p(b)?);
+    if a >= b {
+        return Err(format!("{s:?}: empty range"));
+    }
+    Ok([a, b])
+}
+
+/// Trains and prints a one-line JSON summary on stdout.
+pub fn run(args: TrainArgs, global: &GlobalArgs) -> anyhow::Result<ExitStatus> {
+    let progress = global.quiet == 0 && std::io::IsTerminal::is_terminal(&std::io::stderr());
+    if let Some(pipeline) = &args.pipeline {
+        return run_pipeline(pipeline, args.stage.as_deref(), args.out.clone(), progress);
+    }
+    install_ctrlc_handler();
+    let data = args.data.clone().context("--data is required")?;
+    let mut spec = TrainJobSpec::new(data.clone(), args.preset);
+    spec.range = args.range;
+    spec.val_data = args.val_data.clone();
+    spec.val_range = args.val_range;
+    spec.resolution = args.resolution;
+    spec.epochs = args.epochs;
+    spec.pairs_per_epoch = args.pairs_per_epoch;
+    spec.hidden = args.hidden;
+    spec.max_minutes = args.max_minutes;
+    let out = args.out.clone().unwrap_or_else(|| PathBuf::from("out/train"));
+    let device = crate::infer::device_from_name(&args.device)?;
+    let report = run_job(&spec, args.seed, &data, args.val_data.as_deref(), &out, &device, progress, args.fresh)?;
+    writeln!(std::io::stdout().lock(), "{}", serde_json::to_string(&report)?)?;
+    Ok(if report.outcome.stopped.is_some() { ExitStatus::Failure } else { ExitStatus::Success })
+}
+
+fn run_pipeline(path: &PathBuf, stage: Option<&str>, out: Option<PathBuf>, progress: bool) -> anyhow::Result<ExitStatus> {
+    let plan = Plan::load(path)?;
+    let run_dir = out.or_else(|| plan.out.clone()).with_context(|| {
+        format!("{}: no run folder: give --out DIR or set `out` in [pipeline]", path.display())
+    })?;
+    let names: Vec<(String, &'static str)> = plan.stages.iter().map(|s| (s.name().to_string(), s.kind())).collect();
+    let last = match stage {
+        Some(n) => names.iter().position(|(name, _)| name == n).with_context(|| format!("no stage named {n:?}"))?,
+        None => names.iter().position(|(_, k)| *k == "train").context("the pipeline has no train stage")?,
+    };
+    if names[last].1 != "train" {
+        bail!("stage {:?} is a {} stage, not train", names[last].0, names[last].1);
+    }
+    let mut failed = false;
+    let mut stdout = std::io::stdout().lock();
+    for (name, kind) in &names[..=last] {
+        let opts = RunOptions {
+            run_dir: run_dir.clone(),
+            force: false,
+            dry_run: false,
+            only: Some(name.clone()),
+            shard: None,
+            progress,
+        };
+        let summary = crate::pipeline::run(&plan, &opts)?;
+        for s in summary.stages.iter().filter(|s| &s.name == name) {
+            let what = match &s.action {
+                StageAction::Ran { status, reason, wall_s, .. } => {
+                    format!("ran ({reason}): {} in {wall_s:.2} s", crate::pipeline::runner::status_name(*status))
+                }
+                StageAction::Cached => "cached".into(),
+                other => format!("{other:?}"),
+            };
+            writeln!(stdout, "{name}  {kind}  {what}")?;
+        }
+        if summary.has_failed_items() {
+            failed = true;
+            break;
+        }
+    }
+    Ok(if failed { ExitStatus::Failure } else { ExitStatus::Success })
+}

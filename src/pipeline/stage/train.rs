@@ -1,0 +1,99 @@
+//! `train` stage: trains NeuroMorph on a folder of artifacts or meshes (an earlier stage's output
+//! or outside data), writing checkpoints, `train_log.csv` and optional interpolation frames into
+//! its `out` folder. Re-running an interrupted or time-limited stage resumes its checkpoint; a
+//! session stopped early (Ctrl-C, `max_minutes`) ends `partial`, so the next run continues it.
+
+use std::path::PathBuf;
+
+use candle_core::Device;
+
+use crate::pipeline::hash::{is_inside_relative, slash_path};
+use crate::pipeline::item::ItemFailure;
+use crate::pipeline::stage::{Stage, StageContext, StageReport};
+use crate::pipeline::PipelineError;
+use crate::train::job::{install_ctrlc_handler, run_job, TrainJobSpec};
+
+/// Parameters of a `train` stage: a [`TrainJobSpec`].
+pub type TrainSpec = TrainJobSpec;
+
+/// Validates the parameters into a stage.
+pub fn build(spec: TrainSpec) -> Result<TrainStage, PipelineError> {
+    let name = spec.name.clone().unwrap_or_else(|| "train".into());
+    let invalid = |message: String| PipelineError::InvalidStage { stage: name.clone(), message };
+    if !is_inside_relative(&spec.out) {
+        return Err(invalid(format!("out {:?} must be a relative path inside the run folder", spec.out)));
+    }
+    spec.resolve(0).map_err(|e| invalid(e.to_string()))?;
+    Ok(TrainStage { name, spec })
+}
+
+/// A validated `train` stage.
+#[derive(Debug, Clone)]
+pub struct TrainStage {
+    name: String,
+    spec: TrainSpec,
+}
+
+impl Stage for TrainStage {
+    fn name(&self) -> &str {
+        &self.name
+    }
+    fn kind(&self) -> &'static str {
+        "train"
+    }
+    fn params(&self) -> serde_json::Value {
+        let mut v = serde_json::to_value(&self.spec).unwrap_or(serde_json::Value::Null);
+        if let Some(o) = v.as_object_mut() {
+            o.remove("name");
+            // A session limit changes when a run stops, not what it computes.
+            o.remove("max_minutes");
+            o.insert("out".into(), slash_path(&self.spec.out).into());
+        }
+        v
+    }
+    fn inputs(&self) -> Vec<PathBuf> {
+        let mut v = vec![self.spec.data.clone()];
+        if let Some(d) = &self.spec.val_data {
+            if d != &self.spec.data {
+                v.push(d.clone());
+            }
+        }
+        v
+    }
+    fn outputs(&self) -> Vec<PathBuf> {
+        vec![self.spec.out.clone()]
+    }
+
+    fn run(&self, ctx: &StageContext) -> Result<StageReport, PipelineError> {
+        install_ctrlc_handler();
+        let data = ctx.path(&self.spec.data);
+        let val = self.spec.val_data.as_ref().map(|d| ctx.path(d));
+        let out = ctx.path(&self.spec.out);
+        let report = run_job(&self.spec, ctx.seed, &data, val.as_deref(), &out, &Device::Cpu, ctx.progress, ctx.force)
+            .map_err(|e| PipelineError::stage(&self.name, e))?;
+        let o = &report.outcome;
+        let failures = match o.stopped {
+            Some(reason) => vec![ItemFailure {
+                item: "training".into(),
+                error: format!(
+                    "stopped ({reason:?}) at epoch {}, {} pairs; run again to resume from {}",
+                    o.epoch,
+                    o.pairs_seen,
+                    o.checkpoint.display()
+                ),
+            }],
+            None => Vec::new(),
+        };
+        Ok(StageReport {
+            items: None,
+            failures,
+            partial_shard: false,
+            summary: serde_json::json!({
+                "epoch": o.epoch, "step": o.step, "pairs_seen": o.pairs_seen, "session_pairs": o.session_pairs,
+                "pairs_per_s": report.pairs_per_s, "last_val_loss": o.last_val_loss, "last_train_loss": o.last_train_loss,
+                "resumed": o.resumed, "train_shapes": report.shapes.0, "val_shapes": report.shapes.1,
+                "frames": report.frames.len(),
+            }),
+        })
+    }
+}

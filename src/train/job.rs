@@ -1,0 +1,333 @@
+//! A whole training job as the pipeline's `train` stage and `neuromorph train` describe it: where
+//! the shapes are, a preset with optional overrides, and optional interpolation frames written
+//! after training. Resolved against a seed into a [`PreprocessConfig`] and a [`TrainConfig`].
+
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::OnceLock;
+use std::time::Duration;
+
+use candle_core::Device;
+use serde::{Deserialize, Serialize};
+
+use crate::geometry::NormalizeParams;
+use crate::mesh::io::{write_mesh, MeshFormat};
+use crate::preprocess::{PreprocessConfig, RemeshConfig};
+
+use super::collection::{list_shape_files, load_shapes};
+use super::dataset::{DatasetConfig, PairDataset, TrainShape};
+use super::error::{Result, TrainError};
+use super::preset::Preset;
+use super::schedule::Schedule;
+use super::trainer::{ResumePolicy, RunControl, TrainConfig, TrainOutcome, Trainer};
+
+fn default_out() -> PathBuf {
+    PathBuf::from("train")
+}
+
+/// Interpolation frames written after training, for the first `pairs` validation pairs
+/// (training pairs when there is no validation set), X ≠ Y.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct FramesSpec {
+    /// Number of pairs.
+    pub pairs: usize,
+    /// Times in [0, 1].
+    pub t: Vec<f64>,
+    /// Mesh format of the frames (`ply`, `obj`, `off`).
+    #[serde(default = "default_format")]
+    pub format: String,
+}
+
+fn default_format() -> String {
+    "ply".into()
+}
+
+/// A training job. Every `Option` left out takes the preset's value.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TrainJobSpec {
+    /// Stage name (pipeline only; default `train`).
+    #[serde(default)]
+    pub name: Option<String>,
+    /// Output folder: checkpoints, `train_log.csv`, `frames/` (default `train`).
+    #[serde(default = "default_out")]
+    pub out: PathBuf,
+    /// Preset supplying every default.
+    #[serde(default = "default_preset")]
+    pub preset: Preset,
+    /// Folder of artifacts (`*.safetensors`) or meshes for training.
+    pub data: PathBuf,
+    /// Positions `[a, b)` of the sorted files to train on.
+    #[serde(default)]
+    pub range: Option<[usize; 2]>,
+    /// Folder of validation shapes (default: none).
+    #[serde(default)]
+    pub val_data: Option<PathBuf>,
+    /// Positions `[a, b)` of the validation files.
+    #[serde(default)]
+    pub val_range: Option<[usize; 2]>,
+    /// Sub-mesh resolution when meshes are preprocessed (and for inference).
+    #[serde(default)]
+    pub resolution: Option<usize>,
+    /// Remeshings per shape.
+    #[serde(default)]
+    pub remesh_count: Option<usize>,
+    /// Smallest remeshing resolution.
+    #[serde(default)]
+    pub remesh_min: Option<usize>,
+    /// Epochs.
+    #[serde(default)]
+    pub epochs: Option<u64>,
+    /// Random pairs per epoch.
+    #[serde(default)]
+    pub pairs_per_epoch: Option<usize>,
+    /// Pairs summed per Adam step.
+    #[serde(default)]
+    pub pairs_per_step: Option<usize>,
+    /// Learning rate.
+    #[serde(default)]
+    pub lr: Option<f64>,
+    /// Hidden width H.
+    #[serde(default)]
+    pub hidden: Option<usize>,
+    /// Validation cadence (epochs).
+    #[serde(default)]
+    pub validate_every: Option<u64>,
+    /// Validation pairs.
+    #[serde(default)]
+    pub val_pairs: Option<usize>,
+    /// Checkpoint cadence (epochs).
+    #[serde(default)]
+    pub checkpoint_every: Option<u64>,
+    /// Checkpoint cadence (steps).
+    #[serde(default)]
+    pub checkpoint_every_steps: Option<u64>,
+    /// The schedule table.
+    #[serde(default)]
+    pub schedule: Option<Schedule>,
+    /// Pairing and augmentation (self-pairs, remeshing, rotation, up-axis).
+    #[serde(default)]
+    pub dataset: Option<DatasetConfig>,
+    /// Stop this session after this many minutes (a checkpoint is written; the next run resumes).
+    #[serde(default)]
+    pub max_minutes: Option<f64>,
+    /// Frames to write after training.
+    #[serde(default)]
+    pub frames: Option<FramesSpec>,
+}
+
+fn default_preset() -> Preset {
+    Preset::Cpu
+}
+
+/// A resolved job.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ResolvedJob {
+    /// Preprocessing of mesh inputs.
+    pub preprocess: PreprocessConfig,
+    /// Training.
+    pub train: TrainConfig,
+}
+
+impl TrainJobSpec {
+    /// A job on `data` with the preset's settings.
+    pub fn new(data: PathBuf, preset: Preset) -> Self {
+        Self {
+            name: None,
+            out: default_out(),
+            preset,
+            data,
+            range: None,
+            val_data: None,
+            val_range: None,
+            resolution: None,
+            remesh_count: None,
+            remesh_min: None,
+            epochs: None,
+            pairs_per_epoch: None,
+            pairs_per_step: None,
+            lr: None,
+            hidden: None,
+            validate_every: None,
+            val_pairs: None,
+            checkpoint_every: None,
+            checkpoint_every_steps: None,
+            schedule: None,
+            dataset: None,
+            max_minutes: None,
+            frames: None,
+        }
+    }
+
+    /// Preset values with the overrides applied, seeded by `seed`; validated.
+    pub fn resolve(&self, seed: u64) -> Result<ResolvedJob> {
+        let p = self.preset.values();
+        let mut t = p.train;
+        t.seed = seed;
+        macro_rules! set {
+            ($field:ident) => {
+                if let Some(v) = self.$field.clone() {
+                    t.$field = v;
+                }
+            };
+        }
+        set!(epochs);
+        set!(pairs_per_step);
+        set!(lr);
+        set!(validate_every);
+        set!(checkpoint_every);
+        set!(checkpoint_every_steps);
+        set!(schedule);
+        set!(dataset);
+        if self.pairs_per_epoch.is_some() {
+            t.pairs_per_epoch = self.pairs_per_epoch;
+        }
+        if self.val_pairs.is_some() {
+            t.val_pairs = self.val_pairs;
+        }
+        if let Some(h) = self.hidden {
+            t.model.hidden = h;
+        }
+        t.validate()?;
+        let preprocess = PreprocessConfig {
+            target_vertices: self.resolution.unwrap_or(p.resolution),
+            remeshings: RemeshConfig {
+                count: self.remesh_count.unwrap_or(p.remesh_count),
+                r_min: self.remesh_min.unwrap_or(p.remesh_min),
+                r_max: p.remesh_max,
+            },
+            seed,
+            ..PreprocessConfig::default()
+        };
+        preprocess.validate().map_err(TrainError::Config)?;
+        if let Some(f) = &self.frames {
+            if f.t.iter().any(|t| !t.is_finite()) || MeshFormat::from_path(Path::new(&format!("x.{}", f.format))).is_none() {
+                return Err(TrainError::Config(format!("frames: times {:?}, format {:?} (ply, obj or off)", f.t, f.format)));
+            }
+        }
+        if let Some(m) = self.max_minutes {
+            if !(m.is_finite() && m > 0.0) {
+                return Err(TrainError::Config(format!("max_minutes = {m} (need > 0)")));
+            }
+        }
+        Ok(ResolvedJob { preprocess, train: t })
+    }
+}
+
+/// The process-wide stop flag that Ctrl-C sets (see [`install_ctrlc_handler`]).
+pub fn stop_flag() -> &'static AtomicBool {
+    static FLAG: AtomicBool = AtomicBool::new(false);
+    &FLAG
+}
+
+/// Makes Ctrl-C set [`stop_flag`] (the trainer then checkpoints and returns); a second Ctrl-C
+/// exits at once. Idempotent; if another handler is installed already, it is kept.
+pub fn install_ctrlc_handler() {
+    static ONCE: OnceLock<()> = OnceLock::new();
+    ONCE.get_or_init(|| {
+        let r = ctrlc::set_handler(|| {
+            if stop_flag().swap(true, Ordering::SeqCst) {
+                std::process::exit(130);
+            }
+            eprintln!("\ninterrupt: stopping after the current pair and writing a checkpoint (Ctrl-C again to abort)");
+        });
+        if let Err(e) = r {
+            tracing::debug!("Ctrl-C handler not installed: {e}");
+        }
+    });
+}
+
+/// What a finished (or stopped) job reports.
+#[derive(Debug, Clone, Serialize)]
+pub struct JobReport {
+    /// The trainer's outcome.
+    pub outcome: TrainOutcome,
+    /// Training and validation shape counts.
+    pub shapes: (usize, usize),
+    /// Frame files written.
+    pub frames: Vec<PathBuf>,
+    /// Training pairs per second of this session.
+    pub pairs_per_s: f64,
+}
+
+/// Loads the data, trains into `out_dir` (resuming a compatible checkpoint unless `fresh`), and
+/// writes the frames. `data` and `val_data` are the spec's folders, already resolved.
+pub fn run_job(
+    spec: &TrainJobSpec,
+    seed: u64,
+    data: &Path,
+    val_data: Option<&Path>,
+    out_dir: &Path,
+    device: &Device,
+    progress: bool,
+    fresh: bool,
+) -> Result<JobReport> {
+    let job = spec.resolve(seed)?;
+    let range = spec.range.map(|[a, b]| (a, b));
+    let train_shapes = load_shapes(&list_shape_files(data, range)?, &job.preprocess)?;
+    let val_shapes = match val_data {
+        Some(v) => Some(load_shapes(&list_shape_files(v, spec.val_range.map(|[a, b]| (a, b)))?, &job.preprocess)?),
+        None => None,
+    };
+    let counts = (train_shapes.len(), val_shapes.as_ref().map_or(0, Vec::len));
+    tracing::info!("training on {} shapes, validating on {}", counts.0, counts.1);
+    let ds = job.train.dataset.clone();
+    let train = PairDataset::new(train_shapes, ds.clone(), seed, "train")?;
+    let val = val_shapes.map(|s| PairDataset::new(s, ds, seed, "val")).transpose()?;
+    let policy = if fresh { ResumePolicy::Never } else { ResumePolicy::Auto };
+    let resolution = Some(job.preprocess.target_vertices);
+    let mut trainer = Trainer::new(job.train.clone(), train.clone(), val.clone(), out_dir, device, resolution, policy)?;
+    let ctl = RunControl {
+        stop: stop_flag(),
+        max_pairs: None,
+        max_duration: spec.max_minutes.map(|m| Duration::from_secs_f64(m * 60.0)),
+        progress,
+    };
+    let outcome = trainer.run(&ctl)?;
+    let mut frames = Vec::new();
+    if let (Some(f), None) = (&spec.frames, outcome.stopped) {
+        let set = val.as_ref().unwrap_or(&train);
+        frames = write_frames(&trainer, set.shapes(), f, &out_dir.join("frames"), device)?;
+    }
+    let pairs_per_s = if outcome.session_train_s > 0.0 { outcome.session_pairs as f64 / outcome.session_train_s } else { 0.0 };
+    Ok(JobReport { outcome, shapes: counts, frames, pairs_per_s })
+}
+
+/// Writes `spec.pairs` interpolation sequences between distinct shapes of `shapes` (pairs in the
+/// official order, self-pairs skipped) as `dir/<X>_to_<Y>/t<time>.<format>` on X's sub-mesh
+/// (normalised coordinates).
+fn write_frames(trainer: &Trainer, shapes: &[TrainShape], spec: &FramesSpec, dir: &Path, device: &Device) -> Result<Vec<PathBuf>> {
+    let n = shapes.len();
+    let pairs = (0..n * n).map(|k| (k / n, k % n)).filter(|(i, j)| i != j).take(spec.pairs);
+    let mut written = Vec::new();
+    for (i, j) in pairs {
+        let (x, y) = (as_prepared(&shapes[i]), as_prepared(&shapes[j]));
+        let pred = crate::infer::predict(trainer.model(), &x, &y, device).map_err(infer_err)?;
+        let meshes = crate::infer::frames(trainer.model(), &x, &pred, &spec.t, crate::infer::FrameSpace::Normalized)
+            .map_err(infer_err)?;
+        let sub = dir.join(format!("{}_to_{}", x.name, y.name));
+        for (t, m) in spec.t.iter().zip(&meshes) {
+            let path = sub.join(format!("t{t:.3}.{}", spec.format));
+            write_mesh(&path, m).map_err(|e| TrainError::Dataset(e.to_string()))?;
+            written.push(path);
+        }
+    }
+    Ok(written)
+}
+
+fn infer_err(e: crate::infer::InferError) -> TrainError {
+    TrainError::Dataset(format!("frames: {e}"))
+}
+
+/// A training shape seen as an already prepared inference input (its sub-mesh is the full mesh).
+fn as_prepared(s: &TrainShape) -> crate::infer::PreparedShape {
+    crate::infer::PreparedShape {
+        name: s.name.clone(),
+        original: s.sub.clone(),
+        norm: NormalizeParams { center: [0.0; 3], scale: 1.0 },
+        full: s.sub.clone(),
+        sub: s.sub.clone(),
+        samples: (0..s.sub.n_vertices() as u32).collect(),
+    }
+}
