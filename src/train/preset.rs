@@ -58,7 +58,7 @@ impl Preset {
                     epochs: 36,
                     pairs_per_epoch: Some(320),
                     schedule: phases(&[(0, 0, 50.0), (24, 1, 0.0), (32, 3, 0.0)]),
-                    validate_every: 2,
+                    validate_every: 1,
                     val_pairs: Some(40),
                     checkpoint_every: 1,
                     checkpoint_every_steps: 5,
