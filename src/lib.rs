@@ -2,7 +2,7 @@
 //! and interpolation — as a batch augmentation and benchmark pipeline.
 //!
 //! Layers, lowest first; a layer only imports layers before it in this list:
-//! `math`, `atomic` → `mesh` → `geometry` → `render`, `shapes` → `preprocess` → `model` → `train` →
+//! `math`, `atomic` → `mesh` → `geometry` → `render`, `shapes` → `preprocess` → `model` → `infer` → `train` →
 //! `eval` → `report` → `pipeline` → `cli`. (`model` uses only `math` and candle; `eval` never uses candle.)
 
 pub mod atomic;

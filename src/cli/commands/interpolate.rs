@@ -8,6 +8,7 @@ use anyhow::{bail, Context};
 use crate::cli::commands::match_pair::read_prepared;
 use crate::cli::{ExitStatus, GlobalArgs};
 use crate::infer::{frames, predict, FrameSpace};
+use crate::mesh::io::{Precision, WriteOptions};
 use crate::pipeline::stage::generate::ShapeFileFormat;
 use crate::train::load_model;
 
@@ -33,6 +34,10 @@ pub struct InterpolateArgs {
     /// Coordinates: X's original ones, or the normalised ones the network uses.
     #[arg(long, value_enum, default_value_t = FrameSpace::Original)]
     pub space: FrameSpace,
+    /// Write 64-bit coordinates (read back bit for bit; frame t = 0 then equals X's sub-mesh
+    /// exactly) instead of 32-bit ones.
+    #[arg(long)]
+    pub f64: bool,
     /// Sub-mesh resolution (default: the checkpoint's training resolution, else 2000).
     #[arg(long)]
     pub resolution: Option<usize>,
@@ -53,9 +58,11 @@ pub fn run(args: InterpolateArgs, _global: &GlobalArgs) -> anyhow::Result<ExitSt
     let y = read_prepared(&args.y, res)?;
     let pred = predict(&loaded.model, &x, &y, &device)?;
     let meshes = frames(&loaded.model, &x, &pred, &args.t, args.space)?;
+    let precision = if args.f64 { Precision::F64 } else { Precision::F32 };
+    let options = WriteOptions { precision, ..WriteOptions::default() };
     for (k, (t, m)) in args.t.iter().zip(&meshes).enumerate() {
         let path = args.out.join(format!("frame_{k:03}_t{t:.4}.{}", args.format.extension()));
-        crate::mesh::io::write_mesh(&path, m).with_context(|| format!("writing {}", path.display()))?;
+        crate::mesh::io::write_mesh_with(&path, m, &options).with_context(|| format!("writing {}", path.display()))?;
         println!("{}", path.display());
     }
     Ok(ExitStatus::Success)

@@ -46,6 +46,12 @@ pub struct TrainArgs {
     /// Override: random pairs per epoch.
     #[arg(long)]
     pub pairs_per_epoch: Option<usize>,
+    /// Override: number of validation pairs (a fixed random subset).
+    #[arg(long)]
+    pub val_pairs: Option<usize>,
+    /// Override: validate every this many epochs (0 = never).
+    #[arg(long)]
+    pub validate_every: Option<u64>,
     /// Override: hidden width H.
     #[arg(long)]
     pub hidden: Option<usize>,
@@ -92,6 +98,8 @@ pub fn run(args: TrainArgs, global: &GlobalArgs) -> anyhow::Result<ExitStatus> {
     spec.epochs = args.epochs;
     spec.pairs_per_epoch = args.pairs_per_epoch;
     spec.hidden = args.hidden;
+    spec.val_pairs = args.val_pairs;
+    spec.validate_every = args.validate_every;
     spec.max_minutes = args.max_minutes;
     let out = args.out.clone().unwrap_or_else(|| PathBuf::from("out/train"));
     let device = crate::infer::device_from_name(&args.device)?;
