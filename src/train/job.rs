@@ -26,7 +26,7 @@ fn default_out() -> PathBuf {
 }
 
 /// Interpolation frames written after training, for the first `pairs` validation pairs
-/// (training pairs when there is no validation set), X ≠ Y.
+/// (training pairs when there are fewer than two validation shapes), X ≠ Y.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct FramesSpec {
@@ -287,7 +287,7 @@ pub fn run_job(
     let outcome = trainer.run(&ctl)?;
     let mut frames = Vec::new();
     if let (Some(f), None) = (&spec.frames, outcome.stopped) {
-        let set = val.as_ref().unwrap_or(&train);
+        let set = val.as_ref().filter(|v| v.shapes().len() >= 2).unwrap_or(&train);
         frames = write_frames(&trainer, set.shapes(), f, &out_dir.join("frames"), device)?;
     }
     let pairs_per_s = if outcome.session_train_s > 0.0 { outcome.session_pairs as f64 / outcome.session_train_s } else { 0.0 };
