@@ -253,6 +253,7 @@ pub struct JobReport {
 
 /// Loads the data, trains into `out_dir` (resuming a compatible checkpoint unless `fresh`), and
 /// writes the frames. `data` and `val_data` are the spec's folders, already resolved.
+#[allow(clippy::too_many_arguments)]
 pub fn run_job(
     spec: &TrainJobSpec,
     seed: u64,

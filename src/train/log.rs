@@ -52,16 +52,17 @@ fn log_err(path: &Path, e: impl std::fmt::Display) -> TrainError {
 }
 
 impl TrainLog {
-    /// Opens `path`: a fresh log when `resume_step` is `None` (an old file is replaced),
-    /// otherwise the existing rows with `step ≤ resume_step` are kept and new rows appended.
-    pub fn open(path: &Path, resume_step: Option<u64>) -> Result<Self> {
-        let keep: Vec<LogRow> = match resume_step {
-            Some(s) if path.exists() => {
+    /// Opens `path`: a fresh log when `resume` is `None` (an old file is replaced), otherwise,
+    /// for a checkpoint at `(step, epoch)`, the rows written before it are kept (training rows with
+    /// a step ≤ `step`, validation rows of epochs before `epoch`) and new rows appended.
+    pub fn open(path: &Path, resume: Option<(u64, u64)>) -> Result<Self> {
+        let keep: Vec<LogRow> = match resume {
+            Some((s, e)) if path.exists() => {
                 let mut r = csv::Reader::from_path(path).map_err(|e| log_err(path, e))?;
                 let mut rows = Vec::new();
                 for row in r.deserialize::<LogRow>() {
                     let row = row.map_err(|e| log_err(path, e))?;
-                    if row.step <= s {
+                    if (row.kind == "val" && row.epoch < e) || (row.kind != "val" && row.step <= s) {
                         rows.push(row);
                     }
                 }

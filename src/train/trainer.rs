@@ -411,7 +411,7 @@ impl Trainer {
     /// Trains until the last epoch or a stop condition; always leaves a checkpoint behind.
     pub fn run(&mut self, ctl: &RunControl<'_>) -> Result<TrainOutcome> {
         let log_path = self.out_dir.join(LOG_FILE);
-        let mut log = TrainLog::open(&log_path, self.resumed.then_some(self.at.step))?;
+        let mut log = TrainLog::open(&log_path, self.resumed.then_some((self.at.step, self.at.epoch)))?;
         let epoch_len = self.epoch_len();
         let total_pairs = self.cfg.epochs.saturating_mul(epoch_len as u64);
         let done_pairs = (self.at.epoch * epoch_len as u64 + self.at.pos as u64).min(total_pairs);
@@ -462,7 +462,7 @@ impl Trainer {
                 self.at.pairs_seen += 1;
                 session_pairs += 1;
                 let mut stepped = false;
-                if self.at.pos % self.cfg.pairs_per_step == 0 || self.at.pos == order.len() {
+                if self.at.pos.is_multiple_of(self.cfg.pairs_per_step) || self.at.pos == order.len() {
                     for (k, var) in self.vars.iter().enumerate() {
                         if let Some(a) = self.accum[k].take() {
                             grads.insert(var.as_tensor(), a);
@@ -502,7 +502,7 @@ impl Trainer {
                             phase.num_timesteps, m[0], m[1], m[2]
                         ));
                     }
-                    if self.cfg.checkpoint_every_steps > 0 && self.at.step % self.cfg.checkpoint_every_steps == 0 {
+                    if self.cfg.checkpoint_every_steps > 0 && self.at.step.is_multiple_of(self.cfg.checkpoint_every_steps) {
                         self.save_checkpoint(None)?;
                     }
                 }
@@ -515,7 +515,7 @@ impl Trainer {
             }
             // End of the epoch: validation, then the next epoch, then the epoch checkpoint.
             let k = self.cfg.validate_every;
-            if k > 0 && (epoch + 1) % k == 0 {
+            if k > 0 && (epoch + 1).is_multiple_of(k) {
                 if let Some(v) = self.validate(epoch)? {
                     tracing::info!("epoch {epoch}: validation loss {v:.6}");
                     self.at.last_val = Some(v);
@@ -538,7 +538,7 @@ impl Trainer {
             self.at.epoch += 1;
             self.at.pos = 0;
             let c = self.cfg.checkpoint_every;
-            if (c > 0 && (epoch + 1) % c == 0) || self.at.epoch == self.cfg.epochs {
+            if (c > 0 && (epoch + 1).is_multiple_of(c)) || self.at.epoch == self.cfg.epochs {
                 self.save_checkpoint(Some(epoch))?;
             }
         };

@@ -2,7 +2,7 @@
 //! stage of a pipeline file (with the stages before it).
 
 use std::io::Write;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use anyhow::{bail, Context};
 
@@ -108,7 +108,7 @@ pub fn run(args: TrainArgs, global: &GlobalArgs) -> anyhow::Result<ExitStatus> {
     Ok(if report.outcome.stopped.is_some() { ExitStatus::Failure } else { ExitStatus::Success })
 }
 
-fn run_pipeline(path: &PathBuf, stage: Option<&str>, out: Option<PathBuf>, progress: bool) -> anyhow::Result<ExitStatus> {
+fn run_pipeline(path: &Path, stage: Option<&str>, out: Option<PathBuf>, progress: bool) -> anyhow::Result<ExitStatus> {
     let plan = Plan::load(path)?;
     let run_dir = out.or_else(|| plan.out.clone()).with_context(|| {
         format!("{}: no run folder: give --out DIR or set `out` in [pipeline]", path.display())
