@@ -43,13 +43,18 @@ fn main() -> anyhow::Result<()> {
     };
     let t = Instant::now();
     let shapes = load_shapes(&list_shape_files(&dir, Some((0, n_shapes)))?, &pre)?;
-    println!("{preset:?}: {n_shapes} shapes preprocessed at {} vertices in {:.1} s", v.resolution, t.elapsed().as_secs_f64());
+    println!(
+        "{preset:?}: {n_shapes} shapes preprocessed at {} vertices in {:.1} s",
+        v.resolution,
+        t.elapsed().as_secs_f64()
+    );
     println!("threads: rayon {}", rayon::current_num_threads());
     let ds = PairDataset::new(shapes, v.train.dataset.clone(), 0, "train")?;
     let mut per_pair = Vec::new();
     for (num_timesteps, lambda_geo) in [(0usize, 50.0), (1, 0.0), (3, 0.0), (7, 0.0)] {
         let mut cfg = v.train.clone();
-        cfg.schedule = Schedule::new(vec![Phase { from_epoch: 0, num_timesteps, lambda_geo }]).map_err(anyhow::Error::msg)?;
+        cfg.schedule =
+            Schedule::new(vec![Phase { from_epoch: 0, num_timesteps, lambda_geo }]).map_err(anyhow::Error::msg)?;
         cfg.epochs = 1_000;
         cfg.checkpoint_every = 0;
         cfg.validate_every = 0;

@@ -48,7 +48,10 @@ fn checkpoint(dir: &Path) -> std::path::PathBuf {
         .output()
         .unwrap();
     let again: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
-    assert_eq!((again["outcome"]["session_pairs"].as_u64(), again["outcome"]["resumed"].as_bool()), (Some(0), Some(true)));
+    assert_eq!(
+        (again["outcome"]["session_pairs"].as_u64(), again["outcome"]["resumed"].as_bool()),
+        (Some(0), Some(true))
+    );
     out.join("ckpt_last.safetensors")
 }
 

@@ -11,7 +11,9 @@ use candle_core::Device;
 use neuromorph::infer::{predict, Assignment, PreparedShape};
 use neuromorph::model::{NeuroMorph, NeuroMorphConfig};
 use neuromorph::preprocess::{PreprocessConfig, RemeshConfig};
-use neuromorph::train::{DatasetConfig, PairDataset, Phase, ResumePolicy, RunControl, Schedule, TrainConfig, TrainShape, Trainer};
+use neuromorph::train::{
+    DatasetConfig, PairDataset, Phase, ResumePolicy, RunControl, Schedule, TrainConfig, TrainShape, Trainer,
+};
 
 fn prepared(s: &TrainShape) -> PreparedShape {
     PreparedShape {
@@ -64,9 +66,9 @@ fn training_reduces_geodesic_error_by_half() {
 
     let cfg = TrainConfig {
         model: NeuroMorphConfig { hidden: 32, ..NeuroMorphConfig::default() },
-        epochs: 20,
+        epochs: 16,
         pairs_per_step: 4,
-        lr: 1e-3,
+        lr: 2e-3,
         schedule: Schedule::new(vec![Phase { from_epoch: 0, num_timesteps: 0, lambda_geo: 50.0 }]).unwrap(),
         validate_every: 4,
         checkpoint_every: 0,

@@ -6,8 +6,8 @@ mod train_support;
 use std::sync::atomic::AtomicBool;
 
 use candle_core::Device;
-use neuromorph::preprocess::{PreprocessConfig, RemeshConfig};
 use neuromorph::model::NeuroMorphConfig;
+use neuromorph::preprocess::{PreprocessConfig, RemeshConfig};
 use neuromorph::train::{
     log::TrainLog, DatasetConfig, PairDataset, Phase, ResumePolicy, RunControl, Schedule, StopReason, TrainConfig,
     TrainShape, Trainer, LOG_FILE,
@@ -108,7 +108,10 @@ fn resumed_training_is_bit_identical() {
     let lb = TrainLog::read(&b_dir.path().join(LOG_FILE)).unwrap();
     assert_eq!(la.len(), lb.len());
     for (ra, rb) in la.iter().zip(&lb) {
-        assert_eq!((&ra.kind, ra.step, ra.epoch, ra.total, ra.val_loss), (&rb.kind, rb.step, rb.epoch, rb.total, rb.val_loss));
+        assert_eq!(
+            (&ra.kind, ra.step, ra.epoch, ra.total, ra.val_loss),
+            (&rb.kind, rb.step, rb.epoch, rb.total, rb.val_loss)
+        );
     }
     println!("resume: {} parameters bit-identical, {} log rows equal", wa.len(), la.len());
 

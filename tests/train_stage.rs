@@ -70,7 +70,11 @@ out = "train"
     // `train --pipeline` runs the same (cached) stage.
     let o = neuromorph().args(["-q", "train", "--pipeline"]).arg(&file).output().unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    assert!(String::from_utf8_lossy(&o.stdout).contains("train  train  cached"), "{}", String::from_utf8_lossy(&o.stdout));
+    assert!(
+        String::from_utf8_lossy(&o.stdout).contains("train  train  cached"),
+        "{}",
+        String::from_utf8_lossy(&o.stdout)
+    );
 }
 
 fn walk(dir: &std::path::Path) -> Vec<String> {

@@ -25,7 +25,13 @@ pub enum FrameSpace {
 
 /// One mesh per time in `times`. The displacement of each frame, (X(t) − X) in the network's f32,
 /// is added to X's f64 coordinates, so t = 0 reproduces X bit for bit (its displacement is an exact 0).
-pub fn frames(model: &NeuroMorph, x: &PreparedShape, pred: &PairPrediction, times: &[f64], space: FrameSpace) -> Result<Vec<Mesh>> {
+pub fn frames(
+    model: &NeuroMorph,
+    x: &PreparedShape,
+    pred: &PairPrediction,
+    times: &[f64],
+    space: FrameSpace,
+) -> Result<Vec<Mesh>> {
     if times.is_empty() {
         return Ok(Vec::new());
     }
@@ -42,7 +48,11 @@ pub fn frames(model: &NeuroMorph, x: &PreparedShape, pred: &PairPrediction, time
     (0..times.len())
         .map(|k| {
             let d = &disp[k * n * 3..(k + 1) * n * 3];
-            let v = base.iter().enumerate().map(|(i, b)| b + Vec3::new(d[3 * i], d[3 * i + 1], d[3 * i + 2]) / scale).collect();
+            let v = base
+                .iter()
+                .enumerate()
+                .map(|(i, b)| b + Vec3::new(d[3 * i], d[3 * i + 1], d[3 * i + 2]) / scale)
+                .collect();
             Mesh::new(v, x.sub.faces().to_vec()).map_err(|source| InferError::Mesh { name: x.name.clone(), source })
         })
         .collect()

@@ -30,7 +30,10 @@ fn lift(from: &PreparedShape, to: &PreparedShape, sub_map: &[u32]) -> Result<Vec
     near.iter()
         .map(|&s| {
             let t = sub_map[s as usize] as usize;
-            to.samples.get(t).copied().ok_or_else(|| InferError::Input(format!("{}: sub-mesh vertex {t} out of range", to.name)))
+            to.samples
+                .get(t)
+                .copied()
+                .ok_or_else(|| InferError::Input(format!("{}: sub-mesh vertex {t} out of range", to.name)))
         })
         .collect()
 }

@@ -3,7 +3,9 @@
 
 use candle_core::{DType, Device};
 
-use crate::geometry::{decimate, normalize_official, vertex_normals_neuromorph, DecimateOptions, NormalizeParams, OFFICIAL_TOTAL_AREA};
+use crate::geometry::{
+    decimate, normalize_official, vertex_normals_neuromorph, DecimateOptions, NormalizeParams, OFFICIAL_TOTAL_AREA,
+};
 use crate::mesh::Mesh;
 use crate::model::ShapeInput;
 
@@ -29,8 +31,8 @@ pub struct PreparedShape {
 /// Normalises `mesh` and decimates it to `resolution` vertices (a mesh at or below it is kept,
 /// minus unreferenced vertices). `seed` only matters for randomised decimation (unused: greedy).
 pub fn prepare_mesh(name: &str, mesh: &Mesh, resolution: usize) -> Result<PreparedShape> {
-    let (full, norm) =
-        normalize_official(mesh, OFFICIAL_TOTAL_AREA).map_err(|source| InferError::Mesh { name: name.into(), source })?;
+    let (full, norm) = normalize_official(mesh, OFFICIAL_TOTAL_AREA)
+        .map_err(|source| InferError::Mesh { name: name.into(), source })?;
     let opts = DecimateOptions { target_vertices: resolution, ..DecimateOptions::default() };
     let d = decimate(&full, &opts).map_err(|source| InferError::Decimate { name: name.into(), source })?;
     Ok(PreparedShape { name: name.into(), original: mesh.clone(), norm, full, sub: d.mesh, samples: d.samples })

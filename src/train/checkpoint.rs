@@ -159,12 +159,19 @@ impl Checkpoint {
         let need = |name: String| -> Result<Tensor> {
             get(&name)?.ok_or_else(|| TrainError::ckpt(path, format!("tensor {name:?} is missing")))
         };
-        let mut ck = Checkpoint { meta: meta.clone(), weights: vec![], exp_avg: vec![], exp_avg_sq: vec![], accum: vec![] };
+        let mut ck =
+            Checkpoint { meta: meta.clone(), weights: vec![], exp_avg: vec![], exp_avg_sq: vec![], accum: vec![] };
         for name in &meta.params {
             let w = need(name.clone())?;
-            for (what, t) in [("exp_avg", need(format!("optim.exp_avg.{name}"))?), ("exp_avg_sq", need(format!("optim.exp_avg_sq.{name}"))?)] {
+            for (what, t) in [
+                ("exp_avg", need(format!("optim.exp_avg.{name}"))?),
+                ("exp_avg_sq", need(format!("optim.exp_avg_sq.{name}"))?),
+            ] {
                 if t.dims() != w.dims() {
-                    return Err(TrainError::ckpt(path, format!("optim.{what}.{name}: shape {:?}, weight {:?}", t.dims(), w.dims())));
+                    return Err(TrainError::ckpt(
+                        path,
+                        format!("optim.{what}.{name}: shape {:?}, weight {:?}", t.dims(), w.dims()),
+                    ));
                 }
                 if what == "exp_avg" {
                     ck.exp_avg.push(t);
@@ -185,16 +192,21 @@ impl Checkpoint {
 /// Reads only the metadata of a checkpoint file's bytes.
 fn read_meta(bytes: &[u8], path: &Path) -> Result<CheckpointMeta> {
     let (_, md) = safetensors::SafeTensors::read_metadata(bytes).map_err(|e| TrainError::ckpt(path, e.to_string()))?;
-    let header = md.metadata().as_ref().ok_or_else(|| TrainError::ckpt(path, "no metadata (not a neuromorph checkpoint)"))?;
+    let header =
+        md.metadata().as_ref().ok_or_else(|| TrainError::ckpt(path, "no metadata (not a neuromorph checkpoint)"))?;
     match header.get("format").map(String::as_str) {
         Some(CHECKPOINT_FORMAT) => {}
         other => return Err(TrainError::ckpt(path, format!("format {other:?}, expected {CHECKPOINT_FORMAT:?}"))),
     }
     let version = header.get("format_version").and_then(|v| v.parse::<u32>().ok());
     if version != Some(CHECKPOINT_VERSION) {
-        return Err(TrainError::ckpt(path, format!("format version {version:?}, this build reads {CHECKPOINT_VERSION}")));
+        return Err(TrainError::ckpt(
+            path,
+            format!("format version {version:?}, this build reads {CHECKPOINT_VERSION}"),
+        ));
     }
-    let json = header.get(META_KEY).ok_or_else(|| TrainError::ckpt(path, format!("metadata key {META_KEY:?} missing")))?;
+    let json =
+        header.get(META_KEY).ok_or_else(|| TrainError::ckpt(path, format!("metadata key {META_KEY:?} missing")))?;
     serde_json::from_str(json).map_err(|e| TrainError::ckpt(path, format!("metadata: {e}")))
 }
 

@@ -20,8 +20,11 @@ pub fn list_shape_files(dir: &Path, range: Option<(usize, usize)>) -> Result<Vec
     files.sort();
     let is_artifact = |p: &PathBuf| p.extension().is_some_and(|e| e.eq_ignore_ascii_case("safetensors"));
     let artifacts: Vec<PathBuf> = files.iter().filter(|p| is_artifact(p)).cloned().collect();
-    let mut list =
-        if artifacts.is_empty() { files.into_iter().filter(|p| MeshFormat::from_path(p).is_some()).collect() } else { artifacts };
+    let mut list = if artifacts.is_empty() {
+        files.into_iter().filter(|p| MeshFormat::from_path(p).is_some()).collect()
+    } else {
+        artifacts
+    };
     if let Some((a, b)) = range {
         if a >= b || b > list.len() {
             return Err(TrainError::Dataset(format!(
@@ -33,7 +36,10 @@ pub fn list_shape_files(dir: &Path, range: Option<(usize, usize)>) -> Result<Vec
         list = list[a..b].to_vec();
     }
     if list.is_empty() {
-        return Err(TrainError::Dataset(format!("{}: no artifacts (.safetensors) or meshes (.off/.obj/.ply)", dir.display())));
+        return Err(TrainError::Dataset(format!(
+            "{}: no artifacts (.safetensors) or meshes (.off/.obj/.ply)",
+            dir.display()
+        )));
     }
     Ok(list)
 }

@@ -36,7 +36,12 @@ pub struct TrainShape {
 impl TrainShape {
     /// A shape from its parts; `geodesics` (raw, unclamped) must be `(n, n)` for the sub-mesh,
     /// every remeshing index in range.
-    pub fn new(name: String, sub: Mesh, remeshings: Vec<Remeshing>, geodesics: Option<&DistanceMatrix>) -> Result<Self> {
+    pub fn new(
+        name: String,
+        sub: Mesh,
+        remeshings: Vec<Remeshing>,
+        geodesics: Option<&DistanceMatrix>,
+    ) -> Result<Self> {
         let n = sub.n_vertices();
         if let Some(d) = geodesics {
             if d.n != n || d.data.len() != n * n {

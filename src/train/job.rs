@@ -202,8 +202,13 @@ impl TrainJobSpec {
         };
         preprocess.validate().map_err(TrainError::Config)?;
         if let Some(f) = &self.frames {
-            if f.t.iter().any(|t| !t.is_finite()) || MeshFormat::from_path(Path::new(&format!("x.{}", f.format))).is_none() {
-                return Err(TrainError::Config(format!("frames: times {:?}, format {:?} (ply, obj or off)", f.t, f.format)));
+            if f.t.iter().any(|t| !t.is_finite())
+                || MeshFormat::from_path(Path::new(&format!("x.{}", f.format))).is_none()
+            {
+                return Err(TrainError::Config(format!(
+                    "frames: times {:?}, format {:?} (ply, obj or off)",
+                    f.t, f.format
+                )));
             }
         }
         if let Some(m) = self.max_minutes {
@@ -291,14 +296,21 @@ pub fn run_job(
         let set = val.as_ref().filter(|v| v.shapes().len() >= 2).unwrap_or(&train);
         frames = write_frames(&trainer, set.shapes(), f, &out_dir.join("frames"), device)?;
     }
-    let pairs_per_s = if outcome.session_train_s > 0.0 { outcome.session_pairs as f64 / outcome.session_train_s } else { 0.0 };
+    let pairs_per_s =
+        if outcome.session_train_s > 0.0 { outcome.session_pairs as f64 / outcome.session_train_s } else { 0.0 };
     Ok(JobReport { outcome, shapes: counts, frames, pairs_per_s })
 }
 
 /// Writes `spec.pairs` interpolation sequences between distinct shapes of `shapes` (pairs in the
 /// official order, self-pairs skipped) as `dir/<X>_to_<Y>/t<time>.<format>` on X's sub-mesh
 /// (normalised coordinates).
-fn write_frames(trainer: &Trainer, shapes: &[TrainShape], spec: &FramesSpec, dir: &Path, device: &Device) -> Result<Vec<PathBuf>> {
+fn write_frames(
+    trainer: &Trainer,
+    shapes: &[TrainShape],
+    spec: &FramesSpec,
+    dir: &Path,
+    device: &Device,
+) -> Result<Vec<PathBuf>> {
     let n = shapes.len();
     let pairs = (0..n * n).map(|k| (k / n, k % n)).filter(|(i, j)| i != j).take(spec.pairs);
     let mut written = Vec::new();

@@ -98,7 +98,17 @@ impl TrainLog {
 
 fn write_header<W: std::io::Write>(w: &mut csv::Writer<W>) -> csv::Result<()> {
     w.write_record([
-        "kind", "step", "epoch", "pairs", "num_timesteps", "lambda_geo", "arap", "reg", "geo", "total", "val_loss",
+        "kind",
+        "step",
+        "epoch",
+        "pairs",
+        "num_timesteps",
+        "lambda_geo",
+        "arap",
+        "reg",
+        "geo",
+        "total",
+        "val_loss",
         "wall_s",
     ])
 }

@@ -23,4 +23,6 @@ pub use dataset::{DatasetConfig, PairDataset, PairSample, ShapeSample, TrainShap
 pub use error::{Result, TrainError};
 pub use preset::Preset;
 pub use schedule::{Phase, Schedule};
-pub use trainer::{ResumePolicy, RunControl, StopReason, TrainConfig, TrainOutcome, Trainer, LAST_CHECKPOINT, LOG_FILE};
+pub use trainer::{
+    ResumePolicy, RunControl, StopReason, TrainConfig, TrainOutcome, Trainer, LAST_CHECKPOINT, LOG_FILE,
+};

@@ -16,7 +16,7 @@ pub enum Preset {
     /// Spec §5: 2000-vertex sub-meshes, remeshings 200–2000, H = 128, 600 epochs of all pairs,
     /// the official schedule, validation and checkpoints every 10 epochs.
     Paper,
-    /// 2-core CPU: 600-vertex sub-meshes, remeshings 300–600, H = 128, 320 random pairs per
+    /// 2-core CPU: 600-vertex sub-meshes, remeshings 300–600, H = 128, 160 random pairs per
     /// epoch, 36 epochs with a compressed schedule (T0+geo for 24 epochs, T1 for 8, T3 for 4).
     Cpu,
     /// Smoke run on generated shapes: 300-vertex sub-meshes, H = 32, 32 pairs per epoch, 6 epochs.
@@ -56,10 +56,10 @@ impl Preset {
                 remesh_max: None,
                 train: TrainConfig {
                     epochs: 36,
-                    pairs_per_epoch: Some(320),
+                    pairs_per_epoch: Some(160),
                     schedule: phases(&[(0, 0, 50.0), (24, 1, 0.0), (32, 3, 0.0)]),
                     validate_every: 1,
-                    val_pairs: Some(40),
+                    val_pairs: Some(20),
                     checkpoint_every: 1,
                     checkpoint_every_steps: 5,
                     ..TrainConfig::default()
@@ -87,7 +87,10 @@ impl Preset {
 }
 
 fn phases(p: &[(u64, usize, f64)]) -> Schedule {
-    let v = p.iter().map(|&(from_epoch, num_timesteps, lambda_geo)| Phase { from_epoch, num_timesteps, lambda_geo }).collect();
+    let v = p
+        .iter()
+        .map(|&(from_epoch, num_timesteps, lambda_geo)| Phase { from_epoch, num_timesteps, lambda_geo })
+        .collect();
     // The tables above are valid by construction; fall back to the official schedule otherwise.
     Schedule::new(v).unwrap_or_default()
 }

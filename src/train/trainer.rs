@@ -259,7 +259,10 @@ impl Trainer {
                 } else if resume == ResumePolicy::Require {
                     return Err(TrainError::ckpt(&last, "belongs to another run (configuration or shapes differ)"));
                 } else {
-                    tracing::warn!("{}: another run's checkpoint (configuration changed); starting over", last.display());
+                    tracing::warn!(
+                        "{}: another run's checkpoint (configuration changed); starting over",
+                        last.display()
+                    );
                 }
             }
             ResumePolicy::Require => return Err(TrainError::ckpt(&last, "no checkpoint to resume")),
@@ -389,7 +392,13 @@ impl Trainer {
         if v.is_finite() {
             return Ok(());
         }
-        Err(TrainError::NonFinite { value: v, epoch, pair: sample.pair, x: sample.x.name.clone(), y: sample.y.name.clone() })
+        Err(TrainError::NonFinite {
+            value: v,
+            epoch,
+            pair: sample.pair,
+            x: sample.x.name.clone(),
+            y: sample.y.name.clone(),
+        })
     }
 
     /// Mean total loss over the validation pairs (a fixed subset, drawn once: epoch 0 draws),
@@ -502,7 +511,9 @@ impl Trainer {
                             phase.num_timesteps, m[0], m[1], m[2]
                         ));
                     }
-                    if self.cfg.checkpoint_every_steps > 0 && self.at.step.is_multiple_of(self.cfg.checkpoint_every_steps) {
+                    if self.cfg.checkpoint_every_steps > 0
+                        && self.at.step.is_multiple_of(self.cfg.checkpoint_every_steps)
+                    {
                         self.save_checkpoint(None)?;
                     }
                 }

@@ -33,7 +33,11 @@ pub fn blob(rings: usize, segments: usize) -> Mesh {
         }
     }
     // Elongated along y, with three bumps of different sizes in different directions.
-    let bumps = [(Vec3::new(1.0, 0.3, 0.0), 0.6, 0.35), (Vec3::new(-0.3, -0.5, 0.8), 0.35, 0.3), (Vec3::new(0.0, 0.9, -0.4), 0.25, 0.25)];
+    let bumps = [
+        (Vec3::new(1.0, 0.3, 0.0), 0.6, 0.35),
+        (Vec3::new(-0.3, -0.5, 0.8), 0.35, 0.3),
+        (Vec3::new(0.0, 0.9, -0.4), 0.25, 0.25),
+    ];
     let shaped = v
         .iter()
         .map(|p| {

@@ -52,7 +52,8 @@ pub fn run(args: InterpolateArgs, _global: &GlobalArgs) -> anyhow::Result<ExitSt
         bail!("--t needs at least one time");
     }
     let device = crate::infer::device_from_name(&args.device)?;
-    let loaded = load_model(&args.checkpoint, &device).with_context(|| format!("loading {}", args.checkpoint.display()))?;
+    let loaded =
+        load_model(&args.checkpoint, &device).with_context(|| format!("loading {}", args.checkpoint.display()))?;
     let res = args.resolution.or(loaded.meta.resolution).unwrap_or(2000);
     let x = read_prepared(&args.x, res)?;
     let y = read_prepared(&args.y, res)?;

@@ -43,7 +43,8 @@ pub(crate) fn read_prepared(path: &Path, resolution: usize) -> anyhow::Result<Pr
 /// Writes the map and its JSON; prints the map's path.
 pub fn run(args: MatchArgs, _global: &GlobalArgs) -> anyhow::Result<ExitStatus> {
     let device = crate::infer::device_from_name(&args.device)?;
-    let loaded = load_model(&args.checkpoint, &device).with_context(|| format!("loading {}", args.checkpoint.display()))?;
+    let loaded =
+        load_model(&args.checkpoint, &device).with_context(|| format!("loading {}", args.checkpoint.display()))?;
     let res = args.resolution.or(loaded.meta.resolution).unwrap_or(2000);
     let x = read_prepared(&args.x, res)?;
     let y = read_prepared(&args.y, res)?;
@@ -65,6 +66,12 @@ pub fn run(args: MatchArgs, _global: &GlobalArgs) -> anyhow::Result<ExitStatus> 
     crate::atomic::write_atomic(&json_path, serde_json::to_string(&json)?.as_bytes())
         .with_context(|| format!("writing {}", json_path.display()))?;
     println!("{}", args.out.display());
-    tracing::info!("{} → {}: {} Y vertices mapped; details in {}", x.name, y.name, y_to_x_full.len(), json_path.display());
+    tracing::info!(
+        "{} → {}: {} Y vertices mapped; details in {}",
+        x.name,
+        y.name,
+        y_to_x_full.len(),
+        json_path.display()
+    );
     Ok(ExitStatus::Success)
 }

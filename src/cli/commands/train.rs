@@ -110,9 +110,9 @@ pub fn run(args: TrainArgs, global: &GlobalArgs) -> anyhow::Result<ExitStatus> {
 
 fn run_pipeline(path: &Path, stage: Option<&str>, out: Option<PathBuf>, progress: bool) -> anyhow::Result<ExitStatus> {
     let plan = Plan::load(path)?;
-    let run_dir = out.or_else(|| plan.out.clone()).with_context(|| {
-        format!("{}: no run folder: give --out DIR or set `out` in [pipeline]", path.display())
-    })?;
+    let run_dir = out
+        .or_else(|| plan.out.clone())
+        .with_context(|| format!("{}: no run folder: give --out DIR or set `out` in [pipeline]", path.display()))?;
     let names: Vec<(String, &'static str)> = plan.stages.iter().map(|s| (s.name().to_string(), s.kind())).collect();
     let last = match stage {
         Some(n) => names.iter().position(|(name, _)| name == n).with_context(|| format!("no stage named {n:?}"))?,
