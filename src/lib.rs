@@ -16,5 +16,6 @@ pub mod model;
 pub mod pipeline;
 pub mod preprocess;
 pub mod render;
+pub mod report;
 pub mod shapes;
 pub mod train;

@@ -3,8 +3,8 @@
 use clap::{Args, Parser, Subcommand};
 
 use crate::cli::commands::{
-    generate::GenerateArgs, interpolate::InterpolateArgs, match_pair::MatchArgs, run::RunArgs, scan::ScanArgs,
-    train::TrainArgs,
+    generate::GenerateArgs, interpolate::InterpolateArgs, match_pair::MatchArgs, preprocess::PreprocessArgs,
+    run::RunArgs, scan::ScanArgs, train::TrainArgs,
 };
 
 /// NeuroMorph shape correspondence and interpolation as a batch pipeline: generate or scan mesh
@@ -45,6 +45,9 @@ pub enum Command {
     /// Run a pipeline file: each stage in order, skipping stages whose inputs, parameters and
     /// outputs are unchanged since the last run.
     Run(RunArgs),
+    /// Preprocess a folder of meshes: decimate, remesh and compute geodesics, one artifact per
+    /// shape; shapes already done with the same parameters are skipped.
+    Preprocess(PreprocessArgs),
     /// Train NeuroMorph on a folder of shapes (or a pipeline's train stage); Ctrl-C stops after
     /// writing a checkpoint, and the same command resumes it.
     Train(TrainArgs),

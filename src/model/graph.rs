@@ -56,7 +56,9 @@ impl MeshGraph {
                 )));
             }
             if i == j {
-                return Err(ModelError::Graph(format!("edge {k} is a self loop at vertex {i}")));
+                return Err(ModelError::Graph(format!(
+                    "edge {k} is a self loop at vertex {i}"
+                )));
             }
             pairs.push((i, j));
         }
@@ -67,7 +69,10 @@ impl MeshGraph {
 
     fn from_sorted_pairs(n: usize, pairs: &[(u32, u32)]) -> Result<Self, ModelError> {
         if pairs.len() >= u32::MAX as usize || n >= u32::MAX as usize {
-            return Err(ModelError::Graph(format!("graph too large: {n} vertices, {} edges", pairs.len())));
+            return Err(ModelError::Graph(format!(
+                "graph too large: {n} vertices, {} edges",
+                pairs.len()
+            )));
         }
         let mut offsets = vec![0u32; n + 1];
         for &(i, _) in pairs {
@@ -77,7 +82,11 @@ impl MeshGraph {
             offsets[i + 1] += offsets[i];
         }
         let neighbors = pairs.iter().map(|&(_, j)| j).collect();
-        Ok(Self { n, offsets, neighbors })
+        Ok(Self {
+            n,
+            offsets,
+            neighbors,
+        })
     }
 
     /// Number of directed edges E.
@@ -103,6 +112,28 @@ impl MeshGraph {
         t
     }
 
+    /// The block-diagonal union of several graphs (vertex `v` of graph `k` becomes `v` plus the
+    /// vertex count of the graphs before it); used to run Φ on X and Y as one problem.
+    pub fn union(graphs: &[&MeshGraph]) -> Self {
+        let n: usize = graphs.iter().map(|g| g.n).sum();
+        let e: usize = graphs.iter().map(|g| g.n_edges()).sum();
+        let mut offsets = Vec::with_capacity(n + 1);
+        let mut neighbors = Vec::with_capacity(e);
+        let (mut vo, mut eo) = (0u32, 0u32);
+        for g in graphs {
+            offsets.extend(g.offsets[..g.n].iter().map(|&o| o + eo));
+            neighbors.extend(g.neighbors.iter().map(|&j| j + vo));
+            vo += g.n as u32;
+            eo += g.n_edges() as u32;
+        }
+        offsets.push(eo);
+        Self {
+            n,
+            offsets,
+            neighbors,
+        }
+    }
+
     /// The block-diagonal union of `copies` copies of this graph (vertex `v` of copy `f` becomes
     /// `f·n + v`); used to batch the T time frames of the interpolator as one (T·n)-vertex problem.
     pub fn replicate(&self, copies: usize) -> Self {
@@ -115,7 +146,11 @@ impl MeshGraph {
             neighbors.extend(self.neighbors.iter().map(|&j| j + vo));
         }
         offsets.push((copies * e) as u32);
-        Self { n: copies * self.n, offsets, neighbors }
+        Self {
+            n: copies * self.n,
+            offsets,
+            neighbors,
+        }
     }
 }
 
@@ -151,7 +186,14 @@ impl Csr {
             src_edges[fill[j as usize] as usize] = e as u32;
             fill[j as usize] += 1;
         }
-        Self { n: g.n, offsets: g.offsets.clone(), src: g.neighbors.clone(), dst, src_offsets, src_edges }
+        Self {
+            n: g.n,
+            offsets: g.offsets.clone(),
+            src: g.neighbors.clone(),
+            dst,
+            src_offsets,
+            src_edges,
+        }
     }
 
     pub fn n_edges(&self) -> usize {
@@ -190,6 +232,7 @@ mod tests {
         assert_eq!(r.n_edges(), 12);
         let e: Vec<_> = r.directed_edges().filter(|&(_, i)| i >= 4).collect();
         assert!(e.iter().all(|&(j, i)| j >= 4 && i >= 4));
+        assert_eq!(MeshGraph::union(&[&g, &g]), r);
         let c = Csr::new(&r);
         assert_eq!(c.src_edges.len(), 12);
         for v in 0..8 {

@@ -9,28 +9,52 @@
 //! | [`gather_diff_relu`] | D_e = relu(x_src − x_dst) | scatter ± to both endpoints |
 //! | [`edge_hidden`] | H_e = relu(P_{e mod E_P} + u_dst) | mask, segment sum, frame sum |
 //! | [`segment_max_plus`] | out_i = A_i + max_{e→i}(Q_e + B_src) (0 if no edge) | first argmax |
+//! | [`add_bias`] | x + 1bᵀ | column sums in one row-major pass |
+//! | [`softmax_rows`] | row softmax of scale·S, max-subtracted | y∘(g − Σ g∘y)·scale |
 //!
 //! Ties in a max send the whole gradient to the first maximal edge in CSR order (as PyG with
 //! torch_scatter does); the graph is deduplicated, so ties are between distinct messages only.
-//! All inputs must be contiguous (the wrappers make them so). On CUDA/Metal the ops return
+//! All inputs must be contiguous (the wrappers make them so). The kernels are CPU-only; off the
+//! CPU, `segment_max`, `add_bias` and `softmax_rows` fall back to candle ops, and the network
+//! runs its reference path (see `network::NeuroMorph`); the other kernels would return
 //! candle's "no cuda implementation" error.
 
 use std::sync::Arc;
 
-use candle_core::{bail, backend::BackendStorage, CpuStorage, CustomOp1, CustomOp2, CustomOp3, DType, Layout, Shape, Tensor, WithDType};
+use candle_core::{
+    backend::BackendStorage, bail, CpuStorage, CustomOp1, CustomOp2, CustomOp3, DType, Layout,
+    Shape, Tensor, WithDType,
+};
 use rayon::prelude::*;
 
 use super::graph::Csr;
 
 /// Scalar types the kernels run in.
-pub trait Elem: WithDType + PartialOrd + std::ops::AddAssign + std::ops::SubAssign + Send + Sync {
+pub trait Elem:
+    WithDType
+    + PartialOrd
+    + std::ops::AddAssign
+    + std::ops::SubAssign
+    + std::ops::Mul<Output = Self>
+    + std::ops::Div<Output = Self>
+    + std::ops::DivAssign
+    + Send
+    + Sync
+{
     const ZERO: Self;
+    fn exp(self) -> Self;
 }
 impl Elem for f32 {
     const ZERO: Self = 0.0;
+    fn exp(self) -> Self {
+        f32::exp(self)
+    }
 }
 impl Elem for f64 {
     const ZERO: Self = 0.0;
+    fn exp(self) -> Self {
+        f64::exp(self)
+    }
 }
 
 fn data<'a, T: WithDType>(s: &'a CpuStorage, l: &Layout, op: &str) -> candle_core::Result<&'a [T]> {
@@ -95,8 +119,46 @@ fn argmax_rows<T: Elem>(csr: &Csr, h: usize, val: impl Fn(usize, usize) -> T + S
 
 /// Channel-wise max of edge messages over each target's incoming edges.
 /// `messages`: [E, H] in CSR edge order of `csr`; returns [n, H]; a target without edges gets 0.
+/// Off the CPU this runs [`segment_max_portable`].
 pub fn segment_max(messages: &Tensor, csr: &Arc<Csr>) -> candle_core::Result<Tensor> {
+    if !messages.device().is_cpu() {
+        return segment_max_portable(messages, csr);
+    }
     messages.contiguous()?.apply_op1(SegmentMax(csr.clone()))
+}
+
+/// [`segment_max`] from candle ops only (any device): the messages gathered into a neighbour
+/// table padded with −∞ (never with repeated neighbours, which would tie), `max` over the table,
+/// 0 for targets without edges. candle's `max` backward gives the gradient to every tied entry;
+/// between distinct real messages ties have probability zero.
+pub fn segment_max_portable(messages: &Tensor, csr: &Arc<Csr>) -> candle_core::Result<Tensor> {
+    let (e, h) = messages.dims2()?;
+    if e != csr.n_edges() {
+        bail!(
+            "segment-max: {e} messages for a graph with {} edges",
+            csr.n_edges()
+        );
+    }
+    let k = (0..csr.n)
+        .map(|i| csr.seg(i).len())
+        .max()
+        .unwrap_or(0)
+        .max(1);
+    let mut idx = vec![e as u32; csr.n * k];
+    let mut has = vec![0u8; csr.n];
+    for i in 0..csr.n {
+        for (s, ed) in csr.seg(i).enumerate() {
+            idx[i * k + s] = ed as u32;
+        }
+        has[i] = u8::from(!csr.seg(i).is_empty());
+    }
+    let dev = messages.device();
+    let pad = Tensor::full(f32::NEG_INFINITY, (1, h), dev)?.to_dtype(messages.dtype())?;
+    let ext = Tensor::cat(&[messages, &pad], 0)?;
+    let idx = Tensor::from_vec(idx, csr.n * k, dev)?;
+    let m = ext.index_select(&idx, 0)?.reshape((csr.n, k, h))?.max(1)?;
+    let has = Tensor::from_vec(has, (csr.n, 1), dev)?.broadcast_as((csr.n, h))?;
+    has.where_cond(&m, &m.zeros_like()?)
 }
 
 struct SegmentMax(Arc<Csr>);
@@ -127,23 +189,50 @@ impl CustomOp1 for SegmentMax {
     fn cpu_fwd(&self, s: &CpuStorage, l: &Layout) -> candle_core::Result<(CpuStorage, Shape)> {
         let (e, h) = dims2(l, self.name(), "messages")?;
         if e != self.0.n_edges() {
-            bail!("segment-max: {e} messages for a graph with {} edges", self.0.n_edges());
+            bail!(
+                "segment-max: {e} messages for a graph with {} edges",
+                self.0.n_edges()
+            );
         }
         let out = dispatch!(self.name(), s, segment_max_fwd_dyn(&self.0, s, l, h))?;
         Ok((out, Shape::from((self.0.n, h))))
     }
-    fn bwd(&self, arg: &Tensor, _res: &Tensor, grad: &Tensor) -> candle_core::Result<Option<Tensor>> {
-        Ok(Some(arg.apply_op2_no_bwd(&grad.contiguous()?, &SegmentMaxBwd(self.0.clone()))?))
+    fn bwd(
+        &self,
+        arg: &Tensor,
+        _res: &Tensor,
+        grad: &Tensor,
+    ) -> candle_core::Result<Option<Tensor>> {
+        Ok(Some(arg.apply_op2_no_bwd(
+            &grad.contiguous()?,
+            &SegmentMaxBwd(self.0.clone()),
+        )?))
     }
 }
 
-fn segment_max_fwd_dyn<T: Elem>(csr: &Csr, s: &CpuStorage, l: &Layout, h: usize) -> candle_core::Result<CpuStorage> {
-    Ok(segment_max_fwd::<T>(csr, data::<T>(s, l, "segment-max")?, h))
+fn segment_max_fwd_dyn<T: Elem>(
+    csr: &Csr,
+    s: &CpuStorage,
+    l: &Layout,
+    h: usize,
+) -> candle_core::Result<CpuStorage> {
+    Ok(segment_max_fwd::<T>(
+        csr,
+        data::<T>(s, l, "segment-max")?,
+        h,
+    ))
 }
 
 struct SegmentMaxBwd(Arc<Csr>);
 
-fn segment_max_bwd<T: Elem>(csr: &Csr, s1: &CpuStorage, l1: &Layout, s2: &CpuStorage, l2: &Layout, h: usize) -> candle_core::Result<CpuStorage> {
+fn segment_max_bwd<T: Elem>(
+    csr: &Csr,
+    s1: &CpuStorage,
+    l1: &Layout,
+    s2: &CpuStorage,
+    l2: &Layout,
+    h: usize,
+) -> candle_core::Result<CpuStorage> {
     let m = data::<T>(s1, l1, "segment-max-bwd")?;
     let g = data::<T>(s2, l2, "segment-max-bwd")?;
     let arg = argmax_rows::<T>(csr, h, |e, c| m[e * h + c]);
@@ -163,7 +252,13 @@ impl CustomOp2 for SegmentMaxBwd {
     fn name(&self) -> &'static str {
         "segment-max-bwd"
     }
-    fn cpu_fwd(&self, s1: &CpuStorage, l1: &Layout, s2: &CpuStorage, l2: &Layout) -> candle_core::Result<(CpuStorage, Shape)> {
+    fn cpu_fwd(
+        &self,
+        s1: &CpuStorage,
+        l1: &Layout,
+        s2: &CpuStorage,
+        l2: &Layout,
+    ) -> candle_core::Result<(CpuStorage, Shape)> {
         let (e, h) = dims2(l1, self.name(), "messages")?;
         let out = dispatch!(self.name(), s1, segment_max_bwd(&self.0, s1, l1, s2, l2, h))?;
         Ok((out, Shape::from((e, h))))
@@ -180,7 +275,12 @@ pub fn gather_diff_relu(x: &Tensor, csr: &Arc<Csr>) -> candle_core::Result<Tenso
 
 struct GatherDiffRelu(Arc<Csr>);
 
-fn gdr_fwd<T: Elem>(csr: &Csr, s: &CpuStorage, l: &Layout, c: usize) -> candle_core::Result<CpuStorage> {
+fn gdr_fwd<T: Elem>(
+    csr: &Csr,
+    s: &CpuStorage,
+    l: &Layout,
+    c: usize,
+) -> candle_core::Result<CpuStorage> {
     let x = data::<T>(s, l, "gather-diff-relu")?;
     let mut out = vec![T::ZERO; csr.n_edges() * c];
     out.par_chunks_mut(c).enumerate().for_each(|(e, row)| {
@@ -200,33 +300,57 @@ impl CustomOp1 for GatherDiffRelu {
     fn cpu_fwd(&self, s: &CpuStorage, l: &Layout) -> candle_core::Result<(CpuStorage, Shape)> {
         let (n, c) = dims2(l, self.name(), "x")?;
         if n != self.0.n {
-            bail!("gather-diff-relu: {n} rows for a graph with {} vertices", self.0.n);
+            bail!(
+                "gather-diff-relu: {n} rows for a graph with {} vertices",
+                self.0.n
+            );
         }
         let out = dispatch!(self.name(), s, gdr_fwd(&self.0, s, l, c))?;
         Ok((out, Shape::from((self.0.n_edges(), c))))
     }
-    fn bwd(&self, _arg: &Tensor, res: &Tensor, grad: &Tensor) -> candle_core::Result<Option<Tensor>> {
-        Ok(Some(res.apply_op2_no_bwd(&grad.contiguous()?, &GatherDiffReluBwd(self.0.clone()))?))
+    fn bwd(
+        &self,
+        _arg: &Tensor,
+        res: &Tensor,
+        grad: &Tensor,
+    ) -> candle_core::Result<Option<Tensor>> {
+        Ok(Some(res.apply_op2_no_bwd(
+            &grad.contiguous()?,
+            &GatherDiffReluBwd(self.0.clone()),
+        )?))
     }
 }
 
 struct GatherDiffReluBwd(Arc<Csr>);
 
-fn gdr_bwd<T: Elem>(csr: &Csr, s1: &CpuStorage, l1: &Layout, s2: &CpuStorage, l2: &Layout, c: usize) -> candle_core::Result<CpuStorage> {
+fn gdr_bwd<T: Elem>(
+    csr: &Csr,
+    s1: &CpuStorage,
+    l1: &Layout,
+    s2: &CpuStorage,
+    l2: &Layout,
+    c: usize,
+) -> candle_core::Result<CpuStorage> {
     let d = data::<T>(s1, l1, "gather-diff-relu-bwd")?;
     let g = data::<T>(s2, l2, "gather-diff-relu-bwd")?;
     let mut out = vec![T::ZERO; csr.n * c];
     out.par_chunks_mut(c).enumerate().for_each(|(v, row)| {
         for k in csr.src_offsets[v] as usize..csr.src_offsets[v + 1] as usize {
             let e = csr.src_edges[k] as usize;
-            for (o, (&dv, &gv)) in row.iter_mut().zip(d[e * c..(e + 1) * c].iter().zip(&g[e * c..(e + 1) * c])) {
+            for (o, (&dv, &gv)) in row
+                .iter_mut()
+                .zip(d[e * c..(e + 1) * c].iter().zip(&g[e * c..(e + 1) * c]))
+            {
                 if dv > T::ZERO {
                     *o += gv;
                 }
             }
         }
         for e in csr.seg(v) {
-            for (o, (&dv, &gv)) in row.iter_mut().zip(d[e * c..(e + 1) * c].iter().zip(&g[e * c..(e + 1) * c])) {
+            for (o, (&dv, &gv)) in row
+                .iter_mut()
+                .zip(d[e * c..(e + 1) * c].iter().zip(&g[e * c..(e + 1) * c]))
+            {
                 if dv > T::ZERO {
                     *o -= gv;
                 }
@@ -240,7 +364,13 @@ impl CustomOp2 for GatherDiffReluBwd {
     fn name(&self) -> &'static str {
         "gather-diff-relu-bwd"
     }
-    fn cpu_fwd(&self, s1: &CpuStorage, l1: &Layout, s2: &CpuStorage, l2: &Layout) -> candle_core::Result<(CpuStorage, Shape)> {
+    fn cpu_fwd(
+        &self,
+        s1: &CpuStorage,
+        l1: &Layout,
+        s2: &CpuStorage,
+        l2: &Layout,
+    ) -> candle_core::Result<(CpuStorage, Shape)> {
         let (_, c) = dims2(l1, self.name(), "res")?;
         let out = dispatch!(self.name(), s1, gdr_bwd(&self.0, s1, l1, s2, l2, c))?;
         Ok((out, Shape::from((self.0.n, c))))
@@ -253,8 +383,19 @@ impl CustomOp2 for GatherDiffReluBwd {
 /// relu(P_{e mod E_P} + u_dst(e)) for every edge of `csr` (the T-fold replicated graph when
 /// `frames` = T > 1: a time-invariant P of E_P = E/T rows is shared by all frames).
 /// `p`: [E_P, H]; `u`: [n, H]; returns [E, H].
-pub fn edge_hidden(p: &Tensor, u: &Tensor, csr: &Arc<Csr>, frames: usize) -> candle_core::Result<Tensor> {
-    p.contiguous()?.apply_op2(&u.contiguous()?, EdgeHidden { csr: csr.clone(), frames })
+pub fn edge_hidden(
+    p: &Tensor,
+    u: &Tensor,
+    csr: &Arc<Csr>,
+    frames: usize,
+) -> candle_core::Result<Tensor> {
+    p.contiguous()?.apply_op2(
+        &u.contiguous()?,
+        EdgeHidden {
+            csr: csr.clone(),
+            frames,
+        },
+    )
 }
 
 struct EdgeHidden {
@@ -262,14 +403,26 @@ struct EdgeHidden {
     frames: usize,
 }
 
-fn eh_fwd<T: Elem>(csr: &Csr, ep: usize, s1: &CpuStorage, l1: &Layout, s2: &CpuStorage, l2: &Layout, h: usize) -> candle_core::Result<CpuStorage> {
+fn eh_fwd<T: Elem>(
+    csr: &Csr,
+    ep: usize,
+    s1: &CpuStorage,
+    l1: &Layout,
+    s2: &CpuStorage,
+    l2: &Layout,
+    h: usize,
+) -> candle_core::Result<CpuStorage> {
     let p = data::<T>(s1, l1, "edge-hidden")?;
     let u = data::<T>(s2, l2, "edge-hidden")?;
     let mut out = vec![T::ZERO; csr.n_edges() * h];
     out.par_chunks_mut(h).enumerate().for_each(|(e, row)| {
         let i = csr.dst[e] as usize;
         let pe = e % ep;
-        for ((o, &a), &b) in row.iter_mut().zip(&p[pe * h..(pe + 1) * h]).zip(&u[i * h..(i + 1) * h]) {
+        for ((o, &a), &b) in row
+            .iter_mut()
+            .zip(&p[pe * h..(pe + 1) * h])
+            .zip(&u[i * h..(i + 1) * h])
+        {
             *o = relu(a + b);
         }
     });
@@ -280,7 +433,13 @@ impl CustomOp2 for EdgeHidden {
     fn name(&self) -> &'static str {
         "edge-hidden"
     }
-    fn cpu_fwd(&self, s1: &CpuStorage, l1: &Layout, s2: &CpuStorage, l2: &Layout) -> candle_core::Result<(CpuStorage, Shape)> {
+    fn cpu_fwd(
+        &self,
+        s1: &CpuStorage,
+        l1: &Layout,
+        s2: &CpuStorage,
+        l2: &Layout,
+    ) -> candle_core::Result<(CpuStorage, Shape)> {
         let (ep, h) = dims2(l1, self.name(), "p")?;
         let (n, h2) = dims2(l2, self.name(), "u")?;
         let e = self.csr.n_edges();
@@ -290,10 +449,25 @@ impl CustomOp2 for EdgeHidden {
         let out = dispatch!(self.name(), s1, eh_fwd(&self.csr, ep, s1, l1, s2, l2, h))?;
         Ok((out, Shape::from((e, h))))
     }
-    fn bwd(&self, arg1: &Tensor, _arg2: &Tensor, res: &Tensor, grad: &Tensor) -> candle_core::Result<(Option<Tensor>, Option<Tensor>)> {
+    fn bwd(
+        &self,
+        arg1: &Tensor,
+        _arg2: &Tensor,
+        res: &Tensor,
+        grad: &Tensor,
+    ) -> candle_core::Result<(Option<Tensor>, Option<Tensor>)> {
         let ep = arg1.dim(0)?;
-        let packed = res.apply_op2_no_bwd(&grad.contiguous()?, &EdgeHiddenBwd { csr: self.csr.clone(), frames: self.frames })?;
-        Ok((Some(packed.narrow(0, 0, ep)?), Some(packed.narrow(0, ep, self.csr.n)?)))
+        let packed = res.apply_op2_no_bwd(
+            &grad.contiguous()?,
+            &EdgeHiddenBwd {
+                csr: self.csr.clone(),
+                frames: self.frames,
+            },
+        )?;
+        Ok((
+            Some(packed.narrow(0, 0, ep)?),
+            Some(packed.narrow(0, ep, self.csr.n)?),
+        ))
     }
 }
 
@@ -302,7 +476,15 @@ struct EdgeHiddenBwd {
     frames: usize,
 }
 
-fn eh_bwd<T: Elem>(csr: &Csr, frames: usize, s1: &CpuStorage, l1: &Layout, s2: &CpuStorage, l2: &Layout, h: usize) -> candle_core::Result<CpuStorage> {
+fn eh_bwd<T: Elem>(
+    csr: &Csr,
+    frames: usize,
+    s1: &CpuStorage,
+    l1: &Layout,
+    s2: &CpuStorage,
+    l2: &Layout,
+    h: usize,
+) -> candle_core::Result<CpuStorage> {
     let r = data::<T>(s1, l1, "edge-hidden-bwd")?;
     let g = data::<T>(s2, l2, "edge-hidden-bwd")?;
     let e = csr.n_edges();
@@ -312,7 +494,10 @@ fn eh_bwd<T: Elem>(csr: &Csr, frames: usize, s1: &CpuStorage, l1: &Layout, s2: &
     gp.par_chunks_mut(h).enumerate().for_each(|(e0, row)| {
         for f in 0..frames {
             let e = f * ep + e0;
-            for (o, (&rv, &gv)) in row.iter_mut().zip(r[e * h..(e + 1) * h].iter().zip(&g[e * h..(e + 1) * h])) {
+            for (o, (&rv, &gv)) in row
+                .iter_mut()
+                .zip(r[e * h..(e + 1) * h].iter().zip(&g[e * h..(e + 1) * h]))
+            {
                 if rv > T::ZERO {
                     *o += gv;
                 }
@@ -321,7 +506,10 @@ fn eh_bwd<T: Elem>(csr: &Csr, frames: usize, s1: &CpuStorage, l1: &Layout, s2: &
     });
     gu.par_chunks_mut(h).enumerate().for_each(|(i, row)| {
         for e in csr.seg(i) {
-            for (o, (&rv, &gv)) in row.iter_mut().zip(r[e * h..(e + 1) * h].iter().zip(&g[e * h..(e + 1) * h])) {
+            for (o, (&rv, &gv)) in row
+                .iter_mut()
+                .zip(r[e * h..(e + 1) * h].iter().zip(&g[e * h..(e + 1) * h]))
+            {
                 if rv > T::ZERO {
                     *o += gv;
                 }
@@ -335,9 +523,19 @@ impl CustomOp2 for EdgeHiddenBwd {
     fn name(&self) -> &'static str {
         "edge-hidden-bwd"
     }
-    fn cpu_fwd(&self, s1: &CpuStorage, l1: &Layout, s2: &CpuStorage, l2: &Layout) -> candle_core::Result<(CpuStorage, Shape)> {
+    fn cpu_fwd(
+        &self,
+        s1: &CpuStorage,
+        l1: &Layout,
+        s2: &CpuStorage,
+        l2: &Layout,
+    ) -> candle_core::Result<(CpuStorage, Shape)> {
         let (e, h) = dims2(l1, self.name(), "res")?;
-        let out = dispatch!(self.name(), s1, eh_bwd(&self.csr, self.frames, s1, l1, s2, l2, h))?;
+        let out = dispatch!(
+            self.name(),
+            s1,
+            eh_bwd(&self.csr, self.frames, s1, l1, s2, l2, h)
+        )?;
         Ok((out, Shape::from((e / self.frames + self.csr.n, h))))
     }
 }
@@ -347,13 +545,23 @@ impl CustomOp2 for EdgeHiddenBwd {
 
 /// out_i = A_i + max_{e→i} (Q_e + B_src(e)) channel-wise; a target without edges gets 0 (the
 /// whole EdgeConv output of an isolated vertex is 0). `q`: [E, H]; `b`, `a`: [n, H]; returns [n, H].
-pub fn segment_max_plus(q: &Tensor, b: &Tensor, a: &Tensor, csr: &Arc<Csr>) -> candle_core::Result<Tensor> {
-    q.contiguous()?.apply_op3(&b.contiguous()?, &a.contiguous()?, SegMaxPlus(csr.clone()))
+pub fn segment_max_plus(
+    q: &Tensor,
+    b: &Tensor,
+    a: &Tensor,
+    csr: &Arc<Csr>,
+) -> candle_core::Result<Tensor> {
+    q.contiguous()?
+        .apply_op3(&b.contiguous()?, &a.contiguous()?, SegMaxPlus(csr.clone()))
 }
 
 struct SegMaxPlus(Arc<Csr>);
 
-fn smp_fwd<T: Elem>(csr: &Csr, ss: [(&CpuStorage, &Layout); 3], h: usize) -> candle_core::Result<CpuStorage> {
+fn smp_fwd<T: Elem>(
+    csr: &Csr,
+    ss: [(&CpuStorage, &Layout); 3],
+    h: usize,
+) -> candle_core::Result<CpuStorage> {
     let q = data::<T>(ss[0].0, ss[0].1, "segment-max-plus")?;
     let b = data::<T>(ss[1].0, ss[1].1, "segment-max-plus")?;
     let a = data::<T>(ss[2].0, ss[2].1, "segment-max-plus")?;
@@ -392,26 +600,53 @@ impl CustomOp3 for SegMaxPlus {
     fn name(&self) -> &'static str {
         "segment-max-plus"
     }
-    fn cpu_fwd(&self, s1: &CpuStorage, l1: &Layout, s2: &CpuStorage, l2: &Layout, s3: &CpuStorage, l3: &Layout) -> candle_core::Result<(CpuStorage, Shape)> {
+    fn cpu_fwd(
+        &self,
+        s1: &CpuStorage,
+        l1: &Layout,
+        s2: &CpuStorage,
+        l2: &Layout,
+        s3: &CpuStorage,
+        l3: &Layout,
+    ) -> candle_core::Result<(CpuStorage, Shape)> {
         let (e, h) = dims2(l1, self.name(), "q")?;
         let (nb, hb) = dims2(l2, self.name(), "b")?;
         let (na, ha) = dims2(l3, self.name(), "a")?;
         if e != self.0.n_edges() || nb != self.0.n || na != self.0.n || hb != h || ha != h {
             bail!("segment-max-plus: q {e}×{h}, b {nb}×{hb}, a {na}×{ha} do not fit a graph of {} vertices, {} edges", self.0.n, self.0.n_edges());
         }
-        let out = dispatch!(self.name(), s1, smp_fwd(&self.0, [(s1, l1), (s2, l2), (s3, l3)], h))?;
+        let out = dispatch!(
+            self.name(),
+            s1,
+            smp_fwd(&self.0, [(s1, l1), (s2, l2), (s3, l3)], h)
+        )?;
         Ok((out, Shape::from((self.0.n, h))))
     }
-    fn bwd(&self, q: &Tensor, b: &Tensor, _a: &Tensor, _res: &Tensor, grad: &Tensor) -> candle_core::Result<(Option<Tensor>, Option<Tensor>, Option<Tensor>)> {
+    fn bwd(
+        &self,
+        q: &Tensor,
+        b: &Tensor,
+        _a: &Tensor,
+        _res: &Tensor,
+        grad: &Tensor,
+    ) -> candle_core::Result<(Option<Tensor>, Option<Tensor>, Option<Tensor>)> {
         let (e, n) = (self.0.n_edges(), self.0.n);
         let packed = q.apply_op3_no_bwd(b, &grad.contiguous()?, &SegMaxPlusBwd(self.0.clone()))?;
-        Ok((Some(packed.narrow(0, 0, e)?), Some(packed.narrow(0, e, n)?), Some(packed.narrow(0, e + n, n)?)))
+        Ok((
+            Some(packed.narrow(0, 0, e)?),
+            Some(packed.narrow(0, e, n)?),
+            Some(packed.narrow(0, e + n, n)?),
+        ))
     }
 }
 
 struct SegMaxPlusBwd(Arc<Csr>);
 
-fn smp_bwd<T: Elem>(csr: &Csr, ss: [(&CpuStorage, &Layout); 3], h: usize) -> candle_core::Result<CpuStorage> {
+fn smp_bwd<T: Elem>(
+    csr: &Csr,
+    ss: [(&CpuStorage, &Layout); 3],
+    h: usize,
+) -> candle_core::Result<CpuStorage> {
     let q = data::<T>(ss[0].0, ss[0].1, "segment-max-plus-bwd")?;
     let b = data::<T>(ss[1].0, ss[1].1, "segment-max-plus-bwd")?;
     let g = data::<T>(ss[2].0, ss[2].1, "segment-max-plus-bwd")?;
@@ -450,9 +685,620 @@ impl CustomOp3 for SegMaxPlusBwd {
     fn name(&self) -> &'static str {
         "segment-max-plus-bwd"
     }
-    fn cpu_fwd(&self, s1: &CpuStorage, l1: &Layout, s2: &CpuStorage, l2: &Layout, s3: &CpuStorage, l3: &Layout) -> candle_core::Result<(CpuStorage, Shape)> {
+    fn cpu_fwd(
+        &self,
+        s1: &CpuStorage,
+        l1: &Layout,
+        s2: &CpuStorage,
+        l2: &Layout,
+        s3: &CpuStorage,
+        l3: &Layout,
+    ) -> candle_core::Result<(CpuStorage, Shape)> {
         let (e, h) = dims2(l1, self.name(), "q")?;
-        let out = dispatch!(self.name(), s1, smp_bwd(&self.0, [(s1, l1), (s2, l2), (s3, l3)], h))?;
+        let out = dispatch!(
+            self.name(),
+            s1,
+            smp_bwd(&self.0, [(s1, l1), (s2, l2), (s3, l3)], h)
+        )?;
         Ok((out, Shape::from((e + 2 * self.0.n, h))))
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// add_bias
+
+/// `x + 1 bᵀ`. `x`: [N, H], `b`: [H]. Its backward sums the gradient over rows in one row-major
+/// pass (candle's broadcast backward reduces over dim 0, which is slow on tall matrices).
+pub fn add_bias(x: &Tensor, b: &Tensor) -> candle_core::Result<Tensor> {
+    if !x.device().is_cpu() {
+        return x.broadcast_add(b);
+    }
+    x.contiguous()?.apply_op2(&b.contiguous()?, AddBias)
+}
+
+struct AddBias;
+
+fn ab_fwd<T: Elem>(
+    s1: &CpuStorage,
+    l1: &Layout,
+    s2: &CpuStorage,
+    l2: &Layout,
+    h: usize,
+) -> candle_core::Result<CpuStorage> {
+    let x = data::<T>(s1, l1, "add-bias")?;
+    let b = data::<T>(s2, l2, "add-bias")?;
+    let mut out = x.to_vec();
+    out.par_chunks_mut(h * 64).for_each(|rows| {
+        for row in rows.chunks_mut(h) {
+            for (o, &bv) in row.iter_mut().zip(b) {
+                *o += bv;
+            }
+        }
+    });
+    Ok(T::to_cpu_storage_owned(out))
+}
+
+impl CustomOp2 for AddBias {
+    fn name(&self) -> &'static str {
+        "add-bias"
+    }
+    fn cpu_fwd(
+        &self,
+        s1: &CpuStorage,
+        l1: &Layout,
+        s2: &CpuStorage,
+        l2: &Layout,
+    ) -> candle_core::Result<(CpuStorage, Shape)> {
+        let (n, h) = dims2(l1, self.name(), "x")?;
+        if l2.shape().dims() != [h] {
+            bail!("add-bias: bias {:?} for rows of {h}", l2.shape().dims());
+        }
+        let out = dispatch!(self.name(), s1, ab_fwd(s1, l1, s2, l2, h))?;
+        Ok((out, Shape::from((n, h))))
+    }
+    fn bwd(
+        &self,
+        _x: &Tensor,
+        _b: &Tensor,
+        _res: &Tensor,
+        grad: &Tensor,
+    ) -> candle_core::Result<(Option<Tensor>, Option<Tensor>)> {
+        let gb = grad.contiguous()?.apply_op1_no_bwd(&ColumnSum)?;
+        Ok((Some(grad.clone()), Some(gb)))
+    }
+}
+
+struct ColumnSum;
+
+fn cs_fwd<T: Elem>(s: &CpuStorage, l: &Layout, h: usize) -> candle_core::Result<CpuStorage> {
+    let g = data::<T>(s, l, "column-sum")?;
+    let parts: Vec<Vec<T>> = g
+        .par_chunks(h * 256)
+        .map(|rows| {
+            let mut acc = vec![T::ZERO; h];
+            for row in rows.chunks(h) {
+                for (a, &v) in acc.iter_mut().zip(row) {
+                    *a += v;
+                }
+            }
+            acc
+        })
+        .collect();
+    let mut out = vec![T::ZERO; h];
+    for p in parts {
+        for (o, v) in out.iter_mut().zip(p) {
+            *o += v;
+        }
+    }
+    Ok(T::to_cpu_storage_owned(out))
+}
+
+impl CustomOp1 for ColumnSum {
+    fn name(&self) -> &'static str {
+        "column-sum"
+    }
+    fn cpu_fwd(&self, s: &CpuStorage, l: &Layout) -> candle_core::Result<(CpuStorage, Shape)> {
+        let (_, h) = dims2(l, self.name(), "x")?;
+        let out = dispatch!(self.name(), s, cs_fwd(s, l, h))?;
+        Ok((out, Shape::from(h)))
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// softmax_rows
+
+/// Row softmax of `scale · s`, max-subtracted, in one pass per row. `s`: [R, C] → [R, C].
+/// Equal to `candle_nn::ops::softmax(&(s * scale), 1)`, with a fused backward.
+pub fn softmax_rows(s: &Tensor, scale: f64) -> candle_core::Result<Tensor> {
+    if !s.device().is_cpu() {
+        return candle_nn::ops::softmax(&(s * scale)?, 1);
+    }
+    s.contiguous()?.apply_op1(SoftmaxRows(scale))
+}
+
+struct SoftmaxRows(f64);
+
+fn sm_fwd<T: Elem>(
+    s: &CpuStorage,
+    l: &Layout,
+    c: usize,
+    scale: f64,
+) -> candle_core::Result<CpuStorage> {
+    let x = data::<T>(s, l, "softmax-rows")?;
+    let k = T::from_f64(scale);
+    let mut out = vec![T::ZERO; x.len()];
+    out.par_chunks_mut(c)
+        .zip(x.par_chunks(c))
+        .for_each(|(o, xr)| {
+            let mut m = xr[0] * k;
+            for &v in xr {
+                if v * k > m {
+                    m = v * k;
+                }
+            }
+            let mut sum = T::ZERO;
+            for (ov, &v) in o.iter_mut().zip(xr) {
+                let mut z = v * k;
+                z -= m;
+                *ov = z.exp();
+                sum += *ov;
+            }
+            for ov in o.iter_mut() {
+                *ov /= sum;
+            }
+        });
+    Ok(T::to_cpu_storage_owned(out))
+}
+
+impl CustomOp1 for SoftmaxRows {
+    fn name(&self) -> &'static str {
+        "softmax-rows"
+    }
+    fn cpu_fwd(&self, s: &CpuStorage, l: &Layout) -> candle_core::Result<(CpuStorage, Shape)> {
+        let (r, c) = dims2(l, self.name(), "scores")?;
+        if c == 0 {
+            bail!("softmax-rows: rows of length 0");
+        }
+        let out = dispatch!(self.name(), s, sm_fwd(s, l, c, self.0))?;
+        Ok((out, Shape::from((r, c))))
+    }
+    fn bwd(
+        &self,
+        _arg: &Tensor,
+        res: &Tensor,
+        grad: &Tensor,
+    ) -> candle_core::Result<Option<Tensor>> {
+        Ok(Some(res.apply_op2_no_bwd(
+            &grad.contiguous()?,
+            &SoftmaxRowsBwd(self.0),
+        )?))
+    }
+}
+
+struct SoftmaxRowsBwd(f64);
+
+fn sm_bwd<T: Elem>(
+    s1: &CpuStorage,
+    l1: &Layout,
+    s2: &CpuStorage,
+    l2: &Layout,
+    c: usize,
+    scale: f64,
+) -> candle_core::Result<CpuStorage> {
+    let y = data::<T>(s1, l1, "softmax-rows-bwd")?;
+    let g = data::<T>(s2, l2, "softmax-rows-bwd")?;
+    let k = T::from_f64(scale);
+    let mut out = vec![T::ZERO; y.len()];
+    out.par_chunks_mut(c)
+        .zip(y.par_chunks(c).zip(g.par_chunks(c)))
+        .for_each(|(o, (yr, gr))| {
+            let mut dot = T::ZERO;
+            for (&yv, &gv) in yr.iter().zip(gr) {
+                dot += yv * gv;
+            }
+            for ((ov, &yv), &gv) in o.iter_mut().zip(yr).zip(gr) {
+                let mut d = gv;
+                d -= dot;
+                *ov = yv * d * k;
+            }
+        });
+    Ok(T::to_cpu_storage_owned(out))
+}
+
+impl CustomOp2 for SoftmaxRowsBwd {
+    fn name(&self) -> &'static str {
+        "softmax-rows-bwd"
+    }
+    fn cpu_fwd(
+        &self,
+        s1: &CpuStorage,
+        l1: &Layout,
+        s2: &CpuStorage,
+        l2: &Layout,
+    ) -> candle_core::Result<(CpuStorage, Shape)> {
+        let (r, c) = dims2(l1, self.name(), "res")?;
+        let out = dispatch!(self.name(), s1, sm_bwd(s1, l1, s2, l2, c, self.0))?;
+        Ok((out, Shape::from((r, c))))
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// segment_max_linear
+
+/// out_i = A_i + max_{e→i} ((Hd W₁ᵀ)_e + B_src(e)) channel-wise (0 for a target without edges):
+/// the last linear map of the EdgeConv messages fused with the max. `hd`: [E, K], `w1`: [H, K],
+/// `b`, `a`: [n, H]; returns [n, H].
+///
+/// The product runs as one candle GEMM outside the autograd graph; the backward exploits that
+/// only one edge per (target, channel) receives gradient, so ∂/∂Hd and ∂/∂W₁ cost n·H·K
+/// multiply-adds instead of two dense E·H·K GEMMs.
+pub fn segment_max_linear(
+    hd: &Tensor,
+    w1: &Tensor,
+    b: &Tensor,
+    a: &Tensor,
+    csr: &Arc<Csr>,
+) -> candle_core::Result<Tensor> {
+    let q = hd.detach().matmul(&w1.detach().t()?)?;
+    let wba = Tensor::cat(&[w1, b, a], 0)?;
+    hd.contiguous()?
+        .apply_op3(&q, &wba, SegMaxLinear(csr.clone()))
+}
+
+struct SegMaxLinear(Arc<Csr>);
+
+fn sml_fwd<T: Elem>(
+    csr: &Csr,
+    ss: [(&CpuStorage, &Layout); 2],
+    h: usize,
+) -> candle_core::Result<CpuStorage> {
+    let q = data::<T>(ss[0].0, ss[0].1, "segment-max-linear")?;
+    let wba = data::<T>(ss[1].0, ss[1].1, "segment-max-linear")?;
+    let n = csr.n;
+    let bb = &wba[h * h..(h + n) * h];
+    let aa = &wba[(h + n) * h..(h + 2 * n) * h];
+    let mut out = vec![T::ZERO; n * h];
+    out.par_chunks_mut(h).enumerate().for_each(|(i, row)| {
+        let seg = csr.seg(i);
+        if seg.is_empty() {
+            return;
+        }
+        let mut first = true;
+        for e in seg {
+            let j = csr.src[e] as usize;
+            let (qe, bj) = (&q[e * h..(e + 1) * h], &bb[j * h..(j + 1) * h]);
+            if first {
+                for c in 0..h {
+                    row[c] = qe[c] + bj[c];
+                }
+                first = false;
+            } else {
+                for c in 0..h {
+                    let v = qe[c] + bj[c];
+                    if v > row[c] {
+                        row[c] = v;
+                    }
+                }
+            }
+        }
+        for (o, &av) in row.iter_mut().zip(&aa[i * h..(i + 1) * h]) {
+            *o += av;
+        }
+    });
+    Ok(T::to_cpu_storage_owned(out))
+}
+
+impl CustomOp3 for SegMaxLinear {
+    fn name(&self) -> &'static str {
+        "segment-max-linear"
+    }
+    fn cpu_fwd(
+        &self,
+        _s1: &CpuStorage,
+        l1: &Layout,
+        s2: &CpuStorage,
+        l2: &Layout,
+        s3: &CpuStorage,
+        l3: &Layout,
+    ) -> candle_core::Result<(CpuStorage, Shape)> {
+        let (e, _k) = dims2(l1, self.name(), "hd")?;
+        let (eq, h) = dims2(l2, self.name(), "q")?;
+        let (rows, hw) = dims2(l3, self.name(), "[w1; b; a]")?;
+        let n = self.0.n;
+        if e != self.0.n_edges() || eq != e || hw != h || rows != h + 2 * n {
+            bail!("segment-max-linear: hd {e} rows, q {eq}×{h}, [w1; b; a] {rows}×{hw} do not fit a graph of {n} vertices, {} edges with H = {h}", self.0.n_edges());
+        }
+        let out = dispatch!(self.name(), s2, sml_fwd(&self.0, [(s2, l2), (s3, l3)], h))?;
+        Ok((out, Shape::from((n, h))))
+    }
+    fn bwd(
+        &self,
+        hd: &Tensor,
+        q: &Tensor,
+        wba: &Tensor,
+        _res: &Tensor,
+        grad: &Tensor,
+    ) -> candle_core::Result<(Option<Tensor>, Option<Tensor>, Option<Tensor>)> {
+        let e = self.0.n_edges();
+        // grad [n, H] and hd [E, K] travel in one packed input: rows [0, E) hd, then grad
+        // (only when K = H, which holds for every EdgeConv here; otherwise pad).
+        let k = hd.dim(1)?;
+        let h = grad.dim(1)?;
+        if k != h {
+            candle_core::bail!("segment-max-linear backward needs K = H, got K = {k}, H = {h}");
+        }
+        let hg = Tensor::cat(&[hd, &grad.contiguous()?], 0)?;
+        let packed = hg.apply_op3_no_bwd(q, wba, &SegMaxLinearBwd(self.0.clone()))?;
+        let n = self.0.n;
+        Ok((
+            Some(packed.narrow(0, 0, e)?),
+            None,
+            Some(packed.narrow(0, e, h + 2 * n)?),
+        ))
+    }
+}
+
+struct SegMaxLinearBwd(Arc<Csr>);
+
+fn sml_bwd<T: Elem>(
+    csr: &Csr,
+    ss: [(&CpuStorage, &Layout); 3],
+    h: usize,
+) -> candle_core::Result<CpuStorage> {
+    let hg = data::<T>(ss[0].0, ss[0].1, "segment-max-linear-bwd")?;
+    let q = data::<T>(ss[1].0, ss[1].1, "segment-max-linear-bwd")?;
+    let wba = data::<T>(ss[2].0, ss[2].1, "segment-max-linear-bwd")?;
+    let (e, n) = (csr.n_edges(), csr.n);
+    let (hd, g) = hg.split_at(e * h);
+    Ok(T::to_cpu_storage_owned(sml_bwd_core(
+        csr,
+        hd,
+        g,
+        q,
+        &wba[..h * h],
+        &wba[h * h..(h + n) * h],
+        h,
+    )))
+}
+
+/// Backward of out_i = A_i + max_e((Hd W₁ᵀ)_e + B_src): packed [∂Hd (E rows); ∂W₁ (H); ∂B (n); ∂A (n)].
+fn sml_bwd_core<T: Elem>(
+    csr: &Csr,
+    hd: &[T],
+    g: &[T],
+    q: &[T],
+    w1: &[T],
+    bb: &[T],
+    h: usize,
+) -> Vec<T> {
+    let (e, n) = (csr.n_edges(), csr.n);
+    // The same sums and the same strict comparison as the forward, so the argmax is the forward's.
+    let arg = argmax_rows::<T>(csr, h, |e, c| {
+        q[e * h + c] + bb[csr.src[e] as usize * h + c]
+    });
+    let mut out = vec![T::ZERO; (e + h + 2 * n) * h];
+    let (ghd, rest) = out.split_at_mut(e * h);
+    let (gw1, rest) = rest.split_at_mut(h * h);
+    let (gb, ga) = rest.split_at_mut(n * h);
+    // ∂/∂Hd_e = Σ_{c: argmax(dst e, c) = e} g[dst e, c] · W₁[c, :]
+    ghd.par_chunks_mut(h).enumerate().for_each(|(e, row)| {
+        let i = csr.dst[e] as usize;
+        for c in 0..h {
+            if arg[i * h + c] == e as u32 {
+                let gv = g[i * h + c];
+                for (o, &w) in row.iter_mut().zip(&w1[c * h..(c + 1) * h]) {
+                    *o += gv * w;
+                }
+            }
+        }
+    });
+    // ∂/∂W₁[c, :] = Σ_i g[i, c] · Hd[argmax(i, c), :]
+    gw1.par_chunks_mut(h).enumerate().for_each(|(c, row)| {
+        for i in 0..n {
+            let ei = arg[i * h + c];
+            if ei != u32::MAX {
+                let gv = g[i * h + c];
+                let he = &hd[ei as usize * h..(ei as usize + 1) * h];
+                for (o, &x) in row.iter_mut().zip(he) {
+                    *o += gv * x;
+                }
+            }
+        }
+    });
+    // ∂/∂B_v = Σ over (i, c) whose argmax edge has source v; by source, without conflicts.
+    gb.par_chunks_mut(h).enumerate().for_each(|(v, row)| {
+        for kk in csr.src_offsets[v] as usize..csr.src_offsets[v + 1] as usize {
+            let ed = csr.src_edges[kk] as usize;
+            let i = csr.dst[ed] as usize;
+            for c in 0..h {
+                if arg[i * h + c] == ed as u32 {
+                    row[c] += g[i * h + c];
+                }
+            }
+        }
+    });
+    ga.par_chunks_mut(h).enumerate().for_each(|(i, row)| {
+        if !csr.seg(i).is_empty() {
+            row.copy_from_slice(&g[i * h..(i + 1) * h]);
+        }
+    });
+    out
+}
+
+/// Reads a CPU tensor's contiguous data.
+fn read<T: Elem, R>(t: &Tensor, f: impl FnOnce(&[T]) -> R) -> candle_core::Result<R> {
+    let (g, l) = t.storage_and_layout();
+    match &*g {
+        candle_core::Storage::Cpu(s) => Ok(f(data::<T>(s, l, "read")?)),
+        _ => bail!("CPU tensors only"),
+    }
+}
+
+/// [`segment_max_linear`]'s backward with W₁ [H, H] and B [n, H] held by the op: inputs
+/// (Hd [E, H], Q [E, H], grad [n, H]); output packed [∂Hd; ∂W₁; ∂B; ∂A] ([E + H + 2n, H]).
+pub(crate) struct SegMaxLinearBwd2 {
+    pub csr: Arc<Csr>,
+    pub w1: Tensor,
+    pub b: Tensor,
+}
+
+fn sml_bwd2<T: Elem>(
+    op: &SegMaxLinearBwd2,
+    ss: [(&CpuStorage, &Layout); 3],
+    h: usize,
+) -> candle_core::Result<CpuStorage> {
+    let hd = data::<T>(ss[0].0, ss[0].1, "segment-max-linear-bwd")?;
+    let q = data::<T>(ss[1].0, ss[1].1, "segment-max-linear-bwd")?;
+    let g = data::<T>(ss[2].0, ss[2].1, "segment-max-linear-bwd")?;
+    let b = op.b.contiguous()?;
+    let out = read::<T, _>(&op.w1, |w1| {
+        read::<T, _>(&b, |bb| sml_bwd_core(&op.csr, hd, g, q, w1, bb, h))
+    })??;
+    Ok(T::to_cpu_storage_owned(out))
+}
+
+impl CustomOp3 for SegMaxLinearBwd2 {
+    fn name(&self) -> &'static str {
+        "segment-max-linear-bwd"
+    }
+    fn cpu_fwd(
+        &self,
+        s1: &CpuStorage,
+        l1: &Layout,
+        s2: &CpuStorage,
+        l2: &Layout,
+        s3: &CpuStorage,
+        l3: &Layout,
+    ) -> candle_core::Result<(CpuStorage, Shape)> {
+        let (e, h) = dims2(l2, self.name(), "q")?;
+        if self.w1.dims() != [h, h]
+            || self.b.dims() != [self.csr.n, h]
+            || dims2(l1, self.name(), "hd")? != (e, h)
+        {
+            bail!(
+                "segment-max-linear-bwd: W₁ {:?}, B {:?}, q {e}×{h} do not fit",
+                self.w1.dims(),
+                self.b.dims()
+            );
+        }
+        let out = dispatch!(
+            self.name(),
+            s1,
+            sml_bwd2(self, [(s1, l1), (s2, l2), (s3, l3)], h)
+        )?;
+        Ok((out, Shape::from((e + h + 2 * self.csr.n, h))))
+    }
+}
+
+/// Backward of [`edge_hidden`] from its result and output gradient: packed [∂P; ∂u] and the
+/// number of rows of ∂P.
+pub(crate) fn edge_hidden_bwd(
+    res: &Tensor,
+    grad: &Tensor,
+    csr: &Arc<Csr>,
+    frames: usize,
+) -> candle_core::Result<(Tensor, usize)> {
+    let ep = csr.n_edges() / frames;
+    Ok((
+        res.contiguous()?.apply_op2_no_bwd(
+            &grad.contiguous()?,
+            &EdgeHiddenBwd {
+                csr: csr.clone(),
+                frames,
+            },
+        )?,
+        ep,
+    ))
+}
+
+/// Backward of [`gather_diff_relu`] from its result D [E, C] and ∂D: ∂x [n, C].
+pub(crate) fn gather_diff_relu_bwd(
+    d: &Tensor,
+    grad: &Tensor,
+    csr: &Arc<Csr>,
+) -> candle_core::Result<Tensor> {
+    d.contiguous()?
+        .apply_op2_no_bwd(&grad.contiguous()?, &GatherDiffReluBwd(csr.clone()))
+}
+
+/// Σ over rows: [N, H] → [H], one row-major pass (no autograd).
+pub(crate) fn column_sum(x: &Tensor) -> candle_core::Result<Tensor> {
+    x.contiguous()?.apply_op1_no_bwd(&ColumnSum)
+}
+
+impl CustomOp3 for SegMaxLinearBwd {
+    fn name(&self) -> &'static str {
+        "segment-max-linear-bwd"
+    }
+    fn cpu_fwd(
+        &self,
+        s1: &CpuStorage,
+        l1: &Layout,
+        s2: &CpuStorage,
+        l2: &Layout,
+        s3: &CpuStorage,
+        l3: &Layout,
+    ) -> candle_core::Result<(CpuStorage, Shape)> {
+        let (_, h) = dims2(l2, self.name(), "q")?;
+        let out = dispatch!(
+            self.name(),
+            s1,
+            sml_bwd(&self.0, [(s1, l1), (s2, l2), (s3, l3)], h)
+        )?;
+        Ok((out, Shape::from((self.0.n_edges() + h + 2 * self.0.n, h))))
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// add_masked (backward helper)
+
+/// `acc + v ∘ 1[m > 0]` element-wise (no autograd); all [N, C]. The ReLU backward of a per-vertex
+/// product folded into the accumulation of an input gradient.
+pub(crate) fn add_masked(acc: &Tensor, v: &Tensor, m: &Tensor) -> candle_core::Result<Tensor> {
+    let vm = Tensor::cat(&[v.contiguous()?, m.contiguous()?], 0)?;
+    acc.contiguous()?.apply_op2_no_bwd(&vm, &AddMasked)
+}
+
+struct AddMasked;
+
+fn am_fwd<T: Elem>(
+    s1: &CpuStorage,
+    l1: &Layout,
+    s2: &CpuStorage,
+    l2: &Layout,
+) -> candle_core::Result<CpuStorage> {
+    let acc = data::<T>(s1, l1, "add-masked")?;
+    let vm = data::<T>(s2, l2, "add-masked")?;
+    let (v, m) = vm.split_at(acc.len());
+    let mut out = acc.to_vec();
+    out.par_chunks_mut(4096)
+        .zip(v.par_chunks(4096).zip(m.par_chunks(4096)))
+        .for_each(|(o, (vc, mc))| {
+            for ((ov, &vv), &mv) in o.iter_mut().zip(vc).zip(mc) {
+                if mv > T::ZERO {
+                    *ov += vv;
+                }
+            }
+        });
+    Ok(T::to_cpu_storage_owned(out))
+}
+
+impl CustomOp2 for AddMasked {
+    fn name(&self) -> &'static str {
+        "add-masked"
+    }
+    fn cpu_fwd(
+        &self,
+        s1: &CpuStorage,
+        l1: &Layout,
+        s2: &CpuStorage,
+        l2: &Layout,
+    ) -> candle_core::Result<(CpuStorage, Shape)> {
+        let (r, c) = dims2(l1, self.name(), "acc")?;
+        if dims2(l2, self.name(), "[v; m]")? != (2 * r, c) {
+            bail!("add-masked: [v; m] {:?} for acc {r}×{c}", l2.shape().dims());
+        }
+        let out = dispatch!(self.name(), s1, am_fwd(s1, l1, s2, l2))?;
+        Ok((out, Shape::from((r, c))))
     }
 }

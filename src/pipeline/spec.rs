@@ -18,6 +18,7 @@ use std::path::{Path, PathBuf};
 use serde::{Deserialize, Serialize};
 
 use crate::pipeline::stage::generate::GenerateSpec;
+use crate::pipeline::stage::preprocess::PreprocessSpec;
 use crate::pipeline::stage::scan::ScanSpec;
 use crate::pipeline::stage::train::TrainSpec;
 use crate::pipeline::stage::Stage;
@@ -55,6 +56,8 @@ pub enum StageSpec {
     Generate(GenerateSpec),
     /// Per-file mesh statistics ([`crate::pipeline::stage::scan`]).
     Scan(ScanSpec),
+    /// Per-shape preprocessing artifacts ([`crate::pipeline::stage::preprocess`]).
+    Preprocess(PreprocessSpec),
     /// Training ([`crate::pipeline::stage::train`]).
     Train(TrainSpec),
 }
@@ -65,6 +68,7 @@ impl StageSpec {
         Ok(match self {
             Self::Generate(s) => Box::new(s.build()?),
             Self::Scan(s) => Box::new(s.build()?),
+            Self::Preprocess(s) => Box::new(s.build()?),
             Self::Train(s) => Box::new(crate::pipeline::stage::train::build(s)?),
         })
     }
