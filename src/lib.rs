@@ -2,13 +2,14 @@
 //! and interpolation — as a batch augmentation and benchmark pipeline.
 //!
 //! Layers, lowest first; a layer only imports layers before it in this list:
-//! `math`, `atomic` → `mesh` → `geometry` → `render`, `shapes` → `preprocess` → `model` → `train` →
+//! `math`, `atomic` → `mesh` → `geometry` → `render`, `shapes` → `preprocess` → `model` → `infer` → `train` →
 //! `eval` → `report` → `pipeline` → `cli`. (`model` uses only `math` and candle; `eval` never uses candle.)
 
 pub mod atomic;
 pub mod cli;
 pub mod eval;
 pub mod geometry;
+pub mod infer;
 pub mod math;
 pub mod mesh;
 pub mod model;
@@ -17,3 +18,4 @@ pub mod preprocess;
 pub mod render;
 pub mod report;
 pub mod shapes;
+pub mod train;

@@ -2,8 +2,10 @@
 
 use clap::{Args, Parser, Subcommand};
 
-use crate::cli::commands::{generate::GenerateArgs, preprocess::PreprocessArgs, run::RunArgs, scan::ScanArgs};
-use crate::cli::commands::{evaluate::EvaluateArgs, report::ReportArgs};
+use crate::cli::commands::{
+    evaluate::EvaluateArgs, generate::GenerateArgs, interpolate::InterpolateArgs, match_pair::MatchArgs,
+    preprocess::PreprocessArgs, report::ReportArgs, run::RunArgs, scan::ScanArgs, train::TrainArgs,
+};
 
 /// NeuroMorph shape correspondence and interpolation as a batch pipeline: generate or scan mesh
 /// collections and run TOML-defined pipelines with per-stage caching.
@@ -51,4 +53,11 @@ pub enum Command {
     Evaluate(EvaluateArgs),
     /// Re-render the report of a saved evaluation (`DIR/evaluation.json`).
     Report(ReportArgs),
+    /// Train NeuroMorph on a folder of shapes (or a pipeline's train stage); Ctrl-C stops after
+    /// writing a checkpoint, and the same command resumes it.
+    Train(TrainArgs),
+    /// Correspondence of two meshes with a trained checkpoint: a full-resolution map file (and JSON).
+    Match(MatchArgs),
+    /// Interpolation frames between two meshes with a trained checkpoint, one mesh file per time.
+    Interpolate(InterpolateArgs),
 }

@@ -22,6 +22,7 @@ use crate::pipeline::stage::generate::GenerateSpec;
 use crate::pipeline::stage::preprocess::PreprocessSpec;
 use crate::pipeline::stage::report::ReportSpec;
 use crate::pipeline::stage::scan::ScanSpec;
+use crate::pipeline::stage::train::TrainSpec;
 use crate::pipeline::stage::Stage;
 use crate::pipeline::PipelineError;
 
@@ -63,6 +64,8 @@ pub enum StageSpec {
     Evaluate(EvaluateSpec),
     /// HTML, CSV and JSON report of an evaluation ([`crate::pipeline::stage::report`]).
     Report(ReportSpec),
+    /// Training ([`crate::pipeline::stage::train`]).
+    Train(TrainSpec),
 }
 
 impl StageSpec {
@@ -74,6 +77,7 @@ impl StageSpec {
             Self::Preprocess(s) => Box::new(s.build()?),
             Self::Evaluate(s) => Box::new(s.build()?),
             Self::Report(s) => Box::new(s.build()?),
+            Self::Train(s) => Box::new(crate::pipeline::stage::train::build(s)?),
         })
     }
 }

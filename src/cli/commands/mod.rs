@@ -2,7 +2,10 @@
 
 pub mod evaluate;
 pub mod generate;
+pub mod interpolate;
+pub mod match_pair;
 pub mod preprocess;
 pub mod report;
 pub mod run;
 pub mod scan;
+pub mod train;

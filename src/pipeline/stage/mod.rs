@@ -7,6 +7,7 @@ pub mod generate;
 pub mod preprocess;
 pub mod report;
 pub mod scan;
+pub mod train;
 
 use std::path::{Path, PathBuf};
 
