@@ -43,15 +43,34 @@ pub trait Elem:
 {
     const ZERO: Self;
     fn exp(self) -> Self;
+    /// `self`, or 0 when it is subnormal. x86 arithmetic on subnormals is ~10× slower, and every
+    /// later product with such a matrix pays for it; the change is below the smallest normal.
+    fn flush(self) -> Self;
 }
 impl Elem for f32 {
     const ZERO: Self = 0.0;
+    #[inline(always)]
+    fn flush(self) -> Self {
+        if self.abs() < f32::MIN_POSITIVE {
+            0.0
+        } else {
+            self
+        }
+    }
     fn exp(self) -> Self {
         f32::exp(self)
     }
 }
 impl Elem for f64 {
     const ZERO: Self = 0.0;
+    #[inline(always)]
+    fn flush(self) -> Self {
+        if self.abs() < f64::MIN_POSITIVE {
+            0.0
+        } else {
+            self
+        }
+    }
     fn exp(self) -> Self {
         f64::exp(self)
     }
@@ -104,10 +123,10 @@ fn argmax_rows<T: Elem>(csr: &Csr, h: usize, val: impl Fn(usize, usize) -> T + S
         for e in seg.start + 1..seg.end {
             for c in 0..h {
                 let v = val(e, c);
-                if v > best[c] {
-                    best[c] = v;
-                    row[c] = e as u32;
-                }
+                // Branch-free selects: the comparisons are data-dependent coin flips.
+                let gt = v > best[c];
+                best[c] = if gt { v } else { best[c] };
+                row[c] = if gt { e as u32 } else { row[c] };
             }
         }
     });
@@ -173,9 +192,7 @@ fn segment_max_fwd<T: Elem>(csr: &Csr, m: &[T], h: usize) -> CpuStorage {
         row.copy_from_slice(&m[seg.start * h..(seg.start + 1) * h]);
         for e in seg.start + 1..seg.end {
             for (o, &v) in row.iter_mut().zip(&m[e * h..(e + 1) * h]) {
-                if v > *o {
-                    *o = v;
-                }
+                *o = if v > *o { v } else { *o };
             }
         }
     });
@@ -341,9 +358,7 @@ fn gdr_bwd<T: Elem>(
                 .iter_mut()
                 .zip(d[e * c..(e + 1) * c].iter().zip(&g[e * c..(e + 1) * c]))
             {
-                if dv > T::ZERO {
-                    *o += gv;
-                }
+                *o += if dv > T::ZERO { gv } else { T::ZERO };
             }
         }
         for e in csr.seg(v) {
@@ -351,9 +366,7 @@ fn gdr_bwd<T: Elem>(
                 .iter_mut()
                 .zip(d[e * c..(e + 1) * c].iter().zip(&g[e * c..(e + 1) * c]))
             {
-                if dv > T::ZERO {
-                    *o -= gv;
-                }
+                *o -= if dv > T::ZERO { gv } else { T::ZERO };
             }
         }
     });
@@ -498,9 +511,7 @@ fn eh_bwd<T: Elem>(
                 .iter_mut()
                 .zip(r[e * h..(e + 1) * h].iter().zip(&g[e * h..(e + 1) * h]))
             {
-                if rv > T::ZERO {
-                    *o += gv;
-                }
+                *o += if rv > T::ZERO { gv } else { T::ZERO };
             }
         }
     });
@@ -510,9 +521,7 @@ fn eh_bwd<T: Elem>(
                 .iter_mut()
                 .zip(r[e * h..(e + 1) * h].iter().zip(&g[e * h..(e + 1) * h]))
             {
-                if rv > T::ZERO {
-                    *o += gv;
-                }
+                *o += if rv > T::ZERO { gv } else { T::ZERO };
             }
         }
     });
@@ -583,9 +592,7 @@ fn smp_fwd<T: Elem>(
             } else {
                 for c in 0..h {
                     let v = qe[c] + bj[c];
-                    if v > row[c] {
-                        row[c] = v;
-                    }
+                    row[c] = if v > row[c] { v } else { row[c] };
                 }
             }
         }
@@ -808,7 +815,8 @@ impl CustomOp1 for ColumnSum {
 // softmax_rows
 
 /// Row softmax of `scale · s`, max-subtracted, in one pass per row. `s`: [R, C] → [R, C].
-/// Equal to `candle_nn::ops::softmax(&(s * scale), 1)`, with a fused backward.
+/// Equal to `candle_nn::ops::softmax(&(s * scale), 1)`, with a fused backward, except that
+/// subnormal outputs and gradients are flushed to 0 (a change below 1.2e-38 for f32).
 pub fn softmax_rows(s: &Tensor, scale: f64) -> candle_core::Result<Tensor> {
     if !s.device().is_cpu() {
         return candle_nn::ops::softmax(&(s * scale)?, 1);
@@ -843,8 +851,11 @@ fn sm_fwd<T: Elem>(
                 *ov = z.exp();
                 sum += *ov;
             }
+            // Π = softmax(100·S) is mostly subnormal weights (1e-45..1e-38): flushed here once,
+            // every product with Π and Πᵀ downstream (ΠY, Π_inv X, the losses, their
+            // gradients) runs at full speed.
             for ov in o.iter_mut() {
-                *ov /= sum;
+                *ov = (*ov / sum).flush();
             }
         });
     Ok(T::to_cpu_storage_owned(out))
@@ -899,7 +910,7 @@ fn sm_bwd<T: Elem>(
             for ((ov, &yv), &gv) in o.iter_mut().zip(yr).zip(gr) {
                 let mut d = gv;
                 d -= dot;
-                *ov = yv * d * k;
+                *ov = (yv * d * k).flush();
             }
         });
     Ok(T::to_cpu_storage_owned(out))
@@ -975,9 +986,7 @@ fn sml_fwd<T: Elem>(
             } else {
                 for c in 0..h {
                     let v = qe[c] + bj[c];
-                    if v > row[c] {
-                        row[c] = v;
-                    }
+                    row[c] = if v > row[c] { v } else { row[c] };
                 }
             }
         }
@@ -1111,9 +1120,11 @@ fn sml_bwd_core<T: Elem>(
             let ed = csr.src_edges[kk] as usize;
             let i = csr.dst[ed] as usize;
             for c in 0..h {
-                if arg[i * h + c] == ed as u32 {
-                    row[c] += g[i * h + c];
-                }
+                row[c] += if arg[i * h + c] == ed as u32 {
+                    g[i * h + c]
+                } else {
+                    T::ZERO
+                };
             }
         }
     });
@@ -1275,9 +1286,7 @@ fn am_fwd<T: Elem>(
         .zip(v.par_chunks(4096).zip(m.par_chunks(4096)))
         .for_each(|(o, (vc, mc))| {
             for ((ov, &vv), &mv) in o.iter_mut().zip(vc).zip(mc) {
-                if mv > T::ZERO {
-                    *ov += vv;
-                }
+                *ov += if mv > T::ZERO { vv } else { T::ZERO };
             }
         });
     Ok(T::to_cpu_storage_owned(out))
