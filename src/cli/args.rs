@@ -42,4 +42,7 @@ pub enum Command {
     /// Run a pipeline file: each stage in order, skipping stages whose inputs, parameters and
     /// outputs are unchanged since the last run.
     Run(RunArgs),
+    /// Run model weights on one pair and write Π's argmax both ways, every loss term and the
+    /// predicted frames to JSON (for debugging and cross-implementation checks).
+    InspectPair(crate::cli::commands::inspect_pair::InspectPairArgs),
 }

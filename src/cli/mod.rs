@@ -17,6 +17,7 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitStatus> {
         Command::Generate(a) => commands::generate::run(a, &cli.global),
         Command::Scan(a) => commands::scan::run(a, &cli.global),
         Command::Run(a) => commands::run::run(a, &cli.global),
+        Command::InspectPair(a) => commands::inspect_pair::run(a, &cli.global),
     }
 }
 
