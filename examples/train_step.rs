@@ -3,12 +3,12 @@
 //! fresh shape inputs (normals, graphs) from the arrays every run, 2 warm-ups, median of 5.
 //!
 //! ```text
-//! RAYON_NUM_THREADS=2 CANDLE_NUM_THREADS=2 cargo run --release --example train_step -- \
+//! RAYON_NUM_THREADS=2 CANDLE_NUM_THREADS=1 cargo run --release --example train_step -- \
 //!     ../shared 2000 0          # n, num_timesteps (λ_geo = 50 for 0, else 0 as in training)
 //! /usr/bin/time -v target/release/examples/train_step ../shared 2000 7 --runs 1 --warmups 0   # peak RSS
 //! ```
-//! Prints one markdown table row: n, num_timesteps, λ_geo, median fwd / bwd / total seconds, the
-//! official median, the speed-up, and "official-equivalent GFLOP/s" = the official FLOP count of
+//! Prints one markdown table row: n, num_timesteps, λ_geo, median fwd / bwd / total seconds,
+//! median CPU seconds / 2 (the step's wall time were its 2 threads undisturbed), the official median, the speed-up, and "official-equivalent GFLOP/s" = the official FLOP count of
 //! the step (spec §8) divided by our time. n = 2000 has no stored geodesic matrix; the Euclidean
 //! distance matrix stands in (same shape, same FLOPs).
 
@@ -49,6 +49,17 @@ fn euclidean_distances(v: &Tensor) -> Result<Tensor> {
     Ok(v.unsqueeze(1)?.broadcast_sub(&v.unsqueeze(0)?)?.sqr()?.sum(2)?.sqrt()?)
 }
 
+/// CPU seconds (user + system, all threads) this process has used so far, from /proc/self/stat
+/// (clock ticks of 10 ms); `None` where that file does not exist.
+fn cpu_seconds() -> Option<f64> {
+    let stat = std::fs::read_to_string("/proc/self/stat").ok()?;
+    // Fields after the parenthesised command name; utime and stime are fields 14 and 15.
+    let rest = &stat[stat.rfind(')')? + 2..];
+    let f: Vec<&str> = rest.split_whitespace().collect();
+    let ticks: f64 = f.get(11)?.parse::<f64>().ok()? + f.get(12)?.parse::<f64>().ok()?;
+    Some(ticks / 100.0)
+}
+
 fn median(mut v: Vec<f64>) -> f64 {
     v.sort_by(|a, b| a.total_cmp(b));
     v[v.len() / 2]
@@ -83,8 +94,9 @@ fn main() -> Result<()> {
     let (_varmap, model) = NeuroMorph::init(NeuroMorphConfig::default(), 0, DType::F32, &Device::Cpu)?;
     let cfg = LossConfig { lambda_geo, ..LossConfig::default() };
 
-    let (mut t_fwd, mut t_bwd, mut loss_value) = (Vec::new(), Vec::new(), 0.0);
+    let (mut t_fwd, mut t_bwd, mut t_cpu, mut loss_value) = (Vec::new(), Vec::new(), Vec::new(), 0.0);
     for run in 0..warmups + runs {
+        let cpu0 = cpu_seconds();
         let start = Instant::now();
         // Fresh inputs per run, as the official step builds fresh Shape objects.
         let x = ShapeInput::from_arrays(
@@ -120,6 +132,9 @@ fn main() -> Result<()> {
         drop(grads);
         let end = Instant::now();
         if run >= warmups {
+            if let (Some(a), Some(b)) = (cpu0, cpu_seconds()) {
+                t_cpu.push(b - a);
+            }
             t_fwd.push((mid - start).as_secs_f64());
             t_bwd.push((end - mid).as_secs_f64());
         }
@@ -130,8 +145,11 @@ fn main() -> Result<()> {
     let gflop = official_gflop(n, num_timesteps + 1, lambda_geo != 0.0);
     let speedup = official.map(|o| format!("{:.2}×", o / mt)).unwrap_or_else(|| "–".into());
     let off = official.map(|o| format!("{o:.3}")).unwrap_or_else(|| "–".into());
+    // On a machine shared with other work the wall time is inflated; CPU time / 2 estimates
+    // the wall time of the 2 threads running undisturbed (a lower bound when they idle).
+    let cpu = if t_cpu.is_empty() { "–".to_string() } else { format!("{:.3}", median(t_cpu) / 2.0) };
     println!(
-        "| {n} | {num_timesteps} | {lambda_geo} | {mf:.3} | {mb:.3} | {mt:.3} | {off} | {speedup} | {:.0} | {:.1} | {loss_value:.5} |",
+        "| {n} | {num_timesteps} | {lambda_geo} | {mf:.3} | {mb:.3} | {mt:.3} | {cpu} | {off} | {speedup} | {:.0} | {:.1} | {loss_value:.5} |",
         gflop,
         gflop / mt
     );

@@ -1101,19 +1101,36 @@ fn sml_bwd_core<T: Elem>(
             }
         }
     });
-    // ∂/∂W₁[c, :] = Σ_i g[i, c] · Hd[argmax(i, c), :]
-    gw1.par_chunks_mut(h).enumerate().for_each(|(c, row)| {
-        for i in 0..n {
-            let ei = arg[i * h + c];
-            if ei != u32::MAX {
-                let gv = g[i * h + c];
-                let he = &hd[ei as usize * h..(ei as usize + 1) * h];
-                for (o, &x) in row.iter_mut().zip(he) {
-                    *o += gv * x;
+    // ∂/∂W₁[c, :] = Σ_i g[i, c] · Hd[argmax(i, c), :], accumulated target by target (each
+    // target's Hd rows are adjacent in CSR order, so they stay in cache) into one [H, H] partial
+    // per fixed block of targets, then the partials summed in block order (deterministic for
+    // any thread count).
+    const BLOCKS: usize = 8;
+    let per = n.div_ceil(BLOCKS).max(1);
+    let partials: Vec<Vec<T>> = (0..n.div_ceil(per))
+        .into_par_iter()
+        .map(|blk| {
+            let mut acc = vec![T::ZERO; h * h];
+            for i in blk * per..((blk + 1) * per).min(n) {
+                for c in 0..h {
+                    let ei = arg[i * h + c];
+                    if ei != u32::MAX {
+                        let gv = g[i * h + c];
+                        let he = &hd[ei as usize * h..(ei as usize + 1) * h];
+                        for (o, &x) in acc[c * h..(c + 1) * h].iter_mut().zip(he) {
+                            *o += gv * x;
+                        }
+                    }
                 }
             }
+            acc
+        })
+        .collect();
+    for p in &partials {
+        for (o, &v) in gw1.iter_mut().zip(p) {
+            *o += v;
         }
-    });
+    }
     // ∂/∂B_v = Σ over (i, c) whose argmax edge has source v; by source, without conflicts.
     gb.par_chunks_mut(h).enumerate().for_each(|(v, row)| {
         for kk in csr.src_offsets[v] as usize..csr.src_offsets[v + 1] as usize {
