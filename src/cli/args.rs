@@ -60,4 +60,7 @@ pub enum Command {
     Match(MatchArgs),
     /// Interpolation frames between two meshes with a trained checkpoint, one mesh file per time.
     Interpolate(InterpolateArgs),
+    /// Run model weights on one pair and write Π's argmax both ways, every loss term and the
+    /// predicted frames to JSON (for debugging and cross-implementation checks).
+    InspectPair(crate::cli::commands::inspect_pair::InspectPairArgs),
 }

@@ -23,6 +23,7 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitStatus> {
         Command::Train(a) => commands::train::run(a, &cli.global),
         Command::Match(a) => commands::match_pair::run(a, &cli.global),
         Command::Interpolate(a) => commands::interpolate::run(a, &cli.global),
+        Command::InspectPair(a) => commands::inspect_pair::run(a, &cli.global),
     }
 }
 
