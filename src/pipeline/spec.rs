@@ -19,6 +19,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::pipeline::stage::evaluate::EvaluateSpec;
 use crate::pipeline::stage::generate::GenerateSpec;
+use crate::pipeline::stage::match_pairs::MatchSpec;
 use crate::pipeline::stage::preprocess::PreprocessSpec;
 use crate::pipeline::stage::report::ReportSpec;
 use crate::pipeline::stage::scan::ScanSpec;
@@ -66,6 +67,8 @@ pub enum StageSpec {
     Report(ReportSpec),
     /// Training ([`crate::pipeline::stage::train`]).
     Train(TrainSpec),
+    /// Maps of shape pairs predicted by a checkpoint ([`crate::pipeline::stage::match_pairs`]).
+    Match(MatchSpec),
 }
 
 impl StageSpec {
@@ -78,6 +81,7 @@ impl StageSpec {
             Self::Evaluate(s) => Box::new(s.build()?),
             Self::Report(s) => Box::new(s.build()?),
             Self::Train(s) => Box::new(crate::pipeline::stage::train::build(s)?),
+            Self::Match(s) => Box::new(s.build()?),
         })
     }
 }

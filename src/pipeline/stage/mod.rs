@@ -4,6 +4,7 @@
 
 pub mod evaluate;
 pub mod generate;
+pub mod match_pairs;
 pub mod preprocess;
 pub mod report;
 pub mod scan;

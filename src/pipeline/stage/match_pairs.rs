@@ -1,0 +1,362 @@
+//! `match` stage: point-to-point maps of shape pairs predicted by a trained checkpoint (the
+//! library code of `neuromorph match`, [`crate::infer`]), written as map files in the layout the
+//! evaluation's `map_files` method reads: `<out>/<pattern>` with `{source}` and `{target}`
+//! replaced, line i = the 0-based target vertex of source vertex i, full resolution.
+//!
+//! Direction: the evaluation of a pair (S, T) reads S's vertices mapped onto T (docs/evaluate.md,
+//! "Convention (direction)"), which is the spec's T_{Y→X} with Y = S and X = T (§7.1). So each
+//! pair is predicted with X = target, Y = source, and the official `assignmentinv` (or Π_inv) is
+//! lifted to the full meshes, exactly as `neuromorph match --checkpoint C T S` writes it.
+//!
+//! Pairs are items of the ledger: a pair whose checkpoint, meshes and parameters are unchanged is
+//! not redone. Inference is deterministic (no rotation, greedy decimation).
+
+use std::collections::BTreeSet;
+use std::path::{Component, Path, PathBuf};
+use std::sync::OnceLock;
+
+use candle_core::Device;
+use serde::{Deserialize, Serialize};
+
+use crate::eval::config::PairSelection;
+use crate::eval::correspondence::expand_pair_pattern;
+use crate::infer::{lift_y_to_x, predict, prepare_mesh, write_point_map, Assignment, PreparedShape};
+use crate::pipeline::error::BoxError;
+use crate::pipeline::hash::{hash_file, is_inside_relative, slash_path};
+use crate::pipeline::item::{for_each_item, Item, ItemOutput};
+use crate::pipeline::scan::MESH_EXTENSIONS;
+use crate::pipeline::stage::{Stage, StageContext, StageReport};
+use crate::pipeline::PipelineError;
+use crate::train::{load_model, LAST_CHECKPOINT};
+
+fn default_checkpoint() -> PathBuf {
+    Path::new("train").join(LAST_CHECKPOINT)
+}
+fn default_shapes_dir() -> PathBuf {
+    PathBuf::from("shapes")
+}
+fn default_extension() -> String {
+    "off".into()
+}
+fn default_out() -> PathBuf {
+    PathBuf::from("maps")
+}
+fn default_pattern() -> String {
+    "{source}_to_{target}".into()
+}
+
+/// Parameters of a `match` stage.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MatchSpec {
+    /// Stage name (default `match`).
+    #[serde(default)]
+    pub name: Option<String>,
+    /// Checkpoint written by a `train` stage (default `train/ckpt_last.safetensors`).
+    #[serde(default = "default_checkpoint")]
+    pub checkpoint: PathBuf,
+    /// Folder of the full-resolution meshes (default `shapes`), `<shapes_dir>/<name>.<shape_extension>`.
+    #[serde(default = "default_shapes_dir")]
+    pub shapes_dir: PathBuf,
+    /// Shape names (file stems), in pair order; absent: every mesh file of `shapes_dir`, sorted.
+    #[serde(default)]
+    pub shapes: Option<Vec<String>>,
+    /// Extension of the mesh files when `shapes` is given (default `off`).
+    #[serde(default = "default_extension")]
+    pub shape_extension: String,
+    /// `unordered` (i < j, default), `ordered` (i ≠ j) or `{ list = [[source, target], …] }`.
+    #[serde(default)]
+    pub pairs: PairSelection,
+    /// Sub-mesh resolution (default: the checkpoint's training resolution, else 2000).
+    #[serde(default)]
+    pub resolution: Option<usize>,
+    /// Source → target assignment: `official` (column argmax of Π) or `pi_inv`.
+    #[serde(default)]
+    pub assignment: Assignment,
+    /// Folder of the map files, inside the run folder (default `maps`); owned by the stage.
+    #[serde(default = "default_out")]
+    pub out: PathBuf,
+    /// Map file name with `{source}` and `{target}` (default `{source}_to_{target}`).
+    #[serde(default = "default_pattern")]
+    pub pattern: String,
+}
+
+impl MatchSpec {
+    /// Validates the parameters into a stage.
+    pub fn build(self) -> Result<MatchStage, PipelineError> {
+        let name = self.name.clone().unwrap_or_else(|| "match".into());
+        let invalid = |message: String| PipelineError::InvalidStage { stage: name.clone(), message };
+        let below = is_inside_relative(&self.out) && self.out.components().any(|c| matches!(c, Component::Normal(_)));
+        if !below {
+            return Err(invalid(format!("out {:?} must be a folder inside the run folder", self.out)));
+        }
+        if !self.pattern.contains("{source") || !self.pattern.contains("{target") {
+            return Err(invalid(format!("pattern {:?} must hold {{source}} and {{target}}", self.pattern)));
+        }
+        if !is_inside_relative(Path::new(&expand_pair_pattern(&self.pattern, "a", "b"))) {
+            return Err(invalid(format!("pattern {:?} must name a file inside `out`", self.pattern)));
+        }
+        if self.resolution == Some(0) {
+            return Err(invalid("resolution must be positive".into()));
+        }
+        if let Some(names) = &self.shapes {
+            let mut seen = BTreeSet::new();
+            if let Some(dup) = names.iter().find(|n| !seen.insert(n.as_str())) {
+                return Err(invalid(format!("shape {dup:?} is listed twice")));
+            }
+            if let PairSelection::List(l) = &self.pairs {
+                if let Some(bad) = l.iter().flatten().find(|n| !seen.contains(n.as_str())) {
+                    return Err(invalid(format!("pair shape {bad:?} is not in `shapes`")));
+                }
+            }
+        }
+        Ok(MatchStage { name, spec: self })
+    }
+}
+
+/// A validated `match` stage.
+#[derive(Debug, Clone)]
+pub struct MatchStage {
+    name: String,
+    spec: MatchSpec,
+}
+
+/// One shape: name and mesh file.
+#[derive(Debug, Clone)]
+struct ShapeFile {
+    name: String,
+    path: PathBuf,
+}
+
+impl MatchStage {
+    /// The shapes, in pair order.
+    fn list_shapes(&self, ctx: &StageContext) -> Result<Vec<ShapeFile>, PipelineError> {
+        let dir = ctx.path(&self.spec.shapes_dir);
+        if let Some(names) = &self.spec.shapes {
+            return Ok(names
+                .iter()
+                .map(|n| ShapeFile { name: n.clone(), path: dir.join(format!("{n}.{}", self.spec.shape_extension)) })
+                .collect());
+        }
+        let rd = std::fs::read_dir(&dir).map_err(|e| PipelineError::io(&dir, e))?;
+        let mut out = Vec::new();
+        for entry in rd {
+            let entry = entry.map_err(|e| PipelineError::io(&dir, e))?;
+            let path = entry.path();
+            let hidden = entry.file_name().to_string_lossy().starts_with('.');
+            let ext = path.extension().map(|e| e.to_string_lossy().to_ascii_lowercase());
+            if hidden || !path.is_file() || !ext.is_some_and(|e| MESH_EXTENSIONS.contains(&e.as_str())) {
+                continue;
+            }
+            let name = path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+            out.push(ShapeFile { name, path });
+        }
+        out.sort_by(|a, b| a.name.cmp(&b.name));
+        if let Some(w) = out.windows(2).find(|w| w[0].name == w[1].name) {
+            return Err(PipelineError::stage(
+                &self.name,
+                format!("{} and {} have the same name", w[0].path.display(), w[1].path.display()),
+            ));
+        }
+        Ok(out)
+    }
+
+    /// (source, target) indices into `shapes`.
+    fn pair_indices(&self, shapes: &[ShapeFile]) -> Vec<(usize, usize)> {
+        let n = shapes.len();
+        match &self.spec.pairs {
+            PairSelection::Unordered => (0..n).flat_map(|i| (i + 1..n).map(move |j| (i, j))).collect(),
+            PairSelection::Ordered => (0..n).flat_map(|i| (0..n).filter(move |&j| j != i).map(move |j| (i, j))).collect(),
+            PairSelection::List(l) => {
+                let at = |s: &str| shapes.iter().position(|f| f.name == s);
+                l.iter().filter_map(|[a, b]| Some((at(a)?, at(b)?))).collect()
+            }
+        }
+    }
+
+    /// Map file of a pair, relative to the run folder.
+    fn map_rel(&self, source: &str, target: &str) -> PathBuf {
+        let mut p: PathBuf = self.spec.out.components().filter(|c| !matches!(c, Component::CurDir)).collect();
+        p.push(expand_pair_pattern(&self.spec.pattern, source, target));
+        p
+    }
+}
+
+/// Per-pair facts kept in the ledger.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+struct PairInfo {
+    source: String,
+    target: String,
+    map: String,
+    source_vertices: usize,
+    target_vertices: usize,
+    source_sub_vertices: usize,
+    target_sub_vertices: usize,
+}
+
+impl Stage for MatchStage {
+    fn name(&self) -> &str {
+        &self.name
+    }
+    fn kind(&self) -> &'static str {
+        "match"
+    }
+    fn params(&self) -> serde_json::Value {
+        serde_json::json!({
+            "checkpoint": slash_path(&self.spec.checkpoint),
+            "shapes_dir": slash_path(&self.spec.shapes_dir),
+            "shapes": self.spec.shapes,
+            "shape_extension": self.spec.shape_extension,
+            "pairs": self.spec.pairs,
+            "resolution": self.spec.resolution,
+            "assignment": self.spec.assignment,
+            "out": slash_path(&self.spec.out),
+            "pattern": self.spec.pattern,
+        })
+    }
+    fn inputs(&self) -> Vec<PathBuf> {
+        let mut v = vec![self.spec.checkpoint.clone()];
+        match &self.spec.shapes {
+            Some(names) => v.extend(
+                names.iter().map(|n| self.spec.shapes_dir.join(format!("{n}.{}", self.spec.shape_extension))),
+            ),
+            None => v.push(self.spec.shapes_dir.clone()),
+        }
+        v
+    }
+    fn outputs(&self) -> Vec<PathBuf> {
+        vec![self.spec.out.clone()]
+    }
+
+    fn run(&self, ctx: &StageContext) -> Result<StageReport, PipelineError> {
+        let ckpt = ctx.path(&self.spec.checkpoint);
+        if !ckpt.is_file() {
+            return Err(PipelineError::MissingInput { stage: self.name.clone(), path: self.spec.checkpoint.clone() });
+        }
+        let shapes = self.list_shapes(ctx)?;
+        let pairs = self.pair_indices(&shapes);
+        if pairs.is_empty() {
+            return Err(PipelineError::stage(&self.name, format!("no pairs among {} shapes", shapes.len())));
+        }
+        let (_, ckpt_digest) = hash_file(&ckpt)?;
+        // A missing or unreadable mesh fails the pairs it is part of, not the stage.
+        let digests: Vec<Option<String>> = {
+            use rayon::prelude::*;
+            shapes.par_iter().map(|s| hash_file(&s.path).ok().map(|(_, d)| d)).collect()
+        };
+        let items: Vec<Item> = pairs
+            .iter()
+            .map(|&(s, t)| {
+                let id = slash_path(&self.map_rel(&shapes[s].name, &shapes[t].name));
+                let inputs = serde_json::json!({
+                    "checkpoint": ckpt_digest, "source": digests[s], "target": digests[t],
+                });
+                Item { key: ctx.item_key(&id, &inputs), id }
+            })
+            .collect();
+
+        // Loaded and prepared only when some pair needs them: a cached re-run reads nothing.
+        let device = Device::Cpu;
+        let model: OnceLock<Result<(crate::train::LoadedModel, usize), String>> = OnceLock::new();
+        let load = || {
+            model.get_or_init(|| {
+                let m = load_model(&ckpt, &device).map_err(|e| format!("{}: {e}", ckpt.display()))?;
+                let res = self.spec.resolution.or(m.meta.resolution).unwrap_or(2000);
+                Ok((m, res))
+            })
+        };
+        let prepared: Vec<OnceLock<Result<PreparedShape, String>>> = shapes.iter().map(|_| OnceLock::new()).collect();
+        let prepare = |k: usize, res: usize| -> Result<&PreparedShape, BoxError> {
+            let r = prepared[k].get_or_init(|| {
+                let s = &shapes[k];
+                let mesh = crate::mesh::io::read_mesh(&s.path).map_err(|e| format!("{}: {e}", s.path.display()))?;
+                prepare_mesh(&s.name, &mesh, res).map_err(|e| format!("{}: {e}", s.path.display()))
+            });
+            r.as_ref().map_err(|e| e.clone().into())
+        };
+
+        let summary = for_each_item(ctx, &items, |k, _| -> Result<ItemOutput, BoxError> {
+            let (s, t) = pairs[k];
+            let (loaded, res) = load().as_ref().map_err(|e| BoxError::from(e.clone()))?;
+            let src = prepare(s, *res)?;
+            let tgt = prepare(t, *res)?;
+            // X = target, Y = source: T_{Y→X} sends every source vertex onto the target.
+            let pred = predict(&loaded.model, tgt, src, &device)?;
+            let map = lift_y_to_x(tgt, src, pred.y_to_x(self.spec.assignment))?;
+            let rel = self.map_rel(&src.name, &tgt.name);
+            let path = ctx.path(&rel);
+            if let Some(parent) = path.parent() {
+                std::fs::create_dir_all(parent)?;
+            }
+            write_point_map(&path, &map)?;
+            let info = PairInfo {
+                source: src.name.clone(),
+                target: tgt.name.clone(),
+                map: slash_path(&rel),
+                source_vertices: src.full.n_vertices(),
+                target_vertices: tgt.full.n_vertices(),
+                source_sub_vertices: src.sub.n_vertices(),
+                target_sub_vertices: tgt.sub.n_vertices(),
+            };
+            Ok(ItemOutput { files: vec![rel], data: serde_json::to_value(&info)? })
+        })?;
+
+        if ctx.shard.is_none() {
+            let keep: BTreeSet<PathBuf> =
+                summary.records.iter().flat_map(|r| r.outputs.iter().map(|f| ctx.path(Path::new(&f.path)))).collect();
+            remove_stale(&ctx.path(&self.spec.out), &keep)?;
+        }
+        if summary.counts.selected > 0 && summary.failures.len() == summary.counts.selected {
+            return Err(PipelineError::stage(&self.name, format!("every pair failed; first: {}", summary.failures[0].error)));
+        }
+        let c = &summary.counts;
+        Ok(StageReport {
+            items: Some(c.clone()),
+            failures: summary.failures.clone(),
+            partial_shard: ctx.shard.is_some_and(|s| s.count > 1),
+            summary: serde_json::json!({
+                "shapes": shapes.len(), "pairs": c.selected, "done": c.done, "reused": c.reused, "failed": c.failed,
+                "resolution": model.get().and_then(|r| r.as_ref().ok()).map(|(_, res)| *res),
+            }),
+        })
+    }
+}
+
+/// Removes files under `dir` (not hidden) that are not maps of this run: pairs gone or failed.
+fn remove_stale(dir: &Path, keep: &BTreeSet<PathBuf>) -> Result<(), PipelineError> {
+    if !dir.is_dir() {
+        return Ok(());
+    }
+    let walker = walkdir::WalkDir::new(dir)
+        .into_iter()
+        .filter_entry(|e| e.depth() == 0 || !e.file_name().to_string_lossy().starts_with('.'));
+    for entry in walker {
+        let entry = entry.map_err(|e| PipelineError::io(dir, e.into()))?;
+        if entry.file_type().is_file() && !keep.contains(entry.path()) {
+            std::fs::remove_file(entry.path()).map_err(|e| PipelineError::io(entry.path(), e))?;
+        }
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn spec_defaults_and_validation() {
+        let s: MatchSpec = toml::from_str("pairs = \"ordered\"").unwrap();
+        assert_eq!(s.checkpoint, Path::new("train/ckpt_last.safetensors"));
+        assert_eq!((s.out.as_path(), s.pattern.as_str()), (Path::new("maps"), "{source}_to_{target}"));
+        assert_eq!(s.pairs, PairSelection::Ordered);
+        assert!(toml::from_str::<MatchSpec>("bogus = 1").is_err());
+        let st = s.clone().build().unwrap();
+        assert_eq!(st.map_rel("a", "b"), Path::new("maps/a_to_b"));
+        assert!(MatchSpec { out: "..".into(), ..s.clone() }.build().is_err());
+        assert!(MatchSpec { pattern: "{source}".into(), ..s.clone() }.build().is_err());
+        assert!(MatchSpec { pattern: "../{source}_{target}".into(), ..s.clone() }.build().is_err());
+        assert!(MatchSpec { shapes: Some(vec!["a".into(), "a".into()]), ..s.clone() }.build().is_err());
+        let list = PairSelection::List(vec![["a".into(), "c".into()]]);
+        assert!(MatchSpec { shapes: Some(vec!["a".into(), "b".into()]), pairs: list, ..s }.build().is_err());
+    }
+}
