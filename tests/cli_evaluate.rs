@@ -232,7 +232,7 @@ fn demo_pipeline_ends_in_a_report_and_a_second_run_is_cached() {
         assert!(html.contains(&format!("id=\"{id}\"")), "section {id} missing");
     }
     assert!(html.matches("<svg").count() >= 3, "plots missing");
-    for m in ["identity", "nearest_neighbour", "random"] {
+    for m in ["identity", "nearest_neighbour", "random", "neuromorph"] {
         assert!(html.contains(m), "{m} missing from the report");
     }
     let ev = json(&out.join("evaluation.json"));
@@ -240,14 +240,19 @@ fn demo_pipeline_ends_in_a_report_and_a_second_run_is_cached() {
     assert_eq!(method(&ev, "identity")["summary"]["mean_error"].as_f64(), Some(0.0));
     // Paths are recorded relative to the run folder.
     assert_eq!(ev["config"]["shapes_dir"], "shapes");
-    assert!(ev["inputs"].as_array().unwrap().iter().all(|i| i["path"].as_str().unwrap().starts_with("shapes/")));
+    assert!(ev["inputs"].as_array().unwrap().iter().all(|i| {
+        let p = i["path"].as_str().unwrap();
+        p.starts_with("shapes/") || p.starts_with("maps/")
+    }));
+    assert_eq!(method(&ev, "neuromorph")["pairs"].as_array().unwrap().len(), 28);
 
     let m = json(&out.join("manifest.json"));
     let stage = |name: &str| m["stages"].as_array().unwrap().iter().find(|s| s["name"] == name).unwrap().clone();
     let inputs: Vec<String> =
         stage("evaluate")["inputs"].as_array().unwrap().iter().map(|i| i["path"].as_str().unwrap().into()).collect();
-    assert_eq!(inputs.len(), 8);
-    assert!(inputs.iter().all(|p| p.starts_with("shapes/humanoid_")), "{inputs:?}");
+    // The eight shapes and the 28 maps of the match stage's folder.
+    assert_eq!(inputs.len(), 8 + 28, "{inputs:?}");
+    assert!(inputs.iter().all(|p| p.starts_with("shapes/humanoid_") || p.starts_with("maps/humanoid_")), "{inputs:?}");
     assert_eq!(stage("evaluate")["outputs"].as_array().unwrap().len(), 1);
     assert_eq!(stage("report")["outputs"].as_array().unwrap().len(), 3);
     assert_eq!(stage("report")["inputs"], stage("evaluate")["outputs"]);

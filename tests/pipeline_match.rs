@@ -92,8 +92,10 @@ fn match_stage_writes_every_pair_is_scored_and_cached() {
     assert!(stdout.contains("match") && stdout.contains("complete"), "{stdout}");
     assert_eq!(stage(&manifest, "match")["summary"]["done"], 6, "{manifest}");
 
-    let n_vertices = |s: &str| neuromorph::mesh::io::read_mesh(&run_dir.join(format!("shapes/{s}.off"))).unwrap().n_vertices();
-    let mut files = std::fs::read_dir(run_dir.join("maps")).unwrap().map(|e| e.unwrap().file_name()).collect::<Vec<_>>();
+    let n_vertices =
+        |s: &str| neuromorph::mesh::io::read_mesh(&run_dir.join(format!("shapes/{s}.off"))).unwrap().n_vertices();
+    let mut files =
+        std::fs::read_dir(run_dir.join("maps")).unwrap().map(|e| e.unwrap().file_name()).collect::<Vec<_>>();
     files.sort();
     assert_eq!(files.len(), 6, "{files:?}");
     for s in SHAPES {

@@ -166,7 +166,9 @@ impl MatchStage {
         let n = shapes.len();
         match &self.spec.pairs {
             PairSelection::Unordered => (0..n).flat_map(|i| (i + 1..n).map(move |j| (i, j))).collect(),
-            PairSelection::Ordered => (0..n).flat_map(|i| (0..n).filter(move |&j| j != i).map(move |j| (i, j))).collect(),
+            PairSelection::Ordered => {
+                (0..n).flat_map(|i| (0..n).filter(move |&j| j != i).map(move |j| (i, j))).collect()
+            }
             PairSelection::List(l) => {
                 let at = |s: &str| shapes.iter().position(|f| f.name == s);
                 l.iter().filter_map(|[a, b]| Some((at(a)?, at(b)?))).collect()
@@ -217,9 +219,9 @@ impl Stage for MatchStage {
     fn inputs(&self) -> Vec<PathBuf> {
         let mut v = vec![self.spec.checkpoint.clone()];
         match &self.spec.shapes {
-            Some(names) => v.extend(
-                names.iter().map(|n| self.spec.shapes_dir.join(format!("{n}.{}", self.spec.shape_extension))),
-            ),
+            Some(names) => {
+                v.extend(names.iter().map(|n| self.spec.shapes_dir.join(format!("{n}.{}", self.spec.shape_extension))))
+            }
             None => v.push(self.spec.shapes_dir.clone()),
         }
         v
@@ -307,7 +309,10 @@ impl Stage for MatchStage {
             remove_stale(&ctx.path(&self.spec.out), &keep)?;
         }
         if summary.counts.selected > 0 && summary.failures.len() == summary.counts.selected {
-            return Err(PipelineError::stage(&self.name, format!("every pair failed; first: {}", summary.failures[0].error)));
+            return Err(PipelineError::stage(
+                &self.name,
+                format!("every pair failed; first: {}", summary.failures[0].error),
+            ));
         }
         let c = &summary.counts;
         Ok(StageReport {
