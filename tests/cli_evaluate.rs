@@ -242,17 +242,23 @@ fn demo_pipeline_ends_in_a_report_and_a_second_run_is_cached() {
     assert_eq!(ev["config"]["shapes_dir"], "shapes");
     assert!(ev["inputs"].as_array().unwrap().iter().all(|i| {
         let p = i["path"].as_str().unwrap();
-        p.starts_with("shapes/") || p.starts_with("maps/")
+        p.starts_with("shapes/") || p.starts_with("maps/") || p.starts_with("train/frames/")
     }));
+    assert_eq!(ev["sequences"].as_array().unwrap().len(), 2, "the train stage's two frame sequences");
     assert_eq!(method(&ev, "neuromorph")["pairs"].as_array().unwrap().len(), 28);
 
     let m = json(&out.join("manifest.json"));
     let stage = |name: &str| m["stages"].as_array().unwrap().iter().find(|s| s["name"] == name).unwrap().clone();
     let inputs: Vec<String> =
         stage("evaluate")["inputs"].as_array().unwrap().iter().map(|i| i["path"].as_str().unwrap().into()).collect();
-    // The eight shapes and the 28 maps of the match stage's folder.
-    assert_eq!(inputs.len(), 8 + 28, "{inputs:?}");
-    assert!(inputs.iter().all(|p| p.starts_with("shapes/humanoid_") || p.starts_with("maps/humanoid_")), "{inputs:?}");
+    // The eight shapes, the 28 maps of the match stage's folder and 2 sequences × 5 frame files.
+    assert_eq!(inputs.len(), 8 + 28 + 10, "{inputs:?}");
+    assert!(
+        inputs.iter().all(|p| p.starts_with("shapes/humanoid_")
+            || p.starts_with("maps/humanoid_")
+            || p.starts_with("train/frames/humanoid_")),
+        "{inputs:?}"
+    );
     assert_eq!(stage("evaluate")["outputs"].as_array().unwrap().len(), 1);
     assert_eq!(stage("report")["outputs"].as_array().unwrap().len(), 3);
     assert_eq!(stage("report")["inputs"], stage("evaluate")["outputs"]);
