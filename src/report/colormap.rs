@@ -1,4 +1,4 @@
-//! Colours: an 8-bit RGB type, the viridis colour map (perceptually uniform, colour-blind safe)
+//! Colours for the SVG report: an 8-bit RGB type, viridis (from `crate::render::colormap`)
 //! and a qualitative palette for methods.
 
 /// An 8-bit sRGB colour.
@@ -18,33 +18,16 @@ impl Rgb {
     }
 }
 
-/// Viridis at 9 evenly spaced stops (matplotlib's table), interpolated linearly.
-const VIRIDIS: [Rgb; 9] = [
-    Rgb(0x44, 0x01, 0x54),
-    Rgb(0x47, 0x2d, 0x7b),
-    Rgb(0x3b, 0x52, 0x8b),
-    Rgb(0x2c, 0x72, 0x8e),
-    Rgb(0x21, 0x91, 0x8c),
-    Rgb(0x28, 0xae, 0x80),
-    Rgb(0x5e, 0xc9, 0x62),
-    Rgb(0xad, 0xdc, 0x30),
-    Rgb(0xfd, 0xe7, 0x25),
-];
-
-/// Viridis at `x` ∈ [0, 1] (clamped; NaN gives the low end).
+/// Viridis at `x` ∈ [0, 1] (clamped; NaN gives the low end): the renderer's colour map, so SVG
+/// heat maps and PNG renders share one definition.
 pub fn viridis(x: f64) -> Rgb {
-    let x = if x.is_nan() { 0.0 } else { x.clamp(0.0, 1.0) };
-    let pos = x * (VIRIDIS.len() - 1) as f64;
-    let i = (pos.floor() as usize).min(VIRIDIS.len() - 2);
-    let f = pos - i as f64;
-    let (a, b) = (VIRIDIS[i], VIRIDIS[i + 1]);
-    let l = |p: u8, q: u8| (p as f64 + (q as f64 - p as f64) * f).round() as u8;
-    Rgb(l(a.0, b.0), l(a.1, b.1), l(a.2, b.2))
+    let [r, g, b] = crate::render::colormap::viridis(x);
+    Rgb(r, g, b)
 }
 
-/// The viridis stops as (offset, colour) for an SVG gradient.
+/// Viridis at nine evenly spaced offsets as (offset, colour), for an SVG gradient.
 pub fn viridis_stops() -> Vec<(f64, Rgb)> {
-    VIRIDIS.iter().enumerate().map(|(i, &c)| (i as f64 / (VIRIDIS.len() - 1) as f64, c)).collect()
+    (0..9).map(|i| i as f64 / 8.0).map(|t| (t, viridis(t))).collect()
 }
 
 /// A qualitative palette (Okabe–Ito), cycled for methods.
@@ -68,10 +51,10 @@ mod tests {
 
     #[test]
     fn ends_and_hex() {
-        assert_eq!(viridis(0.0), VIRIDIS[0]);
-        assert_eq!(viridis(1.0), VIRIDIS[8]);
-        assert_eq!(viridis(2.0), VIRIDIS[8]);
-        assert_eq!(viridis(f64::NAN), VIRIDIS[0]);
+        assert_eq!(viridis(0.0), Rgb(0x44, 0x01, 0x54));
+        assert_eq!(viridis(1.0), Rgb(0xfd, 0xe7, 0x25));
+        assert_eq!(viridis(2.0), viridis(1.0));
+        assert_eq!(viridis(f64::NAN), viridis(0.0));
         assert_eq!(Rgb(255, 0, 16).hex(), "#ff0010");
         assert_eq!(Rgb(200, 100, 0).scaled(0.5), Rgb(100, 50, 0));
     }
