@@ -5,6 +5,10 @@
 //! Run: `cargo run --release --example model_timing [-- <shared dir>|synthetic [repeats [pair]]]`.
 //! Timings on a shared machine are approximate; take the best of the repeats.
 
+// mimalloc keeps freed pages for the next step (see `neuromorph::alloc`).
+#[global_allocator]
+static ALLOC: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 use std::path::PathBuf;
 use std::time::Instant;
 
@@ -78,6 +82,7 @@ fn report(what: &str, secs: f64, gflop: f64) {
 }
 
 fn main() -> anyhow::Result<()> {
+    neuromorph::alloc::keep_freed_pages();
     let args: Vec<String> = std::env::args().collect();
     let shared = args
         .get(1)

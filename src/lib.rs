@@ -5,6 +5,7 @@
 //! `math`, `atomic` → `mesh` → `geometry` → `render`, `shapes` → `preprocess` → `model` → `infer` → `train` →
 //! `eval` → `report` → `pipeline` → `cli`. (`model` uses only `math` and candle; `eval` never uses candle.)
 
+pub mod alloc;
 pub mod atomic;
 pub mod cli;
 pub mod eval;

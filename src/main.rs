@@ -1,11 +1,16 @@
 //! The `neuromorph` binary: parse, set up logging, run, report the error on one line.
 
+// mimalloc keeps freed pages for the next step (see `neuromorph::alloc`).
+#[global_allocator]
+static ALLOC: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 use std::process::ExitCode;
 
 use clap::Parser;
 use neuromorph::cli::{self, Cli, ExitStatus};
 
 fn main() -> ExitCode {
+    neuromorph::alloc::keep_freed_pages();
     let args = Cli::parse();
     cli::init_logging(&args.global);
     match cli::run(args) {

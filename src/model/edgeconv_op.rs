@@ -16,6 +16,7 @@ use candle_core::{bail, CpuStorage, CustomOp3, Layout, Shape, Storage, Tensor};
 
 use super::graph::Csr;
 use super::ops;
+use super::segmax_arg::{self, Argmax};
 
 /// Saved forward state (all detached).
 struct Saved {
@@ -23,8 +24,7 @@ struct Saved {
     xr: Tensor,
     d: Tensor,
     hd: Tensor,
-    q: Tensor,
-    b: Tensor,
+    arg: Argmax,
     out: Tensor,
 }
 
@@ -72,7 +72,7 @@ pub fn fused_edge_conv(
     let p = d.matmul(&wpd.narrow(0, 3 * h, h)?.t()?)?;
     let hd = ops::edge_hidden(&p, &u, csr, frames)?.detach();
     let q = hd.matmul(&w1.t()?)?;
-    let out = ops::segment_max_plus(&q, &b, &a, csr)?.detach();
+    let (out, arg) = segmax_arg::segment_max_plus_arg(&q, &b, &a, csr)?;
     x.contiguous()?.apply_op3(
         wp,
         w1b,
@@ -83,8 +83,7 @@ pub fn fused_edge_conv(
                 xr,
                 d,
                 hd,
-                q,
-                b,
+                arg,
                 out,
             },
         },
@@ -137,20 +136,13 @@ impl CustomOp3 for FusedEdgeConv {
         let (n, e) = (self.csr.n, self.csr.n_edges());
         let (xd, wpd, w1bd) = (x.detach(), wp.detach(), w1b.detach());
         let w1 = w1bd.narrow(0, 0, h)?;
-        // Max + last linear map: gradient to the argmax edge only.
-        let packed = s.hd.apply_op3_no_bwd(
-            &s.q,
-            &g,
-            &ops::SegMaxLinearBwd2 {
-                csr: self.csr.clone(),
-                w1: w1.contiguous()?,
-                b: s.b.clone(),
-            },
-        )?;
-        let g_hd = packed.narrow(0, 0, e)?;
-        let g_w1 = packed.narrow(0, e, h)?;
-        let g_b = packed.narrow(0, e + h, n)?;
-        let g_a = packed.narrow(0, e + h + n, n)?;
+        // Max: the gradient goes to the forward's argmax edge; then the last linear map.
+        let packed = segmax_arg::segment_max_plus_arg_bwd(&g, &s.arg, &self.csr)?;
+        let g_q = packed.narrow(0, 0, e)?;
+        let g_b = packed.narrow(0, e, n)?;
+        let g_a = packed.narrow(0, e + n, n)?;
+        let g_hd = g_q.matmul(&w1)?;
+        let g_w1 = g_q.t()?.matmul(&s.hd)?;
         // relu(P + u_dst): mask, frame sum for P, segment sum for u.
         let frames = self.shared.as_ref().map_or(1, |(_, t)| *t);
         let (gpu, ep) = ops::edge_hidden_bwd(&s.hd, &g_hd, &self.csr, frames)?;

@@ -12,6 +12,7 @@ pub mod matcher;
 pub mod network;
 pub mod ops;
 pub mod optim;
+mod segmax_arg;
 
 pub use error::{ModelError, Result};
 pub use graph::MeshGraph;

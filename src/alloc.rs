@@ -1,0 +1,42 @@
+//! Tuning of the process allocator, mimalloc, which the binaries install as the global allocator.
+//!
+//! A training step allocates and frees hundreds of MB of edge tensors. glibc returns large blocks
+//! to the kernel at once (munmap: TLB shoot-downs), mimalloc after 10 ms; either way the next
+//! step faults the pages in again and the kernel zeroes them, which took 15–33 % of a step at
+//! n = 2000, T = 7 (benches/README.md). Keeping freed pages costs nothing at the peak, which a
+//! step reaches every time anyway.
+
+/// mimalloc's `mi_option_purge_delay` (position in `mi_option_e`, mimalloc v3 `mimalloc.h`; the
+/// `libmimalloc-sys` bindings do not name it). Its default is 1000 (ms) in v3's `options.c` (the
+/// header comment still says 10).
+const MI_OPTION_PURGE_DELAY: libmimalloc_sys::mi_option_t = 15;
+
+/// Stops mimalloc from returning freed pages to the OS. Call at the start of `main` of a binary
+/// whose global allocator is `mimalloc::MiMalloc`; harmless otherwise. Returns whether the option
+/// was recognised (its default read back as 1000 or 10 ms, or a value the user set through
+/// `MIMALLOC_PURGE_DELAY`, which is then left alone).
+pub fn keep_freed_pages() -> bool {
+    if std::env::var_os("MIMALLOC_PURGE_DELAY").is_some() {
+        return true;
+    }
+    // SAFETY: plain option accessors of the C library; called before the program starts threads
+    // of its own, as mimalloc asks (options are not synchronised).
+    unsafe {
+        if !matches!(libmimalloc_sys::mi_option_get(MI_OPTION_PURGE_DELAY), 10 | 1000 | -1) {
+            return false;
+        }
+        libmimalloc_sys::mi_option_set(MI_OPTION_PURGE_DELAY, -1);
+    }
+    true
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn purge_delay_option_is_the_one_we_think() {
+        assert!(super::keep_freed_pages());
+        // SAFETY: as above.
+        let v = unsafe { libmimalloc_sys::mi_option_get(super::MI_OPTION_PURGE_DELAY) };
+        assert!(v == -1 || std::env::var_os("MIMALLOC_PURGE_DELAY").is_some());
+    }
+}
