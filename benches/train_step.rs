@@ -9,7 +9,7 @@
 //! the fixture's exact D at n = 1000 and the Euclidean distance matrix at n = 2000 (no stored D;
 //! same shape, same cost). `NEUROMORPH_SHARED` overrides the shared folder.
 
-// The allocator the `neuromorph` binary uses (see `neuromorph::alloc`).
+// The allocator the `neuromorph` binary uses (see `neuromorph::runtime`).
 #[global_allocator]
 static ALLOC: mimalloc::MiMalloc = mimalloc::MiMalloc;
 
@@ -82,7 +82,7 @@ fn step(model: &NeuroMorph, p: &Pair, num_timesteps: usize) -> f32 {
 }
 
 fn bench(c: &mut Criterion) {
-    neuromorph::alloc::keep_freed_pages();
+    neuromorph::runtime::init();
     let dir = shared().join("fixtures/parity");
     let (_varmap, model) = NeuroMorph::init(NeuroMorphConfig::default(), 0, DType::F32, &Device::Cpu).unwrap();
     let mut group = c.benchmark_group("train_step");

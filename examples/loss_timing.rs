@@ -7,7 +7,7 @@
 //! Protocol: 2 warm-ups, median of 5. n = 2000 has no stored D; the Euclidean distance matrix of
 //! the vertices stands in (same FLOPs).
 
-// mimalloc keeps freed pages for the next step (see `neuromorph::alloc`).
+// mimalloc keeps freed pages for the next step (see `neuromorph::runtime`).
 #[global_allocator]
 static ALLOC: mimalloc::MiMalloc = mimalloc::MiMalloc;
 
@@ -39,7 +39,7 @@ fn euclidean_distances(v: &Tensor) -> Result<Tensor> {
 }
 
 fn main() -> Result<()> {
-    neuromorph::alloc::keep_freed_pages();
+    neuromorph::runtime::init();
     let shared = std::env::args().nth(1).unwrap_or_else(|| "../shared".into());
     let sizes: Vec<usize> = match std::env::args().nth(2) {
         Some(s) => s.split(',').map(|x| x.parse()).collect::<Result<_, _>>()?,

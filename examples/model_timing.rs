@@ -5,7 +5,7 @@
 //! Run: `cargo run --release --example model_timing [-- <shared dir>|synthetic [repeats [pair]]]`.
 //! Timings on a shared machine are approximate; take the best of the repeats.
 
-// mimalloc keeps freed pages for the next step (see `neuromorph::alloc`).
+// mimalloc keeps freed pages for the next step (see `neuromorph::runtime`).
 #[global_allocator]
 static ALLOC: mimalloc::MiMalloc = mimalloc::MiMalloc;
 
@@ -73,16 +73,34 @@ fn best<F: FnMut() -> anyhow::Result<()>>(reps: usize, mut f: F) -> anyhow::Resu
     Ok(b)
 }
 
+/// The reference GEMM rate (GFLOP/s), once measured: rows then print their share of it.
+static GEMM_RATE: std::sync::OnceLock<f64> = std::sync::OnceLock::new();
+
 fn report(what: &str, secs: f64, gflop: f64) {
+    report_exec(what, secs, gflop, None);
+}
+
+/// One row: time, budget GFLOP (the FLOPs the computation needs, spec §8) and their rate; with
+/// `executed`, also the FLOPs the kernels actually run (the max's backward as dense GEMMs).
+fn report_exec(what: &str, secs: f64, gflop: f64, executed: Option<f64>) {
+    let share = |g: f64| {
+        GEMM_RATE
+            .get()
+            .map_or(String::new(), |r| format!(" ({:>3.0} % of GEMM)", 100.0 * g / secs / r))
+    };
+    let exec = executed.map_or(String::new(), |x| {
+        format!("  | executed {x:>6.2} GFLOP {:>6.1} GFLOP/s{}", x / secs, share(x))
+    });
     println!(
-        "{what:<44} {:>8.1} ms  {gflop:>6.2} GFLOP  {:>6.1} GFLOP/s",
+        "{what:<44} {:>8.1} ms  {gflop:>6.2} GFLOP  {:>6.1} GFLOP/s{}{exec}",
         secs * 1e3,
-        gflop / secs
+        gflop / secs,
+        if gflop > 0.0 { share(gflop) } else { String::new() }
     );
 }
 
 fn main() -> anyhow::Result<()> {
-    neuromorph::alloc::keep_freed_pages();
+    neuromorph::runtime::init();
     let args: Vec<String> = std::env::args().collect();
     let shared = args
         .get(1)
@@ -109,6 +127,7 @@ fn main() -> anyhow::Result<()> {
     );
     let fl_phi = model.feat_module.forward_flops(n, e, 1, false) / 1e9;
     let fb_phi = fl_phi + model.feat_module.backward_flops(n, e, 1, false) / 1e9;
+    let fx_phi = fl_phi + model.feat_module.backward_flops_executed(n, e, 1, false) / 1e9;
     let only_pair = args.get(3).is_some_and(|a| a == "pair");
     if args.get(3).is_some_and(|a| a == "psi") {
         // Profiling aid: Ψ forward+backward only.
@@ -134,11 +153,13 @@ fn main() -> anyhow::Result<()> {
         drop(c.matmul(&d.t()?)?);
         Ok(())
     })?;
+    let ref_gflop = 2.0 * e as f64 * 128.0 * (135.0 + 128.0) / 1e9;
     report(
         "reference GEMMs [E,135]x[135,128] + [E,128]x[128,128]",
         t,
-        2.0 * e as f64 * 128.0 * (135.0 + 128.0) / 1e9,
+        ref_gflop,
     );
+    let _ = GEMM_RATE.set(ref_gflop / t);
 
     if !only_pair {
         let t = best(reps, || {
@@ -153,7 +174,7 @@ fn main() -> anyhow::Result<()> {
             drop(g);
             Ok(())
         })?;
-        report("Phi forward+backward", t, fb_phi);
+        report_exec("Phi forward+backward", t, fb_phi, Some(fx_phi));
         let t = best(1.max(reps / 2), || {
             model.features_naive(&x)?;
             Ok(())
@@ -165,6 +186,7 @@ fn main() -> anyhow::Result<()> {
             let times: Vec<f64> = (1..=frames).map(|k| k as f64 / frames as f64).collect();
             let fl = model.rn_ec.forward_flops(n, e, frames, true) / 1e9;
             let fb = fl + model.rn_ec.backward_flops(n, e, frames, true) / 1e9;
+            let fx = fl + model.rn_ec.backward_flops_executed(n, e, frames, true) / 1e9;
             let t = best(reps, || {
                 model.interpolate(&x, &pi_y, &times)?;
                 Ok(())
@@ -176,7 +198,12 @@ fn main() -> anyhow::Result<()> {
                 drop((fr * &w3)?.sum_all()?.backward()?);
                 Ok(())
             })?;
-            report(&format!("Psi forward+backward, {frames} frame(s)"), t, fb);
+            report_exec(
+                &format!("Psi forward+backward, {frames} frame(s)"),
+                t,
+                fb,
+                Some(fx),
+            );
         }
     }
 

@@ -12,7 +12,7 @@
 //! the step (spec §8) divided by our time. n = 2000 has no stored geodesic matrix; the Euclidean
 //! distance matrix stands in (same shape, same FLOPs).
 
-// mimalloc keeps freed pages for the next step (see `neuromorph::alloc`).
+// mimalloc keeps freed pages for the next step (see `neuromorph::runtime`).
 #[global_allocator]
 static ALLOC: mimalloc::MiMalloc = mimalloc::MiMalloc;
 
@@ -70,7 +70,7 @@ fn median(mut v: Vec<f64>) -> f64 {
 }
 
 fn main() -> Result<()> {
-    neuromorph::alloc::keep_freed_pages();
+    neuromorph::runtime::init();
     let args: Vec<String> = std::env::args().collect();
     if args.len() < 4 {
         bail!("usage: train_step <shared-dir> <n: 1000|2000> <num_timesteps> [--runs 5] [--warmups 2]");

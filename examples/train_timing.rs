@@ -8,7 +8,7 @@
 //! Run: `cargo run --release --example train_timing -- <mesh dir> <paper|cpu> [pairs per phase] [shapes]`
 //! e.g. `cargo run --release --example train_timing -- ../shared/data/faust_r/shapes paper 16 3`.
 
-// mimalloc keeps freed pages for the next step (see `neuromorph::alloc`).
+// mimalloc keeps freed pages for the next step (see `neuromorph::runtime`).
 #[global_allocator]
 static ALLOC: mimalloc::MiMalloc = mimalloc::MiMalloc;
 
@@ -30,7 +30,7 @@ fn cpu_seconds() -> f64 {
 }
 
 fn main() -> anyhow::Result<()> {
-    neuromorph::alloc::keep_freed_pages();
+    neuromorph::runtime::init();
     let args: Vec<String> = std::env::args().collect();
     let dir = PathBuf::from(args.get(1).map(String::as_str).unwrap_or("../shared/data/faust_r/shapes"));
     let preset = match args.get(2).map(String::as_str).unwrap_or("paper") {

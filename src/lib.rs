@@ -5,7 +5,6 @@
 //! `math`, `atomic` → `mesh` → `geometry` → `render`, `shapes` → `preprocess` → `model` → `infer` → `train` →
 //! `eval` → `report` → `pipeline` → `cli`. (`model` uses only `math` and candle; `eval` never uses candle.)
 
-pub mod alloc;
 pub mod atomic;
 pub mod cli;
 pub mod eval;
@@ -17,6 +16,7 @@ pub mod model;
 pub mod pipeline;
 pub mod preprocess;
 pub mod render;
+pub mod runtime;
 pub mod report;
 pub mod shapes;
 pub mod train;

@@ -1,6 +1,6 @@
 //! The `neuromorph` binary: parse, set up logging, run, report the error on one line.
 
-// mimalloc keeps freed pages for the next step (see `neuromorph::alloc`).
+// mimalloc keeps freed pages for the next step (see `neuromorph::runtime`).
 #[global_allocator]
 static ALLOC: mimalloc::MiMalloc = mimalloc::MiMalloc;
 
@@ -10,7 +10,7 @@ use clap::Parser;
 use neuromorph::cli::{self, Cli, ExitStatus};
 
 fn main() -> ExitCode {
-    neuromorph::alloc::keep_freed_pages();
+    neuromorph::runtime::init();
     let args = Cli::parse();
     cli::init_logging(&args.global);
     match cli::run(args) {

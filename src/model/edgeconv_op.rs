@@ -15,6 +15,7 @@ use std::sync::Arc;
 use candle_core::{bail, CpuStorage, CustomOp3, Layout, Shape, Storage, Tensor};
 
 use super::graph::Csr;
+use super::edge_inplace;
 use super::ops;
 use super::segmax_arg::{self, Argmax};
 
@@ -70,7 +71,13 @@ pub fn fused_edge_conv(
         None => (ops::gather_diff_relu(&xd, csr)?.detach(), 1),
     };
     let p = d.matmul(&wpd.narrow(0, 3 * h, h)?.t()?)?;
-    let hd = ops::edge_hidden(&p, &u, csr, frames)?.detach();
+    let hd = if frames == 1 {
+        // P has one row per edge: relu(P + u_dst) can overwrite it.
+        edge_inplace::relu_add_dst_inplace(&p, &u, csr)?;
+        p
+    } else {
+        ops::edge_hidden(&p, &u, csr, frames)?.detach()
+    };
     let q = hd.matmul(&w1.t()?)?;
     let (out, arg) = segmax_arg::segment_max_plus_arg(&q, &b, &a, csr)?;
     x.contiguous()?.apply_op3(
@@ -133,21 +140,23 @@ impl CustomOp3 for FusedEdgeConv {
         let s = &self.saved;
         let g = grad.detach().contiguous()?;
         let h = g.dim(1)?;
-        let (n, e) = (self.csr.n, self.csr.n_edges());
+        let n = self.csr.n;
         let (xd, wpd, w1bd) = (x.detach(), wp.detach(), w1b.detach());
         let w1 = w1bd.narrow(0, 0, h)?;
         // Max: the gradient goes to the forward's argmax edge; then the last linear map.
-        let packed = segmax_arg::segment_max_plus_arg_bwd(&g, &s.arg, &self.csr)?;
-        let g_q = packed.narrow(0, 0, e)?;
-        let g_b = packed.narrow(0, e, n)?;
-        let g_a = packed.narrow(0, e + n, n)?;
+        let (g_q, g_ab) = segmax_arg::segment_max_plus_arg_bwd(&g, &s.arg, &self.csr)?;
         let g_hd = g_q.matmul(&w1)?;
         let g_w1 = g_q.t()?.matmul(&s.hd)?;
         // relu(P + u_dst): mask, frame sum for P, segment sum for u.
         let frames = self.shared.as_ref().map_or(1, |(_, t)| *t);
-        let (gpu, ep) = ops::edge_hidden_bwd(&s.hd, &g_hd, &self.csr, frames)?;
-        let g_p = gpu.narrow(0, 0, ep)?;
-        let g_u = gpu.narrow(0, ep, n)?;
+        let (g_p, g_u) = if frames == 1 {
+            edge_inplace::mask_positive_inplace(&g_hd, &s.hd)?;
+            let g_u = edge_inplace::segment_sum(&g_hd, &self.csr)?;
+            (g_hd, g_u)
+        } else {
+            let (gpu, ep) = ops::edge_hidden_bwd(&s.hd, &g_hd, &self.csr, frames)?;
+            (gpu.narrow(0, 0, ep)?, gpu.narrow(0, ep, n)?)
+        };
         let w0b = wpd.narrow(0, 3 * h, h)?;
         let g_w0b = g_p.t()?.matmul(&s.d)?;
         let g_d = g_p.matmul(&w0b)?;
@@ -166,9 +175,8 @@ impl CustomOp3 for FusedEdgeConv {
         let g_b0 = ops::column_sum(&g_u)?;
         g_x = ops::add_masked(&g_x, &g_u.matmul(&w0a)?, &s.xr)?;
         // [A | B] = x [W_sᵃ − W_sᵇ; W_sᵇ]ᵀ (+ b₁ on A)
-        let g_ab = Tensor::cat(&[&g_a, &g_b], 1)?;
         let g_ws = g_ab.t()?.matmul(&xd)?;
-        let g_b1 = ops::column_sum(&g_a)?;
+        let g_b1 = ops::column_sum(&g_ab)?.narrow(0, 0, h)?;
         g_x = (g_x + g_ab.matmul(&wpd.narrow(0, 0, 2 * h)?)?)?;
         let g_wp = Tensor::cat(&[g_ws, g_w0a, g_w0b], 0)?;
         let g_w1b = Tensor::cat(&[g_w1, g_b0.unsqueeze(0)?, g_b1.unsqueeze(0)?], 0)?;

@@ -390,6 +390,21 @@ impl ResnetECPos {
         2.0 * (nt * d * 2.0 * h + ec0 + (N_BLOCKS - 1) as f64 * eck + nt * h * c)
     }
 
+    /// FLOP the backward actually runs: [`Self::backward_flops`] with the max's backward done as
+    /// two dense GEMMs over the edges (∂Hd = ∂Q W₁ and ∂W₁ = ∂Qᵀ Hd, 2·E·H² each, where ∂Q is
+    /// zero off the argmax) instead of the sparse 2·n·H² pair: more FLOPs, less time.
+    pub fn backward_flops_executed(
+        &self,
+        n: usize,
+        e: usize,
+        frames: usize,
+        time_invariant_edges: bool,
+    ) -> f64 {
+        let (h, nt, et) = (self.h as f64, (n * frames) as f64, (e * frames) as f64);
+        self.backward_flops(n, e, frames, time_invariant_edges)
+            + 4.0 * N_BLOCKS as f64 * (et - nt) * h * h
+    }
+
     /// FLOP of the GEMM-like work of the matching backward pass (parameter and input
     /// gradients): two products per forward GEMM, except the last message map, whose sparse
     /// argmax backward costs 2·n·H² multiply-adds instead of 2·E·H².

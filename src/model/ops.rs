@@ -46,9 +46,18 @@ pub trait Elem:
     /// `self`, or 0 when it is subnormal. x86 arithmetic on subnormals is ~10× slower, and every
     /// later product with such a matrix pays for it; the change is below the smallest normal.
     fn flush(self) -> Self;
+    /// The storage's data when it holds this type (for in-place kernels; candle has no mutable
+    /// slice accessor).
+    fn storage_mut(s: &mut CpuStorage) -> Option<&mut [Self]>;
 }
 impl Elem for f32 {
     const ZERO: Self = 0.0;
+    fn storage_mut(s: &mut CpuStorage) -> Option<&mut [Self]> {
+        match s {
+            CpuStorage::F32(v) => Some(v),
+            _ => None,
+        }
+    }
     #[inline(always)]
     fn flush(self) -> Self {
         if self.abs() < f32::MIN_POSITIVE {
@@ -63,6 +72,12 @@ impl Elem for f32 {
 }
 impl Elem for f64 {
     const ZERO: Self = 0.0;
+    fn storage_mut(s: &mut CpuStorage) -> Option<&mut [Self]> {
+        match s {
+            CpuStorage::F64(v) => Some(v),
+            _ => None,
+        }
+    }
     #[inline(always)]
     fn flush(self) -> Self {
         if self.abs() < f64::MIN_POSITIVE {
@@ -515,6 +530,18 @@ fn eh_bwd<T: Elem>(
             }
         }
     });
+    if frames == 1 {
+        // ∂u is the segment sum of ∂P itself: one array to read instead of two.
+        let gp: &[T] = gp;
+        gu.par_chunks_mut(h).enumerate().for_each(|(i, row)| {
+            for e in csr.seg(i) {
+                for (o, &gv) in row.iter_mut().zip(&gp[e * h..(e + 1) * h]) {
+                    *o += gv;
+                }
+            }
+        });
+        return Ok(T::to_cpu_storage_owned(out));
+    }
     gu.par_chunks_mut(h).enumerate().for_each(|(i, row)| {
         for e in csr.seg(i) {
             for (o, (&rv, &gv)) in row
@@ -1218,33 +1245,27 @@ impl CustomOp3 for SegMaxLinearBwd {
 /// `acc + v ∘ 1[m > 0]` element-wise (no autograd); all [N, C]. The ReLU backward of a per-vertex
 /// product folded into the accumulation of an input gradient.
 pub(crate) fn add_masked(acc: &Tensor, v: &Tensor, m: &Tensor) -> candle_core::Result<Tensor> {
-    let vm = Tensor::cat(&[v.contiguous()?, m.contiguous()?], 0)?;
-    acc.contiguous()?.apply_op2_no_bwd(&vm, &AddMasked)
+    acc.contiguous()?
+        .apply_op3_no_bwd(&v.contiguous()?, &m.contiguous()?, &AddMasked)
 }
 
 struct AddMasked;
 
-fn am_fwd<T: Elem>(
-    s1: &CpuStorage,
-    l1: &Layout,
-    s2: &CpuStorage,
-    l2: &Layout,
-) -> candle_core::Result<CpuStorage> {
-    let acc = data::<T>(s1, l1, "add-masked")?;
-    let vm = data::<T>(s2, l2, "add-masked")?;
-    let (v, m) = vm.split_at(acc.len());
-    let mut out = acc.to_vec();
-    out.par_chunks_mut(4096)
-        .zip(v.par_chunks(4096).zip(m.par_chunks(4096)))
-        .for_each(|(o, (vc, mc))| {
-            for ((ov, &vv), &mv) in o.iter_mut().zip(vc).zip(mc) {
-                *ov += if mv > T::ZERO { vv } else { T::ZERO };
-            }
-        });
+fn am_fwd<T: Elem>(ss: [(&CpuStorage, &Layout); 3]) -> candle_core::Result<CpuStorage> {
+    let acc = data::<T>(ss[0].0, ss[0].1, "add-masked")?;
+    let v = data::<T>(ss[1].0, ss[1].1, "add-masked")?;
+    let m = data::<T>(ss[2].0, ss[2].1, "add-masked")?;
+    let out: Vec<T> = acc
+        .par_iter()
+        .zip(v)
+        .zip(m)
+        .with_min_len(4096)
+        .map(|((&a, &vv), &mv)| a + if mv > T::ZERO { vv } else { T::ZERO })
+        .collect();
     Ok(T::to_cpu_storage_owned(out))
 }
 
-impl CustomOp2 for AddMasked {
+impl CustomOp3 for AddMasked {
     fn name(&self) -> &'static str {
         "add-masked"
     }
@@ -1254,12 +1275,18 @@ impl CustomOp2 for AddMasked {
         l1: &Layout,
         s2: &CpuStorage,
         l2: &Layout,
+        s3: &CpuStorage,
+        l3: &Layout,
     ) -> candle_core::Result<(CpuStorage, Shape)> {
         let (r, c) = dims2(l1, self.name(), "acc")?;
-        if dims2(l2, self.name(), "[v; m]")? != (2 * r, c) {
-            bail!("add-masked: [v; m] {:?} for acc {r}×{c}", l2.shape().dims());
+        if dims2(l2, self.name(), "v")? != (r, c) || dims2(l3, self.name(), "m")? != (r, c) {
+            bail!(
+                "add-masked: v {:?}, m {:?} for acc {r}×{c}",
+                l2.shape().dims(),
+                l3.shape().dims()
+            );
         }
-        let out = dispatch!(self.name(), s1, am_fwd(s1, l1, s2, l2))?;
+        let out = dispatch!(self.name(), s1, am_fwd([(s1, l1), (s2, l2), (s3, l3)]))?;
         Ok((out, Shape::from((r, c))))
     }
 }

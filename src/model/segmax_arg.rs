@@ -130,13 +130,13 @@ pub(crate) fn segment_max_plus_arg(
     Ok((out, Arc::new(arg)))
 }
 
-/// Backward of [`segment_max_plus_arg`] for the output gradient `g` [n, H]: packed
-/// [∂Q (E rows, zero off the argmax); ∂B (n); ∂A (n)], [E + 2n, H].
+/// Backward of [`segment_max_plus_arg`] for the output gradient `g` [n, H]: ∂Q [E, H] (zero off
+/// the argmax) and [∂A | ∂B] [n, 2H], side by side because both meet the same input x next.
 pub(crate) fn segment_max_plus_arg_bwd(
     g: &Tensor,
     arg: &Argmax,
     csr: &Arc<Csr>,
-) -> candle_core::Result<Tensor> {
+) -> candle_core::Result<(Tensor, Tensor)> {
     let (n, h) = g.dims2()?;
     if n != csr.n || arg.len() != n * h {
         bail!(
@@ -146,53 +146,119 @@ pub(crate) fn segment_max_plus_arg_bwd(
             csr.n
         );
     }
-    fn go<T: Elem>(g: &[T], arg: &[u32], csr: &Csr, h: usize) -> Vec<T> {
-        let (e, n) = (csr.n_edges(), csr.n);
-        let rows = e + 2 * n;
-        filled::<T, _>(rows * h, h, |r, row| {
-            if r < e {
-                // ∂Q_e[c] = g[dst e, c] where e is the argmax, else 0.
-                let i = csr.dst[r] as usize;
-                let (ar, gr) = (&arg[i * h..(i + 1) * h], &g[i * h..(i + 1) * h]);
-                for ((o, &a), &gv) in row.iter_mut().zip(ar).zip(gr) {
-                    o.write(if a == r as u32 { gv } else { T::ZERO });
-                }
-            } else if r < e + n {
-                // ∂B_v = Σ over v's outgoing edges of ∂Q_e (from the argmax again: the ∂Q rows
-                // are being written by other threads).
-                let v = r - e;
-                let mut acc = vec![T::ZERO; h];
-                for k in csr.src_offsets[v] as usize..csr.src_offsets[v + 1] as usize {
-                    let ed = csr.src_edges[k] as usize;
-                    let i = csr.dst[ed] as usize;
-                    let (ar, gr) = (&arg[i * h..(i + 1) * h], &g[i * h..(i + 1) * h]);
-                    for ((o, &a), &gv) in acc.iter_mut().zip(ar).zip(gr) {
-                        *o += if a == ed as u32 { gv } else { T::ZERO };
-                    }
-                }
-                for (o, &a) in row.iter_mut().zip(&acc) {
-                    o.write(a);
-                }
-            } else {
-                let i = r - e - n;
-                let live = !csr.seg(i).is_empty();
-                for (o, &gv) in row.iter_mut().zip(&g[i * h..(i + 1) * h]) {
-                    o.write(if live { gv } else { T::ZERO });
-                }
+    fn go<T: Elem>(g: &[T], arg: &[u32], csr: &Csr, h: usize) -> (Vec<T>, Vec<T>) {
+        // ∂Q_e[c] = g[dst e, c] where e is the argmax, else 0.
+        let gq = filled::<T, _>(csr.n_edges() * h, h, |e, row| {
+            let i = csr.dst[e] as usize;
+            let (ar, gr) = (&arg[i * h..(i + 1) * h], &g[i * h..(i + 1) * h]);
+            for ((o, &a), &gv) in row.iter_mut().zip(ar).zip(gr) {
+                o.write(if a == e as u32 { gv } else { T::ZERO });
             }
-        })
+        });
+        let gab = filled::<T, _>(csr.n * 2 * h, 2 * h, |v, row| {
+            let (ga, gb) = row.split_at_mut(h);
+            // ∂A_v = g_v for a vertex with incoming edges (A is not added to an isolated one).
+            let live = !csr.seg(v).is_empty();
+            for (o, &gv) in ga.iter_mut().zip(&g[v * h..(v + 1) * h]) {
+                o.write(if live { gv } else { T::ZERO });
+            }
+            // ∂B_v = Σ over v's outgoing edges e of ∂Q_e.
+            let mut acc = vec![T::ZERO; h];
+            for k in csr.src_offsets[v] as usize..csr.src_offsets[v + 1] as usize {
+                let ed = csr.src_edges[k] as usize;
+                acc.iter_mut()
+                    .zip(&gq[ed * h..(ed + 1) * h])
+                    .for_each(|(o, &q)| *o += q);
+            }
+            for (o, &a) in gb.iter_mut().zip(&acc) {
+                o.write(a);
+            }
+        });
+        (gq, gab)
     }
     let dev = g.device().clone();
-    let rows = csr.n_edges() + 2 * n;
+    let e = csr.n_edges();
+    macro_rules! run {
+        ($t:ty) => {{
+            let (gq, gab) = with_slice::<$t, _>(g, |g| go(g, arg, csr, h))?;
+            Ok((
+                Tensor::from_vec(gq, (e, h), &dev)?,
+                Tensor::from_vec(gab, (n, 2 * h), &dev)?,
+            ))
+        }};
+    }
     match g.dtype() {
-        DType::F32 => {
-            let v = with_slice::<f32, _>(g, |g| go(g, arg, csr, h))?;
-            Tensor::from_vec(v, (rows, h), &dev)
-        }
-        DType::F64 => {
-            let v = with_slice::<f64, _>(g, |g| go(g, arg, csr, h))?;
-            Tensor::from_vec(v, (rows, h), &dev)
-        }
+        DType::F32 => run!(f32),
+        DType::F64 => run!(f64),
         d => bail!("segment-max-plus-arg-bwd: unsupported dtype {d:?} (f32 or f64)"),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::model::graph::MeshGraph;
+    use candle_core::Device;
+    use rand::{Rng, SeedableRng};
+
+    /// 5 vertices, vertex 4 isolated (no edges either way), vertex 3 without incoming edges.
+    fn graph() -> Arc<Csr> {
+        let edges = [(1, 0), (2, 0), (3, 0), (0, 1), (2, 1), (0, 2), (1, 2)];
+        Arc::new(Csr::new(&MeshGraph::from_directed_edges(5, &edges).unwrap()))
+    }
+
+    fn rand_t(rng: &mut rand_chacha::ChaCha8Rng, r: usize, c: usize) -> Tensor {
+        let v: Vec<f64> = (0..r * c).map(|_| rng.gen_range(-1.0..1.0)).collect();
+        Tensor::from_vec(v, (r, c), &Device::Cpu).unwrap()
+    }
+
+    fn loss(q: &Tensor, b: &Tensor, a: &Tensor, w: &Tensor, csr: &Arc<Csr>) -> f64 {
+        let (out, _) = segment_max_plus_arg(q, b, a, csr).unwrap();
+        (out * w).unwrap().sum_all().unwrap().to_scalar::<f64>().unwrap()
+    }
+
+    /// Central differences of L = Σ w ∘ out in every input entry, against the backward (f64;
+    /// exact away from ties, which random inputs do not have).
+    #[test]
+    fn gradients_match_finite_differences_with_an_isolated_vertex() {
+        let csr = graph();
+        let (n, e, h) = (csr.n, csr.n_edges(), 4);
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+        let (q, b, a, w) = (
+            rand_t(&mut rng, e, h),
+            rand_t(&mut rng, n, h),
+            rand_t(&mut rng, n, h),
+            rand_t(&mut rng, n, h),
+        );
+        let (out, arg) = segment_max_plus_arg(&q, &b, &a, &csr).unwrap();
+        let out = out.to_vec2::<f64>().unwrap();
+        assert!(out[3].iter().chain(&out[4]).all(|&v| v == 0.0), "no incoming edges → 0");
+        assert!(arg[3 * h..5 * h].iter().all(|&x| x == u32::MAX));
+        let (gq, gab) = segment_max_plus_arg_bwd(&w, &arg, &csr).unwrap();
+        let (gq, gab) = (gq.to_vec2::<f64>().unwrap(), gab.to_vec2::<f64>().unwrap());
+        let eps = 1e-6;
+        let mut worst = 0f64;
+        for (which, rows) in [(0, e), (1, n), (2, n)] {
+            for r in 0..rows {
+                for c in 0..h {
+                    let bump = |d: f64| {
+                        let mut ts = [q.clone(), b.clone(), a.clone()];
+                        let mut v = ts[which].to_vec2::<f64>().unwrap();
+                        v[r][c] += d;
+                        ts[which] = Tensor::new(v, &Device::Cpu).unwrap();
+                        loss(&ts[0], &ts[1], &ts[2], &w, &csr)
+                    };
+                    let fd = (bump(eps) - bump(-eps)) / (2.0 * eps);
+                    let an = match which {
+                        0 => gq[r][c],
+                        1 => gab[r][h + c],
+                        _ => gab[r][c],
+                    };
+                    worst = worst.max((fd - an).abs());
+                }
+            }
+        }
+        println!("segment-max-plus-arg: worst |finite difference − backward| = {worst:.2e}");
+        assert!(worst < 1e-8, "worst gradient error {worst:e}");
     }
 }

@@ -1,7 +1,8 @@
-//! Tuning of the process allocator, mimalloc, which the binaries install as the global allocator.
+//! Process-wide settings the binaries apply first thing in `main` ([`init`]).
 //!
+//! **Allocator.** The binaries install mimalloc as the global allocator.
 //! A training step allocates and frees hundreds of MB of edge tensors. glibc returns large blocks
-//! to the kernel at once (munmap: TLB shoot-downs), mimalloc after 10 ms; either way the next
+//! to the kernel at once (munmap: TLB shoot-downs), mimalloc after its purge delay (1 s); either way the next
 //! step faults the pages in again and the kernel zeroes them, which took 15–33 % of a step at
 //! n = 2000, T = 7 (benches/README.md). Keeping freed pages costs nothing at the peak, which a
 //! step reaches every time anyway.
@@ -10,6 +11,22 @@
 /// `libmimalloc-sys` bindings do not name it). Its default is 1000 (ms) in v3's `options.c` (the
 /// header comment still says 10).
 const MI_OPTION_PURGE_DELAY: libmimalloc_sys::mi_option_t = 15;
+
+/// Applies [`keep_freed_pages`] and [`one_candle_pool_thread`]. Call before any other thread starts.
+pub fn init() {
+    keep_freed_pages();
+    one_candle_pool_thread();
+}
+
+/// Sets `CANDLE_NUM_THREADS=1` unless the user set it. candle runs its element-wise ops on a pool
+/// of its own whose workers spin-wait between our many small ops; with one thread, those ops run
+/// inline while GEMMs and our kernels still use rayon's threads (`RAYON_NUM_THREADS`): −25 % CPU
+/// time per training step on 2 cores (docs/train_step_bench.md, "Thread settings").
+pub fn one_candle_pool_thread() {
+    if std::env::var_os("CANDLE_NUM_THREADS").is_none() {
+        std::env::set_var("CANDLE_NUM_THREADS", "1");
+    }
+}
 
 /// Stops mimalloc from returning freed pages to the OS. Call at the start of `main` of a binary
 /// whose global allocator is `mimalloc::MiMalloc`; harmless otherwise. Returns whether the option
@@ -34,6 +51,8 @@ pub fn keep_freed_pages() -> bool {
 mod tests {
     #[test]
     fn purge_delay_option_is_the_one_we_think() {
+        // Fails if a mimalloc upgrade moves the option: the default read back is no longer one of
+        // its known values.
         assert!(super::keep_freed_pages());
         // SAFETY: as above.
         let v = unsafe { libmimalloc_sys::mi_option_get(super::MI_OPTION_PURGE_DELAY) };
