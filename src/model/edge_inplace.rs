@@ -11,14 +11,7 @@ use candle_core::{backend::BackendStorage, bail, CpuStorage, DType, InplaceOp2, 
 use rayon::prelude::*;
 
 use super::graph::Csr;
-use super::ops::Elem;
-
-fn slice<'a, T: Elem>(s: &'a CpuStorage, l: &Layout, op: &str) -> candle_core::Result<&'a [T]> {
-    match l.contiguous_offsets() {
-        Some((a, z)) => Ok(&s.as_slice::<T>()?[a..z]),
-        None => bail!("{op}: input must be contiguous"),
-    }
-}
+use super::ops::{data as slice, Elem};
 
 fn slice_mut<'a, T: Elem>(
     s: &'a mut CpuStorage,

@@ -91,7 +91,12 @@ impl Elem for f64 {
     }
 }
 
-fn data<'a, T: WithDType>(s: &'a CpuStorage, l: &Layout, op: &str) -> candle_core::Result<&'a [T]> {
+/// The contiguous data of a CPU storage under `l`.
+pub(crate) fn data<'a, T: WithDType>(
+    s: &'a CpuStorage,
+    l: &Layout,
+    op: &str,
+) -> candle_core::Result<&'a [T]> {
     let d = s.as_slice::<T>()?;
     match l.contiguous_offsets() {
         Some((a, b)) => Ok(&d[a..b]),

@@ -13,7 +13,7 @@ use candle_core::{bail, DType, Tensor};
 use rayon::prelude::*;
 
 use super::graph::Csr;
-use super::ops::Elem;
+use super::ops::{self, Elem};
 
 /// Argmax edge per (target, channel), row-major [n, H]; `u32::MAX` for a target without edges.
 pub(crate) type Argmax = Arc<Vec<u32>>;
@@ -22,11 +22,8 @@ pub(crate) type Argmax = Arc<Vec<u32>>;
 fn with_slice<T: Elem, R>(t: &Tensor, f: impl FnOnce(&[T]) -> R) -> candle_core::Result<R> {
     let t = t.contiguous()?;
     let (g, l) = t.storage_and_layout();
-    let (a, z) = l
-        .contiguous_offsets()
-        .ok_or_else(|| candle_core::Error::Msg("segmax-arg: not contiguous".into()))?;
     match &*g {
-        candle_core::Storage::Cpu(s) => Ok(f(&s.as_slice::<T>()?[a..z])),
+        candle_core::Storage::Cpu(s) => Ok(f(ops::data::<T>(s, l, "segmax-arg")?)),
         _ => bail!("segmax-arg: CPU tensors only"),
     }
 }

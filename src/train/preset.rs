@@ -17,7 +17,10 @@ pub enum Preset {
     /// the official schedule, validation and checkpoints every 10 epochs.
     Paper,
     /// 2-core CPU: 600-vertex sub-meshes, remeshings 300–600, H = 128, 160 random pairs per
-    /// epoch, 36 epochs with a compressed schedule (T0+geo for 24 epochs, T1 for 8, T3 for 4).
+    /// epoch, 50 epochs with a compressed schedule (T0 for 36 epochs, T1 for 8, T3 for 6) that
+    /// keeps the geodesic term on throughout: on this budget, switching it off with the first
+    /// interpolation phase (as the paper's schedule does) undid part of the correspondence
+    /// quality (docs/train.md).
     Cpu,
     /// Smoke run on generated shapes: 300-vertex sub-meshes, H = 32, 32 pairs per epoch, 6 epochs.
     Demo,
@@ -55,9 +58,9 @@ impl Preset {
                 remesh_min: 300,
                 remesh_max: None,
                 train: TrainConfig {
-                    epochs: 36,
+                    epochs: 50,
                     pairs_per_epoch: Some(160),
-                    schedule: phases(&[(0, 0, 50.0), (24, 1, 0.0), (32, 3, 0.0)]),
+                    schedule: phases(&[(0, 0, 50.0), (36, 1, 50.0), (44, 3, 50.0)]),
                     validate_every: 1,
                     val_pairs: Some(20),
                     checkpoint_every: 1,
