@@ -85,10 +85,11 @@ fn main() -> anyhow::Result<()> {
     let wall: f64 = per_pair.iter().zip(epochs).map(|((_, w, _), e)| w * e * 6400.0).sum();
     let cpu: f64 = per_pair.iter().zip(epochs).map(|((_, _, c), e)| c * e * 6400.0).sum();
     println!(
-        "600 epochs x 6400 pairs (official schedule): {:.0} days wall at these timings, {:.0} CPU-days ({:.0} days on 2 idle cores)",
+        // CPU-days / threads would be the wall time only with every thread busy all the time,
+        // which a step's serial parts prevent: the wall figure is the estimate.
+        "600 epochs x 6400 pairs (official schedule): {:.0} days wall at these timings ({:.0} CPU-days)",
         wall / 86400.0,
         cpu / 86400.0,
-        cpu / 86400.0 / 2.0
     );
     Ok(())
 }
