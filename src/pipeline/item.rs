@@ -12,7 +12,6 @@ use serde::{Deserialize, Serialize};
 
 use crate::pipeline::error::{error_chain, BoxError};
 use crate::pipeline::hash::{hash_file, resolve, slash_path, FileRecord};
-use crate::pipeline::stage::StageContext;
 use crate::pipeline::PipelineError;
 
 /// Shard `index` of `count`: selects the items whose position `i` in the stage's item list
@@ -59,7 +58,7 @@ impl FromStr for Shard {
 pub struct Item {
     /// Stable, unique id within the stage (`humanoid_003`, `000__001`).
     pub id: String,
-    /// Hash of everything the item's result depends on (see [`StageContext::item_key`]).
+    /// Hash of everything the item's result depends on (see `StageContext::item_key`).
     pub key: String,
 }
 
@@ -185,15 +184,31 @@ enum Outcome {
     Failed(ItemFailure),
 }
 
+/// What per-item work needs from the stage it runs in (a stage builds it with
+/// `StageContext::item_run`).
+#[derive(Debug, Clone)]
+pub struct ItemRun {
+    /// The run folder; item output paths are relative to it.
+    pub run_dir: PathBuf,
+    /// Stage name: the ledger's name and the progress bar's label.
+    pub stage: String,
+    /// The shard of the items to do (`None`: all).
+    pub shard: Option<Shard>,
+    /// Redo every item, ignoring the ledger.
+    pub force: bool,
+    /// Show a progress bar on stderr.
+    pub progress: bool,
+}
+
 /// Runs `work(index, item)` for every item of the context's shard, in parallel, skipping items
 /// the ledger holds as finished under the same key (unless `ctx.force`). Each success is hashed
 /// and recorded at once; a failure (error or panic) is collected and the other items go on.
 /// Only a ledger write failure is fatal.
-pub fn for_each_item<F>(ctx: &StageContext, items: &[Item], work: F) -> Result<ItemSummary, PipelineError>
+pub fn for_each_item<F>(ctx: &ItemRun, items: &[Item], work: F) -> Result<ItemSummary, PipelineError>
 where
     F: Fn(usize, &Item) -> Result<ItemOutput, BoxError> + Sync,
 {
-    let ledger = ctx.ledger();
+    let ledger = ItemLedger::new(&ctx.run_dir, &ctx.stage);
     let selected: Vec<(usize, &Item)> =
         items.iter().enumerate().filter(|(i, _)| ctx.shard.is_none_or(|s| s.contains(*i))).collect();
     let bar = if ctx.progress {
@@ -279,16 +294,8 @@ mod tests {
     use std::sync::atomic::{AtomicUsize, Ordering};
     use std::sync::Mutex;
 
-    fn ctx(dir: &Path, shard: Option<Shard>, force: bool) -> StageContext {
-        StageContext {
-            run_dir: dir.to_path_buf(),
-            stage: "work".into(),
-            seed: 7,
-            shard,
-            force,
-            params_key: "k".into(),
-            progress: false,
-        }
+    fn ctx(dir: &Path, shard: Option<Shard>, force: bool) -> ItemRun {
+        ItemRun { run_dir: dir.to_path_buf(), stage: "work".into(), shard, force, progress: false }
     }
 
     fn items(n: usize) -> Vec<Item> {

@@ -356,7 +356,7 @@ mod tests {
                 .map(|i| format!("i{i}"))
                 .map(|id| Item { key: ctx.item_key(&id, &serde_json::Value::Null), id })
                 .collect();
-            let s = for_each_item(ctx, &items, |_, it| {
+            let s = for_each_item(&ctx.item_run(), &items, |_, it| {
                 self.0.calls.lock().unwrap().push(it.id.clone());
                 if self.0.fail.lock().unwrap().contains(&it.id) {
                     return Err(format!("{} failed", it.id).into());

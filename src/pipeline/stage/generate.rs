@@ -120,7 +120,7 @@ impl Stage for GenerateStage {
                 key: ctx.item_key(&s.name, &serde_json::json!({ "mesh": mesh_digest(&s.mesh) })),
             })
             .collect();
-        let summary = for_each_item(ctx, &items, |i, _| {
+        let summary = for_each_item(&ctx.item_run(), &items, |i, _| {
             let file = write_shape(&out_dir, &shapes[i], self.spec.format)?;
             let rel = self.spec.out.join(file.file_name().unwrap_or_default());
             Ok(ItemOutput { files: vec![rel], data: serde_json::Value::Null })

@@ -277,7 +277,7 @@ impl Stage for MatchStage {
             r.as_ref().map_err(|e| e.clone().into())
         };
 
-        let summary = for_each_item(ctx, &items, |k, _| -> Result<ItemOutput, BoxError> {
+        let summary = for_each_item(&ctx.item_run(), &items, |k, _| -> Result<ItemOutput, BoxError> {
             let (s, t) = pairs[k];
             let (loaded, res) = load().as_ref().map_err(|e| BoxError::from(e.clone()))?;
             let src = prepare(s, *res)?;

@@ -13,7 +13,7 @@ pub mod train;
 use std::path::{Path, PathBuf};
 
 use crate::pipeline::hash::hash_json;
-use crate::pipeline::item::{ItemCounts, ItemFailure, ItemLedger, Shard};
+use crate::pipeline::item::{ItemCounts, ItemFailure, ItemRun, Shard};
 use crate::pipeline::PipelineError;
 
 /// What a stage sees while it runs. Everything a stage may depend on is here or in its
@@ -42,9 +42,15 @@ impl StageContext {
     pub fn path(&self, declared: &Path) -> PathBuf {
         crate::pipeline::hash::resolve(&self.run_dir, declared)
     }
-    /// This stage's item ledger.
-    pub fn ledger(&self) -> ItemLedger {
-        ItemLedger::new(&self.run_dir, &self.stage)
+    /// What [`crate::pipeline::item::for_each_item`] needs of this context.
+    pub fn item_run(&self) -> ItemRun {
+        ItemRun {
+            run_dir: self.run_dir.clone(),
+            stage: self.stage.clone(),
+            shard: self.shard,
+            force: self.force,
+            progress: self.progress,
+        }
     }
     /// Key of item `id` whose result also depends on `inputs` (e.g. the hashes of its input
     /// files): changes whenever the stage parameters, seed, tool version or those inputs change.

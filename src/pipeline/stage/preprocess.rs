@@ -302,7 +302,7 @@ impl Stage for PreprocessStage {
                 .collect::<Result<_, PipelineError>>()?
         };
         let base = self.spec.config();
-        let summary = for_each_item(ctx, &items, |k, _| -> Result<ItemOutput, BoxError> {
+        let summary = for_each_item(&ctx.item_run(), &items, |k, _| -> Result<ItemOutput, BoxError> {
             let input = &inputs[k];
             let rel = self.artifact_rel(&input.stem);
             let path = ctx.path(&rel);
