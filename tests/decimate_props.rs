@@ -10,71 +10,11 @@ use neuromorph::geometry::decimate::{decimate, DecimateError, DecimateOptions, D
 use neuromorph::geometry::remesh::{random_remeshings, RemeshOptions, Remeshing, ResolutionDraw};
 use neuromorph::geometry::{vertex_normals, NormalWeighting};
 use neuromorph::math::Vec3;
+use common::icosphere;
 use neuromorph::mesh::{Mesh, Topology};
 
 // ---------------------------------------------------------------------------------------------
 // Analytic meshes
-
-fn icosphere(levels: usize) -> Mesh {
-    let t = (1.0 + 5f64.sqrt()) / 2.0;
-    let mut v: Vec<Vec3> = [
-        [-1., t, 0.],
-        [1., t, 0.],
-        [-1., -t, 0.],
-        [1., -t, 0.],
-        [0., -1., t],
-        [0., 1., t],
-        [0., -1., -t],
-        [0., 1., -t],
-        [t, 0., -1.],
-        [t, 0., 1.],
-        [-t, 0., -1.],
-        [-t, 0., 1.],
-    ]
-    .iter()
-    .map(|p| Vec3::new(p[0], p[1], p[2]).normalize())
-    .collect();
-    let mut f: Vec<[u32; 3]> = vec![
-        [0, 11, 5],
-        [0, 5, 1],
-        [0, 1, 7],
-        [0, 7, 10],
-        [0, 10, 11],
-        [1, 5, 9],
-        [5, 11, 4],
-        [11, 10, 2],
-        [10, 7, 6],
-        [7, 1, 8],
-        [3, 9, 4],
-        [3, 4, 2],
-        [3, 2, 6],
-        [3, 6, 8],
-        [3, 8, 9],
-        [4, 9, 5],
-        [2, 4, 11],
-        [6, 2, 10],
-        [8, 6, 7],
-        [9, 8, 1],
-    ];
-    for _ in 0..levels {
-        let mut mid = std::collections::HashMap::new();
-        let mut nf = Vec::with_capacity(f.len() * 4);
-        let mut midpoint = |a: u32, b: u32, v: &mut Vec<Vec3>| -> u32 {
-            *mid.entry((a.min(b), a.max(b))).or_insert_with(|| {
-                v.push(((v[a as usize] + v[b as usize]) * 0.5).normalize());
-                (v.len() - 1) as u32
-            })
-        };
-        for t in &f {
-            let ab = midpoint(t[0], t[1], &mut v);
-            let bc = midpoint(t[1], t[2], &mut v);
-            let ca = midpoint(t[2], t[0], &mut v);
-            nf.extend([[t[0], ab, ca], [t[1], bc, ab], [t[2], ca, bc], [ab, bc, ca]]);
-        }
-        f = nf;
-    }
-    Mesh::new(v, f).unwrap()
-}
 
 /// `nu × nv` quads split into triangles; wraps in u always and in v when `closed_v`.
 fn param_grid(nu: usize, nv: usize, closed_v: bool, point: impl Fn(f64, f64) -> Vec3) -> Mesh {

@@ -1,9 +1,10 @@
 //! Geodesics on meshes with known distances: planar grids (Euclidean), a plane of obtuse
 //! triangles, an icosphere (great circles), plus components, matrix properties and determinism.
 
+mod common;
 mod geodesic_support;
 
-use geodesic_support::{great_circle, icosphere, mean_rel_error, obtuse_plane, plane_grid};
+use geodesic_support::{great_circle, mean_rel_error, obtuse_plane, plane_grid};
 use neuromorph::geometry::geodesic::{
     distance_matrix, distances_from_points, geodesic_distances, FastMarching, FastMarchingOptions, FrontModel,
     GeodesicError, GeodesicMethod, GeodesicSolver,
@@ -102,7 +103,7 @@ fn obtuse_triangles_are_unfolded() {
 
 #[test]
 fn sphere_great_circles() {
-    let m = icosphere(4);
+    let m = common::icosphere(4);
     let v = m.vertices();
     let solver = GeodesicSolver::new(&m, GeodesicMethod::FastMarching).unwrap();
     let dsolver = GeodesicSolver::new(&m, GeodesicMethod::Dijkstra).unwrap();
@@ -171,7 +172,7 @@ fn errors_not_panics() {
 
 #[test]
 fn matrix_symmetric_zero_diagonal_deterministic() {
-    let m = icosphere(2);
+    let m = common::icosphere(2);
     let n = m.n_vertices();
     let d1 = distance_matrix(&m, GeodesicMethod::FastMarching).unwrap();
     let d2 = distance_matrix(&m, GeodesicMethod::FastMarching).unwrap();

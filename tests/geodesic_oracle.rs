@@ -12,7 +12,7 @@ mod geodesic_support;
 use std::path::Path;
 use std::process::Command;
 
-use geodesic_support::{great_circle, icosphere, mean_rel_error, write_off};
+use geodesic_support::{great_circle, mean_rel_error, write_off};
 use neuromorph::geometry::decimate::{decimate, DecimateOptions};
 use neuromorph::geometry::geodesic::{
     distances_from_points, FastMarching, FastMarchingOptions, FrontModel, GeodesicMethod, GeodesicSolver,
@@ -114,7 +114,7 @@ fn geodesics_match_exact_mmp() {
     rows.push(compare(&python, dir.path(), "faust_002_n2000_ours", &d002.mesh, false));
     let full = read_mesh(&shared.join("data/faust_r/shapes/080.off")).unwrap();
     rows.push(compare(&python, dir.path(), "faust_r_080_full", &full, false));
-    rows.push(compare(&python, dir.path(), "icosphere_l4", &icosphere(4), true));
+    rows.push(compare(&python, dir.path(), "icosphere_l4", &common::icosphere(4), true));
 
     eprintln!("mean relative error vs exact MMP (pygeodesic), {N_SOURCES} sources, d_exact ≥ 1% of max:");
     eprintln!(

@@ -1,5 +1,7 @@
 //! The loss custom ops against analytic cases, slow references and finite differences (f64).
 
+mod common;
+
 use candle_core::{DType, Device, Tensor, Var};
 use nalgebra::{Matrix3, Rotation3, Unit, Vector3};
 use neuromorph::model::loss::{
@@ -191,43 +193,7 @@ fn polar_op_forward_backward_match_scalar_functions() {
 /// Icosahedron (closed, 12 vertices) plus an open 3×3-vertex grid patch beside it (boundary edges
 /// have multiplicity 1), as one vertex set.
 fn test_mesh() -> (Vec<[f64; 3]>, Vec<[u32; 3]>) {
-    let p = (1.0 + 5f64.sqrt()) / 2.0;
-    let mut v = vec![
-        [-1.0, p, 0.0],
-        [1.0, p, 0.0],
-        [-1.0, -p, 0.0],
-        [1.0, -p, 0.0],
-        [0.0, -1.0, p],
-        [0.0, 1.0, p],
-        [0.0, -1.0, -p],
-        [0.0, 1.0, -p],
-        [p, 0.0, -1.0],
-        [p, 0.0, 1.0],
-        [-p, 0.0, -1.0],
-        [-p, 0.0, 1.0],
-    ];
-    let mut f: Vec<[u32; 3]> = vec![
-        [0, 11, 5],
-        [0, 5, 1],
-        [0, 1, 7],
-        [0, 7, 10],
-        [0, 10, 11],
-        [1, 5, 9],
-        [5, 11, 4],
-        [11, 10, 2],
-        [10, 7, 6],
-        [7, 1, 8],
-        [3, 9, 4],
-        [3, 4, 2],
-        [3, 2, 6],
-        [3, 6, 8],
-        [3, 8, 9],
-        [4, 9, 5],
-        [2, 4, 11],
-        [6, 2, 10],
-        [8, 6, 7],
-        [9, 8, 1],
-    ];
+    let (mut v, mut f) = common::icosahedron();
     for i in 0..3 {
         for j in 0..3 {
             v.push([4.0 + i as f64, j as f64, 0.1 * (i * j) as f64]);

@@ -166,19 +166,14 @@ pub(crate) fn segment_sum(m: &Tensor, csr: &Arc<Csr>) -> candle_core::Result<Ten
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::model::graph::MeshGraph;
+    use crate::model::graph::kernel_test_graph;
     use crate::model::ops;
     use candle_core::Device;
-
-    fn graph() -> Arc<Csr> {
-        let edges = [(1, 0), (2, 0), (3, 0), (0, 1), (2, 1), (0, 2), (1, 2)];
-        Arc::new(Csr::new(&MeshGraph::from_directed_edges(5, &edges).unwrap()))
-    }
 
     /// The in-place kernels equal the out-of-place ones they replace (frames = 1), bit for bit.
     #[test]
     fn in_place_kernels_equal_the_out_of_place_ones() {
-        let csr = graph();
+        let csr = kernel_test_graph();
         let (n, e, h) = (csr.n, csr.n_edges(), 3);
         let dev = Device::Cpu;
         let p = Tensor::randn(0f64, 1.0, (e, h), &dev).unwrap();

@@ -207,6 +207,14 @@ impl Csr {
     }
 }
 
+/// A small graph for kernel tests: 5 vertices, vertex 4 isolated (no edges either way), vertex 3
+/// without incoming edges.
+#[cfg(test)]
+pub(crate) fn kernel_test_graph() -> std::sync::Arc<Csr> {
+    let edges = [(1, 0), (2, 0), (3, 0), (0, 1), (2, 1), (0, 2), (1, 2)];
+    std::sync::Arc::new(Csr::new(&MeshGraph::from_directed_edges(5, &edges).unwrap()))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -194,15 +194,9 @@ pub(crate) fn segment_max_plus_arg_bwd(
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::model::graph::MeshGraph;
+    use crate::model::graph::kernel_test_graph;
     use candle_core::Device;
     use rand::{Rng, SeedableRng};
-
-    /// 5 vertices, vertex 4 isolated (no edges either way), vertex 3 without incoming edges.
-    fn graph() -> Arc<Csr> {
-        let edges = [(1, 0), (2, 0), (3, 0), (0, 1), (2, 1), (0, 2), (1, 2)];
-        Arc::new(Csr::new(&MeshGraph::from_directed_edges(5, &edges).unwrap()))
-    }
 
     fn rand_t(rng: &mut rand_chacha::ChaCha8Rng, r: usize, c: usize) -> Tensor {
         let v: Vec<f64> = (0..r * c).map(|_| rng.gen_range(-1.0..1.0)).collect();
@@ -218,7 +212,7 @@ mod tests {
     /// exact away from ties, which random inputs do not have).
     #[test]
     fn gradients_match_finite_differences_with_an_isolated_vertex() {
-        let csr = graph();
+        let csr = kernel_test_graph();
         let (n, e, h) = (csr.n, csr.n_edges(), 4);
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
         let (q, b, a, w) = (

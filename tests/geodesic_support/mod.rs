@@ -1,7 +1,7 @@
-//! Test meshes with known geodesics for the geodesic tests: planar grids and an icosphere.
+//! Test meshes with known geodesics for the geodesic tests: planar grids (the icosphere is in
+//! `tests/common`).
 #![allow(dead_code)]
 
-use std::collections::HashMap;
 use std::io::Write;
 use std::path::Path;
 
@@ -45,70 +45,6 @@ pub fn obtuse_plane(nx: usize, ny: usize) -> Mesh {
             f.push([id(i, j), id(i + 1, j), id(i, j + 1)]);
             f.push([id(i + 1, j), id(i + 1, j + 1), id(i, j + 1)]);
         }
-    }
-    Mesh::new(v, f).unwrap()
-}
-
-/// Icosphere of radius 1 after `levels` midpoint subdivisions (10·4^levels + 2 vertices).
-pub fn icosphere(levels: usize) -> Mesh {
-    let t = (1.0 + 5f64.sqrt()) / 2.0;
-    let mut v: Vec<Vec3> = [
-        [-1., t, 0.],
-        [1., t, 0.],
-        [-1., -t, 0.],
-        [1., -t, 0.],
-        [0., -1., t],
-        [0., 1., t],
-        [0., -1., -t],
-        [0., 1., -t],
-        [t, 0., -1.],
-        [t, 0., 1.],
-        [-t, 0., -1.],
-        [-t, 0., 1.],
-    ]
-    .iter()
-    .map(|p| Vec3::new(p[0], p[1], p[2]).normalize())
-    .collect();
-    let mut f: Vec<[u32; 3]> = vec![
-        [0, 11, 5],
-        [0, 5, 1],
-        [0, 1, 7],
-        [0, 7, 10],
-        [0, 10, 11],
-        [1, 5, 9],
-        [5, 11, 4],
-        [11, 10, 2],
-        [10, 7, 6],
-        [7, 1, 8],
-        [3, 9, 4],
-        [3, 4, 2],
-        [3, 2, 6],
-        [3, 6, 8],
-        [3, 8, 9],
-        [4, 9, 5],
-        [2, 4, 11],
-        [6, 2, 10],
-        [8, 6, 7],
-        [9, 8, 1],
-    ];
-    for _ in 0..levels {
-        let mut mid: HashMap<(u32, u32), u32> = HashMap::new();
-        let mut nf = Vec::with_capacity(f.len() * 4);
-        for t in &f {
-            let mut m = [0u32; 3];
-            for k in 0..3 {
-                let (a, b) = (t[k], t[(k + 1) % 3]);
-                m[k] = *mid.entry((a.min(b), a.max(b))).or_insert_with(|| {
-                    v.push(((v[a as usize] + v[b as usize]) * 0.5).normalize());
-                    (v.len() - 1) as u32
-                });
-            }
-            nf.push([t[0], m[0], m[2]]);
-            nf.push([t[1], m[1], m[0]]);
-            nf.push([t[2], m[2], m[1]]);
-            nf.push([m[0], m[1], m[2]]);
-        }
-        f = nf;
     }
     Mesh::new(v, f).unwrap()
 }
