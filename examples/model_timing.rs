@@ -129,6 +129,16 @@ fn main() -> anyhow::Result<()> {
     let fb_phi = fl_phi + model.feat_module.backward_flops(n, e, 1, false) / 1e9;
     let fx_phi = fl_phi + model.feat_module.backward_flops_executed(n, e, 1, false) / 1e9;
     let only_pair = args.get(3).is_some_and(|a| a == "pair");
+    if args.get(3).is_some_and(|a| a == "phi") {
+        // Profiling aid: Φ forward+backward only.
+        let w = Tensor::randn(0f32, 1.0, (n, 128), &dev)?;
+        let t = best(reps, || {
+            drop((model.features(&x)? * &w)?.sum_all()?.backward()?);
+            Ok(())
+        })?;
+        report("Phi forward+backward", t, fb_phi);
+        return Ok(());
+    }
     if args.get(3).is_some_and(|a| a == "psi") {
         // Profiling aid: Ψ forward+backward only.
         let pi_y = y.vert.clone();
@@ -160,6 +170,16 @@ fn main() -> anyhow::Result<()> {
         ref_gflop,
     );
     let _ = GEMM_RATE.set(ref_gflop / t);
+    // The machine's GEMM rate on large square products, for comparison with the per-edge shapes.
+    for m in [1024usize, 2048] {
+        let p = Tensor::randn(0f32, 1.0, (m, m), &dev)?;
+        let q = Tensor::randn(0f32, 1.0, (m, m), &dev)?;
+        let t = best(reps.max(5), || {
+            drop(p.matmul(&q)?);
+            Ok(())
+        })?;
+        report(&format!("square GEMM {m}x{m}x{m}"), t, 2.0 * (m as f64).powi(3) / 1e9);
+    }
 
     if !only_pair {
         let t = best(reps, || {
