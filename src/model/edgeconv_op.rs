@@ -15,10 +15,12 @@ use std::sync::Arc;
 
 use candle_core::{bail, CpuStorage, CustomOp3, Layout, Shape, Storage, Tensor};
 
+use super::gemm;
 use super::graph::Csr;
 use super::edge_inplace;
 use super::ops;
 use super::segmax_arg::{self, Argmax};
+use super::split_k::matmul_tn;
 
 /// Saved forward state (all detached).
 struct Saved {
@@ -59,11 +61,11 @@ pub fn fused_edge_conv(
         );
     }
     let (w1, b0, b1) = (w1bd.narrow(0, 0, h)?, w1bd.get(h)?, w1bd.get(h + 1)?);
-    let ab = xd.matmul(&wpd.narrow(0, 0, 2 * h)?.t()?)?;
+    let ab = gemm::matmul(&xd, &wpd.narrow(0, 0, 2 * h)?.t()?)?;
     let a = ops::add_bias(&ab.narrow(1, 0, h)?, &b1)?.detach();
     let b = ab.narrow(1, h, h)?.contiguous()?;
     let xr = xd.relu()?;
-    let u = ops::add_bias(&xr.matmul(&wpd.narrow(0, 2 * h, h)?.t()?)?, &b0)?.detach();
+    let u = ops::add_bias(&gemm::matmul(&xr, &wpd.narrow(0, 2 * h, h)?.t()?)?, &b0)?.detach();
     let (d, frames) = match &shared {
         Some((base, t)) => (
             ops::gather_diff_relu(&xd.narrow(0, 0, base.n)?, base)?.detach(),
@@ -71,7 +73,7 @@ pub fn fused_edge_conv(
         ),
         None => (ops::gather_diff_relu(&xd, csr)?.detach(), 1),
     };
-    let p = d.matmul(&wpd.narrow(0, 3 * h, h)?.t()?)?;
+    let p = gemm::matmul(&d, &wpd.narrow(0, 3 * h, h)?.t()?)?;
     let hd = if frames == 1 {
         // P has one row per edge: relu(P + u_dst) can overwrite it.
         edge_inplace::relu_add_dst_inplace(&p, &u, csr)?;
@@ -79,7 +81,7 @@ pub fn fused_edge_conv(
     } else {
         ops::edge_hidden(&p, &u, csr, frames)?.detach()
     };
-    let q = hd.matmul(&w1.t()?)?;
+    let q = gemm::matmul(&hd, &w1.t()?)?;
     let (out, arg) = segmax_arg::segment_max_plus_arg(&q, &b, &a, csr)?;
     x.contiguous()?.apply_op3(
         wp,
@@ -146,8 +148,8 @@ impl CustomOp3 for FusedEdgeConv {
         let w1 = w1bd.narrow(0, 0, h)?;
         // Max: the gradient goes to the forward's argmax edge; then the last linear map.
         let (g_q, g_ab) = segmax_arg::segment_max_plus_arg_bwd(&g, &s.arg, &self.csr)?;
-        let g_hd = g_q.matmul(&w1)?;
-        let g_w1 = g_q.t()?.matmul(&s.hd)?;
+        let g_hd = gemm::matmul(&g_q, &w1)?;
+        let g_w1 = matmul_tn(&g_q, &s.hd)?;
         // relu(P + u_dst): mask, frame sum for P, segment sum for u.
         let frames = self.shared.as_ref().map_or(1, |(_, t)| *t);
         let (g_p, g_u) = if frames == 1 {
@@ -159,8 +161,8 @@ impl CustomOp3 for FusedEdgeConv {
             (gpu.narrow(0, 0, ep)?, gpu.narrow(0, ep, n)?)
         };
         let w0b = wpd.narrow(0, 3 * h, h)?;
-        let g_w0b = g_p.t()?.matmul(&s.d)?;
-        let g_d = g_p.matmul(&w0b)?;
+        let g_w0b = matmul_tn(&g_p, &s.d)?;
+        let g_d = gemm::matmul(&g_p, &w0b)?;
         let mut g_x = match &self.shared {
             Some((base, _)) => {
                 let gx0 = ops::gather_diff_relu_bwd(&s.d, &g_d, base)?;
@@ -172,13 +174,13 @@ impl CustomOp3 for FusedEdgeConv {
         };
         // u = relu(x) W₀ᵃᵀ + b₀
         let w0a = wpd.narrow(0, 2 * h, h)?;
-        let g_w0a = g_u.t()?.matmul(&s.xr)?;
+        let g_w0a = matmul_tn(&g_u, &s.xr)?;
         let g_b0 = ops::column_sum(&g_u)?;
-        g_x = ops::add_masked(&g_x, &g_u.matmul(&w0a)?, &s.xr)?;
+        g_x = ops::add_masked(&g_x, &gemm::matmul(&g_u, &w0a)?, &s.xr)?;
         // [A | B] = x [W_sᵃ − W_sᵇ; W_sᵇ]ᵀ (+ b₁ on A)
-        let g_ws = g_ab.t()?.matmul(&xd)?;
+        let g_ws = matmul_tn(&g_ab, &xd)?;
         let g_b1 = ops::column_sum(&g_ab)?.narrow(0, 0, h)?;
-        g_x = (g_x + g_ab.matmul(&wpd.narrow(0, 0, 2 * h)?)?)?;
+        g_x = (g_x + gemm::matmul(&g_ab, &wpd.narrow(0, 0, 2 * h)?)?)?;
         let g_wp = Tensor::cat(&[g_ws, g_w0a, g_w0b], 0)?;
         let g_w1b = Tensor::cat(&[g_w1, g_b0.unsqueeze(0)?, g_b1.unsqueeze(0)?], 0)?;
         Ok((Some(g_x), Some(g_wp), Some(g_w1b)))

@@ -6,6 +6,7 @@
 mod edge_inplace;
 pub mod edgeconv_op;
 pub mod error;
+mod gemm;
 pub mod graph;
 pub mod layers;
 pub mod loss;
@@ -14,6 +15,7 @@ pub mod network;
 pub mod ops;
 pub mod optim;
 mod segmax_arg;
+mod split_k;
 
 pub use error::{ModelError, Result};
 pub use graph::MeshGraph;

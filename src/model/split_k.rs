@@ -1,0 +1,57 @@
+//! aᵀ·b for tall a and b (a: [K, M], b: [K, N], K ≫ M, N): the weight gradients of the edge
+//! layers (K = edges, M, N ≤ 135).
+//!
+//! The GEMM behind candle splits its work over blocks of M and N only, so with M = N = 128 one
+//! thread does most of the K = 12,000-long reduction: 160–170 GFLOP/s against 250–265 for the
+//! same FLOPs as [K, 128]×[128, 128] (n = 2000, 2 threads, benches/README.md). Splitting K into
+//! one slice per thread and summing the [M, N] partials restores the rate.
+
+use candle_core::Tensor;
+use rayon::prelude::*;
+
+/// Fewer rows than this per slice and the partial sums cost more than the split gains.
+const MIN_ROWS_PER_SLICE: usize = 2048;
+
+/// aᵀ b, `a`: [K, M], `b`: [K, N] → [M, N]. Works on any device; splits only on the CPU.
+pub(crate) fn matmul_tn(a: &Tensor, b: &Tensor) -> candle_core::Result<Tensor> {
+    let k = a.dim(0)?;
+    let slices = (k / MIN_ROWS_PER_SLICE).min(rayon::current_num_threads());
+    if slices < 2 || !a.device().is_cpu() {
+        return super::gemm::matmul(&a.t()?, b);
+    }
+    let step = k.div_ceil(slices);
+    let parts = (0..slices)
+        .into_par_iter()
+        .map(|s| {
+            let (lo, len) = (s * step, step.min(k - s * step));
+            super::gemm::matmul(&a.narrow(0, lo, len)?.t()?, &b.narrow(0, lo, len)?)
+        })
+        .collect::<candle_core::Result<Vec<_>>>()?;
+    let mut sum = parts[0].clone();
+    for p in &parts[1..] {
+        sum = (sum + p)?;
+    }
+    Ok(sum)
+}
+
+#[cfg(test)]
+mod tests {
+    use candle_core::{DType, Device, Tensor};
+
+    #[test]
+    fn split_equals_unsplit_in_f64() {
+        let dev = Device::Cpu;
+        for k in [5usize, 2048, 4100, 9001] {
+            let a = Tensor::randn(0f64, 1.0, (k, 7), &dev).unwrap();
+            let b = Tensor::randn(0f64, 1.0, (k, 3), &dev).unwrap();
+            let want = a.t().unwrap().matmul(&b).unwrap();
+            let got = super::matmul_tn(&a, &b).unwrap();
+            assert_eq!(got.dims(), &[7, 3]);
+            let err = (&got - &want).unwrap().abs().unwrap().max_all().unwrap();
+            let scale = want.abs().unwrap().max_all().unwrap();
+            let (err, scale) = (err.to_scalar::<f64>().unwrap(), scale.to_scalar::<f64>().unwrap());
+            assert!(err <= 1e-12 * scale, "k = {k}: {err} vs scale {scale}");
+            assert_eq!(got.dtype(), DType::F64);
+        }
+    }
+}
