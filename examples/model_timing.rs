@@ -158,9 +158,10 @@ fn main() -> anyhow::Result<()> {
     let b = Tensor::randn(0f32, 1.0, (128, 135), &dev)?;
     let c = Tensor::randn(0f32, 1.0, (e, 128), &dev)?;
     let d = Tensor::randn(0f32, 1.0, (128, 128), &dev)?;
-    let t = best(reps.max(5), || {
-        drop(a.matmul(&b.t()?)?);
-        drop(c.matmul(&d.t()?)?);
+    // Best of many: the machine's GEMM rate moves by ±20 % with its neighbours' load.
+    let t = best((3 * reps).max(15), || {
+        drop(neuromorph::model::gemm::matmul(&a, &b.t()?)?);
+        drop(neuromorph::model::gemm::matmul(&c, &d.t()?)?);
         Ok(())
     })?;
     let ref_gflop = 2.0 * e as f64 * 128.0 * (135.0 + 128.0) / 1e9;
@@ -175,7 +176,7 @@ fn main() -> anyhow::Result<()> {
         let p = Tensor::randn(0f32, 1.0, (m, m), &dev)?;
         let q = Tensor::randn(0f32, 1.0, (m, m), &dev)?;
         let t = best(reps.max(5), || {
-            drop(p.matmul(&q)?);
+            drop(neuromorph::model::gemm::matmul(&p, &q)?);
             Ok(())
         })?;
         report(&format!("square GEMM {m}x{m}x{m}"), t, 2.0 * (m as f64).powi(3) / 1e9);

@@ -10,7 +10,7 @@ use super::ops::Elem;
 
 /// a · b for 2-D `a` [m, k] and `b` [k, n] with any strides (transposed views included).
 /// CPU f32/f64 take the direct path; everything else is candle's matmul.
-pub(crate) fn matmul(a: &Tensor, b: &Tensor) -> candle_core::Result<Tensor> {
+pub fn matmul(a: &Tensor, b: &Tensor) -> candle_core::Result<Tensor> {
     let direct = a.device().is_cpu() && a.rank() == 2 && b.rank() == 2 && a.dtype() == b.dtype();
     if !direct {
         return a.matmul(b);

@@ -6,7 +6,7 @@
 mod edge_inplace;
 pub mod edgeconv_op;
 pub mod error;
-mod gemm;
+pub mod gemm;
 pub mod graph;
 pub mod layers;
 pub mod loss;
