@@ -1,5 +1,5 @@
-//! aᵀ·b for tall a and b (a: [K, M], b: [K, N], K ≫ M, N): the weight gradients of the edge
-//! layers (K = edges, M, N ≤ 135).
+//! aᵀ·b for tall a and b (a: [K, M], b: [K, N], K ≫ M, N): the weight gradients of the
+//! EdgeConvs (K = edges or vertices, M, N ≤ 256).
 //!
 //! The GEMM behind candle splits its work over blocks of M and N only, so with M = N = 128 one
 //! thread does most of the K = 12,000-long reduction: 160–170 GFLOP/s against 250–265 for the
@@ -9,8 +9,9 @@
 use candle_core::Tensor;
 use rayon::prelude::*;
 
-/// Fewer rows than this per slice and the partial sums cost more than the split gains.
-const MIN_ROWS_PER_SLICE: usize = 2048;
+/// Fewer rows than this per slice and the partial sums cost more than the split gains (K = n =
+/// 2000 vertices still splits in two: Φ forward+backward 128 → 120 ms).
+const MIN_ROWS_PER_SLICE: usize = 512;
 
 /// aᵀ b, `a`: [K, M], `b`: [K, N] → [M, N]. Works on any device; splits only on the CPU.
 pub(crate) fn matmul_tn(a: &Tensor, b: &Tensor) -> candle_core::Result<Tensor> {
