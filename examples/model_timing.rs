@@ -1,8 +1,10 @@
 //! Times the NeuroMorph network at n = 2000 (FAUST_r 000 → 001 from `../shared/fixtures/parity`):
 //! forward and forward+backward of Φ and Ψ, and a whole training-like pair step with a stand-in
-//! loss (the real losses live in `model::loss`). Prints seconds and achieved GEMM GFLOP/s.
+//! loss (the real losses live in `model::loss`). Prints seconds and achieved GFLOP/s, each as a
+//! share of the reference GEMM rate measured in the same run (also shown: square 1024³ / 2048³).
 //!
-//! Run: `cargo run --release --example model_timing [-- <shared dir>|synthetic [repeats [pair]]]`.
+//! Run: `cargo run --release --example model_timing [-- <shared dir>|synthetic [repeats [pair|phi|psi]]]`
+//! (`phi` / `psi`: only that network's forward+backward, for profiling).
 //! Timings on a shared machine are approximate; take the best of the repeats.
 
 // mimalloc keeps freed pages for the next step (see `neuromorph::runtime`).
