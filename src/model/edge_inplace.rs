@@ -1,9 +1,11 @@
-//! In-place edge kernels of the fused EdgeConv (CPU, f32 and f64, outside autograd).
+//! In-place and segment kernels of the fused EdgeConv's backward (CPU, f32 and f64, outside
+//! autograd).
 //!
 //! The [E, H] edge tensors are the largest of a step (49 MB each at n = 2000 with 8 frames); a
 //! kernel that writes over a buffer nobody else holds saves an allocation and a write stream:
-//! Hd = relu(P + u_dst) over the GEMM output P, and ∂P = ∂Hd ∘ 1[Hd > 0] over ∂Hd.
-//! Callers pass tensors they just created (GEMM outputs), so no other tensor sees the change.
+//! ∂P = ∂Hd ∘ 1[Hd > 0] over ∂Hd. Callers pass tensors they just created (GEMM outputs), so no
+//! other tensor sees the change. (The forward's relu(P + u_dst) now runs inside the tiles of
+//! `model::edgeconv_tiled`.)
 
 use std::sync::Arc;
 
@@ -36,62 +38,6 @@ macro_rules! by_dtype {
             d => bail!("{}: unsupported dtype {d:?} (f32 or f64)", $name),
         }
     };
-}
-
-struct ReluAddDst(Arc<Csr>);
-
-fn rad<T: Elem>(
-    csr: &Csr,
-    s1: &mut CpuStorage,
-    l1: &Layout,
-    s2: &CpuStorage,
-    l2: &Layout,
-) -> candle_core::Result<()> {
-    let h = l2.dims()[1];
-    let u = slice::<T>(s2, l2, "relu-add-dst")?;
-    let p = slice_mut::<T>(s1, l1, "relu-add-dst")?;
-    p.par_chunks_mut(h).enumerate().for_each(|(e, row)| {
-        let i = csr.dst[e] as usize;
-        for (o, &b) in row.iter_mut().zip(&u[i * h..(i + 1) * h]) {
-            let v = *o + b;
-            *o = if v > T::ZERO { v } else { T::ZERO };
-        }
-    });
-    Ok(())
-}
-
-impl InplaceOp2 for ReluAddDst {
-    fn name(&self) -> &'static str {
-        "relu-add-dst"
-    }
-    fn cpu_fwd(
-        &self,
-        s1: &mut CpuStorage,
-        l1: &Layout,
-        s2: &CpuStorage,
-        l2: &Layout,
-    ) -> candle_core::Result<()> {
-        let (e, h) = (l1.dims()[0], l1.dims()[1]);
-        if l1.dims().len() != 2 || e != self.0.n_edges() || l2.dims() != [self.0.n, h] {
-            bail!(
-                "relu-add-dst: P {:?}, u {:?} do not fit a graph of {} vertices, {} edges",
-                l1.dims(),
-                l2.dims(),
-                self.0.n,
-                self.0.n_edges()
-            );
-        }
-        by_dtype!(self.name(), s1.dtype(), rad(&self.0, s1, l1, s2, l2))
-    }
-}
-
-/// P ← relu(P + u_dst(e)) row by row. `p`: [E, H] (a fresh GEMM output), `u`: [n, H].
-pub(crate) fn relu_add_dst_inplace(
-    p: &Tensor,
-    u: &Tensor,
-    csr: &Arc<Csr>,
-) -> candle_core::Result<()> {
-    p.inplace_op2(&u.contiguous()?, &ReluAddDst(csr.clone()))
 }
 
 struct MaskPositive;
@@ -170,7 +116,8 @@ mod tests {
     use crate::model::ops;
     use candle_core::Device;
 
-    /// The in-place kernels equal the out-of-place ones they replace (frames = 1), bit for bit.
+    /// The in-place mask and the segment sum equal the out-of-place backward they replace
+    /// (frames = 1), bit for bit.
     #[test]
     fn in_place_kernels_equal_the_out_of_place_ones() {
         let csr = kernel_test_graph();
@@ -179,9 +126,7 @@ mod tests {
         let p = Tensor::randn(0f64, 1.0, (e, h), &dev).unwrap();
         let u = Tensor::randn(0f64, 1.0, (n, h), &dev).unwrap();
         let want = ops::edge_hidden(&p, &u, &csr, 1).unwrap();
-        let hd = p.copy().unwrap();
-        relu_add_dst_inplace(&hd, &u, &csr).unwrap();
-        assert_eq!(hd.to_vec2::<f64>().unwrap(), want.to_vec2::<f64>().unwrap());
+        let hd = want.copy().unwrap();
 
         let g = Tensor::randn(0f64, 1.0, (e, h), &dev).unwrap();
         let (packed, ep) = ops::edge_hidden_bwd(&want, &g, &csr, 1).unwrap();

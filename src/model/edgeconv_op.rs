@@ -18,6 +18,7 @@ use candle_core::{bail, CpuStorage, CustomOp3, Layout, Shape, Storage, Tensor};
 use super::gemm;
 use super::graph::Csr;
 use super::edge_inplace;
+use super::edgeconv_tiled;
 use super::ops;
 use super::segmax_arg::{self, Argmax};
 use super::split_k::matmul_tn;
@@ -66,23 +67,19 @@ pub fn fused_edge_conv(
     let b = ab.narrow(1, h, h)?.contiguous()?;
     let xr = xd.relu()?;
     let u = ops::add_bias(&gemm::matmul(&xr, &wpd.narrow(0, 2 * h, h)?.t()?)?, &b0)?.detach();
-    let (d, frames) = match &shared {
-        Some((base, t)) => (
-            ops::gather_diff_relu(&xd.narrow(0, 0, base.n)?, base)?.detach(),
-            *t,
-        ),
-        None => (ops::gather_diff_relu(&xd, csr)?.detach(), 1),
+    let w0b = wpd.narrow(0, 3 * h, h)?;
+    let (d, hd, out, arg) = match &shared {
+        // One frame per graph: the edge work runs tile by tile in cache.
+        None => edgeconv_tiled::edge_forward(&xd, &w0b, &w1, &u, &a, &b, csr)?,
+        Some((base, frames)) => {
+            let d = ops::gather_diff_relu(&xd.narrow(0, 0, base.n)?, base)?.detach();
+            let p = gemm::matmul(&d, &w0b.t()?)?;
+            let hd = ops::edge_hidden(&p, &u, csr, *frames)?.detach();
+            let q = gemm::matmul(&hd, &w1.t()?)?;
+            let (out, arg) = segmax_arg::segment_max_plus_arg(&q, &b, &a, csr)?;
+            (d, hd, out, arg)
+        }
     };
-    let p = gemm::matmul(&d, &wpd.narrow(0, 3 * h, h)?.t()?)?;
-    let hd = if frames == 1 {
-        // P has one row per edge: relu(P + u_dst) can overwrite it.
-        edge_inplace::relu_add_dst_inplace(&p, &u, csr)?;
-        p
-    } else {
-        ops::edge_hidden(&p, &u, csr, frames)?.detach()
-    };
-    let q = gemm::matmul(&hd, &w1.t()?)?;
-    let (out, arg) = segmax_arg::segment_max_plus_arg(&q, &b, &a, csr)?;
     x.contiguous()?.apply_op3(
         wp,
         w1b,

@@ -26,13 +26,7 @@ pub fn matmul(a: &Tensor, b: &Tensor) -> candle_core::Result<Tensor> {
     }
 }
 
-fn go<T: Elem + 'static>(
-    a: &Tensor,
-    b: &Tensor,
-    m: usize,
-    k: usize,
-    n: usize,
-) -> candle_core::Result<Tensor> {
+fn go<T: Elem + 'static>(a: &Tensor, b: &Tensor, m: usize, k: usize, n: usize) -> candle_core::Result<Tensor> {
     let (ga, la) = a.storage_and_layout();
     let (gb, lb) = b.storage_and_layout();
     let (Storage::Cpu(sa), Storage::Cpu(sb)) = (&*ga, &*gb) else {
@@ -44,11 +38,8 @@ fn go<T: Elem + 'static>(
     let (sa_, sb_) = (la.stride(), lb.stride());
     let mut out: Vec<T> = Vec::with_capacity(m * n);
     let threads = rayon::current_num_threads();
-    let par = if threads > 1 && m * n * k >= 1 << 16 {
-        gemm::Parallelism::Rayon(threads)
-    } else {
-        gemm::Parallelism::None
-    };
+    let par =
+        if threads > 1 && m * n * k >= 1 << 16 { gemm::Parallelism::Rayon(threads) } else { gemm::Parallelism::None };
     // SAFETY: both operands' element ranges were checked against their buffers; the output has
     // m·n slots in row-major order (row stride n, column stride 1); with read_dst = false the GEMM
     // writes each of them (dst = beta · a·b) without reading, after which the length is set.

@@ -5,6 +5,7 @@
 
 mod edge_inplace;
 pub mod edgeconv_op;
+mod edgeconv_tiled;
 pub mod error;
 pub mod gemm;
 pub mod graph;

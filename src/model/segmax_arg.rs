@@ -19,7 +19,7 @@ use super::ops::{self, Elem};
 pub(crate) type Argmax = Arc<Vec<u32>>;
 
 /// Contiguous CPU data of `t` as `&[T]`.
-fn with_slice<T: Elem, R>(t: &Tensor, f: impl FnOnce(&[T]) -> R) -> candle_core::Result<R> {
+pub(crate) fn with_slice<T: Elem, R>(t: &Tensor, f: impl FnOnce(&[T]) -> R) -> candle_core::Result<R> {
     let t = t.contiguous()?;
     let (g, l) = t.storage_and_layout();
     match &*g {

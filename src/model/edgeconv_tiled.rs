@@ -1,0 +1,313 @@
+//! The fused EdgeConv's forward on tiles of destination vertices, for graphs whose edge term is
+//! per frame (every EdgeConv of Φ; those of Ψ after the first).
+//!
+//! Run as whole-array passes, the forward streams five [E, ·] arrays (6 MB each at n = 2000)
+//! through memory between kernels, and its edge GEMMs ran at 150–180 GFLOP/s against 270–340
+//! for the same shapes on cache-resident operands (benches/README.md). Here one tile of
+//! `TILE_VERTICES` destinations (≈ 770 edges at mean degree 6) goes through
+//! gather → GEMM → ReLU → GEMM → max while its rows sit in L2 (≈ 1.2 MB at C′ = 135, H = 128),
+//! tiles in parallel, each GEMM single-threaded. Q = Hd W₁ᵀ lives only in the tile's scratch.
+//! The values are the same as the whole-array kernels' (same operations per element; the GEMMs
+//! differ only in their blocking): `tests/model_fast_vs_naive.rs` checks them in f64.
+
+use std::mem::MaybeUninit;
+
+use candle_core::{bail, DType, Tensor};
+use rayon::prelude::*;
+
+use super::graph::Csr;
+use super::ops::Elem;
+use super::segmax_arg::{with_slice, Argmax};
+
+/// Destinations per tile: small enough that the tile's D, Hd and Q fit the 2 MB L2 together.
+const TILE_VERTICES: usize = 128;
+
+/// A raw pointer shared by the tiles, each of which writes only its own rows.
+#[derive(Clone, Copy)]
+struct Rows<T>(*mut T);
+// SAFETY: the tiles write disjoint row ranges (their own edges) and nobody reads them before the
+// parallel loop ends.
+unsafe impl<T> Send for Rows<T> {}
+unsafe impl<T> Sync for Rows<T> {}
+impl<T> Rows<T> {
+    /// `len` rows of width `w` from row `first` on, uninitialised. Taking `self` whole keeps the
+    /// closures from capturing the bare (non-Sync) pointer field.
+    ///
+    /// SAFETY (caller): the range lies inside the allocation and no other tile takes it.
+    unsafe fn take<'a>(self, first: usize, len: usize, w: usize) -> &'a mut [MaybeUninit<T>] {
+        std::slice::from_raw_parts_mut(self.0.add(first * w).cast(), len * w)
+    }
+}
+
+/// Forward of the fused EdgeConv on `csr` (one frame): D = relu(x_src − x_dst) [E, C′],
+/// Hd = relu(D W₀ᵇᵀ + u_dst) [E, H], out_i = A_i + max_{e→i}((Hd W₁ᵀ)_e + B_src) [n, H] (0 for a
+/// target without edges) and the argmax. `w0b`: [H, C′] and `w1`: [H, H] row-major; `u`, `a`,
+/// `b`: [n, H] with their biases added.
+#[allow(clippy::too_many_arguments)]
+fn forward<T: Elem + 'static>(
+    x: &[T],
+    c: usize,
+    w0b: &[T],
+    w1: &[T],
+    u: &[T],
+    a: &[T],
+    b: &[T],
+    csr: &Csr,
+    h: usize,
+) -> (Vec<T>, Vec<T>, Vec<T>, Vec<u32>) {
+    let (n, e) = (csr.n, csr.n_edges());
+    let mut d: Vec<T> = Vec::with_capacity(e * c);
+    let mut hd: Vec<T> = Vec::with_capacity(e * h);
+    let mut out = vec![T::ZERO; n * h];
+    let mut arg = vec![u32::MAX; n * h];
+    let (drows, hrows) = (Rows(d.as_mut_ptr()), Rows(hd.as_mut_ptr()));
+    out.par_chunks_mut(TILE_VERTICES * h).zip(arg.par_chunks_mut(TILE_VERTICES * h)).enumerate().for_each(
+        |(t, (out_t, arg_t))| {
+            let v0 = t * TILE_VERTICES;
+            let v1 = (v0 + TILE_VERTICES).min(n);
+            let (e0, e1) = (csr.offsets[v0] as usize, csr.offsets[v1] as usize);
+            let m = e1 - e0;
+            if m == 0 {
+                return;
+            }
+            // SAFETY: edges e0..e1 belong to this tile alone (CSR by destination); both buffers
+            // have E rows.
+            let (d_u, hd_u) = unsafe { (drows.take(e0, m, c), hrows.take(e0, m, h)) };
+            for (le, row) in d_u.chunks_exact_mut(c).enumerate() {
+                let (j, i) = (csr.src[e0 + le] as usize, csr.dst[e0 + le] as usize);
+                for ((o, &xj), &xi) in row.iter_mut().zip(&x[j * c..(j + 1) * c]).zip(&x[i * c..(i + 1) * c]) {
+                    let v = xj - xi;
+                    o.write(if v > T::ZERO { v } else { T::ZERO });
+                }
+            }
+            // SAFETY: every element of the tile's D rows was written just above.
+            let d_t: &[T] = unsafe { &*(d_u as *const [MaybeUninit<T>] as *const [T]) };
+            // Hd = D W₀ᵇᵀ (written whole by the GEMM), then relu(· + u_dst) in place.
+            // SAFETY: m × h output with row stride h inside the tile's rows; operands are
+            // m × c (row stride c) and W₀ᵇᵀ read from the [H, C′] row-major w0b.
+            let hd_t: &mut [T] = unsafe {
+                gemm_rows(m, h, c, hd_u.as_mut_ptr().cast(), d_t.as_ptr(), w0b.as_ptr());
+                &mut *(hd_u as *mut [MaybeUninit<T>] as *mut [T])
+            };
+            for (le, row) in hd_t.chunks_exact_mut(h).enumerate() {
+                let i = csr.dst[e0 + le] as usize;
+                for (o, &ui) in row.iter_mut().zip(&u[i * h..(i + 1) * h]) {
+                    let v = *o + ui;
+                    *o = if v > T::ZERO { v } else { T::ZERO };
+                }
+            }
+            let mut q: Vec<T> = Vec::with_capacity(m * h);
+            // SAFETY: as above with Hd (row stride h) and W₁ᵀ from the [H, H] w1; the GEMM
+            // writes all m·h elements of q before the length is set.
+            unsafe {
+                gemm_rows(m, h, h, q.as_mut_ptr(), hd_t.as_ptr(), w1.as_ptr());
+                q.set_len(m * h);
+            }
+            for i in v0..v1 {
+                let seg = csr.seg(i);
+                if seg.is_empty() {
+                    continue;
+                }
+                let li = i - v0;
+                let (row, ar) = (&mut out_t[li * h..(li + 1) * h], &mut arg_t[li * h..(li + 1) * h]);
+                for ed in seg.clone() {
+                    let j = csr.src[ed] as usize;
+                    let qe = &q[(ed - e0) * h..(ed - e0 + 1) * h];
+                    let bj = &b[j * h..(j + 1) * h];
+                    if ed == seg.start {
+                        for (((o, a), &qv), &bv) in row.iter_mut().zip(ar.iter_mut()).zip(qe).zip(bj) {
+                            *o = qv + bv;
+                            *a = ed as u32;
+                        }
+                        continue;
+                    }
+                    for (((o, a), &qv), &bv) in row.iter_mut().zip(ar.iter_mut()).zip(qe).zip(bj) {
+                        // Strict: the first maximal edge in CSR order keeps the gradient (PyG's rule).
+                        let v = qv + bv;
+                        let gt = v > *o;
+                        *o = if gt { v } else { *o };
+                        *a = if gt { ed as u32 } else { *a };
+                    }
+                }
+                for (o, &av) in row.iter_mut().zip(&a[i * h..(i + 1) * h]) {
+                    *o += av;
+                }
+            }
+        },
+    );
+    // SAFETY: the tiles cover every vertex, hence every edge (offsets[0] = 0, offsets[n] = E), and
+    // each wrote all c (resp. h) elements of each of its rows.
+    unsafe {
+        d.set_len(e * c);
+        hd.set_len(e * h);
+    }
+    (d, hd, out, arg)
+}
+
+/// dst [m, nc] (row-major, written without being read) = lhs [m, k] (row-major) · wᵀ, where `w`
+/// is [nc, k] row-major. Single-threaded: the tiles are the parallel work.
+///
+/// SAFETY (caller): the three ranges are valid for these shapes and `dst` overlaps neither input.
+unsafe fn gemm_rows<T: 'static + Copy + candle_core::WithDType>(
+    m: usize,
+    nc: usize,
+    k: usize,
+    dst: *mut T,
+    lhs: *const T,
+    w: *const T,
+) {
+    gemm::gemm(
+        m,
+        nc,
+        k,
+        dst,
+        1,
+        nc as isize,
+        false,
+        lhs,
+        1,
+        k as isize,
+        w,
+        k as isize,
+        1,
+        T::from_f64(0.0),
+        T::from_f64(1.0),
+        false,
+        false,
+        false,
+        gemm::Parallelism::None,
+    );
+}
+
+/// Tensor face of [`forward`]: `x` [n, C′]; `w0b` [H, C′]; `w1` [H, H]; `u`, `a`, `b` [n, H].
+/// Returns (D, Hd, out, argmax). CPU, f32 or f64; no autograd.
+pub(crate) fn edge_forward(
+    x: &Tensor,
+    w0b: &Tensor,
+    w1: &Tensor,
+    u: &Tensor,
+    a: &Tensor,
+    b: &Tensor,
+    csr: &Csr,
+) -> candle_core::Result<(Tensor, Tensor, Tensor, Argmax)> {
+    let ((n, c), (h, c2)) = (x.dims2()?, w0b.dims2()?);
+    if n != csr.n || c2 != c || w1.dims2()? != (h, h) || [u, a, b].iter().any(|t| t.dims() != [n, h]) {
+        bail!(
+            "edgeconv-tiled: x {:?}, w0b {:?}, w1 {:?}, u {:?}, a {:?}, b {:?} do not fit a graph of {} vertices",
+            x.dims(),
+            w0b.dims(),
+            w1.dims(),
+            u.dims(),
+            a.dims(),
+            b.dims(),
+            csr.n
+        );
+    }
+    fn go<T: Elem + 'static>(
+        t: [&Tensor; 6],
+        csr: &Csr,
+        c: usize,
+        h: usize,
+    ) -> candle_core::Result<(Tensor, Tensor, Tensor, Argmax)> {
+        let (d, hd, out, arg) = with_slice::<T, _>(t[0], |x| {
+            with_slice::<T, _>(t[1], |w0b| {
+                with_slice::<T, _>(t[2], |w1| {
+                    with_slice::<T, _>(t[3], |u| {
+                        with_slice::<T, _>(t[4], |a| {
+                            with_slice::<T, _>(t[5], |b| forward(x, c, w0b, w1, u, a, b, csr, h))
+                        })
+                    })
+                })
+            })
+        })??????;
+        let (dev, n, e) = (t[0].device(), csr.n, csr.n_edges());
+        Ok((
+            Tensor::from_vec(d, (e, c), dev)?,
+            Tensor::from_vec(hd, (e, h), dev)?,
+            Tensor::from_vec(out, (n, h), dev)?,
+            std::sync::Arc::new(arg),
+        ))
+    }
+    let t = [x, w0b, w1, u, a, b];
+    match x.dtype() {
+        DType::F32 => go::<f32>(t, csr, c, h),
+        DType::F64 => go::<f64>(t, csr, c, h),
+        dt => bail!("edgeconv-tiled: unsupported dtype {dt:?} (f32 or f64)"),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use std::sync::Arc;
+
+    use candle_core::{Device, Tensor};
+
+    use super::super::graph::{kernel_test_graph, Csr, MeshGraph};
+    use super::super::{gemm, ops, segmax_arg};
+
+    /// The whole-array kernels the tiles replace.
+    fn reference(
+        x: &Tensor,
+        w0b: &Tensor,
+        w1: &Tensor,
+        u: &Tensor,
+        a: &Tensor,
+        b: &Tensor,
+        csr: &Arc<Csr>,
+    ) -> (Tensor, Tensor, Tensor, Vec<u32>) {
+        let d = ops::gather_diff_relu(x, csr).unwrap();
+        let p = gemm::matmul(&d, &w0b.t().unwrap()).unwrap();
+        let hd = ops::edge_hidden(&p, u, csr, 1).unwrap();
+        let q = gemm::matmul(&hd, &w1.t().unwrap()).unwrap();
+        let (out, arg) = segmax_arg::segment_max_plus_arg(&q, b, a, csr).unwrap();
+        (d, hd, out, arg.to_vec())
+    }
+
+    fn max_abs(a: &Tensor, b: &Tensor) -> f64 {
+        (a - b).unwrap().abs().unwrap().max_all().unwrap().to_scalar::<f64>().unwrap()
+    }
+
+    /// A ring of `n` vertices, each receiving edges from its 1..=3 successors (degree varies), so
+    /// that tiles of 128 destinations split it at several places; vertex 5 has no incoming edges.
+    fn ring(n: usize) -> Arc<Csr> {
+        let mut edges = Vec::new();
+        for i in 0..n as u32 {
+            if i == 5 {
+                continue;
+            }
+            for k in 1..=(1 + i % 3) {
+                edges.push(((i + k) % n as u32, i));
+            }
+        }
+        Arc::new(Csr::new(&MeshGraph::from_directed_edges(n, &edges).unwrap()))
+    }
+
+    #[test]
+    fn tiles_equal_the_whole_array_kernels_in_f64() {
+        let dev = Device::Cpu;
+        for csr in [kernel_test_graph(), ring(300)] {
+            let (n, c, h) = (csr.n, 7, 5);
+            let x = Tensor::randn(0f64, 1.0, (n, c), &dev).unwrap();
+            let w0b = Tensor::randn(0f64, 1.0, (h, c), &dev).unwrap();
+            let w1 = Tensor::randn(0f64, 1.0, (h, h), &dev).unwrap();
+            let [u, a, b] = [0, 1, 2].map(|_| Tensor::randn(0f64, 1.0, (n, h), &dev).unwrap());
+            let (d, hd, out, arg) = super::edge_forward(&x, &w0b, &w1, &u, &a, &b, &csr).unwrap();
+            let (d0, hd0, out0, arg0) = reference(&x, &w0b, &w1, &u, &a, &b, &csr);
+            assert_eq!(d.to_vec2::<f64>().unwrap(), d0.to_vec2::<f64>().unwrap());
+            assert!(max_abs(&hd, &hd0) < 1e-12, "Hd differs by {}", max_abs(&hd, &hd0));
+            assert!(max_abs(&out, &out0) < 1e-12, "out differs by {}", max_abs(&out, &out0));
+            assert_eq!(*arg, arg0, "argmax differs (n = {n})");
+        }
+    }
+
+    #[test]
+    fn shapes_that_do_not_fit_are_an_error() {
+        let (csr, dev) = (kernel_test_graph(), Device::Cpu);
+        let x = Tensor::zeros((csr.n, 4), candle_core::DType::F32, &dev).unwrap();
+        let w = Tensor::zeros((3, 5), candle_core::DType::F32, &dev).unwrap();
+        let w1 = Tensor::zeros((3, 3), candle_core::DType::F32, &dev).unwrap();
+        let v = Tensor::zeros((csr.n, 3), candle_core::DType::F32, &dev).unwrap();
+        let err = super::edge_forward(&x, &w, &w1, &v, &v, &v, &csr).unwrap_err();
+        assert!(err.to_string().contains("edgeconv-tiled"), "{err}");
+    }
+}
