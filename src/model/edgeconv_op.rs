@@ -15,10 +15,9 @@ use std::sync::Arc;
 
 use candle_core::{bail, CpuStorage, CustomOp3, Layout, Shape, Storage, Tensor};
 
+use super::edgeconv_tiled;
 use super::gemm;
 use super::graph::Csr;
-use super::edge_inplace;
-use super::edgeconv_tiled;
 use super::ops;
 use super::segmax_arg::{self, Argmax};
 use super::split_k::matmul_tn;
@@ -54,12 +53,7 @@ pub fn fused_edge_conv(
     let h = w1b.dim(1)?;
     let (xd, wpd, w1bd) = (x.detach().contiguous()?, wp.detach(), w1b.detach());
     if wpd.dims2()? != (4 * h, xd.dim(1)?) || w1bd.dims2()? != (h + 2, h) {
-        bail!(
-            "fused-edge-conv: x {:?}, wp {:?}, w1b {:?} do not fit",
-            xd.dims(),
-            wpd.dims(),
-            w1bd.dims()
-        );
+        bail!("fused-edge-conv: x {:?}, wp {:?}, w1b {:?} do not fit", xd.dims(), wpd.dims(), w1bd.dims());
     }
     let (w1, b0, b1) = (w1bd.narrow(0, 0, h)?, w1bd.get(h)?, w1bd.get(h + 1)?);
     let ab = gemm::matmul(&xd, &wpd.narrow(0, 0, 2 * h)?.t()?)?;
@@ -80,21 +74,7 @@ pub fn fused_edge_conv(
             (d, hd, out, arg)
         }
     };
-    x.contiguous()?.apply_op3(
-        wp,
-        w1b,
-        FusedEdgeConv {
-            csr: csr.clone(),
-            shared,
-            saved: Saved {
-                xr,
-                d,
-                hd,
-                arg,
-                out,
-            },
-        },
-    )
+    x.contiguous()?.apply_op3(wp, w1b, FusedEdgeConv { csr: csr.clone(), shared, saved: Saved { xr, d, hd, arg, out } })
 }
 
 impl CustomOp3 for FusedEdgeConv {
@@ -118,9 +98,9 @@ impl CustomOp3 for FusedEdgeConv {
             Storage::Cpu(s) => s,
             _ => bail!("fused-edge-conv: CPU only"),
         };
-        let (a, z) = l.contiguous_offsets().ok_or_else(|| {
-            candle_core::Error::Msg("fused-edge-conv: saved output not contiguous".into())
-        })?;
+        let (a, z) = l
+            .contiguous_offsets()
+            .ok_or_else(|| candle_core::Error::Msg("fused-edge-conv: saved output not contiguous".into()))?;
         let copy = match s {
             CpuStorage::F32(v) => CpuStorage::F32(v[a..z].to_vec()),
             CpuStorage::F64(v) => CpuStorage::F64(v[a..z].to_vec()),
@@ -143,23 +123,35 @@ impl CustomOp3 for FusedEdgeConv {
         let n = self.csr.n;
         let (xd, wpd, w1bd) = (x.detach(), wp.detach(), w1b.detach());
         let w1 = w1bd.narrow(0, 0, h)?;
-        // Max: the gradient goes to the forward's argmax edge; then the last linear map.
-        let (g_q, g_ab) = segmax_arg::segment_max_plus_arg_bwd(&g, &s.arg, &self.csr)?;
-        let g_hd = gemm::matmul(&g_q, &w1)?;
-        let g_w1 = matmul_tn(&g_q, &s.hd)?;
-        // relu(P + u_dst): mask, frame sum for P, segment sum for u.
-        let frames = self.shared.as_ref().map_or(1, |(_, t)| *t);
-        let (g_p, g_u) = if frames == 1 {
-            edge_inplace::mask_positive_inplace(&g_hd, &s.hd)?;
-            let g_u = edge_inplace::segment_sum(&g_hd, &self.csr)?;
-            (g_hd, g_u)
-        } else {
-            let (gpu, ep) = ops::edge_hidden_bwd(&s.hd, &g_hd, &self.csr, frames)?;
-            (gpu.narrow(0, 0, ep)?, gpu.narrow(0, ep, n)?)
-        };
         let w0b = wpd.narrow(0, 3 * h, h)?;
-        let g_w0b = matmul_tn(&g_p, &s.d)?;
-        let g_d = gemm::matmul(&g_p, &w0b)?;
+        let (g_ab, g_w1, g_u, g_w0b, g_d) = match &self.shared {
+            // One frame per graph: the edge work runs tile by tile, as in the forward.
+            None => {
+                let g_ab = segmax_arg::segment_max_plus_arg_bwd_ab(&g, &s.arg, &self.csr)?;
+                let (g_w1, g_u, g_w0b, g_d) = edgeconv_tiled::edge_backward(
+                    &g,
+                    &s.arg,
+                    &s.d,
+                    &s.hd,
+                    &w1.contiguous()?,
+                    &w0b.contiguous()?,
+                    &self.csr,
+                )?;
+                (g_ab, g_w1, g_u, g_w0b, g_d)
+            }
+            Some((_, frames)) => {
+                // Max: the gradient goes to the forward's argmax edge; then the last linear map.
+                let (g_q, g_ab) = segmax_arg::segment_max_plus_arg_bwd(&g, &s.arg, &self.csr)?;
+                let g_hd = gemm::matmul(&g_q, &w1)?;
+                let g_w1 = matmul_tn(&g_q, &s.hd)?;
+                // relu(P + u_dst) with P shared by the frames: frame sum for P, segment sum for u.
+                let (gpu, ep) = ops::edge_hidden_bwd(&s.hd, &g_hd, &self.csr, *frames)?;
+                let (g_p, g_u) = (gpu.narrow(0, 0, ep)?, gpu.narrow(0, ep, n)?);
+                let g_w0b = matmul_tn(&g_p, &s.d)?;
+                let g_d = gemm::matmul(&g_p, &w0b)?;
+                (g_ab, g_w1, g_u, g_w0b, g_d)
+            }
+        };
         let mut g_x = match &self.shared {
             Some((base, _)) => {
                 let gx0 = ops::gather_diff_relu_bwd(&s.d, &g_d, base)?;

@@ -86,7 +86,16 @@ fn forward<T: Elem + 'static>(
             // SAFETY: m × h output with row stride h inside the tile's rows; operands are
             // m × c (row stride c) and W₀ᵇᵀ read from the [H, C′] row-major w0b.
             let hd_t: &mut [T] = unsafe {
-                gemm_rows(m, h, c, hd_u.as_mut_ptr().cast(), d_t.as_ptr(), w0b.as_ptr());
+                gemm_into(
+                    m,
+                    h,
+                    c,
+                    hd_u.as_mut_ptr().cast(),
+                    h,
+                    false,
+                    Mat::rows(d_t.as_ptr(), c),
+                    Mat::t_of_rows(w0b.as_ptr(), c),
+                );
                 &mut *(hd_u as *mut [MaybeUninit<T>] as *mut [T])
             };
             for (le, row) in hd_t.chunks_exact_mut(h).enumerate() {
@@ -100,7 +109,16 @@ fn forward<T: Elem + 'static>(
             // SAFETY: as above with Hd (row stride h) and W₁ᵀ from the [H, H] w1; the GEMM
             // writes all m·h elements of q before the length is set.
             unsafe {
-                gemm_rows(m, h, h, q.as_mut_ptr(), hd_t.as_ptr(), w1.as_ptr());
+                gemm_into(
+                    m,
+                    h,
+                    h,
+                    q.as_mut_ptr(),
+                    h,
+                    false,
+                    Mat::rows(hd_t.as_ptr(), h),
+                    Mat::t_of_rows(w1.as_ptr(), h),
+                );
                 q.set_len(m * h);
             }
             for i in v0..v1 {
@@ -144,17 +162,35 @@ fn forward<T: Elem + 'static>(
     (d, hd, out, arg)
 }
 
-/// dst [m, nc] (row-major, written without being read) = lhs [m, k] (row-major) · wᵀ, where `w`
-/// is [nc, k] row-major. Single-threaded: the tiles are the parallel work.
+/// One operand of [`gemm_into`]: its pointer and its (column, row) strides.
+#[derive(Clone, Copy)]
+struct Mat<T>(*const T, isize, isize);
+
+impl<T> Mat<T> {
+    /// Row-major with row stride `rs`.
+    fn rows(p: *const T, rs: usize) -> Self {
+        Mat(p, 1, rs as isize)
+    }
+    /// The transpose of a row-major matrix with row stride `rs`.
+    fn t_of_rows(p: *const T, rs: usize) -> Self {
+        Mat(p, rs as isize, 1)
+    }
+}
+
+/// dst [m, nc] (row-major, row stride `dst_rs`) = lhs·rhs, or += with `accumulate`.
+/// Single-threaded: the tiles are the parallel work.
 ///
-/// SAFETY (caller): the three ranges are valid for these shapes and `dst` overlaps neither input.
-unsafe fn gemm_rows<T: 'static + Copy + candle_core::WithDType>(
+/// SAFETY (caller): the operands' ranges are valid for [m, k] and [k, nc] under their strides,
+/// dst's for [m, nc], and dst overlaps neither input.
+unsafe fn gemm_into<T: 'static + Copy + candle_core::WithDType>(
     m: usize,
     nc: usize,
     k: usize,
     dst: *mut T,
-    lhs: *const T,
-    w: *const T,
+    dst_rs: usize,
+    accumulate: bool,
+    lhs: Mat<T>,
+    rhs: Mat<T>,
 ) {
     gemm::gemm(
         m,
@@ -162,15 +198,15 @@ unsafe fn gemm_rows<T: 'static + Copy + candle_core::WithDType>(
         k,
         dst,
         1,
-        nc as isize,
-        false,
-        lhs,
-        1,
-        k as isize,
-        w,
-        k as isize,
-        1,
-        T::from_f64(0.0),
+        dst_rs as isize,
+        accumulate,
+        lhs.0,
+        lhs.1,
+        lhs.2,
+        rhs.0,
+        rhs.1,
+        rhs.2,
+        T::from_f64(if accumulate { 1.0 } else { 0.0 }),
         T::from_f64(1.0),
         false,
         false,
@@ -236,6 +272,169 @@ pub(crate) fn edge_forward(
     }
 }
 
+/// Per-thread sums of the weight gradients over the tiles it ran: ∂W₁ [H, H] and ∂W₀ᵇ [H, C′].
+type WeightGrads<T> = (Vec<T>, Vec<T>);
+
+/// Backward of [`forward`] from the output gradient `g` [n, H] and the saved `arg`, `d`, `hd`,
+/// except [∂A | ∂B] (`segmax_arg::segment_max_plus_arg_bwd_ab`). Per tile: ∂Q from the argmax,
+/// ∂W₁ += ∂Qᵀ Hd, ∂Hd = ∂Q W₁, ∂P = ∂Hd ∘ 1[Hd > 0], ∂u_i = Σ_{e→i} ∂P_e, ∂W₀ᵇ += ∂Pᵀ D,
+/// ∂D = ∂P W₀ᵇ. Returns (∂W₁, ∂u [n, H], ∂W₀ᵇ, ∂D [E, C′]).
+#[allow(clippy::too_many_arguments)]
+fn backward<T: Elem + 'static>(
+    g: &[T],
+    arg: &[u32],
+    d: &[T],
+    hd: &[T],
+    w1: &[T],
+    w0b: &[T],
+    csr: &Csr,
+    c: usize,
+    h: usize,
+) -> (Vec<T>, Vec<T>, Vec<T>, Vec<T>) {
+    let (n, e) = (csr.n, csr.n_edges());
+    let mut gu = vec![T::ZERO; n * h];
+    let mut gd: Vec<T> = Vec::with_capacity(e * c);
+    let gdrows = Rows(gd.as_mut_ptr());
+    let zero = || -> WeightGrads<T> { (vec![T::ZERO; h * h], vec![T::ZERO; h * c]) };
+    let (gw1, gw0b) = gu
+        .par_chunks_mut(TILE_VERTICES * h)
+        .enumerate()
+        .fold(zero, |mut acc, (t, gu_t)| {
+            let v0 = t * TILE_VERTICES;
+            let v1 = (v0 + TILE_VERTICES).min(n);
+            let (e0, e1) = (csr.offsets[v0] as usize, csr.offsets[v1] as usize);
+            let m = e1 - e0;
+            if m == 0 {
+                return acc;
+            }
+            let (d_t, hd_t) = (&d[e0 * c..e1 * c], &hd[e0 * h..e1 * h]);
+            let mut dq = vec![T::ZERO; m * h];
+            for i in v0..v1 {
+                for (ch, (&a, &gv)) in arg[i * h..(i + 1) * h].iter().zip(&g[i * h..(i + 1) * h]).enumerate() {
+                    if a != u32::MAX {
+                        dq[(a as usize - e0) * h + ch] = gv;
+                    }
+                }
+            }
+            let mut dp: Vec<T> = Vec::with_capacity(m * h);
+            // SAFETY: shapes as documented at each product; acc.0 is [H, H], acc.1 [H, C′], dp
+            // gets m·h elements from the GEMM before its length is set, and the tile's ∂D rows
+            // e0..e1 of gd are its own.
+            unsafe {
+                gemm_into(
+                    h,
+                    h,
+                    m,
+                    acc.0.as_mut_ptr(),
+                    h,
+                    true,
+                    Mat::t_of_rows(dq.as_ptr(), h),
+                    Mat::rows(hd_t.as_ptr(), h),
+                );
+                gemm_into(m, h, h, dp.as_mut_ptr(), h, false, Mat::rows(dq.as_ptr(), h), Mat::rows(w1.as_ptr(), h));
+                dp.set_len(m * h);
+            }
+            for (o, &r) in dp.iter_mut().zip(hd_t) {
+                *o = if r > T::ZERO { *o } else { T::ZERO };
+            }
+            for (li, row) in gu_t.chunks_exact_mut(h).enumerate() {
+                for ed in csr.seg(v0 + li) {
+                    for (o, &v) in row.iter_mut().zip(&dp[(ed - e0) * h..(ed - e0 + 1) * h]) {
+                        *o += v;
+                    }
+                }
+            }
+            unsafe {
+                gemm_into(
+                    h,
+                    c,
+                    m,
+                    acc.1.as_mut_ptr(),
+                    c,
+                    true,
+                    Mat::t_of_rows(dp.as_ptr(), h),
+                    Mat::rows(d_t.as_ptr(), c),
+                );
+                let gd_t = gdrows.take(e0, m, c);
+                gemm_into(
+                    m,
+                    c,
+                    h,
+                    gd_t.as_mut_ptr().cast(),
+                    c,
+                    false,
+                    Mat::rows(dp.as_ptr(), h),
+                    Mat::rows(w0b.as_ptr(), c),
+                );
+            }
+            acc
+        })
+        .reduce(zero, |mut a, b| {
+            a.0.iter_mut().zip(&b.0).for_each(|(x, &y)| *x += y);
+            a.1.iter_mut().zip(&b.1).for_each(|(x, &y)| *x += y);
+            a
+        });
+    // SAFETY: the tiles cover every edge and each GEMM wrote all c elements of its rows.
+    unsafe { gd.set_len(e * c) };
+    (gw1, gu, gw0b, gd)
+}
+
+/// Tensor face of [`backward`]: `g` [n, H], `d` [E, C′], `hd` [E, H], `w1` [H, H], `w0b` [H, C′].
+/// Returns (∂W₁, ∂u, ∂W₀ᵇ, ∂D).
+pub(crate) fn edge_backward(
+    g: &Tensor,
+    arg: &Argmax,
+    d: &Tensor,
+    hd: &Tensor,
+    w1: &Tensor,
+    w0b: &Tensor,
+    csr: &Csr,
+) -> candle_core::Result<(Tensor, Tensor, Tensor, Tensor)> {
+    let ((n, h), (e, c)) = (g.dims2()?, d.dims2()?);
+    if n != csr.n
+        || e != csr.n_edges()
+        || arg.len() != n * h
+        || hd.dims() != [e, h]
+        || w1.dims() != [h, h]
+        || w0b.dims() != [h, c]
+    {
+        bail!(
+            "edgeconv-tiled-bwd: g {:?}, d {:?}, hd {:?}, w1 {:?}, w0b {:?} do not fit a graph of {} vertices, {} edges",
+            g.dims(), d.dims(), hd.dims(), w1.dims(), w0b.dims(), csr.n, csr.n_edges()
+        );
+    }
+    fn go<T: Elem + 'static>(
+        t: [&Tensor; 5],
+        arg: &[u32],
+        csr: &Csr,
+        c: usize,
+        h: usize,
+    ) -> candle_core::Result<(Tensor, Tensor, Tensor, Tensor)> {
+        let (gw1, gu, gw0b, gd) = with_slice::<T, _>(t[0], |g| {
+            with_slice::<T, _>(t[1], |d| {
+                with_slice::<T, _>(t[2], |hd| {
+                    with_slice::<T, _>(t[3], |w1| {
+                        with_slice::<T, _>(t[4], |w0b| backward(g, arg, d, hd, w1, w0b, csr, c, h))
+                    })
+                })
+            })
+        })?????;
+        let (dev, n, e) = (t[0].device(), csr.n, csr.n_edges());
+        Ok((
+            Tensor::from_vec(gw1, (h, h), dev)?,
+            Tensor::from_vec(gu, (n, h), dev)?,
+            Tensor::from_vec(gw0b, (h, c), dev)?,
+            Tensor::from_vec(gd, (e, c), dev)?,
+        ))
+    }
+    let t = [g, d, hd, w1, w0b];
+    match g.dtype() {
+        DType::F32 => go::<f32>(t, arg, csr, c, h),
+        DType::F64 => go::<f64>(t, arg, csr, c, h),
+        dt => bail!("edgeconv-tiled-bwd: unsupported dtype {dt:?} (f32 or f64)"),
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use std::sync::Arc;
@@ -297,6 +496,37 @@ mod tests {
             assert!(max_abs(&hd, &hd0) < 1e-12, "Hd differs by {}", max_abs(&hd, &hd0));
             assert!(max_abs(&out, &out0) < 1e-12, "out differs by {}", max_abs(&out, &out0));
             assert_eq!(*arg, arg0, "argmax differs (n = {n})");
+        }
+    }
+
+    #[test]
+    fn tiled_backward_equals_the_whole_array_kernels_in_f64() {
+        let dev = Device::Cpu;
+        for csr in [kernel_test_graph(), ring(300)] {
+            let (n, c, h) = (csr.n, 7, 5);
+            let x = Tensor::randn(0f64, 1.0, (n, c), &dev).unwrap();
+            let w0b = Tensor::randn(0f64, 1.0, (h, c), &dev).unwrap();
+            let w1 = Tensor::randn(0f64, 1.0, (h, h), &dev).unwrap();
+            let [u, a, b] = [0, 1, 2].map(|_| Tensor::randn(0f64, 1.0, (n, h), &dev).unwrap());
+            let (d, hd, _, arg) = super::edge_forward(&x, &w0b, &w1, &u, &a, &b, &csr).unwrap();
+            let g = Tensor::randn(0f64, 1.0, (n, h), &dev).unwrap();
+            let (gw1, gu, gw0b, gd) = super::edge_backward(&g, &arg, &d, &hd, &w1, &w0b, &csr).unwrap();
+            // Reference: dense ∂Q, then candle products and the out-of-place ReLU backward.
+            let (gq, gab) = segmax_arg::segment_max_plus_arg_bwd(&g, &arg, &csr).unwrap();
+            let gab2 = segmax_arg::segment_max_plus_arg_bwd_ab(&g, &arg, &csr).unwrap();
+            assert!(max_abs(&gab, &gab2) == 0.0);
+            let ghd = gq.matmul(&w1).unwrap();
+            let (gpu, ep) = ops::edge_hidden_bwd(&hd, &ghd, &csr, 1).unwrap();
+            let (gp, gu0) = (gpu.narrow(0, 0, ep).unwrap(), gpu.narrow(0, ep, n).unwrap());
+            let want = [
+                (gq.t().unwrap().matmul(&hd).unwrap(), gw1, "dW1"),
+                (gu0, gu, "du"),
+                (gp.t().unwrap().matmul(&d).unwrap(), gw0b, "dW0b"),
+                (gp.matmul(&w0b).unwrap(), gd, "dD"),
+            ];
+            for (w, got, what) in &want {
+                assert!(max_abs(w, got) < 1e-12, "{what} differs by {} (n = {n})", max_abs(w, got));
+            }
         }
     }
 

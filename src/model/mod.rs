@@ -3,7 +3,6 @@
 //! Device notes: every layer takes its tensors' device; the fused kernels in [`ops`] have CPU
 //! implementations only, so on CUDA they return candle's "no cuda implementation" error.
 
-mod edge_inplace;
 pub mod edgeconv_op;
 mod edgeconv_tiled;
 pub mod error;

@@ -36,55 +36,43 @@ fn filled<T: Copy + Send, F: Fn(usize, &mut [std::mem::MaybeUninit<T>]) + Sync>(
     fill: F,
 ) -> Vec<T> {
     let mut v: Vec<T> = Vec::with_capacity(len);
-    v.spare_capacity_mut()[..len]
-        .par_chunks_mut(chunk)
-        .enumerate()
-        .for_each(|(k, c)| fill(k, c));
+    v.spare_capacity_mut()[..len].par_chunks_mut(chunk).enumerate().for_each(|(k, c)| fill(k, c));
     // SAFETY: every chunk of the first `len` slots was written by `fill` (callers write each
     // element of their chunk), and T: Copy has no drop glue.
     unsafe { v.set_len(len) };
     v
 }
 
-fn smpa<T: Elem>(
-    q: &[T],
-    b: &[T],
-    a: &[T],
-    csr: &Csr,
-    h: usize,
-) -> (Vec<T>, Vec<u32>) {
+fn smpa<T: Elem>(q: &[T], b: &[T], a: &[T], csr: &Csr, h: usize) -> (Vec<T>, Vec<u32>) {
     let n = csr.n;
     let mut arg = vec![u32::MAX; n * h];
     let mut out = vec![T::ZERO; n * h];
-    out.par_chunks_mut(h)
-        .zip(arg.par_chunks_mut(h))
-        .enumerate()
-        .for_each(|(i, (row, ar))| {
-            let seg = csr.seg(i);
-            if seg.is_empty() {
-                return;
-            }
-            let j = csr.src[seg.start] as usize;
-            let (qe, bj) = (&q[seg.start * h..(seg.start + 1) * h], &b[j * h..(j + 1) * h]);
+    out.par_chunks_mut(h).zip(arg.par_chunks_mut(h)).enumerate().for_each(|(i, (row, ar))| {
+        let seg = csr.seg(i);
+        if seg.is_empty() {
+            return;
+        }
+        let j = csr.src[seg.start] as usize;
+        let (qe, bj) = (&q[seg.start * h..(seg.start + 1) * h], &b[j * h..(j + 1) * h]);
+        for (((o, a), &qv), &bv) in row.iter_mut().zip(ar.iter_mut()).zip(qe).zip(bj) {
+            *o = qv + bv;
+            *a = seg.start as u32;
+        }
+        for e in seg.start + 1..seg.end {
+            let j = csr.src[e] as usize;
+            let (qe, bj) = (&q[e * h..(e + 1) * h], &b[j * h..(j + 1) * h]);
             for (((o, a), &qv), &bv) in row.iter_mut().zip(ar.iter_mut()).zip(qe).zip(bj) {
-                *o = qv + bv;
-                *a = seg.start as u32;
+                // Strict: the first maximal edge in CSR order keeps the gradient (PyG's rule).
+                let v = qv + bv;
+                let gt = v > *o;
+                *o = if gt { v } else { *o };
+                *a = if gt { e as u32 } else { *a };
             }
-            for e in seg.start + 1..seg.end {
-                let j = csr.src[e] as usize;
-                let (qe, bj) = (&q[e * h..(e + 1) * h], &b[j * h..(j + 1) * h]);
-                for (((o, a), &qv), &bv) in row.iter_mut().zip(ar.iter_mut()).zip(qe).zip(bj) {
-                    // Strict: the first maximal edge in CSR order keeps the gradient (PyG's rule).
-                    let v = qv + bv;
-                    let gt = v > *o;
-                    *o = if gt { v } else { *o };
-                    *a = if gt { e as u32 } else { *a };
-                }
-            }
-            for (o, &av) in row.iter_mut().zip(&a[i * h..(i + 1) * h]) {
-                *o += av;
-            }
-        });
+        }
+        for (o, &av) in row.iter_mut().zip(&a[i * h..(i + 1) * h]) {
+            *o += av;
+        }
+    });
     (out, arg)
 }
 
@@ -107,16 +95,9 @@ pub(crate) fn segment_max_plus_arg(
             csr.n_edges()
         );
     }
-    fn go<T: Elem>(
-        q: &Tensor,
-        b: &Tensor,
-        a: &Tensor,
-        csr: &Csr,
-        h: usize,
-    ) -> candle_core::Result<(Tensor, Vec<u32>)> {
-        let (out, arg) = with_slice::<T, _>(q, |q| {
-            with_slice::<T, _>(b, |b| with_slice::<T, _>(a, |a| smpa(q, b, a, csr, h)))
-        })???;
+    fn go<T: Elem>(q: &Tensor, b: &Tensor, a: &Tensor, csr: &Csr, h: usize) -> candle_core::Result<(Tensor, Vec<u32>)> {
+        let (out, arg) =
+            with_slice::<T, _>(q, |q| with_slice::<T, _>(b, |b| with_slice::<T, _>(a, |a| smpa(q, b, a, csr, h))))???;
         Ok((Tensor::from_vec(out, (csr.n, h), q.device())?, arg))
     }
     let (out, arg) = match q.dtype() {
@@ -152,25 +133,7 @@ pub(crate) fn segment_max_plus_arg_bwd(
                 o.write(if a == e as u32 { gv } else { T::ZERO });
             }
         });
-        let gab = filled::<T, _>(csr.n * 2 * h, 2 * h, |v, row| {
-            let (ga, gb) = row.split_at_mut(h);
-            // ∂A_v = g_v for a vertex with incoming edges (A is not added to an isolated one).
-            let live = !csr.seg(v).is_empty();
-            for (o, &gv) in ga.iter_mut().zip(&g[v * h..(v + 1) * h]) {
-                o.write(if live { gv } else { T::ZERO });
-            }
-            // ∂B_v = Σ over v's outgoing edges e of ∂Q_e.
-            let mut acc = vec![T::ZERO; h];
-            for k in csr.src_offsets[v] as usize..csr.src_offsets[v + 1] as usize {
-                let ed = csr.src_edges[k] as usize;
-                acc.iter_mut()
-                    .zip(&gq[ed * h..(ed + 1) * h])
-                    .for_each(|(o, &q)| *o += q);
-            }
-            for (o, &a) in gb.iter_mut().zip(&acc) {
-                o.write(a);
-            }
-        });
+        let gab = gab_from_arg(g, arg, csr, h);
         (gq, gab)
     }
     let dev = g.device().clone();
@@ -178,15 +141,58 @@ pub(crate) fn segment_max_plus_arg_bwd(
     macro_rules! run {
         ($t:ty) => {{
             let (gq, gab) = with_slice::<$t, _>(g, |g| go(g, arg, csr, h))?;
-            Ok((
-                Tensor::from_vec(gq, (e, h), &dev)?,
-                Tensor::from_vec(gab, (n, 2 * h), &dev)?,
-            ))
+            Ok((Tensor::from_vec(gq, (e, h), &dev)?, Tensor::from_vec(gab, (n, 2 * h), &dev)?))
         }};
     }
     match g.dtype() {
         DType::F32 => run!(f32),
         DType::F64 => run!(f64),
+        d => bail!("segment-max-plus-arg-bwd: unsupported dtype {d:?} (f32 or f64)"),
+    }
+}
+
+/// [∂A | ∂B] [n, 2H] of [`segment_max_plus_arg`] from the output gradient and the argmax alone:
+/// ∂A_v = g_v (0 for a vertex without incoming edges: A is not added there), ∂B_v = Σ over v's
+/// outgoing edges e of g_{dst e} on the channels whose argmax is e.
+fn gab_from_arg<T: Elem>(g: &[T], arg: &[u32], csr: &Csr, h: usize) -> Vec<T> {
+    filled::<T, _>(csr.n * 2 * h, 2 * h, |v, row| {
+        let (ga, gb) = row.split_at_mut(h);
+        let live = !csr.seg(v).is_empty();
+        for (o, &gv) in ga.iter_mut().zip(&g[v * h..(v + 1) * h]) {
+            o.write(if live { gv } else { T::ZERO });
+        }
+        let mut acc = vec![T::ZERO; h];
+        for k in csr.src_offsets[v] as usize..csr.src_offsets[v + 1] as usize {
+            let ed = csr.src_edges[k] as usize;
+            let i = csr.dst[ed] as usize;
+            for ((o, &a), &gv) in acc.iter_mut().zip(&arg[i * h..(i + 1) * h]).zip(&g[i * h..(i + 1) * h]) {
+                *o += if a == ed as u32 { gv } else { T::ZERO };
+            }
+        }
+        for (o, &a) in gb.iter_mut().zip(&acc) {
+            o.write(a);
+        }
+    })
+}
+
+/// Only the [∂A | ∂B] half of [`segment_max_plus_arg_bwd`] (the tiled backward builds ∂Q per tile).
+pub(crate) fn segment_max_plus_arg_bwd_ab(g: &Tensor, arg: &Argmax, csr: &Arc<Csr>) -> candle_core::Result<Tensor> {
+    let (n, h) = g.dims2()?;
+    if n != csr.n || arg.len() != n * h {
+        bail!(
+            "segment-max-plus-arg-bwd: gradient {:?} and argmax of {} entries do not fit a graph of {} vertices",
+            g.dims(),
+            arg.len(),
+            csr.n
+        );
+    }
+    match g.dtype() {
+        DType::F32 => {
+            Tensor::from_vec(with_slice::<f32, _>(g, |g| gab_from_arg(g, arg, csr, h))?, (n, 2 * h), g.device())
+        }
+        DType::F64 => {
+            Tensor::from_vec(with_slice::<f64, _>(g, |g| gab_from_arg(g, arg, csr, h))?, (n, 2 * h), g.device())
+        }
         d => bail!("segment-max-plus-arg-bwd: unsupported dtype {d:?} (f32 or f64)"),
     }
 }
@@ -215,12 +221,8 @@ mod tests {
         let csr = kernel_test_graph();
         let (n, e, h) = (csr.n, csr.n_edges(), 4);
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
-        let (q, b, a, w) = (
-            rand_t(&mut rng, e, h),
-            rand_t(&mut rng, n, h),
-            rand_t(&mut rng, n, h),
-            rand_t(&mut rng, n, h),
-        );
+        let (q, b, a, w) =
+            (rand_t(&mut rng, e, h), rand_t(&mut rng, n, h), rand_t(&mut rng, n, h), rand_t(&mut rng, n, h));
         let (out, arg) = segment_max_plus_arg(&q, &b, &a, &csr).unwrap();
         let out = out.to_vec2::<f64>().unwrap();
         assert!(out[3].iter().chain(&out[4]).all(|&v| v == 0.0), "no incoming edges → 0");
