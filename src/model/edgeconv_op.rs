@@ -1,7 +1,8 @@
 //! The whole fast EdgeConv (spec §8.2–8.4) as one autograd node.
 //!
-//! Forward (outside the autograd graph: kernels of [`super::ops`], `model::edge_inplace` and
-//! `model::segmax_arg`, plus candle GEMMs):
+//! Forward (outside the autograd graph: the vertex-sized products through `model::gemm`, the edge
+//! work tile by tile in `model::edgeconv_tiled` — or, for Ψ's first EdgeConv whose edge term all
+//! frames share, whole-array kernels of [`super::ops`] and `model::segmax_arg`):
 //! A = x(W_sᵃ − W_sᵇ)ᵀ + b₁, B = xW_sᵇᵀ, u = relu(x)W₀ᵃᵀ + b₀, D = relu(x_src − x_dst),
 //! Hd = relu(D W₀ᵇᵀ + u_dst), out_i = A_i + max_{e→i}((Hd W₁ᵀ)_e + B_src). The backward is
 //! written out by hand from the saved D, Hd and the max's argmax. One node instead of a dozen means the large
