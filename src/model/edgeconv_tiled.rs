@@ -1,14 +1,15 @@
-//! The fused EdgeConv's forward on tiles of destination vertices, for graphs whose edge term is
-//! per frame (every EdgeConv of Φ; those of Ψ after the first).
+//! The fused EdgeConv's edge work, forward and backward, on tiles of destination vertices, for
+//! graphs whose edge term is per frame (every EdgeConv of Φ; those of Ψ after the first).
 //!
-//! Run as whole-array passes, the forward streams five [E, ·] arrays (6 MB each at n = 2000)
+//! Run as whole-array passes, the edge work streams [E, ·] arrays (6 MB each at n = 2000)
 //! through memory between kernels, and its edge GEMMs ran at 150–180 GFLOP/s against 270–340
 //! for the same shapes on cache-resident operands (benches/README.md). Here one tile of
 //! `TILE_VERTICES` destinations (≈ 770 edges at mean degree 6) goes through
-//! gather → GEMM → ReLU → GEMM → max while its rows sit in L2 (≈ 1.2 MB at C′ = 135, H = 128),
-//! tiles in parallel, each GEMM single-threaded. Q = Hd W₁ᵀ lives only in the tile's scratch.
-//! The values are the same as the whole-array kernels' (same operations per element; the GEMMs
-//! differ only in their blocking): `tests/model_fast_vs_naive.rs` checks them in f64.
+//! gather → GEMM → ReLU → GEMM → max (backward: ∂Q from the argmax → GEMM → mask → segment sum →
+//! GEMM, with per-thread weight-gradient sums) while its rows sit in L2 (≈ 1.2 MB at C′ = 135,
+//! H = 128), tiles in parallel, each GEMM single-threaded. Q and ∂Q live only in a tile's scratch.
+//! The values are those of the whole-array kernels up to the GEMMs' blocking: the tests below
+//! compare them in f64 across tile boundaries, `tests/model_fast_vs_naive.rs` the whole network.
 
 use std::mem::MaybeUninit;
 
