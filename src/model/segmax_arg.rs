@@ -108,13 +108,8 @@ pub(crate) fn segment_max_plus_arg(
     Ok((out, Arc::new(arg)))
 }
 
-/// Backward of [`segment_max_plus_arg`] for the output gradient `g` [n, H]: ∂Q [E, H] (zero off
-/// the argmax) and [∂A | ∂B] [n, 2H], side by side because both meet the same input x next.
-pub(crate) fn segment_max_plus_arg_bwd(
-    g: &Tensor,
-    arg: &Argmax,
-    csr: &Arc<Csr>,
-) -> candle_core::Result<(Tensor, Tensor)> {
+/// (n, H) of an output gradient that fits `arg` and `csr`.
+fn bwd_dims(g: &Tensor, arg: &Argmax, csr: &Csr) -> candle_core::Result<(usize, usize)> {
     let (n, h) = g.dims2()?;
     if n != csr.n || arg.len() != n * h {
         bail!(
@@ -124,6 +119,17 @@ pub(crate) fn segment_max_plus_arg_bwd(
             csr.n
         );
     }
+    Ok((n, h))
+}
+
+/// Backward of [`segment_max_plus_arg`] for the output gradient `g` [n, H]: ∂Q [E, H] (zero off
+/// the argmax) and [∂A | ∂B] [n, 2H], side by side because both meet the same input x next.
+pub(crate) fn segment_max_plus_arg_bwd(
+    g: &Tensor,
+    arg: &Argmax,
+    csr: &Arc<Csr>,
+) -> candle_core::Result<(Tensor, Tensor)> {
+    let (n, h) = bwd_dims(g, arg, csr)?;
     fn go<T: Elem>(g: &[T], arg: &[u32], csr: &Csr, h: usize) -> (Vec<T>, Vec<T>) {
         // ∂Q_e[c] = g[dst e, c] where e is the argmax, else 0.
         let gq = filled::<T, _>(csr.n_edges() * h, h, |e, row| {
@@ -177,15 +183,7 @@ fn gab_from_arg<T: Elem>(g: &[T], arg: &[u32], csr: &Csr, h: usize) -> Vec<T> {
 
 /// Only the [∂A | ∂B] half of [`segment_max_plus_arg_bwd`] (the tiled backward builds ∂Q per tile).
 pub(crate) fn segment_max_plus_arg_bwd_ab(g: &Tensor, arg: &Argmax, csr: &Arc<Csr>) -> candle_core::Result<Tensor> {
-    let (n, h) = g.dims2()?;
-    if n != csr.n || arg.len() != n * h {
-        bail!(
-            "segment-max-plus-arg-bwd: gradient {:?} and argmax of {} entries do not fit a graph of {} vertices",
-            g.dims(),
-            arg.len(),
-            csr.n
-        );
-    }
+    let (n, h) = bwd_dims(g, arg, csr)?;
     match g.dtype() {
         DType::F32 => {
             Tensor::from_vec(with_slice::<f32, _>(g, |g| gab_from_arg(g, arg, csr, h))?, (n, 2 * h), g.device())
