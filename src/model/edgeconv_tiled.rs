@@ -40,6 +40,14 @@ impl<T> Rows<T> {
     }
 }
 
+/// Tile `t`: its destination vertices v0..v1 and their incoming edges e0..e1 (contiguous: the
+/// CSR is ordered by destination).
+fn tile(csr: &Csr, t: usize) -> (usize, usize, usize, usize) {
+    let v0 = t * TILE_VERTICES;
+    let v1 = (v0 + TILE_VERTICES).min(csr.n);
+    (v0, v1, csr.offsets[v0] as usize, csr.offsets[v1] as usize)
+}
+
 /// Forward of the fused EdgeConv on `csr` (one frame): D = relu(x_src − x_dst) [E, C′],
 /// Hd = relu(D W₀ᵇᵀ + u_dst) [E, H], out_i = A_i + max_{e→i}((Hd W₁ᵀ)_e + B_src) [n, H] (0 for a
 /// target without edges) and the argmax. `w0b`: [H, C′] and `w1`: [H, H] row-major; `u`, `a`,
@@ -64,9 +72,7 @@ fn forward<T: Elem + 'static>(
     let (drows, hrows) = (Rows(d.as_mut_ptr()), Rows(hd.as_mut_ptr()));
     out.par_chunks_mut(TILE_VERTICES * h).zip(arg.par_chunks_mut(TILE_VERTICES * h)).enumerate().for_each(
         |(t, (out_t, arg_t))| {
-            let v0 = t * TILE_VERTICES;
-            let v1 = (v0 + TILE_VERTICES).min(n);
-            let (e0, e1) = (csr.offsets[v0] as usize, csr.offsets[v1] as usize);
+            let (v0, v1, e0, e1) = tile(csr, t);
             let m = e1 - e0;
             if m == 0 {
                 return;
@@ -301,9 +307,7 @@ fn backward<T: Elem + 'static>(
         .par_chunks_mut(TILE_VERTICES * h)
         .enumerate()
         .fold(zero, |mut acc, (t, gu_t)| {
-            let v0 = t * TILE_VERTICES;
-            let v1 = (v0 + TILE_VERTICES).min(n);
-            let (e0, e1) = (csr.offsets[v0] as usize, csr.offsets[v1] as usize);
+            let (v0, v1, e0, e1) = tile(csr, t);
             let m = e1 - e0;
             if m == 0 {
                 return acc;
