@@ -5,7 +5,7 @@ use std::sync::Arc;
 
 use candle_core::{DType, Device, Tensor, Var};
 use neuromorph::model::graph::{Csr, MeshGraph};
-use neuromorph::model::ops;
+use neuromorph::model::{ops, softmax};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -242,13 +242,13 @@ fn add_bias_and_softmax_rows_match_candle_and_finite_differences() {
         ops::add_bias(&t[0], &t[1].squeeze(0).unwrap()).unwrap()
     });
     let s = rand_t(&mut rng, (5, 6));
-    let ours = to2(&ops::softmax_rows(&s, 3.0).unwrap());
+    let ours = to2(&softmax::softmax_rows(&s, 3.0).unwrap());
     let theirs = to2(&candle_nn::ops::softmax(&(&s * 3.0).unwrap(), 1).unwrap());
     for (a, b) in ours.iter().flatten().zip(theirs.iter().flatten()) {
         assert!((a - b).abs() < 1e-15);
     }
     check_grad("softmax_rows", &[s], &|t| {
-        ops::softmax_rows(&t[0], 3.0).unwrap()
+        softmax::softmax_rows(&t[0], 3.0).unwrap()
     });
 }
 

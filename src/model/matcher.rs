@@ -3,7 +3,7 @@
 use candle_core::{Tensor, D};
 
 use super::error::Result;
-use super::ops;
+use super::softmax;
 
 /// Row-normalises features without an epsilon, as the official `match()` (a zero feature row
 /// gives NaN there too). `f`: [n, C] → [n, C].
@@ -12,15 +12,12 @@ pub fn normalize_rows(f: &Tensor) -> Result<Tensor> {
 }
 
 /// Π = softmax_rows(σ F̂_X F̂_Yᵀ) [n, m] and Π_inv = softmax_cols(σ F̂_X F̂_Yᵀ)ᵀ [m, n], both
-/// row-stochastic, from raw features `fx` [n, C], `fy` [m, C]. Max-subtracted softmaxes with
-/// backward, by the fused [`ops::softmax_rows`]; the column softmax runs as a row softmax of the
-/// transposed scores because reductions over dim 0 are slow in candle.
+/// row-stochastic, from raw features `fx` [n, C], `fy` [m, C]. Max-subtracted softmaxes, each
+/// one autograd node with its scores ([`softmax::soft_map`]); the column softmax is the row
+/// softmax of the scores F̂_Y F̂_Xᵀ, a second GEMM rather than a transpose.
 pub fn soft_correspondence(fx: &Tensor, fy: &Tensor, sigma: f64) -> Result<(Tensor, Tensor)> {
     let (fx, fy) = (normalize_rows(fx)?, normalize_rows(fy)?);
-    let s = fx.matmul(&fy.t()?)?;
-    let pi = ops::softmax_rows(&s, sigma)?;
-    let pi_inv = ops::softmax_rows(&s.t()?.contiguous()?, sigma)?;
-    Ok((pi, pi_inv))
+    Ok((softmax::soft_map(&fx, &fy, sigma)?, softmax::soft_map(&fy, &fx, sigma)?))
 }
 
 /// As [`soft_correspondence`] with `candle_nn::ops::softmax` (the reference path).

@@ -5,6 +5,7 @@
 
 pub mod edgeconv_op;
 mod edgeconv_tiled;
+mod fast_exp;
 pub mod error;
 pub mod gemm;
 pub mod graph;
@@ -15,6 +16,7 @@ pub mod network;
 pub mod ops;
 pub mod optim;
 mod segmax_arg;
+pub mod softmax;
 mod split_k;
 
 pub use error::{ModelError, Result};

@@ -10,12 +10,11 @@
 //! | [`edge_hidden`] | H_e = relu(P_{e mod E_P} + u_dst) | mask, segment sum, frame sum |
 //! | [`segment_max_plus`] | out_i = A_i + max_{e→i}(Q_e + B_src) (0 if no edge) | first argmax |
 //! | [`add_bias`] | x + 1bᵀ | column sums in one row-major pass |
-//! | [`softmax_rows`] | row softmax of scale·S, max-subtracted | y∘(g − Σ g∘y)·scale |
 //!
 //! Ties in a max send the whole gradient to the first maximal edge in CSR order (as PyG with
 //! torch_scatter does); the graph is deduplicated, so ties are between distinct messages only.
 //! All inputs must be contiguous (the wrappers make them so). The kernels are CPU-only; off the
-//! CPU, `segment_max`, `add_bias` and `softmax_rows` fall back to candle ops, and the network
+//! CPU, `segment_max` and `add_bias` fall back to candle ops, and the network
 //! runs its reference path (see `network::NeuroMorph`); the other kernels would return
 //! candle's "no cuda implementation" error.
 
@@ -66,8 +65,10 @@ impl Elem for f32 {
             self
         }
     }
+    /// [`super::fast_exp::exp_f32`] (vectorisable; 0 where the value would be subnormal).
+    #[inline(always)]
     fn exp(self) -> Self {
-        f32::exp(self)
+        super::fast_exp::exp_f32(self)
     }
 }
 impl Elem for f64 {
@@ -840,128 +841,6 @@ impl CustomOp1 for ColumnSum {
         let (_, h) = dims2(l, self.name(), "x")?;
         let out = dispatch!(self.name(), s, cs_fwd(s, l, h))?;
         Ok((out, Shape::from(h)))
-    }
-}
-
-// ---------------------------------------------------------------------------------------------
-// softmax_rows
-
-/// Row softmax of `scale · s`, max-subtracted, in one pass per row. `s`: [R, C] → [R, C].
-/// Equal to `candle_nn::ops::softmax(&(s * scale), 1)`, with a fused backward, except that
-/// subnormal outputs and gradients are flushed to 0 (a change below 1.2e-38 for f32).
-pub fn softmax_rows(s: &Tensor, scale: f64) -> candle_core::Result<Tensor> {
-    if !s.device().is_cpu() {
-        return candle_nn::ops::softmax(&(s * scale)?, 1);
-    }
-    s.contiguous()?.apply_op1(SoftmaxRows(scale))
-}
-
-struct SoftmaxRows(f64);
-
-fn sm_fwd<T: Elem>(
-    s: &CpuStorage,
-    l: &Layout,
-    c: usize,
-    scale: f64,
-) -> candle_core::Result<CpuStorage> {
-    let x = data::<T>(s, l, "softmax-rows")?;
-    let k = T::from_f64(scale);
-    let mut out = vec![T::ZERO; x.len()];
-    out.par_chunks_mut(c)
-        .zip(x.par_chunks(c))
-        .for_each(|(o, xr)| {
-            let mut m = xr[0] * k;
-            for &v in xr {
-                if v * k > m {
-                    m = v * k;
-                }
-            }
-            let mut sum = T::ZERO;
-            for (ov, &v) in o.iter_mut().zip(xr) {
-                let mut z = v * k;
-                z -= m;
-                *ov = z.exp();
-                sum += *ov;
-            }
-            // Π = softmax(100·S) is mostly subnormal weights (1e-45..1e-38): flushed here once,
-            // every product with Π and Πᵀ downstream (ΠY, Π_inv X, the losses, their
-            // gradients) runs at full speed.
-            for ov in o.iter_mut() {
-                *ov = (*ov / sum).flush();
-            }
-        });
-    Ok(T::to_cpu_storage_owned(out))
-}
-
-impl CustomOp1 for SoftmaxRows {
-    fn name(&self) -> &'static str {
-        "softmax-rows"
-    }
-    fn cpu_fwd(&self, s: &CpuStorage, l: &Layout) -> candle_core::Result<(CpuStorage, Shape)> {
-        let (r, c) = dims2(l, self.name(), "scores")?;
-        if c == 0 {
-            bail!("softmax-rows: rows of length 0");
-        }
-        let out = dispatch!(self.name(), s, sm_fwd(s, l, c, self.0))?;
-        Ok((out, Shape::from((r, c))))
-    }
-    fn bwd(
-        &self,
-        _arg: &Tensor,
-        res: &Tensor,
-        grad: &Tensor,
-    ) -> candle_core::Result<Option<Tensor>> {
-        Ok(Some(res.apply_op2_no_bwd(
-            &grad.contiguous()?,
-            &SoftmaxRowsBwd(self.0),
-        )?))
-    }
-}
-
-struct SoftmaxRowsBwd(f64);
-
-fn sm_bwd<T: Elem>(
-    s1: &CpuStorage,
-    l1: &Layout,
-    s2: &CpuStorage,
-    l2: &Layout,
-    c: usize,
-    scale: f64,
-) -> candle_core::Result<CpuStorage> {
-    let y = data::<T>(s1, l1, "softmax-rows-bwd")?;
-    let g = data::<T>(s2, l2, "softmax-rows-bwd")?;
-    let k = T::from_f64(scale);
-    let mut out = vec![T::ZERO; y.len()];
-    out.par_chunks_mut(c)
-        .zip(y.par_chunks(c).zip(g.par_chunks(c)))
-        .for_each(|(o, (yr, gr))| {
-            let mut dot = T::ZERO;
-            for (&yv, &gv) in yr.iter().zip(gr) {
-                dot += yv * gv;
-            }
-            for ((ov, &yv), &gv) in o.iter_mut().zip(yr).zip(gr) {
-                let mut d = gv;
-                d -= dot;
-                *ov = (yv * d * k).flush();
-            }
-        });
-    Ok(T::to_cpu_storage_owned(out))
-}
-
-impl CustomOp2 for SoftmaxRowsBwd {
-    fn name(&self) -> &'static str {
-        "softmax-rows-bwd"
-    }
-    fn cpu_fwd(
-        &self,
-        s1: &CpuStorage,
-        l1: &Layout,
-        s2: &CpuStorage,
-        l2: &Layout,
-    ) -> candle_core::Result<(CpuStorage, Shape)> {
-        let (r, c) = dims2(l1, self.name(), "res")?;
-        let out = dispatch!(self.name(), s1, sm_bwd(s1, l1, s2, l2, c, self.0))?;
-        Ok((out, Shape::from((r, c))))
     }
 }
 

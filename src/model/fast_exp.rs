@@ -1,0 +1,90 @@
+//! exp for f32 that the compiler can vectorise, for the matcher's softmaxes.
+//!
+//! `f32::exp` is a call into libm per element: the two soft maps of a pair at n = 2000 are 8 M
+//! calls, 13 % of the matcher's forward+backward (benches/README.md). This is the Cephes `expf`
+//! scheme — x = k·ln 2 + r with |r| ≤ ln 2 / 2, a degree-7 polynomial for eʳ, 2ᵏ from the
+//! exponent bits — written without branches or calls so that a loop over a slice becomes SIMD.
+
+/// eˣ within 2 ulp of the correctly rounded value for x in [ln f32::MIN_POSITIVE, ln f32::MAX]
+/// (≈ [−87.34, 88.72]); 0 below that range (results that would be subnormal are flushed, as the
+/// softmaxes flush their outputs anyway), +∞ above, NaN for NaN.
+#[inline(always)]
+pub fn exp_f32(x: f32) -> f32 {
+    const LOG2E: f32 = std::f32::consts::LOG2_E;
+    // ln 2 split in a part exact in a few bits and a remainder (Cephes C1, C2).
+    const LN2_HI: f32 = 0.693_359_4;
+    const LN2_LO: f32 = -2.121_944_4e-4;
+    const LO: f32 = -87.336_55; // ln f32::MIN_POSITIVE
+    const HI: f32 = 88.722_83; // ln f32::MAX
+    // Round to nearest by the 1.5·2²³ shift: the low mantissa bits of `t` then hold k.
+    const SHIFT: f32 = 12_582_912.0;
+    let xc = x.clamp(LO, HI);
+    let t = xc * LOG2E + SHIFT;
+    let kf = t - SHIFT;
+    let k = t.to_bits() as i32 - SHIFT.to_bits() as i32;
+    let r = xc - kf * LN2_HI - kf * LN2_LO;
+    let p = ((((((1.987_569_1e-4 * r + 1.398_199_9e-3) * r + 8.333_452e-3) * r + 4.166_579_6e-2) * r
+        + 1.666_666_5e-1)
+        * r
+        + 5.000_000_1e-1)
+        * r
+        * r)
+        + r
+        + 1.0;
+    // 2ᵏ for k in [−126, 128]: k = 128 only at the top of the range, where p·2¹²⁷·2 is built in
+    // two steps to stay finite as long as the true value is.
+    let k1 = k.min(127);
+    let scale = f32::from_bits(((k1 + 127) as u32) << 23);
+    let extra = f32::from_bits(((k - k1 + 127) as u32) << 23);
+    let v = p * scale * extra;
+    if x < LO {
+        0.0
+    } else if x > HI {
+        f32::INFINITY
+    } else if x.is_nan() {
+        x
+    } else {
+        v
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::exp_f32;
+
+    fn ulps(a: f32, b: f32) -> i64 {
+        (a.to_bits() as i64 - b.to_bits() as i64).abs()
+    }
+
+    #[test]
+    fn within_two_ulp_of_libm_over_the_whole_range() {
+        let (lo, hi) = (-87.336_55f32, 88.722_83f32);
+        let steps = 2_000_000;
+        let mut worst = (0, 0.0f32);
+        for i in 0..=steps {
+            let x = lo + (hi - lo) * i as f32 / steps as f32;
+            let (got, want) = (exp_f32(x), (x as f64).exp() as f32);
+            let u = ulps(got, want);
+            if u > worst.0 {
+                worst = (u, x);
+            }
+        }
+        assert!(worst.0 <= 2, "{} ulp at x = {}", worst.0, worst.1);
+    }
+
+    #[test]
+    fn exact_points_and_the_edges_of_the_range() {
+        assert_eq!(exp_f32(0.0), 1.0);
+        assert_eq!(exp_f32(-0.0), 1.0);
+        assert_eq!(exp_f32(-100.0), 0.0);
+        assert_eq!(exp_f32(f32::NEG_INFINITY), 0.0);
+        assert_eq!(exp_f32(89.0), f32::INFINITY);
+        assert!(exp_f32(f32::NAN).is_nan());
+        // Just inside both ends: normal and finite.
+        assert!(exp_f32(-87.33).is_normal());
+        assert!(exp_f32(88.72).is_finite());
+        for x in [1.0f32, -1.0, 10.0, -10.0, 0.5, -0.346_573_6] {
+            assert!(ulps(exp_f32(x), (x as f64).exp() as f32) <= 1, "x = {x}");
+        }
+    }
+}
