@@ -230,6 +230,27 @@ fn main() -> anyhow::Result<()> {
         }
     }
 
+    // The matcher: Π and Π_inv with their scores (two [n,128]×[128,n] GEMMs forward, four in
+    // the backward), from fixed features, under an alignment-like loss.
+    let (fxv, fyv) = (
+        candle_core::Var::from_tensor(&model.features(&x)?.detach())?,
+        candle_core::Var::from_tensor(&model.features(&y)?.detach())?,
+    );
+    let score_gflop = 2.0 * (n * y.graph.n * model.config.hidden) as f64 / 1e9;
+    let t = best(reps, || {
+        neuromorph::model::matcher::soft_correspondence(&fxv, &fyv, model.config.sigma)?;
+        Ok(())
+    })?;
+    report("matcher forward (Π, Π_inv)", t, 2.0 * score_gflop);
+    let t = best(reps, || {
+        let (p, q) = neuromorph::model::matcher::soft_correspondence(&fxv, &fyv, model.config.sigma)?;
+        let loss = ((p.matmul(&y.vert)? - &x.vert)?.sqr()?.sum_all()?
+            + (q.matmul(&x.vert)? - &y.vert)?.sqr()?.sum_all()?)?;
+        drop(loss.backward()?);
+        Ok(())
+    })?;
+    report("matcher forward+backward", t, 6.0 * score_gflop);
+
     // A pair step, network only (alignment-like stand-in loss), then with a stand-in geodesic
     // term 50·mean((Π D Πᵀ − D)²) of the real one's cost (symmetric D; 6 cubic GEMMs by autograd).
     let d = Tensor::rand(0f32, 1.0, (n, n), &dev)?;
@@ -239,9 +260,12 @@ fn main() -> anyhow::Result<()> {
         y: y.clone(),
         num_timesteps: 0,
     };
+    // Budget of the pair: Φ twice, Ψ, and the matcher's scores (forward and backward, 3 products
+    // of 2·n·m·C at the least; 6 run).
     let fl_pair = 2.0 * fb_phi
         + (model.rn_ec.forward_flops(n, e, 1, true) + model.rn_ec.backward_flops(n, e, 1, true))
-            / 1e9;
+            / 1e9
+        + 3.0 * score_gflop;
     for geo in [false, true] {
         let mut fwd_t = f64::INFINITY;
         let t = best(reps, || {
