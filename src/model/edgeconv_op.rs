@@ -125,11 +125,12 @@ impl CustomOp3 for FusedEdgeConv {
         let (xd, wpd, w1bd) = (x.detach(), wp.detach(), w1b.detach());
         let w1 = w1bd.narrow(0, 0, h)?;
         let w0b = wpd.narrow(0, 3 * h, h)?;
-        let (g_ab, g_w1, g_u, g_w0b, g_d) = match &self.shared {
-            // One frame per graph: the edge work runs tile by tile, as in the forward.
+        let (g_ab, g_w1, g_u, g_w0b, mut g_x) = match &self.shared {
+            // One frame per graph: the edge work runs tile by tile, as in the forward, through
+            // D's backward to ∂x.
             None => {
                 let g_ab = segmax_arg::segment_max_plus_arg_bwd_ab(&g, &s.arg, &self.csr)?;
-                let (g_w1, g_u, g_w0b, g_d) = edgeconv_tiled::edge_backward(
+                let (g_w1, g_u, g_w0b, g_x) = edgeconv_tiled::edge_backward(
                     &g,
                     &s.arg,
                     &s.d,
@@ -138,9 +139,9 @@ impl CustomOp3 for FusedEdgeConv {
                     &w0b.contiguous()?,
                     &self.csr,
                 )?;
-                (g_ab, g_w1, g_u, g_w0b, g_d)
+                (g_ab, g_w1, g_u, g_w0b, g_x)
             }
-            Some((_, frames)) => {
+            Some((base, frames)) => {
                 // Max: the gradient goes to the forward's argmax edge; then the last linear map.
                 let (g_q, g_ab) = segmax_arg::segment_max_plus_arg_bwd(&g, &s.arg, &self.csr)?;
                 let g_hd = gemm::matmul(&g_q, &w1)?;
@@ -150,17 +151,12 @@ impl CustomOp3 for FusedEdgeConv {
                 let (g_p, g_u) = (gpu.narrow(0, 0, ep)?, gpu.narrow(0, ep, n)?);
                 let g_w0b = matmul_tn(&g_p, &s.d)?;
                 let g_d = gemm::matmul(&g_p, &w0b)?;
-                (g_ab, g_w1, g_u, g_w0b, g_d)
-            }
-        };
-        let mut g_x = match &self.shared {
-            Some((base, _)) => {
+                // D comes from the first frame's rows of x only.
                 let gx0 = ops::gather_diff_relu_bwd(&s.d, &g_d, base)?;
                 let c = gx0.dim(1)?;
                 let zeros = Tensor::zeros((n - base.n, c), gx0.dtype(), gx0.device())?;
-                Tensor::cat(&[gx0, zeros], 0)?
+                (g_ab, g_w1, g_u, g_w0b, Tensor::cat(&[gx0, zeros], 0)?)
             }
-            None => ops::gather_diff_relu_bwd(&s.d, &g_d, &self.csr)?,
         };
         // u = relu(x) W₀ᵃᵀ + b₀
         let w0a = wpd.narrow(0, 2 * h, h)?;

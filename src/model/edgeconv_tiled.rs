@@ -279,13 +279,22 @@ pub(crate) fn edge_forward(
     }
 }
 
-/// Per-thread sums of the weight gradients over the tiles it ran: ∂W₁ [H, H] and ∂W₀ᵇ [H, C′].
-type WeightGrads<T> = (Vec<T>, Vec<T>);
+/// Per-thread state of the backward's tiles: the sums of the weight gradients over the tiles it
+/// ran, ∂W₁ [H, H] and ∂W₀ᵇ [H, C′], and a scratch ∂Q kept all-zero between tiles (each tile
+/// resets the entries it set: n_tile·H writes instead of a memset of m·H).
+struct TileAcc<T> {
+    gw1: Vec<T>,
+    gw0b: Vec<T>,
+    dq: Vec<T>,
+}
 
 /// Backward of [`forward`] from the output gradient `g` [n, H] and the saved `arg`, `d`, `hd`,
 /// except [∂A | ∂B] (`segmax_arg::segment_max_plus_arg_bwd_ab`). Per tile: ∂Q from the argmax,
 /// ∂W₁ += ∂Qᵀ Hd, ∂Hd = ∂Q W₁, ∂P = ∂Hd ∘ 1[Hd > 0], ∂u_i = Σ_{e→i} ∂P_e, ∂W₀ᵇ += ∂Pᵀ D,
-/// ∂D = ∂P W₀ᵇ. Returns (∂W₁, ∂u [n, H], ∂W₀ᵇ, ∂D [E, C′]).
+/// ∂D = (∂P W₀ᵇ) ∘ 1[D > 0] and its targets' share of ∂x (−Σ_{e→i} ∂D_e); then the sources' share
+/// (+Σ_{e: src e = v} ∂D_e) in a pass by source. Returns (∂W₁, ∂u [n, H], ∂W₀ᵇ, ∂x [n, C′]):
+/// ∂x is the backward of D = relu(x_src − x_dst), fused so that ∂D is read once, not D and ∂D
+/// twice each.
 #[allow(clippy::too_many_arguments)]
 fn backward<T: Elem + 'static>(
     g: &[T],
@@ -300,44 +309,51 @@ fn backward<T: Elem + 'static>(
 ) -> (Vec<T>, Vec<T>, Vec<T>, Vec<T>) {
     let (n, e) = (csr.n, csr.n_edges());
     let mut gu = vec![T::ZERO; n * h];
+    let mut gx: Vec<T> = Vec::with_capacity(n * c);
     let mut gd: Vec<T> = Vec::with_capacity(e * c);
     let gdrows = Rows(gd.as_mut_ptr());
-    let zero = || -> WeightGrads<T> { (vec![T::ZERO; h * h], vec![T::ZERO; h * c]) };
-    let (gw1, gw0b) = gu
+    let zero = || TileAcc { gw1: vec![T::ZERO; h * h], gw0b: vec![T::ZERO; h * c], dq: Vec::new() };
+    let acc = gu
         .par_chunks_mut(TILE_VERTICES * h)
+        .zip(gx.spare_capacity_mut()[..n * c].par_chunks_mut(TILE_VERTICES * c))
         .enumerate()
-        .fold(zero, |mut acc, (t, gu_t)| {
+        .fold(zero, |mut acc, (t, (gu_t, gx_t))| {
             let (v0, v1, e0, e1) = tile(csr, t);
             let m = e1 - e0;
             if m == 0 {
+                gx_t.iter_mut().for_each(|x| {
+                    x.write(T::ZERO);
+                });
                 return acc;
             }
             let (d_t, hd_t) = (&d[e0 * c..e1 * c], &hd[e0 * h..e1 * h]);
-            let mut dq = vec![T::ZERO; m * h];
-            for i in v0..v1 {
-                for (ch, (&a, &gv)) in arg[i * h..(i + 1) * h].iter().zip(&g[i * h..(i + 1) * h]).enumerate() {
-                    if a != u32::MAX {
-                        dq[(a as usize - e0) * h + ch] = gv;
-                    }
-                }
+            if acc.dq.len() < m * h {
+                acc.dq.resize(m * h, T::ZERO);
             }
+            let picks = || {
+                (v0..v1).flat_map(|i| {
+                    arg[i * h..(i + 1) * h]
+                        .iter()
+                        .enumerate()
+                        .filter(|(_, &a)| a != u32::MAX)
+                        .map(move |(ch, &a)| ((a as usize - e0) * h + ch, i * h + ch))
+                })
+            };
+            for (q, gi) in picks() {
+                acc.dq[q] = g[gi];
+            }
+            let dq = &acc.dq[..m * h];
             let mut dp: Vec<T> = Vec::with_capacity(m * h);
-            // SAFETY: shapes as documented at each product; acc.0 is [H, H], acc.1 [H, C′], dp
+            // SAFETY: shapes as documented at each product; gw1 is [H, H], gw0b [H, C′], dp
             // gets m·h elements from the GEMM before its length is set, and the tile's ∂D rows
             // e0..e1 of gd are its own.
             unsafe {
-                gemm_into(
-                    h,
-                    h,
-                    m,
-                    acc.0.as_mut_ptr(),
-                    h,
-                    true,
-                    Mat::t_of_rows(dq.as_ptr(), h),
-                    Mat::rows(hd_t.as_ptr(), h),
-                );
+                gemm_into(h, h, m, acc.gw1.as_mut_ptr(), h, true, Mat::t_of_rows(dq.as_ptr(), h), Mat::rows(hd_t.as_ptr(), h));
                 gemm_into(m, h, h, dp.as_mut_ptr(), h, false, Mat::rows(dq.as_ptr(), h), Mat::rows(w1.as_ptr(), h));
                 dp.set_len(m * h);
+            }
+            for (q, _) in picks() {
+                acc.dq[q] = T::ZERO;
             }
             for (o, &r) in dp.iter_mut().zip(hd_t) {
                 *o = if r > T::ZERO { *o } else { T::ZERO };
@@ -349,43 +365,60 @@ fn backward<T: Elem + 'static>(
                     }
                 }
             }
-            unsafe {
-                gemm_into(
-                    h,
-                    c,
-                    m,
-                    acc.1.as_mut_ptr(),
-                    c,
-                    true,
-                    Mat::t_of_rows(dp.as_ptr(), h),
-                    Mat::rows(d_t.as_ptr(), c),
-                );
-                let gd_t = gdrows.take(e0, m, c);
-                gemm_into(
-                    m,
-                    c,
-                    h,
-                    gd_t.as_mut_ptr().cast(),
-                    c,
-                    false,
-                    Mat::rows(dp.as_ptr(), h),
-                    Mat::rows(w0b.as_ptr(), c),
-                );
+            // SAFETY: as above; the GEMM writes all m·c elements of the tile's ∂D rows.
+            let gd_t: &mut [T] = unsafe {
+                gemm_into(h, c, m, acc.gw0b.as_mut_ptr(), c, true, Mat::t_of_rows(dp.as_ptr(), h), Mat::rows(d_t.as_ptr(), c));
+                let gd_u = gdrows.take(e0, m, c);
+                gemm_into(m, c, h, gd_u.as_mut_ptr().cast(), c, false, Mat::rows(dp.as_ptr(), h), Mat::rows(w0b.as_ptr(), c));
+                &mut *(gd_u as *mut [MaybeUninit<T>] as *mut [T])
+            };
+            for (o, &dv) in gd_t.iter_mut().zip(d_t) {
+                *o = if dv > T::ZERO { *o } else { T::ZERO };
+            }
+            // The targets' share: −Σ_{e→i} ∂D_e, for this tile's rows of ∂x.
+            for (li, row) in gx_t.chunks_exact_mut(c).enumerate() {
+                row.iter_mut().for_each(|x| {
+                    x.write(T::ZERO);
+                });
+                // SAFETY: just initialised.
+                let row: &mut [T] = unsafe { &mut *(row as *mut [MaybeUninit<T>] as *mut [T]) };
+                for ed in csr.seg(v0 + li) {
+                    for (o, &v) in row.iter_mut().zip(&gd_t[(ed - e0) * c..(ed - e0 + 1) * c]) {
+                        *o -= v;
+                    }
+                }
             }
             acc
         })
-        .reduce(zero, |mut a, b| {
-            a.0.iter_mut().zip(&b.0).for_each(|(x, &y)| *x += y);
-            a.1.iter_mut().zip(&b.1).for_each(|(x, &y)| *x += y);
-            a
-        });
-    // SAFETY: the tiles cover every edge and each GEMM wrote all c elements of its rows.
-    unsafe { gd.set_len(e * c) };
-    (gw1, gu, gw0b, gd)
+        .map(|a| (a.gw1, a.gw0b))
+        .reduce(
+            || (vec![T::ZERO; h * h], vec![T::ZERO; h * c]),
+            |mut a, b| {
+                a.0.iter_mut().zip(&b.0).for_each(|(x, &y)| *x += y);
+                a.1.iter_mut().zip(&b.1).for_each(|(x, &y)| *x += y);
+                a
+            },
+        );
+    // SAFETY: the tiles cover every vertex and edge; each wrote all c elements of its ∂D rows and
+    // of its ∂x rows.
+    unsafe {
+        gd.set_len(e * c);
+        gx.set_len(n * c);
+    }
+    // The sources' share: +Σ_{e: src e = v} ∂D_e, by source (no write conflicts).
+    gx.par_chunks_mut(c).enumerate().for_each(|(v, row)| {
+        for k in csr.src_offsets[v] as usize..csr.src_offsets[v + 1] as usize {
+            let ed = csr.src_edges[k] as usize;
+            for (o, &g) in row.iter_mut().zip(&gd[ed * c..(ed + 1) * c]) {
+                *o += g;
+            }
+        }
+    });
+    (acc.0, gu, acc.1, gx)
 }
 
 /// Tensor face of [`backward`]: `g` [n, H], `d` [E, C′], `hd` [E, H], `w1` [H, H], `w0b` [H, C′].
-/// Returns (∂W₁, ∂u, ∂W₀ᵇ, ∂D).
+/// Returns (∂W₁, ∂u, ∂W₀ᵇ, ∂x [n, C′] through D).
 pub(crate) fn edge_backward(
     g: &Tensor,
     arg: &Argmax,
@@ -415,7 +448,7 @@ pub(crate) fn edge_backward(
         c: usize,
         h: usize,
     ) -> candle_core::Result<(Tensor, Tensor, Tensor, Tensor)> {
-        let (gw1, gu, gw0b, gd) = with_slice::<T, _>(t[0], |g| {
+        let (gw1, gu, gw0b, gx) = with_slice::<T, _>(t[0], |g| {
             with_slice::<T, _>(t[1], |d| {
                 with_slice::<T, _>(t[2], |hd| {
                     with_slice::<T, _>(t[3], |w1| {
@@ -424,12 +457,12 @@ pub(crate) fn edge_backward(
                 })
             })
         })?????;
-        let (dev, n, e) = (t[0].device(), csr.n, csr.n_edges());
+        let (dev, n) = (t[0].device(), csr.n);
         Ok((
             Tensor::from_vec(gw1, (h, h), dev)?,
             Tensor::from_vec(gu, (n, h), dev)?,
             Tensor::from_vec(gw0b, (h, c), dev)?,
-            Tensor::from_vec(gd, (e, c), dev)?,
+            Tensor::from_vec(gx, (n, c), dev)?,
         ))
     }
     let t = [g, d, hd, w1, w0b];
@@ -515,7 +548,7 @@ mod tests {
             let [u, a, b] = [0, 1, 2].map(|_| Tensor::randn(0f64, 1.0, (n, h), &dev).unwrap());
             let (d, hd, _, arg) = super::edge_forward(&x, &w0b, &w1, &u, &a, &b, &csr).unwrap();
             let g = Tensor::randn(0f64, 1.0, (n, h), &dev).unwrap();
-            let (gw1, gu, gw0b, gd) = super::edge_backward(&g, &arg, &d, &hd, &w1, &w0b, &csr).unwrap();
+            let (gw1, gu, gw0b, gx) = super::edge_backward(&g, &arg, &d, &hd, &w1, &w0b, &csr).unwrap();
             // Reference: dense ∂Q, then candle products and the out-of-place ReLU backward.
             let (gq, gab) = segmax_arg::segment_max_plus_arg_bwd(&g, &arg, &csr).unwrap();
             let gab2 = segmax_arg::segment_max_plus_arg_bwd_ab(&g, &arg, &csr).unwrap();
@@ -527,7 +560,7 @@ mod tests {
                 (gq.t().unwrap().matmul(&hd).unwrap(), gw1, "dW1"),
                 (gu0, gu, "du"),
                 (gp.t().unwrap().matmul(&d).unwrap(), gw0b, "dW0b"),
-                (gp.matmul(&w0b).unwrap(), gd, "dD"),
+                (ops::gather_diff_relu_bwd(&d, &gp.matmul(&w0b).unwrap(), &csr).unwrap(), gx, "dx"),
             ];
             for (w, got, what) in &want {
                 assert!(max_abs(w, got) < 1e-12, "{what} differs by {} (n = {n})", max_abs(w, got));
