@@ -1,7 +1,9 @@
 //! Times the NeuroMorph network at n = 2000 (FAUST_r 000 → 001 from `../shared/fixtures/parity`):
 //! forward and forward+backward of Φ and Ψ, and a whole training-like pair step with a stand-in
 //! loss (the real losses live in `model::loss`). Prints seconds and achieved GFLOP/s, each as a
-//! share of the reference GEMM rate measured in the same run (also shown: square 1024³ / 2048³).
+//! share of the reference GEMM rate measured in the same window: the reference GEMMs run between
+//! the repeats of every measurement, and each row is compared with their best rate there (also
+//! shown: square 1024³ / 2048³).
 //!
 //! Run: `cargo run --release --example model_timing [-- <shared dir>|synthetic [repeats [pair|phi|psi]]]`
 //! (`phi` / `psi`: only that network's forward+backward, for profiling).
@@ -65,18 +67,53 @@ fn uv_sphere(rings: usize, segs: usize, squash: f32) -> anyhow::Result<ShapeInpu
     )?)
 }
 
+/// The reference GEMM pair of one EdgeConv ([E,135]×[135,128] + [E,128]×[128,128], written into
+/// unzeroed buffers as the edge layers do), timed between the repeats of every measurement.
+struct Reference {
+    a: Tensor,
+    b: Tensor,
+    c: Tensor,
+    d: Tensor,
+    gflop: f64,
+}
+
+impl Reference {
+    fn run(&self) -> anyhow::Result<f64> {
+        let t = Instant::now();
+        drop(neuromorph::model::gemm::matmul(&self.a, &self.b.t()?)?);
+        drop(neuromorph::model::gemm::matmul(&self.c, &self.d.t()?)?);
+        Ok(t.elapsed().as_secs_f64())
+    }
+}
+
+static REFERENCE: std::sync::OnceLock<Reference> = std::sync::OnceLock::new();
+/// The best reference rate (GFLOP/s) seen during the last [`best`]: the machine's GEMM rate in
+/// the same window as the measurement it is compared with. The machine's speed drifts by ±20 %
+/// within minutes (its neighbours' load), so a rate measured once at the start is not "the same
+/// machine" for a pass timed two minutes later.
+static WINDOW_RATE: std::sync::Mutex<Option<f64>> = std::sync::Mutex::new(None);
+
+/// Best of `reps` timings of `f`, each repeat followed by three runs of the reference GEMMs (once
+/// they exist), whose best rate becomes [`WINDOW_RATE`].
 fn best<F: FnMut() -> anyhow::Result<()>>(reps: usize, mut f: F) -> anyhow::Result<f64> {
-    let mut b = f64::INFINITY;
+    let (mut b, mut r) = (f64::INFINITY, f64::INFINITY);
     for _ in 0..reps {
         let t = Instant::now();
         f()?;
         b = b.min(t.elapsed().as_secs_f64());
+        // Three in a row: the first brings the operands back into cache, as they are in a
+        // standalone GEMM benchmark; the best of them is the warm rate of this moment.
+        if let Some(rf) = REFERENCE.get() {
+            for _ in 0..3 {
+                r = r.min(rf.run()?);
+            }
+        }
+    }
+    if let Some(rf) = REFERENCE.get() {
+        *WINDOW_RATE.lock().unwrap() = Some(rf.gflop / r);
     }
     Ok(b)
 }
-
-/// The reference GEMM rate (GFLOP/s), once measured: rows then print their share of it.
-static GEMM_RATE: std::sync::OnceLock<f64> = std::sync::OnceLock::new();
 
 fn report(what: &str, secs: f64, gflop: f64) {
     report_exec(what, secs, gflop, None);
@@ -85,16 +122,14 @@ fn report(what: &str, secs: f64, gflop: f64) {
 /// One row: time, budget GFLOP (the FLOPs the computation needs, spec §8) and their rate; with
 /// `executed`, also the FLOPs the kernels actually run (the max's backward as dense GEMMs).
 fn report_exec(what: &str, secs: f64, gflop: f64, executed: Option<f64>) {
-    let share = |g: f64| {
-        GEMM_RATE
-            .get()
-            .map_or(String::new(), |r| format!(" ({:>3.0} % of GEMM)", 100.0 * g / secs / r))
-    };
+    let rate = *WINDOW_RATE.lock().unwrap();
+    let share = |g: f64| rate.map_or(String::new(), |r| format!(" ({:>3.0} % of GEMM)", 100.0 * g / secs / r));
     let exec = executed.map_or(String::new(), |x| {
         format!("  | executed {x:>6.2} GFLOP {:>6.1} GFLOP/s{}", x / secs, share(x))
     });
+    let window = rate.map_or(String::new(), |r| format!("  [reference {r:.0} GFLOP/s]"));
     println!(
-        "{what:<44} {:>8.1} ms  {gflop:>6.2} GFLOP  {:>6.1} GFLOP/s{}{exec}",
+        "{what:<44} {:>8.1} ms  {gflop:>6.2} GFLOP  {:>6.1} GFLOP/s{}{exec}{window}",
         secs * 1e3,
         gflop / secs,
         if gflop > 0.0 { share(gflop) } else { String::new() }
@@ -155,24 +190,23 @@ fn main() -> anyhow::Result<()> {
         return Ok(());
     }
 
-    // The GEMM rate right now, for the "fraction of GEMM rate" figures: the per-edge products.
-    let a = Tensor::randn(0f32, 1.0, (e, 135), &dev)?;
-    let b = Tensor::randn(0f32, 1.0, (128, 135), &dev)?;
-    let c = Tensor::randn(0f32, 1.0, (e, 128), &dev)?;
-    let d = Tensor::randn(0f32, 1.0, (128, 128), &dev)?;
-    // Best of many: the machine's GEMM rate moves by ±20 % with its neighbours' load.
-    let t = best((3 * reps).max(15), || {
-        drop(neuromorph::model::gemm::matmul(&a, &b.t()?)?);
-        drop(neuromorph::model::gemm::matmul(&c, &d.t()?)?);
-        Ok(())
-    })?;
-    let ref_gflop = 2.0 * e as f64 * 128.0 * (135.0 + 128.0) / 1e9;
-    report(
-        "reference GEMMs [E,135]x[135,128] + [E,128]x[128,128]",
-        t,
-        ref_gflop,
-    );
-    let _ = GEMM_RATE.set(ref_gflop / t);
+    // The reference: the per-edge products of one EdgeConv, best of many on its own first, then
+    // again between the repeats of every measurement below (its window's rate is what each row
+    // is compared with).
+    let reference = Reference {
+        a: Tensor::randn(0f32, 1.0, (e, 135), &dev)?,
+        b: Tensor::randn(0f32, 1.0, (128, 135), &dev)?,
+        c: Tensor::randn(0f32, 1.0, (e, 128), &dev)?,
+        d: Tensor::randn(0f32, 1.0, (128, 128), &dev)?,
+        gflop: 2.0 * e as f64 * 128.0 * (135.0 + 128.0) / 1e9,
+    };
+    let mut t = f64::INFINITY;
+    for _ in 0..(3 * reps).max(15) {
+        t = t.min(reference.run()?);
+    }
+    *WINDOW_RATE.lock().unwrap() = Some(reference.gflop / t);
+    report("reference GEMMs [E,135]x[135,128] + [E,128]x[128,128]", t, reference.gflop);
+    let _ = REFERENCE.set(reference);
     // The machine's GEMM rate on large square products, for comparison with the per-edge shapes.
     for m in [1024usize, 2048] {
         let p = Tensor::randn(0f32, 1.0, (m, m), &dev)?;
