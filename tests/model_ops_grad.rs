@@ -223,7 +223,7 @@ fn ops_reject_mismatched_shapes_and_dtypes() {
 }
 
 #[test]
-fn add_bias_and_softmax_rows_match_candle_and_finite_differences() {
+fn add_bias_softmax_rows_and_soft_map_match_candle_and_finite_differences() {
     let mut rng = ChaCha8Rng::seed_from_u64(5);
     let x = rand_t(&mut rng, (9, 4));
     let b = Tensor::from_vec(
@@ -249,6 +249,15 @@ fn add_bias_and_softmax_rows_match_candle_and_finite_differences() {
     }
     check_grad("softmax_rows", &[s], &|t| {
         softmax::softmax_rows(&t[0], 3.0).unwrap()
+    });
+    // The matcher's fused scores + softmax, both argument orders (Π and Π_inv).
+    let a = rand_t(&mut rng, (5, 3));
+    let b = rand_t(&mut rng, (7, 3));
+    check_grad("soft_map", &[a.clone(), b.clone()], &|t| {
+        softmax::soft_map(&t[0], &t[1], 3.0).unwrap()
+    });
+    check_grad("soft_map (swapped)", &[b, a], &|t| {
+        softmax::soft_map(&t[0], &t[1], 3.0).unwrap()
     });
 }
 
