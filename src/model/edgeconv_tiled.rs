@@ -431,9 +431,27 @@ fn backward<T: Elem + 'static>(
             }
             // SAFETY: as above; the GEMM writes all m·c elements of the tile's ∂D rows.
             let gd_t: &mut [T] = unsafe {
-                gemm_into(h, c, m, acc.gw0b.as_mut_ptr(), c, true, Mat::t_of_rows(dp.as_ptr(), h), Mat::rows(d_t.as_ptr(), c));
+                gemm_into(
+                    h,
+                    c,
+                    m,
+                    acc.gw0b.as_mut_ptr(),
+                    c,
+                    true,
+                    Mat::t_of_rows(dp.as_ptr(), h),
+                    Mat::rows(d_t.as_ptr(), c),
+                );
                 let gd_u = gdrows.take(e0, m, c);
-                gemm_into(m, c, h, gd_u.as_mut_ptr().cast(), c, false, Mat::rows(dp.as_ptr(), h), Mat::rows(w0b.as_ptr(), c));
+                gemm_into(
+                    m,
+                    c,
+                    h,
+                    gd_u.as_mut_ptr().cast(),
+                    c,
+                    false,
+                    Mat::rows(dp.as_ptr(), h),
+                    Mat::rows(w0b.as_ptr(), c),
+                );
                 &mut *(gd_u as *mut [MaybeUninit<T>] as *mut [T])
             };
             for (o, &dv) in gd_t.iter_mut().zip(d_t) {

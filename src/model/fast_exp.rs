@@ -16,7 +16,7 @@ pub fn exp_f32(x: f32) -> f32 {
     const LN2_LO: f32 = -2.121_944_4e-4;
     const LO: f32 = -87.336_55; // ln f32::MIN_POSITIVE
     const HI: f32 = 88.722_83; // ln f32::MAX
-    // Round to nearest by the 1.5·2²³ shift: the low mantissa bits of `t` then hold k.
+                               // Round to nearest by the 1.5·2²³ shift: the low mantissa bits of `t` then hold k.
     const SHIFT: f32 = 12_582_912.0;
     let xc = x.clamp(LO, HI);
     let t = xc * LOG2E + SHIFT;
@@ -26,7 +26,7 @@ pub fn exp_f32(x: f32) -> f32 {
     let p = ((((((1.987_569_1e-4 * r + 1.398_199_9e-3) * r + 8.333_452e-3) * r + 4.166_579_6e-2) * r
         + 1.666_666_5e-1)
         * r
-        + 5.000_000_1e-1)
+        + 0.5)
         * r
         * r)
         + r

@@ -333,7 +333,9 @@ mod tests {
             (p, q, g.get(&a).unwrap().clone(), g.get(&b).unwrap().clone())
         };
         let (got, want) = (run(true), run(false));
-        for (x, y, what) in [(&got.0, &want.0, "Π"), (&got.1, &want.1, "Π_inv"), (&got.2, &want.2, "∂a"), (&got.3, &want.3, "∂b")] {
+        for (x, y, what) in
+            [(&got.0, &want.0, "Π"), (&got.1, &want.1, "Π_inv"), (&got.2, &want.2, "∂a"), (&got.3, &want.3, "∂b")]
+        {
             assert!(max_abs(x, y) < 1e-13, "{what} differs by {}", max_abs(x, y));
         }
     }
