@@ -36,13 +36,38 @@ fn go<T: Elem + 'static>(a: &Tensor, b: &Tensor, m: usize, k: usize, n: usize) -
     check_extent(da.len(), la, "lhs")?;
     check_extent(db.len(), lb, "rhs")?;
     let (sa_, sb_) = (la.stride(), lb.stride());
+    // SAFETY: both operands' element ranges were checked against their buffers.
+    let out = unsafe {
+        product(
+            m,
+            n,
+            k,
+            (da.as_ptr().add(la.start_offset()), sa_[0] as isize, sa_[1] as isize),
+            (db.as_ptr().add(lb.start_offset()), sb_[0] as isize, sb_[1] as isize),
+        )
+    };
+    Tensor::from_vec(out, (m, n), a.device())
+}
+
+/// a·b [m, n] row-major for `a` [m, k] and `b` [k, n], each given as (pointer, row stride, column
+/// stride), in a fresh buffer that the GEMM writes whole (no zero pass); on all rayon threads when
+/// the product is large enough to pay for them.
+///
+/// SAFETY (caller): every element the strides reach for those shapes lies inside its allocation.
+pub(crate) unsafe fn product<T: Elem + 'static>(
+    m: usize,
+    n: usize,
+    k: usize,
+    a: (*const T, isize, isize),
+    b: (*const T, isize, isize),
+) -> Vec<T> {
     let mut out: Vec<T> = Vec::with_capacity(m * n);
     let threads = rayon::current_num_threads();
     let par =
         if threads > 1 && m * n * k >= 1 << 16 { gemm::Parallelism::Rayon(threads) } else { gemm::Parallelism::None };
-    // SAFETY: both operands' element ranges were checked against their buffers; the output has
-    // m·n slots in row-major order (row stride n, column stride 1); with read_dst = false the GEMM
-    // writes each of them (dst = beta · a·b) without reading, after which the length is set.
+    // SAFETY: operands as the caller promises; the output has m·n slots in row-major order (row
+    // stride n, column stride 1); with read_dst = false the GEMM writes each of them (dst = beta ·
+    // a·b) without reading, after which the length is set.
     unsafe {
         gemm::gemm(
             m,
@@ -52,12 +77,12 @@ fn go<T: Elem + 'static>(a: &Tensor, b: &Tensor, m: usize, k: usize, n: usize) -
             1,
             n as isize,
             false,
-            da.as_ptr().add(la.start_offset()),
-            sa_[1] as isize,
-            sa_[0] as isize,
-            db.as_ptr().add(lb.start_offset()),
-            sb_[1] as isize,
-            sb_[0] as isize,
+            a.0,
+            a.2,
+            a.1,
+            b.0,
+            b.2,
+            b.1,
             T::from_f64(0.0),
             T::from_f64(1.0),
             false,
@@ -67,7 +92,7 @@ fn go<T: Elem + 'static>(a: &Tensor, b: &Tensor, m: usize, k: usize, n: usize) -
         );
         out.set_len(m * n);
     }
-    Tensor::from_vec(out, (m, n), a.device())
+    out
 }
 
 /// The last element a 2-D layout reaches must lie inside the buffer.

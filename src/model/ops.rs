@@ -122,7 +122,7 @@ pub(crate) fn data<'a, T: WithDType>(
     }
 }
 
-fn dims2(l: &Layout, op: &str, what: &str) -> candle_core::Result<(usize, usize)> {
+pub(crate) fn dims2(l: &Layout, op: &str, what: &str) -> candle_core::Result<(usize, usize)> {
     match l.shape().dims() {
         [r, c] => Ok((*r, *c)),
         d => bail!("{op}: {what} must be 2-D, got shape {d:?}"),
@@ -138,6 +138,7 @@ macro_rules! dispatch {
         }
     };
 }
+pub(crate) use dispatch;
 
 #[inline]
 fn relu<T: Elem>(v: T) -> T {

@@ -17,7 +17,7 @@
 use candle_core::{backend::BackendStorage, bail, CpuStorage, CustomOp1, CustomOp2, DType, Layout, Shape, Tensor};
 use rayon::prelude::*;
 
-use super::ops::{data, Elem};
+use super::ops::{data, dims2, dispatch, Elem};
 
 /// Lanes of the chunked reductions: one AVX-512 register of f32. Splitting the row into this many
 /// partial sums (maxima) lets the compiler vectorise loops that strict IEEE order would keep scalar.
@@ -108,23 +108,6 @@ fn backward<T: Elem>(y: &[T], g: &[T], c: usize, k: f64) -> Vec<T> {
     out
 }
 
-fn dims2(l: &Layout, op: &str, what: &str) -> candle_core::Result<(usize, usize)> {
-    match l.shape().dims() {
-        [r, c] => Ok((*r, *c)),
-        d => bail!("{op}: {what} must be 2-D, got shape {d:?}"),
-    }
-}
-
-macro_rules! dispatch {
-    ($op:expr, $dt:expr, $f:ident ( $($arg:expr),* )) => {
-        match $dt {
-            DType::F32 => $f::<f32>($($arg),*),
-            DType::F64 => $f::<f64>($($arg),*),
-            d => bail!("{}: unsupported dtype {d:?} (f32 or f64)", $op),
-        }
-    };
-}
-
 /// ∂S as a tensor, from Π (`res`) and its gradient. No autograd.
 fn backward_tensor(res: &Tensor, grad: &Tensor, scale: f64) -> candle_core::Result<Tensor> {
     res.contiguous()?.apply_op2_no_bwd(&grad.contiguous()?, &SoftmaxBwd(scale))
@@ -165,7 +148,7 @@ impl CustomOp1 for SoftmaxRows {
         if c == 0 {
             bail!("softmax-rows: rows of length 0");
         }
-        let out = dispatch!(self.name(), s.dtype(), rows_fwd(s, l, c, self.0))?;
+        let out = dispatch!(self.name(), s, rows_fwd(s, l, c, self.0))?;
         Ok((out, Shape::from((r, c))))
     }
     fn bwd(&self, _arg: &Tensor, res: &Tensor, grad: &Tensor) -> candle_core::Result<Option<Tensor>> {
@@ -203,7 +186,7 @@ impl CustomOp2 for SoftmaxBwd {
         if l2.shape() != l1.shape() {
             bail!("softmax-bwd: gradient {:?} for a result {:?}", l2.shape(), l1.shape());
         }
-        let out = dispatch!(self.name(), s1.dtype(), bwd_kernel(s1, l1, s2, l2, c, self.0))?;
+        let out = dispatch!(self.name(), s1, bwd_kernel(s1, l1, s2, l2, c, self.0))?;
         Ok((out, Shape::from((r, c))))
     }
 }
@@ -235,36 +218,12 @@ fn map_fwd<T: Elem + 'static>(
     sigma: f64,
 ) -> candle_core::Result<CpuStorage> {
     let (a, b) = (data::<T>(sa, la, "soft-map")?, data::<T>(sb, lb, "soft-map")?);
-    let mut s: Vec<T> = Vec::with_capacity(n * m);
-    let threads = rayon::current_num_threads();
-    let par = if threads > 1 { gemm::Parallelism::Rayon(threads) } else { gemm::Parallelism::None };
-    // SAFETY: a is [n, c] and b [m, c], both contiguous row-major slices of exactly that length
-    // (checked by the caller's shapes and `data`); the output has n·m slots, row stride m, and
-    // the GEMM writes each (read_dst = false) before the length is set.
-    unsafe {
-        gemm::gemm(
-            n,
-            m,
-            c,
-            s.as_mut_ptr(),
-            1,
-            m as isize,
-            false,
-            a.as_ptr(),
-            1,
-            c as isize,
-            b.as_ptr(),
-            c as isize,
-            1,
-            T::from_f64(0.0),
-            T::from_f64(1.0),
-            false,
-            false,
-            false,
-            par,
-        );
-        s.set_len(n * m);
+    if a.len() != n * c || b.len() != m * c {
+        bail!("soft-map: {} and {} values for [{n}, {c}] and [{m}, {c}]", a.len(), b.len());
     }
+    // SAFETY: a is [n, c] row-major (row stride c) and bᵀ reads b [m, c] row-major as [c, m]
+    // (row stride 1, column stride c); both lengths were checked just above.
+    let mut s = unsafe { super::gemm::product(n, m, c, (a.as_ptr(), c as isize, 1), (b.as_ptr(), 1, c as isize)) };
     let k = T::from_f64(sigma);
     s.par_chunks_mut(m).for_each(|r| softmax_row(r, k));
     Ok(T::to_cpu_storage_owned(s))
@@ -285,7 +244,7 @@ impl CustomOp2 for SoftMap {
         if c != c2 || sa.dtype() != sb.dtype() || m == 0 || c == 0 {
             bail!("soft-map: a {:?} and b {:?} do not fit (same width and dtype, m, C > 0)", la.dims(), lb.dims());
         }
-        let out = dispatch!(self.name(), sa.dtype(), map_fwd(sa, la, sb, lb, (n, m, c), self.0))?;
+        let out = dispatch!(self.name(), sa, map_fwd(sa, la, sb, lb, (n, m, c), self.0))?;
         Ok((out, Shape::from((n, m))))
     }
     fn bwd(
