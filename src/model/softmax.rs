@@ -241,8 +241,8 @@ impl CustomOp2 for SoftMap {
         lb: &Layout,
     ) -> candle_core::Result<(CpuStorage, Shape)> {
         let ((n, c), (m, c2)) = (dims2(la, self.name(), "a")?, dims2(lb, self.name(), "b")?);
-        if c != c2 || sa.dtype() != sb.dtype() || m == 0 || c == 0 {
-            bail!("soft-map: a {:?} and b {:?} do not fit (same width and dtype, m, C > 0)", la.dims(), lb.dims());
+        if c != c2 || sa.dtype() != sb.dtype() || n == 0 || m == 0 || c == 0 {
+            bail!("soft-map: a {:?} and b {:?} do not fit (same width and dtype, n, m, C > 0)", la.dims(), lb.dims());
         }
         let out = dispatch!(self.name(), sa, map_fwd(sa, la, sb, lb, (n, m, c), self.0))?;
         Ok((out, Shape::from((n, m))))
