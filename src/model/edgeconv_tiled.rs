@@ -280,9 +280,8 @@ pub(crate) fn edge_forward(
     }
 }
 
-/// Column block of the sparse products of the max's backward: 64 accumulators in registers (eight
-/// 256-bit vectors of f32, the width LLVM picks on this CPU), and a 64-column block of W₁ or ∂W₁
-/// (32 KB at H = 128) in L1.
+/// Column block of the sparse products of the max's backward: 64 accumulators in registers (four
+/// AVX-512 vectors of f32), and a 64-column block of W₁ or ∂W₁ (32 KB at H = 128) in L1.
 const BLOCK: usize = 64;
 
 /// The non-zeros of one tile's ∂Q grouped by edge (the max passes g to one edge per target and
@@ -382,9 +381,8 @@ struct TileAcc<T> {
 /// Backward of [`forward`] from the output gradient `g` [n, H] and the saved `arg`, `d`, `hd`,
 /// except [∂A | ∂B] (`segmax_arg::segment_max_plus_arg_bwd_ab`). Per tile: ∂W₁ += ∂Qᵀ Hd and
 /// ∂Hd = ∂Q W₁ from ∂Q's n_tile·H non-zeros ([`sparse_dq_products`]; ∂Q is never formed),
-/// ∂P = ∂Hd ∘ 1[Hd > 0], ∂u_i = Σ_{e→i} ∂P_e, ∂W₀ᵇ += ∂Pᵀ D, ∂D = (∂P W₀ᵇ) ∘ 1[D > 0] and the
-/// targets' share of ∂x (−Σ_{e→i} ∂D_e); then the sources' share (+Σ_{e: src e = v} ∂D_e) in a
-/// pass by source. Returns (∂W₁, ∂u [n, H], ∂W₀ᵇ, ∂x [n, C′]):
+/// ∂P = ∂Hd ∘ 1[Hd > 0], ∂u_i = Σ_{e→i} ∂P_e, ∂W₀ᵇ += ∂Pᵀ D, ∂D = (∂P W₀ᵇ) ∘ 1[D > 0] and its targets' share of ∂x (−Σ_{e→i} ∂D_e); then the sources' share
+/// (+Σ_{e: src e = v} ∂D_e) in a pass by source. Returns (∂W₁, ∂u [n, H], ∂W₀ᵇ, ∂x [n, C′]):
 /// ∂x is the backward of D = relu(x_src − x_dst), fused so that ∂D is read once, not D and ∂D
 /// twice each.
 #[allow(clippy::too_many_arguments)]
@@ -431,9 +429,7 @@ fn backward<T: Elem + 'static>(
                     }
                 }
             }
-            // SAFETY: acc.gw0b is [H, C′] (row stride c); dp is [m, H] and d_t [m, C′] row-major;
-            // the tile's ∂D rows e0..e1 of gd are its own, and the second GEMM writes all m·c of
-            // them before they are read.
+            // SAFETY: as above; the GEMM writes all m·c elements of the tile's ∂D rows.
             let gd_t: &mut [T] = unsafe {
                 gemm_into(
                     h,
