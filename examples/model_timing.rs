@@ -120,8 +120,7 @@ fn report(what: &str, secs: f64, gflop: f64) {
 }
 
 /// One row: time, budget GFLOP (the FLOPs the computation needs, spec §8) and their rate; with
-/// `executed`, also the FLOPs the kernels actually run (Ψ's EC0 over several frames does the
-/// max's backward as dense GEMMs).
+/// `executed`, also the FLOPs the kernels actually run (the max's backward as dense GEMMs).
 fn report_exec(what: &str, secs: f64, gflop: f64, executed: Option<f64>) {
     let rate = *WINDOW_RATE.lock().unwrap();
     let share = |g: f64| rate.map_or(String::new(), |r| format!(" ({:>3.0} % of GEMM)", 100.0 * g / secs / r));

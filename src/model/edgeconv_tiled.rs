@@ -5,10 +5,9 @@
 //! through memory between kernels, and its edge GEMMs ran at 150–180 GFLOP/s against 270–340
 //! for the same shapes on cache-resident operands (benches/README.md). Here one tile of
 //! `TILE_VERTICES` destinations (≈ 770 edges at mean degree 6) goes through
-//! gather → GEMM → ReLU → GEMM → max (backward: the argmax's sparse products → mask → segment
-//! sum → GEMMs → D's backward, with per-thread weight-gradient sums) while its rows sit in L2
-//! (≈ 1.2 MB at C′ = 135, H = 128), tiles in parallel, each GEMM single-threaded. Q lives only in
-//! a tile's scratch; ∂Q is never formed.
+//! gather → GEMM → ReLU → GEMM → max (backward: ∂Q from the argmax → GEMM → mask → segment sum →
+//! GEMM, with per-thread weight-gradient sums) while its rows sit in L2 (≈ 1.2 MB at C′ = 135,
+//! H = 128), tiles in parallel, each GEMM single-threaded. Q and ∂Q live only in a tile's scratch.
 //! The values are those of the whole-array kernels up to the GEMMs' blocking: the tests below
 //! compare them in f64 across tile boundaries, `tests/model_fast_vs_naive.rs` the whole network.
 
@@ -280,108 +279,19 @@ pub(crate) fn edge_forward(
     }
 }
 
-/// Column block of the sparse products of the max's backward: 64 accumulators in registers (four
-/// AVX-512 vectors of f32), and a 64-column block of W₁ or ∂W₁ (32 KB at H = 128) in L1.
-const BLOCK: usize = 64;
-
-/// The non-zeros of one tile's ∂Q grouped by edge (the max passes g to one edge per target and
-/// channel): for local edge `le`, the channels whose max it won and the gradient each brings.
-struct Picks<T> {
-    start: Vec<u32>,
-    chan: Vec<u32>,
-    grad: Vec<T>,
-}
-
-impl<T: Elem> Picks<T> {
-    fn new(g: &[T], arg: &[u32], verts: std::ops::Range<usize>, e0: usize, m: usize, h: usize) -> Self {
-        let mut start = vec![0u32; m + 1];
-        for &a in &arg[verts.start * h..verts.end * h] {
-            if a != u32::MAX {
-                start[a as usize - e0 + 1] += 1;
-            }
-        }
-        for k in 0..m {
-            start[k + 1] += start[k];
-        }
-        let total = start[m] as usize;
-        let (mut chan, mut grad) = (vec![0u32; total], vec![T::ZERO; total]);
-        let mut next = start.clone();
-        for i in verts {
-            for (c, (&a, &gv)) in arg[i * h..(i + 1) * h].iter().zip(&g[i * h..(i + 1) * h]).enumerate() {
-                if a != u32::MAX {
-                    let p = &mut next[a as usize - e0];
-                    chan[*p as usize] = c as u32;
-                    grad[*p as usize] = gv;
-                    *p += 1;
-                }
-            }
-        }
-        Picks { start, chan, grad }
-    }
-
-    fn of(&self, le: usize) -> std::ops::Range<usize> {
-        self.start[le] as usize..self.start[le + 1] as usize
-    }
-}
-
-/// Columns cb..cb+W of ∂Hd = ∂Q W₁ (row le: Σ over its picks of g·W₁[c, :]), written into `dp`.
-#[inline(always)]
-fn sparse_dhd_block<T: Elem, const W: usize>(pk: &Picks<T>, w1: &[T], dp: &mut [T], m: usize, h: usize, cb: usize) {
-    for le in 0..m {
-        let mut acc = [T::ZERO; W];
-        for p in pk.of(le) {
-            let (c, gv) = (pk.chan[p] as usize, pk.grad[p]);
-            let w: &[T; W] = w1[c * h + cb..c * h + cb + W].try_into().unwrap();
-            for k in 0..W {
-                acc[k] = gv.mul_add_fast(w[k], acc[k]);
-            }
-        }
-        dp[le * h + cb..le * h + cb + W].copy_from_slice(&acc);
-    }
-}
-
-/// Columns cb..cb+W of ∂W₁ += ∂Qᵀ Hd: each edge's Hd block in registers, added (scaled by g)
-/// to the ∂W₁ rows of the channels it won.
-#[inline(always)]
-fn sparse_dw1_block<T: Elem, const W: usize>(pk: &Picks<T>, hd_t: &[T], gw1: &mut [T], m: usize, h: usize, cb: usize) {
-    for le in 0..m {
-        let r: [T; W] = hd_t[le * h + cb..le * h + cb + W].try_into().unwrap();
-        for p in pk.of(le) {
-            let (c, gv) = (pk.chan[p] as usize, pk.grad[p]);
-            let o: &mut [T; W] = (&mut gw1[c * h + cb..c * h + cb + W]).try_into().unwrap();
-            for k in 0..W {
-                o[k] = gv.mul_add_fast(r[k], o[k]);
-            }
-        }
-    }
-}
-
-/// The two products of ∂Q, sparse: ∂W₁ += ∂Qᵀ Hd and returns ∂Hd = ∂Q W₁ [m, H]
-/// (2·n_tile·H² multiply-adds instead of 2·m·H²).
-fn sparse_dq_products<T: Elem>(pk: &Picks<T>, hd_t: &[T], w1: &[T], gw1: &mut [T], m: usize, h: usize) -> Vec<T> {
-    let mut dp = vec![T::ZERO; m * h];
-    let full = h / BLOCK * BLOCK;
-    for cb in (0..full).step_by(BLOCK) {
-        sparse_dhd_block::<T, BLOCK>(pk, w1, &mut dp, m, h, cb);
-        sparse_dw1_block::<T, BLOCK>(pk, hd_t, gw1, m, h, cb);
-    }
-    for cb in full..h {
-        sparse_dhd_block::<T, 1>(pk, w1, &mut dp, m, h, cb);
-        sparse_dw1_block::<T, 1>(pk, hd_t, gw1, m, h, cb);
-    }
-    dp
-}
-
-/// Per-thread sums of the weight gradients over the tiles it ran: ∂W₁ [H, H] and ∂W₀ᵇ [H, C′].
+/// Per-thread state of the backward's tiles: the sums of the weight gradients over the tiles it
+/// ran, ∂W₁ [H, H] and ∂W₀ᵇ [H, C′], and a scratch ∂Q kept all-zero between tiles (each tile
+/// resets the entries it set: n_tile·H writes instead of a memset of m·H).
 struct TileAcc<T> {
     gw1: Vec<T>,
     gw0b: Vec<T>,
+    dq: Vec<T>,
 }
 
 /// Backward of [`forward`] from the output gradient `g` [n, H] and the saved `arg`, `d`, `hd`,
-/// except [∂A | ∂B] (`segmax_arg::segment_max_plus_arg_bwd_ab`). Per tile: ∂W₁ += ∂Qᵀ Hd and
-/// ∂Hd = ∂Q W₁ from ∂Q's n_tile·H non-zeros ([`sparse_dq_products`]; ∂Q is never formed),
-/// ∂P = ∂Hd ∘ 1[Hd > 0], ∂u_i = Σ_{e→i} ∂P_e, ∂W₀ᵇ += ∂Pᵀ D, ∂D = (∂P W₀ᵇ) ∘ 1[D > 0] and its targets' share of ∂x (−Σ_{e→i} ∂D_e); then the sources' share
+/// except [∂A | ∂B] (`segmax_arg::segment_max_plus_arg_bwd_ab`). Per tile: ∂Q from the argmax,
+/// ∂W₁ += ∂Qᵀ Hd, ∂Hd = ∂Q W₁, ∂P = ∂Hd ∘ 1[Hd > 0], ∂u_i = Σ_{e→i} ∂P_e, ∂W₀ᵇ += ∂Pᵀ D,
+/// ∂D = (∂P W₀ᵇ) ∘ 1[D > 0] and its targets' share of ∂x (−Σ_{e→i} ∂D_e); then the sources' share
 /// (+Σ_{e: src e = v} ∂D_e) in a pass by source. Returns (∂W₁, ∂u [n, H], ∂W₀ᵇ, ∂x [n, C′]):
 /// ∂x is the backward of D = relu(x_src − x_dst), fused so that ∂D is read once, not D and ∂D
 /// twice each.
@@ -402,7 +312,7 @@ fn backward<T: Elem + 'static>(
     let mut gx: Vec<T> = Vec::with_capacity(n * c);
     let mut gd: Vec<T> = Vec::with_capacity(e * c);
     let gdrows = Rows(gd.as_mut_ptr());
-    let zero = || TileAcc { gw1: vec![T::ZERO; h * h], gw0b: vec![T::ZERO; h * c] };
+    let zero = || TileAcc { gw1: vec![T::ZERO; h * h], gw0b: vec![T::ZERO; h * c], dq: Vec::new() };
     let acc = gu
         .par_chunks_mut(TILE_VERTICES * h)
         .zip(gx.spare_capacity_mut()[..n * c].par_chunks_mut(TILE_VERTICES * c))
@@ -417,8 +327,34 @@ fn backward<T: Elem + 'static>(
                 return acc;
             }
             let (d_t, hd_t) = (&d[e0 * c..e1 * c], &hd[e0 * h..e1 * h]);
-            let pk = Picks::new(g, arg, v0..v1, e0, m, h);
-            let mut dp = sparse_dq_products(&pk, hd_t, w1, &mut acc.gw1, m, h);
+            if acc.dq.len() < m * h {
+                acc.dq.resize(m * h, T::ZERO);
+            }
+            let picks = || {
+                (v0..v1).flat_map(|i| {
+                    arg[i * h..(i + 1) * h]
+                        .iter()
+                        .enumerate()
+                        .filter(|(_, &a)| a != u32::MAX)
+                        .map(move |(ch, &a)| ((a as usize - e0) * h + ch, i * h + ch))
+                })
+            };
+            for (q, gi) in picks() {
+                acc.dq[q] = g[gi];
+            }
+            let dq = &acc.dq[..m * h];
+            let mut dp: Vec<T> = Vec::with_capacity(m * h);
+            // SAFETY: shapes as documented at each product; gw1 is [H, H], gw0b [H, C′], dp
+            // gets m·h elements from the GEMM before its length is set, and the tile's ∂D rows
+            // e0..e1 of gd are its own.
+            unsafe {
+                gemm_into(h, h, m, acc.gw1.as_mut_ptr(), h, true, Mat::t_of_rows(dq.as_ptr(), h), Mat::rows(hd_t.as_ptr(), h));
+                gemm_into(m, h, h, dp.as_mut_ptr(), h, false, Mat::rows(dq.as_ptr(), h), Mat::rows(w1.as_ptr(), h));
+                dp.set_len(m * h);
+            }
+            for (q, _) in picks() {
+                acc.dq[q] = T::ZERO;
+            }
             for (o, &r) in dp.iter_mut().zip(hd_t) {
                 *o = if r > T::ZERO { *o } else { T::ZERO };
             }
@@ -622,10 +558,8 @@ mod tests {
     #[test]
     fn tiled_backward_equals_the_whole_array_kernels_in_f64() {
         let dev = Device::Cpu;
-        // H = 5: remainder columns only; H = 70: one full column block of the sparse products
-        // and a remainder.
-        for (csr, h) in [(kernel_test_graph(), 5), (ring(300), 5), (ring(300), 70)] {
-            let (n, c) = (csr.n, 7);
+        for csr in [kernel_test_graph(), ring(300)] {
+            let (n, c, h) = (csr.n, 7, 5);
             let x = Tensor::randn(0f64, 1.0, (n, c), &dev).unwrap();
             let w0b = Tensor::randn(0f64, 1.0, (h, c), &dev).unwrap();
             let w1 = Tensor::randn(0f64, 1.0, (h, h), &dev).unwrap();
