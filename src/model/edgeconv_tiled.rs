@@ -92,19 +92,8 @@ fn forward<T: Elem + 'static>(
             // Hd = D W₀ᵇᵀ (written whole by the GEMM), then relu(· + u_dst) in place.
             // SAFETY: m × h output with row stride h inside the tile's rows; operands are
             // m × c (row stride c) and W₀ᵇᵀ read from the [H, C′] row-major w0b.
-            let hd_t: &mut [T] = unsafe {
-                gemm_into(
-                    m,
-                    h,
-                    c,
-                    hd_u.as_mut_ptr().cast(),
-                    h,
-                    false,
-                    Mat::rows(d_t.as_ptr(), c),
-                    Mat::t_of_rows(w0b.as_ptr(), c),
-                );
-                &mut *(hd_u as *mut [MaybeUninit<T>] as *mut [T])
-            };
+            let hd_t: &mut [T] =
+                unsafe { gemm_fill(hd_u, m, h, c, Mat::rows(d_t.as_ptr(), c), Mat::t_of_rows(w0b.as_ptr(), c)) };
             for (le, row) in hd_t.chunks_exact_mut(h).enumerate() {
                 let i = csr.dst[e0 + le] as usize;
                 for (o, &ui) in row.iter_mut().zip(&u[i * h..(i + 1) * h]) {
@@ -220,6 +209,24 @@ unsafe fn gemm_into<T: 'static + Copy + candle_core::WithDType>(
         false,
         gemm::Parallelism::None,
     );
+}
+
+/// `dst` (m rows of width nc, uninitialised) = lhs·rhs, written whole by the GEMM, and returned
+/// as initialised: the tiles' Hd and ∂D rows.
+///
+/// SAFETY (caller): as [`gemm_into`], with `dst.len() == m · nc`.
+unsafe fn gemm_fill<T: 'static + Copy + candle_core::WithDType>(
+    dst: &mut [MaybeUninit<T>],
+    m: usize,
+    nc: usize,
+    k: usize,
+    lhs: Mat<T>,
+    rhs: Mat<T>,
+) -> &mut [T] {
+    debug_assert_eq!(dst.len(), m * nc);
+    gemm_into(m, nc, k, dst.as_mut_ptr().cast(), nc, false, lhs, rhs);
+    // SAFETY: with accumulate = false the GEMM wrote every element of the m × nc block.
+    &mut *(dst as *mut [MaybeUninit<T>] as *mut [T])
 }
 
 /// Tensor face of [`forward`]: `x` [n, C′]; `w0b` [H, C′]; `w1` [H, H]; `u`, `a`, `b` [n, H].
@@ -348,7 +355,16 @@ fn backward<T: Elem + 'static>(
             // gets m·h elements from the GEMM before its length is set, and the tile's ∂D rows
             // e0..e1 of gd are its own.
             unsafe {
-                gemm_into(h, h, m, acc.gw1.as_mut_ptr(), h, true, Mat::t_of_rows(dq.as_ptr(), h), Mat::rows(hd_t.as_ptr(), h));
+                gemm_into(
+                    h,
+                    h,
+                    m,
+                    acc.gw1.as_mut_ptr(),
+                    h,
+                    true,
+                    Mat::t_of_rows(dq.as_ptr(), h),
+                    Mat::rows(hd_t.as_ptr(), h),
+                );
                 gemm_into(m, h, h, dp.as_mut_ptr(), h, false, Mat::rows(dq.as_ptr(), h), Mat::rows(w1.as_ptr(), h));
                 dp.set_len(m * h);
             }
@@ -377,18 +393,7 @@ fn backward<T: Elem + 'static>(
                     Mat::t_of_rows(dp.as_ptr(), h),
                     Mat::rows(d_t.as_ptr(), c),
                 );
-                let gd_u = gdrows.take(e0, m, c);
-                gemm_into(
-                    m,
-                    c,
-                    h,
-                    gd_u.as_mut_ptr().cast(),
-                    c,
-                    false,
-                    Mat::rows(dp.as_ptr(), h),
-                    Mat::rows(w0b.as_ptr(), c),
-                );
-                &mut *(gd_u as *mut [MaybeUninit<T>] as *mut [T])
+                gemm_fill(gdrows.take(e0, m, c), m, c, h, Mat::rows(dp.as_ptr(), h), Mat::rows(w0b.as_ptr(), c))
             };
             for (o, &dv) in gd_t.iter_mut().zip(d_t) {
                 *o = if dv > T::ZERO { *o } else { T::ZERO };
