@@ -5,7 +5,7 @@ use std::sync::Arc;
 
 use candle_core::{DType, Device, Tensor, Var};
 use neuromorph::model::graph::{Csr, MeshGraph};
-use neuromorph::model::{ops, softmax};
+use neuromorph::model::{block_input, ops, softmax};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -289,5 +289,22 @@ fn portable_segment_max_equals_the_kernel_with_gradients() {
     );
     check_grad("segment_max_portable", &[m], &|x| {
         ops::segment_max_portable(&x[0], &csr).unwrap()
+    });
+}
+
+#[test]
+fn vertex_max_concat_forward_and_gradient() {
+    let mut rng = ChaCha8Rng::seed_from_u64(11);
+    let h = rand_t(&mut rng, (7, 5));
+    let p = rand_t(&mut rng, (7, 3));
+    let x = to2(&block_input::vertex_max_concat(&h, &p).unwrap());
+    let (hv, pv) = (to2(&h), to2(&p));
+    for i in 0..7 {
+        let m = hv[i].iter().cloned().fold(f64::NEG_INFINITY, f64::max);
+        let want: Vec<f64> = hv[i].iter().cloned().chain([m]).chain(pv[i].iter().cloned()).collect();
+        assert_eq!(x[i], want);
+    }
+    check_grad("vertex_max_concat", &[h, p], &|t| {
+        block_input::vertex_max_concat(&t[0], &t[1]).unwrap()
     });
 }

@@ -57,10 +57,10 @@ pub fn fused_edge_conv(
         bail!("fused-edge-conv: x {:?}, wp {:?}, w1b {:?} do not fit", xd.dims(), wpd.dims(), w1bd.dims());
     }
     let (w1, b0, b1) = (w1bd.narrow(0, 0, h)?, w1bd.get(h)?, w1bd.get(h + 1)?);
-    let ab = gemm::matmul(&xd, &wpd.narrow(0, 0, 2 * h)?.t()?)?;
-    let a = ops::add_bias(&ab.narrow(1, 0, h)?, &b1)?.detach();
-    let b = ab.narrow(1, h, h)?.contiguous()?;
-    let xr = xd.relu()?;
+    // A and B as two products: one [N, 2H] product would need its halves copied out, on one thread.
+    let a = ops::add_bias(&gemm::matmul(&xd, &wpd.narrow(0, 0, h)?.t()?)?, &b1)?.detach();
+    let b = gemm::matmul(&xd, &wpd.narrow(0, h, h)?.t()?)?;
+    let xr = ops::relu_detached(&xd)?;
     let u = ops::add_bias(&gemm::matmul(&xr, &wpd.narrow(0, 2 * h, h)?.t()?)?, &b0)?.detach();
     let w0b = wpd.narrow(0, 3 * h, h)?;
     let (d, hd, out, arg) = match &shared {
@@ -103,8 +103,8 @@ impl CustomOp3 for FusedEdgeConv {
             .contiguous_offsets()
             .ok_or_else(|| candle_core::Error::Msg("fused-edge-conv: saved output not contiguous".into()))?;
         let copy = match s {
-            CpuStorage::F32(v) => CpuStorage::F32(v[a..z].to_vec()),
-            CpuStorage::F64(v) => CpuStorage::F64(v[a..z].to_vec()),
+            CpuStorage::F32(v) => CpuStorage::F32(ops::par_copy(&v[a..z])),
+            CpuStorage::F64(v) => CpuStorage::F64(ops::par_copy(&v[a..z])),
             _ => bail!("fused-edge-conv: f32 or f64 only"),
         };
         Ok((copy, out.shape().clone()))
@@ -125,7 +125,7 @@ impl CustomOp3 for FusedEdgeConv {
         let (xd, wpd, w1bd) = (x.detach(), wp.detach(), w1b.detach());
         let w1 = w1bd.narrow(0, 0, h)?;
         let w0b = wpd.narrow(0, 3 * h, h)?;
-        let (g_ab, g_w1, g_u, g_w0b, mut g_x) = match &self.shared {
+        let (g_ab, g_w1, g_u, g_w0b, g_x) = match &self.shared {
             // One frame per graph: the edge work runs tile by tile, as in the forward, through
             // D's backward to ∂x.
             None => {
@@ -162,11 +162,12 @@ impl CustomOp3 for FusedEdgeConv {
         let w0a = wpd.narrow(0, 2 * h, h)?;
         let g_w0a = matmul_tn(&g_u, &s.xr)?;
         let g_b0 = ops::column_sum(&g_u)?;
-        g_x = ops::add_masked(&g_x, &gemm::matmul(&g_u, &w0a)?, &s.xr)?;
+        let g_x = ops::add_masked(&g_x, &gemm::matmul(&g_u, &w0a)?, &s.xr)?;
         // [A | B] = x [W_sᵃ − W_sᵇ; W_sᵇ]ᵀ (+ b₁ on A)
         let g_ws = matmul_tn(&g_ab, &xd)?;
         let g_b1 = ops::column_sum(&g_ab)?.narrow(0, 0, h)?;
-        g_x = (g_x + gemm::matmul(&g_ab, &wpd.narrow(0, 0, 2 * h)?)?)?;
+        // g_x is this backward's own fresh tensor: accumulated in place, in parallel.
+        ops::add_assign(&g_x, &gemm::matmul(&g_ab, &wpd.narrow(0, 0, 2 * h)?)?)?;
         let g_wp = Tensor::cat(&[g_ws, g_w0a, g_w0b], 0)?;
         let g_w1b = Tensor::cat(&[g_w1, g_b0.unsqueeze(0)?, g_b1.unsqueeze(0)?], 0)?;
         Ok((Some(g_x), Some(g_wp), Some(g_w1b)))

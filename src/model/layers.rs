@@ -351,9 +351,8 @@ impl ResnetECPos {
                     blk.split(None)?,
                 )
             } else {
-                let m = h.max_keepdim(D::Minus1)?;
                 (
-                    Tensor::cat(&[&h, &m, p], 1)?,
+                    super::block_input::vertex_max_concat(&h, p)?,
                     blk.split(Some(Collapse {
                         h: self.h,
                         d: self.d,

@@ -3,6 +3,7 @@
 //! Device notes: every layer takes its tensors' device; the fused kernels in [`ops`] have CPU
 //! implementations only, so on CUDA they return candle's "no cuda implementation" error.
 
+pub mod block_input;
 pub mod edgeconv_op;
 mod edgeconv_tiled;
 mod fast_exp;

@@ -768,14 +768,17 @@ fn ab_fwd<T: Elem>(
 ) -> candle_core::Result<CpuStorage> {
     let x = data::<T>(s1, l1, "add-bias")?;
     let b = data::<T>(s2, l2, "add-bias")?;
-    let mut out = x.to_vec();
-    out.par_chunks_mut(h * 64).for_each(|rows| {
-        for row in rows.chunks_mut(h) {
-            for (o, &bv) in row.iter_mut().zip(b) {
-                *o += bv;
+    // Written from x in parallel: a `to_vec` copy first would be one more single-threaded pass.
+    let mut out: Vec<T> = Vec::with_capacity(x.len());
+    out.spare_capacity_mut().par_chunks_mut(h * 64).zip(x.par_chunks(h * 64)).for_each(|(rows, xs)| {
+        for (row, xr) in rows.chunks_mut(h).zip(xs.chunks(h)) {
+            for ((o, &xv), &bv) in row.iter_mut().zip(xr).zip(b) {
+                o.write(xv + bv);
             }
         }
     });
+    // SAFETY: the chunks cover all x.len() slots, each written above.
+    unsafe { out.set_len(x.len()) };
     Ok(T::to_cpu_storage_owned(out))
 }
 
@@ -1173,5 +1176,118 @@ impl CustomOp3 for AddMasked {
         }
         let out = dispatch!(self.name(), s1, am_fwd([(s1, l1), (s2, l2), (s3, l3)]))?;
         Ok((out, Shape::from((r, c))))
+    }
+}
+
+// ---------------------------------------------------------------------------------------------
+// parallel element-wise helpers (no autograd)
+
+/// Elements per parallel work item of the element-wise helpers (256 KB of f32).
+const ELEMS: usize = 1 << 16;
+
+/// A copy of `src` made on all rayon threads (candle's copies run on the calling thread alone).
+pub(crate) fn par_copy<T: Copy + Send + Sync>(src: &[T]) -> Vec<T> {
+    let mut out: Vec<T> = Vec::with_capacity(src.len());
+    out.spare_capacity_mut().par_chunks_mut(ELEMS).zip(src.par_chunks(ELEMS)).for_each(|(o, s)| {
+        for (o, &v) in o.iter_mut().zip(s) {
+            o.write(v);
+        }
+    });
+    // SAFETY: every slot was written above.
+    unsafe { out.set_len(src.len()) };
+    out
+}
+
+/// relu(x), detached and computed in parallel (the EdgeConv's saved relu(x)).
+pub(crate) fn relu_detached(x: &Tensor) -> candle_core::Result<Tensor> {
+    if !x.device().is_cpu() {
+        return x.detach().relu();
+    }
+    x.contiguous()?.apply_op1_no_bwd(&ReluDetached)
+}
+
+struct ReluDetached;
+
+fn relu_fwd<T: Elem>(s: &CpuStorage, l: &Layout) -> candle_core::Result<CpuStorage> {
+    let x = data::<T>(s, l, "relu-detached")?;
+    let mut out: Vec<T> = Vec::with_capacity(x.len());
+    out.spare_capacity_mut().par_chunks_mut(ELEMS).zip(x.par_chunks(ELEMS)).for_each(|(o, s)| {
+        for (o, &v) in o.iter_mut().zip(s) {
+            o.write(relu(v));
+        }
+    });
+    // SAFETY: every slot was written above.
+    unsafe { out.set_len(x.len()) };
+    Ok(T::to_cpu_storage_owned(out))
+}
+
+impl CustomOp1 for ReluDetached {
+    fn name(&self) -> &'static str {
+        "relu-detached"
+    }
+    fn cpu_fwd(&self, s: &CpuStorage, l: &Layout) -> candle_core::Result<(CpuStorage, Shape)> {
+        let out = dispatch!(self.name(), s, relu_fwd(s, l))?;
+        Ok((out, l.shape().clone()))
+    }
+}
+
+/// `acc += v` in place and in parallel, both contiguous with the same shape. For gradient sums
+/// that the backward owns alone (a fresh `acc` no other tensor shares).
+pub(crate) fn add_assign(acc: &Tensor, v: &Tensor) -> candle_core::Result<()> {
+    if acc.dims() != v.dims() || acc.dtype() != v.dtype() {
+        bail!("add-assign: {:?} {:?} += {:?} {:?}", acc.dims(), acc.dtype(), v.dims(), v.dtype());
+    }
+    acc.inplace_op2(&v.contiguous()?, &AddAssign)
+}
+
+struct AddAssign;
+
+fn add_assign_fwd<T: Elem>(d: &mut CpuStorage, dl: &Layout, s: &CpuStorage, sl: &Layout) -> candle_core::Result<()> {
+    let v = data::<T>(s, sl, "add-assign")?;
+    let Some((a, b)) = dl.contiguous_offsets() else { bail!("add-assign: accumulator must be contiguous") };
+    let Some(acc) = T::storage_mut(d) else { bail!("add-assign: dtype mismatch") };
+    acc[a..b].par_chunks_mut(ELEMS).zip(v.par_chunks(ELEMS)).for_each(|(o, s)| {
+        for (o, &x) in o.iter_mut().zip(s) {
+            *o += x;
+        }
+    });
+    Ok(())
+}
+
+impl candle_core::InplaceOp2 for AddAssign {
+    fn name(&self) -> &'static str {
+        "add-assign"
+    }
+    fn cpu_fwd(&self, d: &mut CpuStorage, dl: &Layout, s: &CpuStorage, sl: &Layout) -> candle_core::Result<()> {
+        dispatch!(self.name(), s, add_assign_fwd(d, dl, s, sl))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use candle_core::{Device, Tensor};
+
+    /// Sizes around the work-item length, so that the last item is partial.
+    const LENS: [usize; 3] = [7, super::ELEMS, 3 * super::ELEMS + 5];
+
+    #[test]
+    fn parallel_helpers_equal_their_serial_definitions() {
+        let dev = Device::Cpu;
+        for len in LENS {
+            let x = Tensor::randn(0f64, 1.0, (len, 1), &dev).unwrap();
+            let v = Tensor::randn(0f32, 1.0, (len, 1), &dev).unwrap();
+            let xs: Vec<f64> = x.flatten_all().unwrap().to_vec1().unwrap();
+            assert_eq!(super::par_copy(&xs), xs);
+            let r: Vec<f64> = super::relu_detached(&x).unwrap().flatten_all().unwrap().to_vec1().unwrap();
+            assert_eq!(r, xs.iter().map(|&a| a.max(0.0)).collect::<Vec<_>>());
+            let acc = (v.clone() * 2.0).unwrap();
+            super::add_assign(&acc, &v).unwrap();
+            let want: Vec<f32> = (v.clone() * 3.0).unwrap().flatten_all().unwrap().to_vec1().unwrap();
+            let got: Vec<f32> = acc.flatten_all().unwrap().to_vec1().unwrap();
+            assert!(got.iter().zip(&want).all(|(a, b)| (a - b).abs() <= 1e-6 * b.abs().max(1.0)));
+        }
+        let acc = Tensor::zeros((3, 2), candle_core::DType::F32, &dev).unwrap();
+        let wrong = Tensor::zeros((2, 3), candle_core::DType::F32, &dev).unwrap();
+        assert!(super::add_assign(&acc, &wrong).is_err());
     }
 }

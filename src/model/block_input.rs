@@ -1,0 +1,177 @@
+//! The input of ResnetECPos's blocks 1–4 under the code's per-vertex pooling (spec §2.4):
+//! x = [h, max_c h, p] as one autograd node.
+//!
+//! Written as candle ops it is a max_keepdim, a three-way concatenation and, in the backward, the
+//! concatenation's three narrows plus the max's eq → to_dtype → mul → add: half a dozen
+//! single-threaded passes over [N, H] per block, each with its own zero-filled gradient buffer,
+//! while the rayon threads wait (≈ 10 % of Φ's forward+backward, benches/README.md). Here the
+//! forward is one parallel pass and the backward another.
+//!
+//! The max's gradient goes to the first maximal channel of the row, as PyTorch's `max(dim)`
+//! returns one index (candle's own max backward sends it to every tied channel).
+
+use candle_core::{bail, backend::BackendStorage, CpuStorage, CustomOp2, DType, Layout, Shape, Tensor};
+use rayon::prelude::*;
+
+use super::ops::{data, dims2, dispatch, Elem};
+
+/// Rows per parallel work item: ≈ 35 KB of output at H = 128.
+const ROWS: usize = 64;
+
+/// [h, max over the channels of h, p] per row. `h`: [N, H] (H ≥ 1), `p`: [N, d] → [N, H + 1 + d].
+/// Differentiable in both inputs. Off the CPU, the same from candle ops.
+pub fn vertex_max_concat(h: &Tensor, p: &Tensor) -> candle_core::Result<Tensor> {
+    if !h.device().is_cpu() {
+        let m = h.max_keepdim(1)?;
+        return Tensor::cat(&[h, &m, p], 1);
+    }
+    h.contiguous()?.apply_op2(&p.contiguous()?, VertexMaxConcat)
+}
+
+struct VertexMaxConcat;
+
+/// Index of the first maximal element of a non-empty row.
+#[inline]
+fn first_max<T: Elem>(row: &[T]) -> usize {
+    let mut best = 0;
+    for (k, &v) in row.iter().enumerate().skip(1) {
+        if v > row[best] {
+            best = k;
+        }
+    }
+    best
+}
+
+fn fwd<T: Elem>(sh: &CpuStorage, lh: &Layout, sp: &CpuStorage, lp: &Layout, h: usize, d: usize) -> candle_core::Result<CpuStorage> {
+    let (hv, pv) = (data::<T>(sh, lh, "vertex-max-concat")?, data::<T>(sp, lp, "vertex-max-concat")?);
+    let w = h + 1 + d;
+    let n = hv.len() / h;
+    let mut out: Vec<T> = Vec::with_capacity(n * w);
+    out.spare_capacity_mut()[..n * w].par_chunks_mut(ROWS * w).enumerate().for_each(|(b, rows)| {
+        for (k, o) in rows.chunks_exact_mut(w).enumerate() {
+            let i = b * ROWS + k;
+            let hr = &hv[i * h..(i + 1) * h];
+            for (o, &v) in o[..h].iter_mut().zip(hr) {
+                o.write(v);
+            }
+            o[h].write(hr[first_max(hr)]);
+            for (o, &v) in o[h + 1..].iter_mut().zip(&pv[i * d..(i + 1) * d]) {
+                o.write(v);
+            }
+        }
+    });
+    // SAFETY: the chunks cover all n·w slots and every row wrote its w elements.
+    unsafe { out.set_len(n * w) };
+    Ok(T::to_cpu_storage_owned(out))
+}
+
+impl CustomOp2 for VertexMaxConcat {
+    fn name(&self) -> &'static str {
+        "vertex-max-concat"
+    }
+
+    fn cpu_fwd(&self, sh: &CpuStorage, lh: &Layout, sp: &CpuStorage, lp: &Layout) -> candle_core::Result<(CpuStorage, Shape)> {
+        let (n, h) = dims2(lh, self.name(), "h")?;
+        let (np, d) = dims2(lp, self.name(), "p")?;
+        if np != n || h == 0 {
+            bail!("vertex-max-concat: h {:?} and p {:?} need the same rows and h ≥ 1 column", lh.shape().dims(), lp.shape().dims());
+        }
+        let out = dispatch!(self.name(), sh, fwd(sh, lh, sp, lp, h, d))?;
+        Ok((out, Shape::from((n, h + 1 + d))))
+    }
+
+    fn bwd(&self, h: &Tensor, p: &Tensor, _res: &Tensor, grad: &Tensor) -> candle_core::Result<(Option<Tensor>, Option<Tensor>)> {
+        let gh = h.detach().apply_op2_no_bwd(&grad.detach().contiguous()?, &HeadGrad)?;
+        let (hw, d) = (h.dim(1)?, p.dim(1)?);
+        let gp = grad.detach().narrow(1, hw + 1, d)?.contiguous()?;
+        Ok((Some(gh), Some(gp)))
+    }
+}
+
+/// ∂h from h [N, H] and ∂x [N, H + 1 + d]: ∂x's first H columns, plus its pooled column at each
+/// row's first maximal channel.
+struct HeadGrad;
+
+fn head_grad<T: Elem>(sh: &CpuStorage, lh: &Layout, sg: &CpuStorage, lg: &Layout, h: usize, w: usize) -> candle_core::Result<CpuStorage> {
+    let (hv, gv) = (data::<T>(sh, lh, "vertex-max-concat-bwd")?, data::<T>(sg, lg, "vertex-max-concat-bwd")?);
+    let n = hv.len() / h;
+    let mut out: Vec<T> = Vec::with_capacity(n * h);
+    out.spare_capacity_mut()[..n * h].par_chunks_mut(ROWS * h).enumerate().for_each(|(b, rows)| {
+        for (k, o) in rows.chunks_exact_mut(h).enumerate() {
+            let i = b * ROWS + k;
+            let (hr, gr) = (&hv[i * h..(i + 1) * h], &gv[i * w..(i + 1) * w]);
+            for (o, &g) in o.iter_mut().zip(&gr[..h]) {
+                o.write(g);
+            }
+            let c = first_max(hr);
+            // SAFETY: written just above.
+            unsafe { *o[c].assume_init_mut() += gr[h] };
+        }
+    });
+    // SAFETY: the chunks cover all n·h slots and every row wrote its h elements.
+    unsafe { out.set_len(n * h) };
+    Ok(T::to_cpu_storage_owned(out))
+}
+
+impl CustomOp2 for HeadGrad {
+    fn name(&self) -> &'static str {
+        "vertex-max-concat-bwd"
+    }
+
+    fn cpu_fwd(&self, sh: &CpuStorage, lh: &Layout, sg: &CpuStorage, lg: &Layout) -> candle_core::Result<(CpuStorage, Shape)> {
+        let (n, h) = dims2(lh, self.name(), "h")?;
+        let (ng, w) = dims2(lg, self.name(), "grad")?;
+        if ng != n || w <= h {
+            bail!("vertex-max-concat-bwd: grad {:?} does not fit h {:?}", lg.shape().dims(), lh.shape().dims());
+        }
+        let out = dispatch!(self.name(), sh, head_grad(sh, lh, sg, lg, h, w))?;
+        Ok((out, Shape::from((n, h))))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use candle_core::{DType, Device, Tensor, Var};
+
+    /// Equal to candle's max_keepdim + cat, forward and both gradients (f64, rows of distinct
+    /// values: where candle and this op agree on the max's gradient), over several work items.
+    #[test]
+    fn equals_candle_ops_with_gradients() {
+        let dev = Device::Cpu;
+        let h = Var::from_tensor(&Tensor::randn(0f64, 1.0, (150, 9), &dev).unwrap()).unwrap();
+        let p = Var::from_tensor(&Tensor::randn(0f64, 1.0, (150, 4), &dev).unwrap()).unwrap();
+        let w = Tensor::randn(0f64, 1.0, (150, 14), &dev).unwrap();
+        let ours = super::vertex_max_concat(h.as_tensor(), p.as_tensor()).unwrap();
+        let m = h.as_tensor().max_keepdim(1).unwrap();
+        let theirs = Tensor::cat(&[h.as_tensor(), &m, p.as_tensor()], 1).unwrap();
+        let diff = |a: &Tensor, b: &Tensor| (a - b).unwrap().abs().unwrap().max_all().unwrap().to_scalar::<f64>().unwrap();
+        assert_eq!(diff(&ours, &theirs), 0.0);
+        let g1 = (ours * &w).unwrap().sum_all().unwrap().backward().unwrap();
+        let g2 = (theirs * &w).unwrap().sum_all().unwrap().backward().unwrap();
+        for v in [&h, &p] {
+            let e = diff(g1.get(v).unwrap(), g2.get(v).unwrap());
+            assert!(e < 1e-14, "gradient differs by {e}");
+        }
+    }
+
+    #[test]
+    fn ties_send_the_pooled_gradient_to_the_first_maximal_channel() {
+        let dev = Device::Cpu;
+        let h = Var::from_tensor(&Tensor::new(&[[1f32, 3.0, 3.0, 0.0]], &dev).unwrap()).unwrap();
+        let p = Var::from_tensor(&Tensor::zeros((1, 2), DType::F32, &dev).unwrap()).unwrap();
+        let x = super::vertex_max_concat(h.as_tensor(), p.as_tensor()).unwrap();
+        assert_eq!(x.to_vec2::<f32>().unwrap(), vec![vec![1.0, 3.0, 3.0, 0.0, 3.0, 0.0, 0.0]]);
+        let w = Tensor::new(&[[1f32, 2.0, 3.0, 4.0, 10.0, 5.0, 6.0]], &dev).unwrap();
+        let g = (x * w).unwrap().sum_all().unwrap().backward().unwrap();
+        assert_eq!(g.get(&h).unwrap().to_vec2::<f32>().unwrap(), vec![vec![1.0, 12.0, 3.0, 4.0]]);
+        assert_eq!(g.get(&p).unwrap().to_vec2::<f32>().unwrap(), vec![vec![5.0, 6.0]]);
+    }
+
+    #[test]
+    fn rejects_mismatched_rows() {
+        let dev = Device::Cpu;
+        let h = Tensor::zeros((3, 4), DType::F32, &dev).unwrap();
+        let p = Tensor::zeros((2, 2), DType::F32, &dev).unwrap();
+        assert!(super::vertex_max_concat(&h, &p).is_err());
+    }
+}
