@@ -6,7 +6,8 @@
 //! shown: square 1024³ / 2048³).
 //!
 //! Run: `cargo run --release --example model_timing [-- <shared dir>|synthetic [repeats [pair|phi|psi]]]`
-//! (`phi` / `psi`: only that network's forward+backward, for profiling).
+//! (`phi` / `psi`: only that network's forward+backward, `edgeconv`: only the EdgeConv node's
+//! rows, for profiling).
 //! Timings on a shared machine are approximate; take the best of the repeats.
 
 // mimalloc keeps freed pages for the next step (see `neuromorph::runtime`).
@@ -136,6 +137,38 @@ fn report_exec(what: &str, secs: f64, gflop: f64, executed: Option<f64>) {
     );
 }
 
+/// One EdgeConv of blocks 1–4 (C′ = H + 1 + 6 = 135 inputs, H = 128) as the fused autograd node
+/// alone, on the shape's graph, with random inputs and weights: the network's hot path.
+fn edge_conv_rows(s: &ShapeInput, reps: usize) -> anyhow::Result<()> {
+    use candle_core::Var;
+    let dev = Device::Cpu;
+    let (h, c) = (128usize, 135usize);
+    let csr = std::sync::Arc::new(neuromorph::model::graph::Csr::new(&s.graph));
+    let (n, e) = (s.graph.n as f64, s.graph.n_edges() as f64);
+    let x = Var::from_tensor(&Tensor::randn(0f32, 1.0, (s.graph.n, c), &dev)?)?;
+    let wp = Var::from_tensor(&(Tensor::randn(0f32, 1.0, (4 * h, c), &dev)? * 0.08)?)?;
+    let w1b = Var::from_tensor(&(Tensor::randn(0f32, 1.0, (h + 2, h), &dev)? * 0.08)?)?;
+    let (hf, cf) = (h as f64, c as f64);
+    // Forward: [A | B] and u (3 vertex products of C′ → H), D W₀ᵇᵀ and Hd W₁ᵀ per edge. Backward
+    // (budget): two products per forward one, the max's as the sparse 2·n·H² pair.
+    let fwd = 2.0 * (n * cf * 3.0 * hf + e * (cf * hf + hf * hf)) / 1e9;
+    let bwd = 4.0 * (n * cf * 3.0 * hf + e * cf * hf + n * hf * hf) / 1e9;
+    let bwd_exec = bwd + 4.0 * (e - n) * hf * hf / 1e9;
+    let w = Tensor::randn(0f32, 1.0, (s.graph.n, h), &dev)?;
+    let t = best(reps, || {
+        drop(neuromorph::model::edgeconv_op::fused_edge_conv(&x, &wp, &w1b, &csr, None)?);
+        Ok(())
+    })?;
+    report("EdgeConv node (blocks 1-4) forward", t, fwd);
+    let t = best(reps, || {
+        let o = neuromorph::model::edgeconv_op::fused_edge_conv(&x, &wp, &w1b, &csr, None)?;
+        drop((o * &w)?.sum_all()?.backward()?);
+        Ok(())
+    })?;
+    report_exec("EdgeConv node (blocks 1-4) forward+backward", t, fwd + bwd, Some(fwd + bwd_exec));
+    Ok(())
+}
+
 fn main() -> anyhow::Result<()> {
     neuromorph::runtime::init();
     let args: Vec<String> = std::env::args().collect();
@@ -218,7 +251,12 @@ fn main() -> anyhow::Result<()> {
         report(&format!("square GEMM {m}x{m}x{m}"), t, 2.0 * (m as f64).powi(3) / 1e9);
     }
 
+    if args.get(3).is_some_and(|a| a == "edgeconv") {
+        // The EdgeConv node alone, against the reference.
+        return edge_conv_rows(&x, reps);
+    }
     if !only_pair {
+        edge_conv_rows(&x, reps)?;
         let t = best(reps, || {
             model.features(&x)?;
             Ok(())
