@@ -121,7 +121,8 @@ fn report(what: &str, secs: f64, gflop: f64) {
 }
 
 /// One row: time, budget GFLOP (the FLOPs the computation needs, spec §8) and their rate; with
-/// `executed`, also the FLOPs the kernels actually run (the max's backward as dense GEMMs).
+/// `executed`, also the FLOPs the kernels actually run (Ψ's EC0 over several frames does the
+/// max's backward as dense GEMMs).
 fn report_exec(what: &str, secs: f64, gflop: f64, executed: Option<f64>) {
     let rate = *WINDOW_RATE.lock().unwrap();
     let share = |g: f64| rate.map_or(String::new(), |r| format!(" ({:>3.0} % of GEMM)", 100.0 * g / secs / r));
@@ -150,10 +151,10 @@ fn edge_conv_rows(s: &ShapeInput, reps: usize) -> anyhow::Result<()> {
     let w1b = Var::from_tensor(&(Tensor::randn(0f32, 1.0, (h + 2, h), &dev)? * 0.08)?)?;
     let (hf, cf) = (h as f64, c as f64);
     // Forward: [A | B] and u (3 vertex products of C′ → H), D W₀ᵇᵀ and Hd W₁ᵀ per edge. Backward
-    // (budget): two products per forward one, the max's as the sparse 2·n·H² pair.
+    // (budget, and what the tiles run): two products per forward one, the max's as the sparse
+    // 2·n·H² pair.
     let fwd = 2.0 * (n * cf * 3.0 * hf + e * (cf * hf + hf * hf)) / 1e9;
     let bwd = 4.0 * (n * cf * 3.0 * hf + e * cf * hf + n * hf * hf) / 1e9;
-    let bwd_exec = bwd + 4.0 * (e - n) * hf * hf / 1e9;
     let w = Tensor::randn(0f32, 1.0, (s.graph.n, h), &dev)?;
     let t = best(reps, || {
         drop(neuromorph::model::edgeconv_op::fused_edge_conv(&x, &wp, &w1b, &csr, None)?);
@@ -165,7 +166,7 @@ fn edge_conv_rows(s: &ShapeInput, reps: usize) -> anyhow::Result<()> {
         drop((o * &w)?.sum_all()?.backward()?);
         Ok(())
     })?;
-    report_exec("EdgeConv node (blocks 1-4) forward+backward", t, fwd + bwd, Some(fwd + bwd_exec));
+    report("EdgeConv node (blocks 1-4) forward+backward", t, fwd + bwd);
     Ok(())
 }
 

@@ -27,7 +27,9 @@ use super::split_k::matmul_tn;
 struct Saved {
     /// relu(x) [N, C′].
     xr: Tensor,
-    d: Tensor,
+    /// D = relu(x_src − x_dst) of the shared frame (the untiled path); the tiles gather it again
+    /// from x in their backward instead.
+    d: Option<Tensor>,
     hd: Tensor,
     arg: Argmax,
     out: Tensor,
@@ -65,14 +67,17 @@ pub fn fused_edge_conv(
     let w0b = wpd.narrow(0, 3 * h, h)?;
     let (d, hd, out, arg) = match &shared {
         // One frame per graph: the edge work runs tile by tile in cache.
-        None => edgeconv_tiled::edge_forward(&xd, &w0b, &w1, &u, &a, &b, csr)?,
+        None => {
+            let (hd, out, arg) = edgeconv_tiled::edge_forward(&xd, &w0b, &w1, &u, &a, &b, csr)?;
+            (None, hd, out, arg)
+        }
         Some((base, frames)) => {
             let d = ops::gather_diff_relu(&xd.narrow(0, 0, base.n)?, base)?.detach();
             let p = gemm::matmul(&d, &w0b.t()?)?;
             let hd = ops::edge_hidden(&p, &u, csr, *frames)?.detach();
             let q = gemm::matmul(&hd, &w1.t()?)?;
             let (out, arg) = segmax_arg::segment_max_plus_arg(&q, &b, &a, csr)?;
-            (d, hd, out, arg)
+            (Some(d), hd, out, arg)
         }
     };
     x.contiguous()?.apply_op3(wp, w1b, FusedEdgeConv { csr: csr.clone(), shared, saved: Saved { xr, d, hd, arg, out } })
@@ -133,7 +138,7 @@ impl CustomOp3 for FusedEdgeConv {
                 let (g_w1, g_u, g_w0b, g_x) = edgeconv_tiled::edge_backward(
                     &g,
                     &s.arg,
-                    &s.d,
+                    &xd,
                     &s.hd,
                     &w1.contiguous()?,
                     &w0b.contiguous()?,
@@ -142,6 +147,7 @@ impl CustomOp3 for FusedEdgeConv {
                 (g_ab, g_w1, g_u, g_w0b, g_x)
             }
             Some((base, frames)) => {
+                let d = s.d.as_ref().ok_or_else(|| candle_core::Error::Msg("fused-edge-conv: shared D not saved".into()))?;
                 // Max: the gradient goes to the forward's argmax edge; then the last linear map.
                 let (g_q, g_ab) = segmax_arg::segment_max_plus_arg_bwd(&g, &s.arg, &self.csr)?;
                 let g_hd = gemm::matmul(&g_q, &w1)?;
@@ -149,10 +155,10 @@ impl CustomOp3 for FusedEdgeConv {
                 // relu(P + u_dst) with P shared by the frames: frame sum for P, segment sum for u.
                 let (gpu, ep) = ops::edge_hidden_bwd(&s.hd, &g_hd, &self.csr, *frames)?;
                 let (g_p, g_u) = (gpu.narrow(0, 0, ep)?, gpu.narrow(0, ep, n)?);
-                let g_w0b = matmul_tn(&g_p, &s.d)?;
+                let g_w0b = matmul_tn(&g_p, d)?;
                 let g_d = gemm::matmul(&g_p, &w0b)?;
                 // D comes from the first frame's rows of x only.
-                let gx0 = ops::gather_diff_relu_bwd(&s.d, &g_d, base)?;
+                let gx0 = ops::gather_diff_relu_bwd(d, &g_d, base)?;
                 let c = gx0.dim(1)?;
                 let zeros = Tensor::zeros((n - base.n, c), gx0.dtype(), gx0.device())?;
                 (g_ab, g_w1, g_u, g_w0b, Tensor::cat(&[gx0, zeros], 0)?)

@@ -5,9 +5,11 @@
 //! through memory between kernels, and its edge GEMMs ran at 150–180 GFLOP/s against 270–340
 //! for the same shapes on cache-resident operands (benches/README.md). Here one tile of
 //! `TILE_VERTICES` destinations (≈ 770 edges at mean degree 6) goes through
-//! gather → GEMM → ReLU → GEMM → max (backward: ∂Q from the argmax → GEMM → mask → segment sum →
-//! GEMM, with per-thread weight-gradient sums) while its rows sit in L2 (≈ 1.2 MB at C′ = 135,
-//! H = 128), tiles in parallel, each GEMM single-threaded. Q and ∂Q live only in a tile's scratch.
+//! gather → GEMM → ReLU → GEMM → max (backward: the argmax's sparse products → mask → segment
+//! sum → GEMMs → D's backward, with per-thread weight-gradient sums) while its rows sit in L2
+//! (≈ 1.2 MB at C′ = 135, H = 128), tiles in parallel, each GEMM single-threaded. D and Q live
+//! only in a tile's scratch (the backward gathers D again from x, cheaper than writing and
+//! reading back a 6.5 MB array); ∂Q is never formed. Only Hd and the argmax are saved.
 //! The values are those of the whole-array kernels up to the GEMMs' blocking: the tests below
 //! compare them in f64 across tile boundaries, `tests/model_fast_vs_naive.rs` the whole network.
 
@@ -48,8 +50,26 @@ fn tile(csr: &Csr, t: usize) -> (usize, usize, usize, usize) {
     (v0, v1, csr.offsets[v0] as usize, csr.offsets[v1] as usize)
 }
 
-/// Forward of the fused EdgeConv on `csr` (one frame): D = relu(x_src − x_dst) [E, C′],
-/// Hd = relu(D W₀ᵇᵀ + u_dst) [E, H], out_i = A_i + max_{e→i}((Hd W₁ᵀ)_e + B_src) [n, H] (0 for a
+/// D = relu(x_src − x_dst) [m, C′] of edges e0..e0+m into `scratch` (reused across tiles), from
+/// `x` [n, C′]. Forward and backward both gather it per tile: x is L2/L3-resident (1 MB at
+/// n = 2000) where a saved [E, C′] D would be 6.5 MB written once and read back from memory.
+fn gather_d<'a, T: Elem>(x: &[T], c: usize, csr: &Csr, e0: usize, m: usize, scratch: &'a mut Vec<T>) -> &'a [T] {
+    scratch.clear();
+    scratch.reserve(m * c);
+    for (le, row) in scratch.spare_capacity_mut()[..m * c].chunks_exact_mut(c).enumerate() {
+        let (j, i) = (csr.src[e0 + le] as usize, csr.dst[e0 + le] as usize);
+        for ((o, &xj), &xi) in row.iter_mut().zip(&x[j * c..(j + 1) * c]).zip(&x[i * c..(i + 1) * c]) {
+            let v = xj - xi;
+            o.write(if v > T::ZERO { v } else { T::ZERO });
+        }
+    }
+    // SAFETY: all m·c slots were written above.
+    unsafe { scratch.set_len(m * c) };
+    scratch
+}
+
+/// Forward of the fused EdgeConv on `csr` (one frame): per tile D = relu(x_src − x_dst) (scratch
+/// only), Hd = relu(D W₀ᵇᵀ + u_dst) [E, H], out_i = A_i + max_{e→i}((Hd W₁ᵀ)_e + B_src) [n, H] (0 for a
 /// target without edges) and the argmax. `w0b`: [H, C′] and `w1`: [H, H] row-major; `u`, `a`,
 /// `b`: [n, H] with their biases added.
 #[allow(clippy::too_many_arguments)]
@@ -63,32 +83,23 @@ fn forward<T: Elem + 'static>(
     b: &[T],
     csr: &Csr,
     h: usize,
-) -> (Vec<T>, Vec<T>, Vec<T>, Vec<u32>) {
+) -> (Vec<T>, Vec<T>, Vec<u32>) {
     let (n, e) = (csr.n, csr.n_edges());
-    let mut d: Vec<T> = Vec::with_capacity(e * c);
     let mut hd: Vec<T> = Vec::with_capacity(e * h);
     let mut out = vec![T::ZERO; n * h];
     let mut arg = vec![u32::MAX; n * h];
-    let (drows, hrows) = (Rows(d.as_mut_ptr()), Rows(hd.as_mut_ptr()));
-    out.par_chunks_mut(TILE_VERTICES * h).zip(arg.par_chunks_mut(TILE_VERTICES * h)).enumerate().for_each(
-        |(t, (out_t, arg_t))| {
+    let hrows = Rows(hd.as_mut_ptr());
+    out.par_chunks_mut(TILE_VERTICES * h).zip(arg.par_chunks_mut(TILE_VERTICES * h)).enumerate().for_each_init(
+        Vec::new,
+        |scratch, (t, (out_t, arg_t))| {
             let (v0, v1, e0, e1) = tile(csr, t);
             let m = e1 - e0;
             if m == 0 {
                 return;
             }
-            // SAFETY: edges e0..e1 belong to this tile alone (CSR by destination); both buffers
-            // have E rows.
-            let (d_u, hd_u) = unsafe { (drows.take(e0, m, c), hrows.take(e0, m, h)) };
-            for (le, row) in d_u.chunks_exact_mut(c).enumerate() {
-                let (j, i) = (csr.src[e0 + le] as usize, csr.dst[e0 + le] as usize);
-                for ((o, &xj), &xi) in row.iter_mut().zip(&x[j * c..(j + 1) * c]).zip(&x[i * c..(i + 1) * c]) {
-                    let v = xj - xi;
-                    o.write(if v > T::ZERO { v } else { T::ZERO });
-                }
-            }
-            // SAFETY: every element of the tile's D rows was written just above.
-            let d_t: &[T] = unsafe { &*(d_u as *const [MaybeUninit<T>] as *const [T]) };
+            // SAFETY: edges e0..e1 belong to this tile alone (CSR by destination); hd has E rows.
+            let hd_u = unsafe { hrows.take(e0, m, h) };
+            let d_t = gather_d(x, c, csr, e0, m, scratch);
             // Hd = D W₀ᵇᵀ (written whole by the GEMM), then relu(· + u_dst) in place.
             // SAFETY: m × h output with row stride h inside the tile's rows; operands are
             // m × c (row stride c) and W₀ᵇᵀ read from the [H, C′] row-major w0b.
@@ -150,12 +161,9 @@ fn forward<T: Elem + 'static>(
         },
     );
     // SAFETY: the tiles cover every vertex, hence every edge (offsets[0] = 0, offsets[n] = E), and
-    // each wrote all c (resp. h) elements of each of its rows.
-    unsafe {
-        d.set_len(e * c);
-        hd.set_len(e * h);
-    }
-    (d, hd, out, arg)
+    // each wrote all h elements of each of its Hd rows.
+    unsafe { hd.set_len(e * h) };
+    (hd, out, arg)
 }
 
 /// One operand of [`gemm_into`]: its pointer and its (column, row) strides.
@@ -230,7 +238,7 @@ unsafe fn gemm_fill<T: 'static + Copy + candle_core::WithDType>(
 }
 
 /// Tensor face of [`forward`]: `x` [n, C′]; `w0b` [H, C′]; `w1` [H, H]; `u`, `a`, `b` [n, H].
-/// Returns (D, Hd, out, argmax). CPU, f32 or f64; no autograd.
+/// Returns (Hd, out, argmax). CPU, f32 or f64; no autograd.
 pub(crate) fn edge_forward(
     x: &Tensor,
     w0b: &Tensor,
@@ -239,7 +247,7 @@ pub(crate) fn edge_forward(
     a: &Tensor,
     b: &Tensor,
     csr: &Csr,
-) -> candle_core::Result<(Tensor, Tensor, Tensor, Argmax)> {
+) -> candle_core::Result<(Tensor, Tensor, Argmax)> {
     let ((n, c), (h, c2)) = (x.dims2()?, w0b.dims2()?);
     if n != csr.n || c2 != c || w1.dims2()? != (h, h) || [u, a, b].iter().any(|t| t.dims() != [n, h]) {
         bail!(
@@ -258,8 +266,8 @@ pub(crate) fn edge_forward(
         csr: &Csr,
         c: usize,
         h: usize,
-    ) -> candle_core::Result<(Tensor, Tensor, Tensor, Argmax)> {
-        let (d, hd, out, arg) = with_slice::<T, _>(t[0], |x| {
+    ) -> candle_core::Result<(Tensor, Tensor, Argmax)> {
+        let (hd, out, arg) = with_slice::<T, _>(t[0], |x| {
             with_slice::<T, _>(t[1], |w0b| {
                 with_slice::<T, _>(t[2], |w1| {
                     with_slice::<T, _>(t[3], |u| {
@@ -272,7 +280,6 @@ pub(crate) fn edge_forward(
         })??????;
         let (dev, n, e) = (t[0].device(), csr.n, csr.n_edges());
         Ok((
-            Tensor::from_vec(d, (e, c), dev)?,
             Tensor::from_vec(hd, (e, h), dev)?,
             Tensor::from_vec(out, (n, h), dev)?,
             std::sync::Arc::new(arg),
@@ -286,19 +293,133 @@ pub(crate) fn edge_forward(
     }
 }
 
-/// Per-thread state of the backward's tiles: the sums of the weight gradients over the tiles it
-/// ran, ∂W₁ [H, H] and ∂W₀ᵇ [H, C′], and a scratch ∂Q kept all-zero between tiles (each tile
-/// resets the entries it set: n_tile·H writes instead of a memset of m·H).
-struct TileAcc<T> {
-    gw1: Vec<T>,
-    gw0b: Vec<T>,
-    dq: Vec<T>,
+/// Column block of the sparse products of the max's backward: 64 accumulators in registers (four
+/// AVX-512 vectors of f32), and a 64-column block of W₁ or ∂W₁ (32 KB at H = 128) in L1.
+const BLOCK: usize = 64;
+
+/// The non-zeros of one tile's ∂Q (the max passes g to one edge per target and channel), twice:
+/// grouped by edge (for local edge `le`, the channels whose max it won and the gradient each
+/// brings) and by channel (`by_chan[c · n_t + li]`: the winning local edge of the tile's target
+/// `li` in channel c, or `u32::MAX`, and its gradient). Both products then accumulate in
+/// registers: ∂Hd row by row over an edge's picks, ∂W₁ row by row over a channel's.
+struct Picks<T> {
+    start: Vec<u32>,
+    chan: Vec<u32>,
+    grad: Vec<T>,
+    by_chan: Vec<(u32, T)>,
+    n_t: usize,
 }
 
-/// Backward of [`forward`] from the output gradient `g` [n, H] and the saved `arg`, `d`, `hd`,
-/// except [∂A | ∂B] (`segmax_arg::segment_max_plus_arg_bwd_ab`). Per tile: ∂Q from the argmax,
-/// ∂W₁ += ∂Qᵀ Hd, ∂Hd = ∂Q W₁, ∂P = ∂Hd ∘ 1[Hd > 0], ∂u_i = Σ_{e→i} ∂P_e, ∂W₀ᵇ += ∂Pᵀ D,
-/// ∂D = (∂P W₀ᵇ) ∘ 1[D > 0] and its targets' share of ∂x (−Σ_{e→i} ∂D_e); then the sources' share
+impl<T: Elem> Picks<T> {
+    fn new(g: &[T], arg: &[u32], verts: std::ops::Range<usize>, e0: usize, m: usize, h: usize) -> Self {
+        let mut start = vec![0u32; m + 1];
+        for &a in &arg[verts.start * h..verts.end * h] {
+            if a != u32::MAX {
+                start[a as usize - e0 + 1] += 1;
+            }
+        }
+        for k in 0..m {
+            start[k + 1] += start[k];
+        }
+        let total = start[m] as usize;
+        let (mut chan, mut grad) = (vec![0u32; total], vec![T::ZERO; total]);
+        let mut next = start.clone();
+        let n_t = verts.len();
+        let mut by_chan = vec![(u32::MAX, T::ZERO); h * n_t];
+        for (li, i) in verts.clone().enumerate() {
+            for (c, (&a, &gv)) in arg[i * h..(i + 1) * h].iter().zip(&g[i * h..(i + 1) * h]).enumerate() {
+                if a != u32::MAX {
+                    by_chan[c * n_t + li] = (a - e0 as u32, gv);
+                }
+            }
+        }
+        for i in verts {
+            for (c, (&a, &gv)) in arg[i * h..(i + 1) * h].iter().zip(&g[i * h..(i + 1) * h]).enumerate() {
+                if a != u32::MAX {
+                    let p = &mut next[a as usize - e0];
+                    chan[*p as usize] = c as u32;
+                    grad[*p as usize] = gv;
+                    *p += 1;
+                }
+            }
+        }
+        Picks { start, chan, grad, by_chan, n_t }
+    }
+
+    fn of(&self, le: usize) -> std::ops::Range<usize> {
+        self.start[le] as usize..self.start[le + 1] as usize
+    }
+}
+
+/// Columns cb..cb+W of ∂Hd = ∂Q W₁ (row le: Σ over its picks of g·W₁[c, :]), written into `dp`.
+#[inline(always)]
+fn sparse_dhd_block<T: Elem, const W: usize>(pk: &Picks<T>, w1: &[T], dp: &mut [T], m: usize, h: usize, cb: usize) {
+    for le in 0..m {
+        let mut acc = [T::ZERO; W];
+        for p in pk.of(le) {
+            let (c, gv) = (pk.chan[p] as usize, pk.grad[p]);
+            let w: &[T; W] = w1[c * h + cb..c * h + cb + W].try_into().unwrap();
+            for k in 0..W {
+                acc[k] = gv.mul_add_fast(w[k], acc[k]);
+            }
+        }
+        dp[le * h + cb..le * h + cb + W].copy_from_slice(&acc);
+    }
+}
+
+/// Columns cb..cb+W of ∂W₁ += ∂Qᵀ Hd: row c accumulates g · Hd[winner] over the tile's targets
+/// in registers and is added to ∂W₁ once (a read-modify-write of ∂W₁ per pick ran at a quarter
+/// of this rate).
+#[inline(always)]
+fn sparse_dw1_block<T: Elem, const W: usize>(pk: &Picks<T>, hd_t: &[T], gw1: &mut [T], h: usize, cb: usize) {
+    for (c, picks) in pk.by_chan.chunks_exact(pk.n_t).enumerate() {
+        let mut acc = [T::ZERO; W];
+        for &(le, gv) in picks {
+            if le == u32::MAX {
+                continue;
+            }
+            let le = le as usize;
+            let r: &[T; W] = hd_t[le * h + cb..le * h + cb + W].try_into().unwrap();
+            for k in 0..W {
+                acc[k] = gv.mul_add_fast(r[k], acc[k]);
+            }
+        }
+        for (o, &a) in gw1[c * h + cb..c * h + cb + W].iter_mut().zip(&acc) {
+            *o += a;
+        }
+    }
+}
+
+/// The two products of ∂Q, sparse: ∂W₁ += ∂Qᵀ Hd and returns ∂Hd = ∂Q W₁ [m, H]
+/// (2·n_tile·H² multiply-adds instead of 2·m·H²).
+fn sparse_dq_products<T: Elem>(pk: &Picks<T>, hd_t: &[T], w1: &[T], gw1: &mut [T], m: usize, h: usize) -> Vec<T> {
+    let mut dp = vec![T::ZERO; m * h];
+    let full = h / BLOCK * BLOCK;
+    for cb in (0..full).step_by(BLOCK) {
+        sparse_dhd_block::<T, BLOCK>(pk, w1, &mut dp, m, h, cb);
+        sparse_dw1_block::<T, BLOCK>(pk, hd_t, gw1, h, cb);
+    }
+    for cb in full..h {
+        sparse_dhd_block::<T, 1>(pk, w1, &mut dp, m, h, cb);
+        sparse_dw1_block::<T, 1>(pk, hd_t, gw1, h, cb);
+    }
+    dp
+}
+
+/// Per-thread state of the backward's tiles: the sums of the weight gradients over the tiles it
+/// ran, ∂W₁ [H, H] and ∂W₀ᵇ transposed [C′, H] (as Dᵀ∂P its GEMM ran at 166 GFLOP/s on one
+/// thread, against 121 for ∂Pᵀ D into [H, C′]), and the scratch for the tile's D.
+struct TileAcc<T> {
+    gw1: Vec<T>,
+    gw0b_t: Vec<T>,
+    d: Vec<T>,
+}
+
+/// Backward of [`forward`] from the output gradient `g` [n, H], the input `x` (D is gathered
+/// again per tile) and the saved `arg`, `hd`,
+/// except [∂A | ∂B] (`segmax_arg::segment_max_plus_arg_bwd_ab`). Per tile: ∂W₁ += ∂Qᵀ Hd and
+/// ∂Hd = ∂Q W₁ from ∂Q's n_tile·H non-zeros ([`sparse_dq_products`]; ∂Q is never formed),
+/// ∂P = ∂Hd ∘ 1[Hd > 0], ∂u_i = Σ_{e→i} ∂P_e, ∂W₀ᵇ += ∂Pᵀ D, ∂D = (∂P W₀ᵇ) ∘ 1[D > 0] and its targets' share of ∂x (−Σ_{e→i} ∂D_e); then the sources' share
 /// (+Σ_{e: src e = v} ∂D_e) in a pass by source. Returns (∂W₁, ∂u [n, H], ∂W₀ᵇ, ∂x [n, C′]):
 /// ∂x is the backward of D = relu(x_src − x_dst), fused so that ∂D is read once, not D and ∂D
 /// twice each.
@@ -306,7 +427,7 @@ struct TileAcc<T> {
 fn backward<T: Elem + 'static>(
     g: &[T],
     arg: &[u32],
-    d: &[T],
+    x: &[T],
     hd: &[T],
     w1: &[T],
     w0b: &[T],
@@ -319,7 +440,7 @@ fn backward<T: Elem + 'static>(
     let mut gx: Vec<T> = Vec::with_capacity(n * c);
     let mut gd: Vec<T> = Vec::with_capacity(e * c);
     let gdrows = Rows(gd.as_mut_ptr());
-    let zero = || TileAcc { gw1: vec![T::ZERO; h * h], gw0b: vec![T::ZERO; h * c], dq: Vec::new() };
+    let zero = || TileAcc { gw1: vec![T::ZERO; h * h], gw0b_t: vec![T::ZERO; c * h], d: Vec::new() };
     let acc = gu
         .par_chunks_mut(TILE_VERTICES * h)
         .zip(gx.spare_capacity_mut()[..n * c].par_chunks_mut(TILE_VERTICES * c))
@@ -333,44 +454,9 @@ fn backward<T: Elem + 'static>(
                 });
                 return acc;
             }
-            let (d_t, hd_t) = (&d[e0 * c..e1 * c], &hd[e0 * h..e1 * h]);
-            if acc.dq.len() < m * h {
-                acc.dq.resize(m * h, T::ZERO);
-            }
-            let picks = || {
-                (v0..v1).flat_map(|i| {
-                    arg[i * h..(i + 1) * h]
-                        .iter()
-                        .enumerate()
-                        .filter(|(_, &a)| a != u32::MAX)
-                        .map(move |(ch, &a)| ((a as usize - e0) * h + ch, i * h + ch))
-                })
-            };
-            for (q, gi) in picks() {
-                acc.dq[q] = g[gi];
-            }
-            let dq = &acc.dq[..m * h];
-            let mut dp: Vec<T> = Vec::with_capacity(m * h);
-            // SAFETY: shapes as documented at each product; gw1 is [H, H], gw0b [H, C′], dp
-            // gets m·h elements from the GEMM before its length is set, and the tile's ∂D rows
-            // e0..e1 of gd are its own.
-            unsafe {
-                gemm_into(
-                    h,
-                    h,
-                    m,
-                    acc.gw1.as_mut_ptr(),
-                    h,
-                    true,
-                    Mat::t_of_rows(dq.as_ptr(), h),
-                    Mat::rows(hd_t.as_ptr(), h),
-                );
-                gemm_into(m, h, h, dp.as_mut_ptr(), h, false, Mat::rows(dq.as_ptr(), h), Mat::rows(w1.as_ptr(), h));
-                dp.set_len(m * h);
-            }
-            for (q, _) in picks() {
-                acc.dq[q] = T::ZERO;
-            }
+            let hd_t = &hd[e0 * h..e1 * h];
+            let pk = Picks::new(g, arg, v0..v1, e0, m, h);
+            let mut dp = sparse_dq_products(&pk, hd_t, w1, &mut acc.gw1, m, h);
             for (o, &r) in dp.iter_mut().zip(hd_t) {
                 *o = if r > T::ZERO { *o } else { T::ZERO };
             }
@@ -381,17 +467,20 @@ fn backward<T: Elem + 'static>(
                     }
                 }
             }
-            // SAFETY: as above; the GEMM writes all m·c elements of the tile's ∂D rows.
+            // SAFETY: gw0b_t is [C′, H] (row stride h), ∂P [m, H] and D [m, C′] are the tile's
+            // rows; the ∂D rows e0..e1 of gd belong to this tile alone, and the GEMM writes all
+            // m·c of them.
+            let d_t = gather_d(x, c, csr, e0, m, &mut acc.d);
             let gd_t: &mut [T] = unsafe {
                 gemm_into(
+                    c,
                     h,
-                    c,
                     m,
-                    acc.gw0b.as_mut_ptr(),
-                    c,
+                    acc.gw0b_t.as_mut_ptr(),
+                    h,
                     true,
-                    Mat::t_of_rows(dp.as_ptr(), h),
-                    Mat::rows(d_t.as_ptr(), c),
+                    Mat::t_of_rows(d_t.as_ptr(), c),
+                    Mat::rows(dp.as_ptr(), h),
                 );
                 gemm_fill(gdrows.take(e0, m, c), m, c, h, Mat::rows(dp.as_ptr(), h), Mat::rows(w0b.as_ptr(), c))
             };
@@ -413,7 +502,7 @@ fn backward<T: Elem + 'static>(
             }
             acc
         })
-        .map(|a| (a.gw1, a.gw0b))
+        .map(|a| (a.gw1, a.gw0b_t))
         .reduce(
             || (vec![T::ZERO; h * h], vec![T::ZERO; h * c]),
             |mut a, b| {
@@ -437,31 +526,37 @@ fn backward<T: Elem + 'static>(
             }
         }
     });
-    (acc.0, gu, acc.1, gx)
+    let mut gw0b = vec![T::ZERO; h * c];
+    for (k, row) in acc.1.chunks_exact(h).enumerate() {
+        for (j, &v) in row.iter().enumerate() {
+            gw0b[j * c + k] = v;
+        }
+    }
+    (acc.0, gu, gw0b, gx)
 }
 
-/// Tensor face of [`backward`]: `g` [n, H], `d` [E, C′], `hd` [E, H], `w1` [H, H], `w0b` [H, C′].
+/// Tensor face of [`backward`]: `g` [n, H], `x` [n, C′], `hd` [E, H], `w1` [H, H], `w0b` [H, C′].
 /// Returns (∂W₁, ∂u, ∂W₀ᵇ, ∂x [n, C′] through D).
 pub(crate) fn edge_backward(
     g: &Tensor,
     arg: &Argmax,
-    d: &Tensor,
+    x: &Tensor,
     hd: &Tensor,
     w1: &Tensor,
     w0b: &Tensor,
     csr: &Csr,
 ) -> candle_core::Result<(Tensor, Tensor, Tensor, Tensor)> {
-    let ((n, h), (e, c)) = (g.dims2()?, d.dims2()?);
+    let ((n, h), (nx, c), e) = (g.dims2()?, x.dims2()?, csr.n_edges());
     if n != csr.n
-        || e != csr.n_edges()
+        || nx != n
         || arg.len() != n * h
         || hd.dims() != [e, h]
         || w1.dims() != [h, h]
         || w0b.dims() != [h, c]
     {
         bail!(
-            "edgeconv-tiled-bwd: g {:?}, d {:?}, hd {:?}, w1 {:?}, w0b {:?} do not fit a graph of {} vertices, {} edges",
-            g.dims(), d.dims(), hd.dims(), w1.dims(), w0b.dims(), csr.n, csr.n_edges()
+            "edgeconv-tiled-bwd: g {:?}, x {:?}, hd {:?}, w1 {:?}, w0b {:?} do not fit a graph of {} vertices, {} edges",
+            g.dims(), x.dims(), hd.dims(), w1.dims(), w0b.dims(), csr.n, csr.n_edges()
         );
     }
     fn go<T: Elem + 'static>(
@@ -472,10 +567,10 @@ pub(crate) fn edge_backward(
         h: usize,
     ) -> candle_core::Result<(Tensor, Tensor, Tensor, Tensor)> {
         let (gw1, gu, gw0b, gx) = with_slice::<T, _>(t[0], |g| {
-            with_slice::<T, _>(t[1], |d| {
+            with_slice::<T, _>(t[1], |x| {
                 with_slice::<T, _>(t[2], |hd| {
                     with_slice::<T, _>(t[3], |w1| {
-                        with_slice::<T, _>(t[4], |w0b| backward(g, arg, d, hd, w1, w0b, csr, c, h))
+                        with_slice::<T, _>(t[4], |w0b| backward(g, arg, x, hd, w1, w0b, csr, c, h))
                     })
                 })
             })
@@ -488,7 +583,7 @@ pub(crate) fn edge_backward(
             Tensor::from_vec(gx, (n, c), dev)?,
         ))
     }
-    let t = [g, d, hd, w1, w0b];
+    let t = [g, x, hd, w1, w0b];
     match g.dtype() {
         DType::F32 => go::<f32>(t, arg, csr, c, h),
         DType::F64 => go::<f64>(t, arg, csr, c, h),
@@ -514,13 +609,13 @@ mod tests {
         a: &Tensor,
         b: &Tensor,
         csr: &Arc<Csr>,
-    ) -> (Tensor, Tensor, Tensor, Vec<u32>) {
+    ) -> (Tensor, Tensor, Vec<u32>) {
         let d = ops::gather_diff_relu(x, csr).unwrap();
         let p = gemm::matmul(&d, &w0b.t().unwrap()).unwrap();
         let hd = ops::edge_hidden(&p, u, csr, 1).unwrap();
         let q = gemm::matmul(&hd, &w1.t().unwrap()).unwrap();
         let (out, arg) = segmax_arg::segment_max_plus_arg(&q, b, a, csr).unwrap();
-        (d, hd, out, arg.to_vec())
+        (hd, out, arg.to_vec())
     }
 
     fn max_abs(a: &Tensor, b: &Tensor) -> f64 {
@@ -551,9 +646,8 @@ mod tests {
             let w0b = Tensor::randn(0f64, 1.0, (h, c), &dev).unwrap();
             let w1 = Tensor::randn(0f64, 1.0, (h, h), &dev).unwrap();
             let [u, a, b] = [0, 1, 2].map(|_| Tensor::randn(0f64, 1.0, (n, h), &dev).unwrap());
-            let (d, hd, out, arg) = super::edge_forward(&x, &w0b, &w1, &u, &a, &b, &csr).unwrap();
-            let (d0, hd0, out0, arg0) = reference(&x, &w0b, &w1, &u, &a, &b, &csr);
-            assert_eq!(d.to_vec2::<f64>().unwrap(), d0.to_vec2::<f64>().unwrap());
+            let (hd, out, arg) = super::edge_forward(&x, &w0b, &w1, &u, &a, &b, &csr).unwrap();
+            let (hd0, out0, arg0) = reference(&x, &w0b, &w1, &u, &a, &b, &csr);
             assert!(max_abs(&hd, &hd0) < 1e-12, "Hd differs by {}", max_abs(&hd, &hd0));
             assert!(max_abs(&out, &out0) < 1e-12, "out differs by {}", max_abs(&out, &out0));
             assert_eq!(*arg, arg0, "argmax differs (n = {n})");
@@ -563,15 +657,18 @@ mod tests {
     #[test]
     fn tiled_backward_equals_the_whole_array_kernels_in_f64() {
         let dev = Device::Cpu;
-        for csr in [kernel_test_graph(), ring(300)] {
-            let (n, c, h) = (csr.n, 7, 5);
+        // H = 5: remainder columns only; H = 70: one full column block of the sparse products
+        // and a remainder.
+        for (csr, h) in [(kernel_test_graph(), 5), (ring(300), 5), (ring(300), 70)] {
+            let (n, c) = (csr.n, 7);
             let x = Tensor::randn(0f64, 1.0, (n, c), &dev).unwrap();
             let w0b = Tensor::randn(0f64, 1.0, (h, c), &dev).unwrap();
             let w1 = Tensor::randn(0f64, 1.0, (h, h), &dev).unwrap();
             let [u, a, b] = [0, 1, 2].map(|_| Tensor::randn(0f64, 1.0, (n, h), &dev).unwrap());
-            let (d, hd, _, arg) = super::edge_forward(&x, &w0b, &w1, &u, &a, &b, &csr).unwrap();
+            let (hd, _, arg) = super::edge_forward(&x, &w0b, &w1, &u, &a, &b, &csr).unwrap();
+            let d = ops::gather_diff_relu(&x, &csr).unwrap();
             let g = Tensor::randn(0f64, 1.0, (n, h), &dev).unwrap();
-            let (gw1, gu, gw0b, gx) = super::edge_backward(&g, &arg, &d, &hd, &w1, &w0b, &csr).unwrap();
+            let (gw1, gu, gw0b, gx) = super::edge_backward(&g, &arg, &x, &hd, &w1, &w0b, &csr).unwrap();
             // Reference: dense ∂Q, then candle products and the out-of-place ReLU backward.
             let (gq, gab) = segmax_arg::segment_max_plus_arg_bwd(&g, &arg, &csr).unwrap();
             let gab2 = segmax_arg::segment_max_plus_arg_bwd_ab(&g, &arg, &csr).unwrap();

@@ -389,9 +389,11 @@ impl ResnetECPos {
         2.0 * (nt * d * 2.0 * h + ec0 + (N_BLOCKS - 1) as f64 * eck + nt * h * c)
     }
 
-    /// FLOP the backward actually runs: [`Self::backward_flops`] with the max's backward done as
-    /// two dense GEMMs over the edges (∂Hd = ∂Q W₁ and ∂W₁ = ∂Qᵀ Hd, 2·E·H² each, where ∂Q is
-    /// zero off the argmax) instead of the sparse 2·n·H² pair: more FLOPs, less time.
+    /// FLOP the backward actually runs: [`Self::backward_flops`], except that the EdgeConv whose
+    /// edge term all frames share (EC0 with `time_invariant_edges` and several frames, which runs
+    /// untiled) does the max's backward as two dense GEMMs over the edges (∂Hd = ∂Q W₁ and
+    /// ∂W₁ = ∂Qᵀ Hd, 2·E·H² each, ∂Q zero off the argmax) instead of the sparse 2·n·H² pair of
+    /// the tiled EdgeConvs.
     pub fn backward_flops_executed(
         &self,
         n: usize,
@@ -400,8 +402,8 @@ impl ResnetECPos {
         time_invariant_edges: bool,
     ) -> f64 {
         let (h, nt, et) = (self.h as f64, (n * frames) as f64, (e * frames) as f64);
-        self.backward_flops(n, e, frames, time_invariant_edges)
-            + 4.0 * N_BLOCKS as f64 * (et - nt) * h * h
+        let dense_blocks = if time_invariant_edges && frames > 1 { 1.0 } else { 0.0 };
+        self.backward_flops(n, e, frames, time_invariant_edges) + 4.0 * dense_blocks * (et - nt) * h * h
     }
 
     /// FLOP of the GEMM-like work of the matching backward pass (parameter and input

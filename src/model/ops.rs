@@ -42,6 +42,9 @@ pub trait Elem:
 {
     const ZERO: Self;
     fn exp(self) -> Self;
+    /// self·a + b: one fused multiply-add where the build targets FMA (the native build does),
+    /// else a multiply and an add (`mul_add` without hardware FMA is a slow libm call).
+    fn mul_add_fast(self, a: Self, b: Self) -> Self;
     /// `self`, or 0 when it is subnormal. x86 arithmetic on subnormals is ~10× slower, and every
     /// later product with such a matrix pays for it; the change is below the smallest normal.
     fn flush(self) -> Self;
@@ -51,6 +54,13 @@ pub trait Elem:
 }
 impl Elem for f32 {
     const ZERO: Self = 0.0;
+    #[inline(always)]
+    fn mul_add_fast(self, a: Self, b: Self) -> Self {
+        #[cfg(target_feature = "fma")]
+        return self.mul_add(a, b);
+        #[cfg(not(target_feature = "fma"))]
+        return self * a + b;
+    }
     fn storage_mut(s: &mut CpuStorage) -> Option<&mut [Self]> {
         match s {
             CpuStorage::F32(v) => Some(v),
@@ -73,6 +83,13 @@ impl Elem for f32 {
 }
 impl Elem for f64 {
     const ZERO: Self = 0.0;
+    #[inline(always)]
+    fn mul_add_fast(self, a: Self, b: Self) -> Self {
+        #[cfg(target_feature = "fma")]
+        return self.mul_add(a, b);
+        #[cfg(not(target_feature = "fma"))]
+        return self * a + b;
+    }
     fn storage_mut(s: &mut CpuStorage) -> Option<&mut [Self]> {
         match s {
             CpuStorage::F64(v) => Some(v),
