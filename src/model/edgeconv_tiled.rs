@@ -293,9 +293,6 @@ pub(crate) fn edge_forward(
     }
 }
 
-/// Column block of the sparse products of the max's backward: 64 accumulators in registers (four
-/// AVX-512 vectors of f32), and a 64-column block of W₁ or ∂W₁ (32 KB at H = 128) in L1.
-const BLOCK: usize = 64;
 
 /// The non-zeros of one tile's ∂Q (the max passes g to one edge per target and channel), twice:
 /// grouped by edge (for local edge `le`, the channels whose max it won and the gradient each
@@ -394,14 +391,32 @@ fn sparse_dw1_block<T: Elem, const W: usize>(pk: &Picks<T>, hd_t: &[T], gw1: &mu
 /// (2·n_tile·H² multiply-adds instead of 2·m·H²).
 fn sparse_dq_products<T: Elem>(pk: &Picks<T>, hd_t: &[T], w1: &[T], gw1: &mut [T], m: usize, h: usize) -> Vec<T> {
     let mut dp = vec![T::ZERO; m * h];
-    let full = h / BLOCK * BLOCK;
-    for cb in (0..full).step_by(BLOCK) {
-        sparse_dhd_block::<T, BLOCK>(pk, w1, &mut dp, m, h, cb);
-        sparse_dw1_block::<T, BLOCK>(pk, hd_t, gw1, h, cb);
+    // Column blocks of 64 (64 accumulators in registers, a 64-column block of W₁ or ∂W₁, 32 KB at
+    // H = 128, in L1), then one each of 32, 16 and 8 for what is left, then single columns:
+    // every block is one pass over the picks, so a width below 64 (the demo's H = 32) must not
+    // fall through to one pass per column (that made its training 20 % slower than dense GEMMs).
+    let mut cb = 0;
+    macro_rules! block {
+        ($w:literal) => {{
+            sparse_dhd_block::<T, $w>(pk, w1, &mut dp, m, h, cb);
+            sparse_dw1_block::<T, $w>(pk, hd_t, gw1, h, cb);
+            cb += $w;
+        }};
     }
-    for cb in full..h {
-        sparse_dhd_block::<T, 1>(pk, w1, &mut dp, m, h, cb);
-        sparse_dw1_block::<T, 1>(pk, hd_t, gw1, h, cb);
+    while h - cb >= 64 {
+        block!(64);
+    }
+    if h - cb >= 32 {
+        block!(32);
+    }
+    if h - cb >= 16 {
+        block!(16);
+    }
+    if h - cb >= 8 {
+        block!(8);
+    }
+    while cb < h {
+        block!(1);
     }
     dp
 }
@@ -657,9 +672,9 @@ mod tests {
     #[test]
     fn tiled_backward_equals_the_whole_array_kernels_in_f64() {
         let dev = Device::Cpu;
-        // H = 5: remainder columns only; H = 70: one full column block of the sparse products
-        // and a remainder.
-        for (csr, h) in [(kernel_test_graph(), 5), (ring(300), 5), (ring(300), 70)] {
+        // Column blocks of the sparse products: H = 5 single columns only; 70 = 64 + 6 singles;
+        // 45 = 32 + 8 + 5 singles; 16 = one 16-block.
+        for (csr, h) in [(kernel_test_graph(), 5), (ring(300), 5), (ring(300), 70), (ring(300), 45), (ring(300), 16)] {
             let (n, c) = (csr.n, 7);
             let x = Tensor::randn(0f64, 1.0, (n, c), &dev).unwrap();
             let w0b = Tensor::randn(0f64, 1.0, (h, c), &dev).unwrap();
