@@ -130,21 +130,26 @@ impl CustomOp3 for FusedEdgeConv {
         let (xd, wpd, w1bd) = (x.detach(), wp.detach(), w1b.detach());
         let w1 = w1bd.narrow(0, 0, h)?;
         let w0b = wpd.narrow(0, 3 * h, h)?;
-        let (g_ab, g_w1, g_u, g_w0b, g_x) = match &self.shared {
+        let w0a = wpd.narrow(0, 2 * h, h)?;
+        let (g_ab, g_w1, g_u, g_w0b, g_w0a, g_ws, g_x) = match &self.shared {
             // One frame per graph: the edge work runs tile by tile, as in the forward, through
-            // D's backward to ∂x.
+            // D's backward to ∂x, with the vertex products of u, A and B on each tile's rows.
             None => {
                 let g_ab = segmax_arg::segment_max_plus_arg_bwd_ab(&g, &s.arg, &self.csr)?;
-                let (g_w1, g_u, g_w0b, g_x) = edgeconv_tiled::edge_backward(
+                let [g_w1, g_u, g_w0b, g_w0a, g_ws, g_x] = edgeconv_tiled::edge_backward(
                     &g,
+                    &g_ab,
                     &s.arg,
                     &xd,
+                    &s.xr,
                     &s.hd,
-                    &w1.contiguous()?,
-                    &w0b.contiguous()?,
+                    &w1,
+                    &w0b,
+                    &w0a,
+                    &wpd.narrow(0, 0, 2 * h)?,
                     &self.csr,
                 )?;
-                (g_ab, g_w1, g_u, g_w0b, g_x)
+                (g_ab, g_w1, g_u, g_w0b, g_w0a, g_ws, g_x)
             }
             Some((base, frames)) => {
                 let d = s.d.as_ref().ok_or_else(|| candle_core::Error::Msg("fused-edge-conv: shared D not saved".into()))?;
@@ -161,19 +166,19 @@ impl CustomOp3 for FusedEdgeConv {
                 let gx0 = ops::gather_diff_relu_bwd(d, &g_d, base)?;
                 let c = gx0.dim(1)?;
                 let zeros = Tensor::zeros((n - base.n, c), gx0.dtype(), gx0.device())?;
-                (g_ab, g_w1, g_u, g_w0b, Tensor::cat(&[gx0, zeros], 0)?)
+                let g_x = Tensor::cat(&[gx0, zeros], 0)?;
+                // u = relu(x) W₀ᵃᵀ + b₀
+                let g_w0a = matmul_tn(&g_u, &s.xr)?;
+                let g_x = ops::add_masked(&g_x, &gemm::matmul(&g_u, &w0a)?, &s.xr)?;
+                // [A | B] = x [W_sᵃ − W_sᵇ; W_sᵇ]ᵀ (+ b₁ on A); g_x is this backward's own fresh
+                // tensor: accumulated in place, in parallel.
+                let g_ws = matmul_tn(&g_ab, &xd)?;
+                ops::add_assign(&g_x, &gemm::matmul(&g_ab, &wpd.narrow(0, 0, 2 * h)?)?)?;
+                (g_ab, g_w1, g_u, g_w0b, g_w0a, g_ws, g_x)
             }
         };
-        // u = relu(x) W₀ᵃᵀ + b₀
-        let w0a = wpd.narrow(0, 2 * h, h)?;
-        let g_w0a = matmul_tn(&g_u, &s.xr)?;
         let g_b0 = ops::column_sum(&g_u)?;
-        let g_x = ops::add_masked(&g_x, &gemm::matmul(&g_u, &w0a)?, &s.xr)?;
-        // [A | B] = x [W_sᵃ − W_sᵇ; W_sᵇ]ᵀ (+ b₁ on A)
-        let g_ws = matmul_tn(&g_ab, &xd)?;
         let g_b1 = ops::column_sum(&g_ab)?.narrow(0, 0, h)?;
-        // g_x is this backward's own fresh tensor: accumulated in place, in parallel.
-        ops::add_assign(&g_x, &gemm::matmul(&g_ab, &wpd.narrow(0, 0, 2 * h)?)?)?;
         let g_wp = Tensor::cat(&[g_ws, g_w0a, g_w0b], 0)?;
         let g_w1b = Tensor::cat(&[g_w1, g_b0.unsqueeze(0)?, g_b1.unsqueeze(0)?], 0)?;
         Ok((Some(g_x), Some(g_wp), Some(g_w1b)))

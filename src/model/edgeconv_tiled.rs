@@ -422,116 +422,168 @@ fn sparse_dq_products<T: Elem>(pk: &Picks<T>, hd_t: &[T], w1: &[T], gw1: &mut [T
 }
 
 /// Per-thread state of the backward's tiles: the sums of the weight gradients over the tiles it
-/// ran, ∂W₁ [H, H] and ∂W₀ᵇ transposed [C′, H] (as Dᵀ∂P its GEMM ran at 166 GFLOP/s on one
-/// thread, against 121 for ∂Pᵀ D into [H, C′]), and the scratch for the tile's D.
+/// ran, each accumulated transposed (as Dᵀ∂P the ∂W₀ᵇ GEMM ran at 166 GFLOP/s on one thread,
+/// against 121 for ∂Pᵀ D into [H, C′]): ∂W₁ [H, H], ∂W₀ᵇᵀ [C′, H], ∂W₀ᵃᵀ [C′, H],
+/// [∂W_A | ∂W_B]ᵀ [C′, 2H]; and the scratch for the tile's D and for (∂u W₀ᵃ).
 struct TileAcc<T> {
     gw1: Vec<T>,
     gw0b_t: Vec<T>,
+    gw0a_t: Vec<T>,
+    gwab_t: Vec<T>,
     d: Vec<T>,
+    tmp: Vec<T>,
 }
 
-/// Backward of [`forward`] from the output gradient `g` [n, H], the input `x` (D is gathered
-/// again per tile) and the saved `arg`, `hd`,
-/// except [∂A | ∂B] (`segmax_arg::segment_max_plus_arg_bwd_ab`). Per tile: ∂W₁ += ∂Qᵀ Hd and
-/// ∂Hd = ∂Q W₁ from ∂Q's n_tile·H non-zeros ([`sparse_dq_products`]; ∂Q is never formed),
-/// ∂P = ∂Hd ∘ 1[Hd > 0], ∂u_i = Σ_{e→i} ∂P_e, ∂W₀ᵇ += ∂Pᵀ D, ∂D = (∂P W₀ᵇ) ∘ 1[D > 0] and its targets' share of ∂x (−Σ_{e→i} ∂D_e); then the sources' share
-/// (+Σ_{e: src e = v} ∂D_e) in a pass by source. Returns (∂W₁, ∂u [n, H], ∂W₀ᵇ, ∂x [n, C′]):
-/// ∂x is the backward of D = relu(x_src − x_dst), fused so that ∂D is read once, not D and ∂D
-/// twice each.
-#[allow(clippy::too_many_arguments)]
-fn backward<T: Elem + 'static>(
-    g: &[T],
-    arg: &[u32],
-    x: &[T],
-    hd: &[T],
-    w1: &[T],
-    w0b: &[T],
-    csr: &Csr,
-    c: usize,
-    h: usize,
-) -> (Vec<T>, Vec<T>, Vec<T>, Vec<T>) {
+/// What the backward reads: the output gradient `g` [n, H] and [∂A | ∂B] `gab` [n, 2H]
+/// (`segmax_arg::segment_max_plus_arg_bwd_ab`), the input `x` and relu(x) `xr` [n, C′], the saved
+/// argmax and Hd [E, H], and the weights, row-major: W₁ [H, H], W₀ᵇ and W₀ᵃ [H, C′],
+/// [W_A; W_B] [2H, C′] (A = x W_Aᵀ + b₁, B = x W_Bᵀ).
+pub(crate) struct BackwardIn<'a, T> {
+    pub g: &'a [T],
+    pub gab: &'a [T],
+    pub arg: &'a [u32],
+    pub x: &'a [T],
+    pub xr: &'a [T],
+    pub hd: &'a [T],
+    pub w1: &'a [T],
+    pub w0b: &'a [T],
+    pub w0a: &'a [T],
+    pub wab: &'a [T],
+}
+
+/// The gradients of one EdgeConv's backward, biases excepted (column sums of ∂u and ∂A).
+pub(crate) struct BackwardOut<T> {
+    /// ∂W₁ [H, H].
+    pub gw1: Vec<T>,
+    /// ∂u [n, H] (u = relu(x) W₀ᵃᵀ + b₀).
+    pub gu: Vec<T>,
+    /// ∂W₀ᵇ [H, C′], ∂W₀ᵃ [H, C′], [∂W_A; ∂W_B] [2H, C′].
+    pub gw0b: Vec<T>,
+    pub gw0a: Vec<T>,
+    pub gwab: Vec<T>,
+    /// ∂x [n, C′], through D, u, A and B.
+    pub gx: Vec<T>,
+}
+
+/// `src` [r, w] row-major, transposed into [w, r].
+fn transpose<T: Elem>(src: &[T], r: usize, w: usize) -> Vec<T> {
+    let mut out = vec![T::ZERO; r * w];
+    for (k, row) in src.chunks_exact(w).enumerate() {
+        for (j, &v) in row.iter().enumerate() {
+            out[j * r + k] = v;
+        }
+    }
+    out
+}
+
+/// Backward of [`forward`] and of the vertex products around it. Per tile of destinations:
+/// ∂W₁ += ∂Qᵀ Hd and ∂Hd = ∂Q W₁ from ∂Q's n_tile·H non-zeros ([`sparse_dq_products`]; ∂Q is
+/// never formed), ∂P = ∂Hd ∘ 1[Hd > 0], ∂u_i = Σ_{e→i} ∂P_e, D gathered again, ∂W₀ᵇ += ∂Pᵀ D,
+/// ∂D = (∂P W₀ᵇ) ∘ 1[D > 0] and its targets' share of ∂x (−Σ_{e→i} ∂D_e); then, on the tile's own
+/// rows while they are in cache, ∂x += [∂A | ∂B] [W_A; W_B] + (∂u W₀ᵃ) ∘ 1[x > 0],
+/// ∂W₀ᵃ += ∂uᵀ relu(x), [∂W_A; ∂W_B] += [∂A | ∂B]ᵀ x. Last, the sources' share of ∂x
+/// (+Σ_{e: src e = v} ∂D_e) in a pass by source, so that ∂D is read once.
+fn backward<T: Elem + 'static>(b: &BackwardIn<'_, T>, csr: &Csr, c: usize, h: usize) -> BackwardOut<T> {
     let (n, e) = (csr.n, csr.n_edges());
     let mut gu = vec![T::ZERO; n * h];
-    let mut gx: Vec<T> = Vec::with_capacity(n * c);
+    let mut gx = vec![T::ZERO; n * c];
     let mut gd: Vec<T> = Vec::with_capacity(e * c);
     let gdrows = Rows(gd.as_mut_ptr());
-    let zero = || TileAcc { gw1: vec![T::ZERO; h * h], gw0b_t: vec![T::ZERO; c * h], d: Vec::new() };
+    let zero = || TileAcc {
+        gw1: vec![T::ZERO; h * h],
+        gw0b_t: vec![T::ZERO; c * h],
+        gw0a_t: vec![T::ZERO; c * h],
+        gwab_t: vec![T::ZERO; c * 2 * h],
+        d: Vec::new(),
+        tmp: Vec::new(),
+    };
     let acc = gu
         .par_chunks_mut(TILE_VERTICES * h)
-        .zip(gx.spare_capacity_mut()[..n * c].par_chunks_mut(TILE_VERTICES * c))
+        .zip(gx.par_chunks_mut(TILE_VERTICES * c))
         .enumerate()
         .fold(zero, |mut acc, (t, (gu_t, gx_t))| {
             let (v0, v1, e0, e1) = tile(csr, t);
             let m = e1 - e0;
-            if m == 0 {
-                gx_t.iter_mut().for_each(|x| {
-                    x.write(T::ZERO);
-                });
-                return acc;
-            }
-            let hd_t = &hd[e0 * h..e1 * h];
-            let pk = Picks::new(g, arg, v0..v1, e0, m, h);
-            let mut dp = sparse_dq_products(&pk, hd_t, w1, &mut acc.gw1, m, h);
-            for (o, &r) in dp.iter_mut().zip(hd_t) {
-                *o = if r > T::ZERO { *o } else { T::ZERO };
-            }
-            for (li, row) in gu_t.chunks_exact_mut(h).enumerate() {
-                for ed in csr.seg(v0 + li) {
-                    for (o, &v) in row.iter_mut().zip(&dp[(ed - e0) * h..(ed - e0 + 1) * h]) {
-                        *o += v;
+            if m > 0 {
+                let hd_t = &b.hd[e0 * h..e1 * h];
+                let pk = Picks::new(b.g, b.arg, v0..v1, e0, m, h);
+                let mut dp = sparse_dq_products(&pk, hd_t, b.w1, &mut acc.gw1, m, h);
+                for (o, &r) in dp.iter_mut().zip(hd_t) {
+                    *o = if r > T::ZERO { *o } else { T::ZERO };
+                }
+                for (li, row) in gu_t.chunks_exact_mut(h).enumerate() {
+                    for ed in csr.seg(v0 + li) {
+                        for (o, &v) in row.iter_mut().zip(&dp[(ed - e0) * h..(ed - e0 + 1) * h]) {
+                            *o += v;
+                        }
+                    }
+                }
+                let d_t = gather_d(b.x, c, csr, e0, m, &mut acc.d);
+                // SAFETY: gw0b_t is [C′, H] (row stride h), ∂P [m, H] and D [m, C′] are the
+                // tile's rows; the ∂D rows e0..e1 of gd belong to this tile alone, and the GEMM
+                // writes all m·c of them.
+                let gd_t: &mut [T] = unsafe {
+                    gemm_into(
+                        c,
+                        h,
+                        m,
+                        acc.gw0b_t.as_mut_ptr(),
+                        h,
+                        true,
+                        Mat::t_of_rows(d_t.as_ptr(), c),
+                        Mat::rows(dp.as_ptr(), h),
+                    );
+                    gemm_fill(gdrows.take(e0, m, c), m, c, h, Mat::rows(dp.as_ptr(), h), Mat::rows(b.w0b.as_ptr(), c))
+                };
+                for (o, &dv) in gd_t.iter_mut().zip(d_t) {
+                    *o = if dv > T::ZERO { *o } else { T::ZERO };
+                }
+                // The targets' share: −Σ_{e→i} ∂D_e, for this tile's rows of ∂x.
+                for (li, row) in gx_t.chunks_exact_mut(c).enumerate() {
+                    for ed in csr.seg(v0 + li) {
+                        for (o, &v) in row.iter_mut().zip(&gd_t[(ed - e0) * c..(ed - e0 + 1) * c]) {
+                            *o -= v;
+                        }
                     }
                 }
             }
-            // SAFETY: gw0b_t is [C′, H] (row stride h), ∂P [m, H] and D [m, C′] are the tile's
-            // rows; the ∂D rows e0..e1 of gd belong to this tile alone, and the GEMM writes all
-            // m·c of them.
-            let d_t = gather_d(x, c, csr, e0, m, &mut acc.d);
-            let gd_t: &mut [T] = unsafe {
-                gemm_into(
-                    c,
-                    h,
-                    m,
-                    acc.gw0b_t.as_mut_ptr(),
-                    h,
-                    true,
-                    Mat::t_of_rows(d_t.as_ptr(), c),
-                    Mat::rows(dp.as_ptr(), h),
-                );
-                gemm_fill(gdrows.take(e0, m, c), m, c, h, Mat::rows(dp.as_ptr(), h), Mat::rows(w0b.as_ptr(), c))
-            };
-            for (o, &dv) in gd_t.iter_mut().zip(d_t) {
-                *o = if dv > T::ZERO { *o } else { T::ZERO };
+            // The vertex products, on the tile's rows (a tile without incoming edges still has
+            // ∂B from the edges it sends).
+            let nt = v1 - v0;
+            let (x_t, xr_t) = (&b.x[v0 * c..v1 * c], &b.xr[v0 * c..v1 * c]);
+            let gab_t = &b.gab[v0 * 2 * h..v1 * 2 * h];
+            acc.tmp.clear();
+            acc.tmp.reserve(nt * c);
+            // SAFETY: every operand is a whole row-major block of this tile's rows or a whole
+            // weight matrix, with the row strides given; gx_t and the accumulators are this
+            // thread's own [nt, C′], [C′, H] and [C′, 2H] buffers, tmp has room for nt·c and is
+            // written whole (accumulate = false) before it is read.
+            unsafe {
+                gemm_into(nt, c, 2 * h, gx_t.as_mut_ptr(), c, true, Mat::rows(gab_t.as_ptr(), 2 * h), Mat::rows(b.wab.as_ptr(), c));
+                gemm_into(nt, c, h, acc.tmp.as_mut_ptr(), c, false, Mat::rows(gu_t.as_ptr(), h), Mat::rows(b.w0a.as_ptr(), c));
+                acc.tmp.set_len(nt * c);
+                gemm_into(c, h, nt, acc.gw0a_t.as_mut_ptr(), h, true, Mat::t_of_rows(xr_t.as_ptr(), c), Mat::rows(gu_t.as_ptr(), h));
+                gemm_into(c, 2 * h, nt, acc.gwab_t.as_mut_ptr(), 2 * h, true, Mat::t_of_rows(x_t.as_ptr(), c), Mat::rows(gab_t.as_ptr(), 2 * h));
             }
-            // The targets' share: −Σ_{e→i} ∂D_e, for this tile's rows of ∂x.
-            for (li, row) in gx_t.chunks_exact_mut(c).enumerate() {
-                row.iter_mut().for_each(|x| {
-                    x.write(T::ZERO);
-                });
-                // SAFETY: just initialised.
-                let row: &mut [T] = unsafe { &mut *(row as *mut [MaybeUninit<T>] as *mut [T]) };
-                for ed in csr.seg(v0 + li) {
-                    for (o, &v) in row.iter_mut().zip(&gd_t[(ed - e0) * c..(ed - e0 + 1) * c]) {
-                        *o -= v;
-                    }
+            for ((o, &v), &xv) in gx_t.iter_mut().zip(&acc.tmp).zip(x_t) {
+                if xv > T::ZERO {
+                    *o += v;
                 }
             }
             acc
         })
-        .map(|a| (a.gw1, a.gw0b_t))
+        .map(|a| [a.gw1, a.gw0b_t, a.gw0a_t, a.gwab_t])
         .reduce(
-            || (vec![T::ZERO; h * h], vec![T::ZERO; h * c]),
+            || [vec![T::ZERO; h * h], vec![T::ZERO; c * h], vec![T::ZERO; c * h], vec![T::ZERO; c * 2 * h]],
             |mut a, b| {
-                a.0.iter_mut().zip(&b.0).for_each(|(x, &y)| *x += y);
-                a.1.iter_mut().zip(&b.1).for_each(|(x, &y)| *x += y);
+                for (x, y) in a.iter_mut().zip(&b) {
+                    x.iter_mut().zip(y).for_each(|(x, &y)| *x += y);
+                }
                 a
             },
         );
-    // SAFETY: the tiles cover every vertex and edge; each wrote all c elements of its ∂D rows and
-    // of its ∂x rows.
-    unsafe {
-        gd.set_len(e * c);
-        gx.set_len(n * c);
-    }
+    // SAFETY: the tiles cover every vertex and edge, and each wrote all c elements of its ∂D rows.
+    unsafe { gd.set_len(e * c) };
     // The sources' share: +Σ_{e: src e = v} ∂D_e, by source (no write conflicts).
     gx.par_chunks_mut(c).enumerate().for_each(|(v, row)| {
         for k in csr.src_offsets[v] as usize..csr.src_offsets[v + 1] as usize {
@@ -541,67 +593,78 @@ fn backward<T: Elem + 'static>(
             }
         }
     });
-    let mut gw0b = vec![T::ZERO; h * c];
-    for (k, row) in acc.1.chunks_exact(h).enumerate() {
-        for (j, &v) in row.iter().enumerate() {
-            gw0b[j * c + k] = v;
-        }
+    let [gw1, gw0b_t, gw0a_t, gwab_t] = acc;
+    BackwardOut {
+        gw1,
+        gu,
+        gw0b: transpose(&gw0b_t, c, h),
+        gw0a: transpose(&gw0a_t, c, h),
+        gwab: transpose(&gwab_t, c, 2 * h),
+        gx,
     }
-    (acc.0, gu, gw0b, gx)
 }
 
-/// Tensor face of [`backward`]: `g` [n, H], `x` [n, C′], `hd` [E, H], `w1` [H, H], `w0b` [H, C′].
-/// Returns (∂W₁, ∂u, ∂W₀ᵇ, ∂x [n, C′] through D).
+/// Tensor face of [`backward`]: `g` [n, H], `gab` [n, 2H], `x` and `xr` [n, C′], `hd` [E, H],
+/// `w1` [H, H], `w0b` and `w0a` [H, C′], `wab` [2H, C′] (all contiguous after the call makes
+/// them so). Returns (∂W₁, ∂u, ∂W₀ᵇ, ∂W₀ᵃ, [∂W_A; ∂W_B], ∂x).
+#[allow(clippy::too_many_arguments)]
 pub(crate) fn edge_backward(
     g: &Tensor,
+    gab: &Tensor,
     arg: &Argmax,
     x: &Tensor,
+    xr: &Tensor,
     hd: &Tensor,
     w1: &Tensor,
     w0b: &Tensor,
+    w0a: &Tensor,
+    wab: &Tensor,
     csr: &Csr,
-) -> candle_core::Result<(Tensor, Tensor, Tensor, Tensor)> {
+) -> candle_core::Result<[Tensor; 6]> {
     let ((n, h), (nx, c), e) = (g.dims2()?, x.dims2()?, csr.n_edges());
     if n != csr.n
         || nx != n
         || arg.len() != n * h
+        || gab.dims() != [n, 2 * h]
+        || xr.dims() != [n, c]
         || hd.dims() != [e, h]
         || w1.dims() != [h, h]
         || w0b.dims() != [h, c]
+        || w0a.dims() != [h, c]
+        || wab.dims() != [2 * h, c]
     {
         bail!(
-            "edgeconv-tiled-bwd: g {:?}, x {:?}, hd {:?}, w1 {:?}, w0b {:?} do not fit a graph of {} vertices, {} edges",
-            g.dims(), x.dims(), hd.dims(), w1.dims(), w0b.dims(), csr.n, csr.n_edges()
+            "edgeconv-tiled-bwd: g {:?}, gab {:?}, x {:?}, xr {:?}, hd {:?}, w1 {:?}, w0b {:?}, w0a {:?}, wab {:?} do not fit a graph of {} vertices, {} edges",
+            g.dims(), gab.dims(), x.dims(), xr.dims(), hd.dims(), w1.dims(), w0b.dims(), w0a.dims(), wab.dims(), csr.n, e
         );
     }
-    fn go<T: Elem + 'static>(
-        t: [&Tensor; 5],
-        arg: &[u32],
-        csr: &Csr,
-        c: usize,
-        h: usize,
-    ) -> candle_core::Result<(Tensor, Tensor, Tensor, Tensor)> {
-        let (gw1, gu, gw0b, gx) = with_slice::<T, _>(t[0], |g| {
-            with_slice::<T, _>(t[1], |x| {
-                with_slice::<T, _>(t[2], |hd| {
-                    with_slice::<T, _>(t[3], |w1| {
-                        with_slice::<T, _>(t[4], |w0b| backward(g, arg, x, hd, w1, w0b, csr, c, h))
-                    })
-                })
-            })
-        })?????;
+    let t: Vec<Tensor> = [g, gab, x, xr, hd, w1, w0b, w0a, wab].iter().map(|t| t.contiguous()).collect::<candle_core::Result<_>>()?;
+    fn go<T: Elem + 'static>(t: &[Tensor], arg: &[u32], csr: &Csr, c: usize, h: usize) -> candle_core::Result<[Tensor; 6]> {
+        let guards: Vec<_> = t.iter().map(|t| t.storage_and_layout()).collect();
+        let mut s: Vec<&[T]> = Vec::with_capacity(t.len());
+        for (st, l) in &guards {
+            let candle_core::Storage::Cpu(cs) = &**st else { bail!("edgeconv-tiled-bwd: CPU tensors only") };
+            s.push(super::ops::data::<T>(cs, l, "edgeconv-tiled-bwd")?);
+        }
+        let out = backward(
+            &BackwardIn { g: s[0], gab: s[1], arg, x: s[2], xr: s[3], hd: s[4], w1: s[5], w0b: s[6], w0a: s[7], wab: s[8] },
+            csr,
+            c,
+            h,
+        );
         let (dev, n) = (t[0].device(), csr.n);
-        Ok((
-            Tensor::from_vec(gw1, (h, h), dev)?,
-            Tensor::from_vec(gu, (n, h), dev)?,
-            Tensor::from_vec(gw0b, (h, c), dev)?,
-            Tensor::from_vec(gx, (n, c), dev)?,
-        ))
+        Ok([
+            Tensor::from_vec(out.gw1, (h, h), dev)?,
+            Tensor::from_vec(out.gu, (n, h), dev)?,
+            Tensor::from_vec(out.gw0b, (h, c), dev)?,
+            Tensor::from_vec(out.gw0a, (h, c), dev)?,
+            Tensor::from_vec(out.gwab, (2 * h, c), dev)?,
+            Tensor::from_vec(out.gx, (n, c), dev)?,
+        ])
     }
-    let t = [g, x, hd, w1, w0b];
     match g.dtype() {
-        DType::F32 => go::<f32>(t, arg, csr, c, h),
-        DType::F64 => go::<f64>(t, arg, csr, c, h),
+        DType::F32 => go::<f32>(&t, arg, csr, c, h),
+        DType::F64 => go::<f64>(&t, arg, csr, c, h),
         dt => bail!("edgeconv-tiled-bwd: unsupported dtype {dt:?} (f32 or f64)"),
     }
 }
@@ -682,20 +745,29 @@ mod tests {
             let [u, a, b] = [0, 1, 2].map(|_| Tensor::randn(0f64, 1.0, (n, h), &dev).unwrap());
             let (hd, _, arg) = super::edge_forward(&x, &w0b, &w1, &u, &a, &b, &csr).unwrap();
             let d = ops::gather_diff_relu(&x, &csr).unwrap();
+            let xr = x.relu().unwrap();
+            let w0a = Tensor::randn(0f64, 1.0, (h, c), &dev).unwrap();
+            let wab = Tensor::randn(0f64, 1.0, (2 * h, c), &dev).unwrap();
             let g = Tensor::randn(0f64, 1.0, (n, h), &dev).unwrap();
-            let (gw1, gu, gw0b, gx) = super::edge_backward(&g, &arg, &x, &hd, &w1, &w0b, &csr).unwrap();
-            // Reference: dense ∂Q, then candle products and the out-of-place ReLU backward.
-            let (gq, gab) = segmax_arg::segment_max_plus_arg_bwd(&g, &arg, &csr).unwrap();
-            let gab2 = segmax_arg::segment_max_plus_arg_bwd_ab(&g, &arg, &csr).unwrap();
-            assert!(max_abs(&gab, &gab2) == 0.0);
+            let gab = segmax_arg::segment_max_plus_arg_bwd_ab(&g, &arg, &csr).unwrap();
+            let [gw1, gu, gw0b, gw0a, gwab, gx] =
+                super::edge_backward(&g, &gab, &arg, &x, &xr, &hd, &w1, &w0b, &w0a, &wab, &csr).unwrap();
+            // Reference: dense ∂Q, then candle products and the out-of-place ReLU backwards.
+            let (gq, gab0) = segmax_arg::segment_max_plus_arg_bwd(&g, &arg, &csr).unwrap();
+            assert!(max_abs(&gab, &gab0) == 0.0);
             let ghd = gq.matmul(&w1).unwrap();
             let (gpu, ep) = ops::edge_hidden_bwd(&hd, &ghd, &csr, 1).unwrap();
             let (gp, gu0) = (gpu.narrow(0, 0, ep).unwrap(), gpu.narrow(0, ep, n).unwrap());
+            let gx_d = ops::gather_diff_relu_bwd(&d, &gp.matmul(&w0b).unwrap(), &csr).unwrap();
+            let mask = x.gt(0.0).unwrap().to_dtype(candle_core::DType::F64).unwrap();
+            let gx0 = (gx_d + (gu0.matmul(&w0a).unwrap() * mask).unwrap() + gab.matmul(&wab).unwrap()).unwrap();
             let want = [
                 (gq.t().unwrap().matmul(&hd).unwrap(), gw1, "dW1"),
-                (gu0, gu, "du"),
+                (gu0.clone(), gu, "du"),
                 (gp.t().unwrap().matmul(&d).unwrap(), gw0b, "dW0b"),
-                (ops::gather_diff_relu_bwd(&d, &gp.matmul(&w0b).unwrap(), &csr).unwrap(), gx, "dx"),
+                (gu0.t().unwrap().matmul(&xr).unwrap(), gw0a, "dW0a"),
+                (gab.t().unwrap().matmul(&x).unwrap(), gwab, "dWab"),
+                (gx0, gx, "dx"),
             ];
             for (w, got, what) in &want {
                 assert!(max_abs(w, got) < 1e-12, "{what} differs by {} (n = {n})", max_abs(w, got));
