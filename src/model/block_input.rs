@@ -10,7 +10,7 @@
 //! The max's gradient goes to the first maximal channel of the row, as PyTorch's `max(dim)`
 //! returns one index (candle's own max backward sends it to every tied channel).
 
-use candle_core::{bail, backend::BackendStorage, CpuStorage, CustomOp2, DType, Layout, Shape, Tensor};
+use candle_core::{backend::BackendStorage, bail, CpuStorage, CustomOp2, DType, Layout, Shape, Tensor};
 use rayon::prelude::*;
 
 use super::ops::{data, dims2, dispatch, Elem};
@@ -42,7 +42,14 @@ fn first_max<T: Elem>(row: &[T]) -> usize {
     best
 }
 
-fn fwd<T: Elem>(sh: &CpuStorage, lh: &Layout, sp: &CpuStorage, lp: &Layout, h: usize, d: usize) -> candle_core::Result<CpuStorage> {
+fn fwd<T: Elem>(
+    sh: &CpuStorage,
+    lh: &Layout,
+    sp: &CpuStorage,
+    lp: &Layout,
+    h: usize,
+    d: usize,
+) -> candle_core::Result<CpuStorage> {
     let (hv, pv) = (data::<T>(sh, lh, "vertex-max-concat")?, data::<T>(sp, lp, "vertex-max-concat")?);
     let w = h + 1 + d;
     let n = hv.len() / h;
@@ -70,17 +77,33 @@ impl CustomOp2 for VertexMaxConcat {
         "vertex-max-concat"
     }
 
-    fn cpu_fwd(&self, sh: &CpuStorage, lh: &Layout, sp: &CpuStorage, lp: &Layout) -> candle_core::Result<(CpuStorage, Shape)> {
+    fn cpu_fwd(
+        &self,
+        sh: &CpuStorage,
+        lh: &Layout,
+        sp: &CpuStorage,
+        lp: &Layout,
+    ) -> candle_core::Result<(CpuStorage, Shape)> {
         let (n, h) = dims2(lh, self.name(), "h")?;
         let (np, d) = dims2(lp, self.name(), "p")?;
         if np != n || h == 0 {
-            bail!("vertex-max-concat: h {:?} and p {:?} need the same rows and h ≥ 1 column", lh.shape().dims(), lp.shape().dims());
+            bail!(
+                "vertex-max-concat: h {:?} and p {:?} need the same rows and h ≥ 1 column",
+                lh.shape().dims(),
+                lp.shape().dims()
+            );
         }
         let out = dispatch!(self.name(), sh, fwd(sh, lh, sp, lp, h, d))?;
         Ok((out, Shape::from((n, h + 1 + d))))
     }
 
-    fn bwd(&self, h: &Tensor, p: &Tensor, _res: &Tensor, grad: &Tensor) -> candle_core::Result<(Option<Tensor>, Option<Tensor>)> {
+    fn bwd(
+        &self,
+        h: &Tensor,
+        p: &Tensor,
+        _res: &Tensor,
+        grad: &Tensor,
+    ) -> candle_core::Result<(Option<Tensor>, Option<Tensor>)> {
         let gh = h.detach().apply_op2_no_bwd(&grad.detach().contiguous()?, &HeadGrad)?;
         let (hw, d) = (h.dim(1)?, p.dim(1)?);
         let gp = grad.detach().narrow(1, hw + 1, d)?.contiguous()?;
@@ -92,7 +115,14 @@ impl CustomOp2 for VertexMaxConcat {
 /// row's first maximal channel.
 struct HeadGrad;
 
-fn head_grad<T: Elem>(sh: &CpuStorage, lh: &Layout, sg: &CpuStorage, lg: &Layout, h: usize, w: usize) -> candle_core::Result<CpuStorage> {
+fn head_grad<T: Elem>(
+    sh: &CpuStorage,
+    lh: &Layout,
+    sg: &CpuStorage,
+    lg: &Layout,
+    h: usize,
+    w: usize,
+) -> candle_core::Result<CpuStorage> {
     let (hv, gv) = (data::<T>(sh, lh, "vertex-max-concat-bwd")?, data::<T>(sg, lg, "vertex-max-concat-bwd")?);
     let n = hv.len() / h;
     let mut out: Vec<T> = Vec::with_capacity(n * h);
@@ -118,7 +148,13 @@ impl CustomOp2 for HeadGrad {
         "vertex-max-concat-bwd"
     }
 
-    fn cpu_fwd(&self, sh: &CpuStorage, lh: &Layout, sg: &CpuStorage, lg: &Layout) -> candle_core::Result<(CpuStorage, Shape)> {
+    fn cpu_fwd(
+        &self,
+        sh: &CpuStorage,
+        lh: &Layout,
+        sg: &CpuStorage,
+        lg: &Layout,
+    ) -> candle_core::Result<(CpuStorage, Shape)> {
         let (n, h) = dims2(lh, self.name(), "h")?;
         let (ng, w) = dims2(lg, self.name(), "grad")?;
         if ng != n || w <= h {
@@ -144,7 +180,8 @@ mod tests {
         let ours = super::vertex_max_concat(h.as_tensor(), p.as_tensor()).unwrap();
         let m = h.as_tensor().max_keepdim(1).unwrap();
         let theirs = Tensor::cat(&[h.as_tensor(), &m, p.as_tensor()], 1).unwrap();
-        let diff = |a: &Tensor, b: &Tensor| (a - b).unwrap().abs().unwrap().max_all().unwrap().to_scalar::<f64>().unwrap();
+        let diff =
+            |a: &Tensor, b: &Tensor| (a - b).unwrap().abs().unwrap().max_all().unwrap().to_scalar::<f64>().unwrap();
         assert_eq!(diff(&ours, &theirs), 0.0);
         let g1 = (ours * &w).unwrap().sum_all().unwrap().backward().unwrap();
         let g2 = (theirs * &w).unwrap().sum_all().unwrap().backward().unwrap();

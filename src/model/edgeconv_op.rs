@@ -152,7 +152,9 @@ impl CustomOp3 for FusedEdgeConv {
                 (g_ab, g_w1, g_u, g_w0b, g_w0a, g_ws, g_x)
             }
             Some((base, frames)) => {
-                let d = s.d.as_ref().ok_or_else(|| candle_core::Error::Msg("fused-edge-conv: shared D not saved".into()))?;
+                let d =
+                    s.d.as_ref()
+                        .ok_or_else(|| candle_core::Error::Msg("fused-edge-conv: shared D not saved".into()))?;
                 // Max: the gradient goes to the forward's argmax edge; then the last linear map.
                 let (g_q, g_ab) = segmax_arg::segment_max_plus_arg_bwd(&g, &s.arg, &self.csr)?;
                 let g_hd = gemm::matmul(&g_q, &w1)?;

@@ -279,11 +279,7 @@ pub(crate) fn edge_forward(
             })
         })??????;
         let (dev, n, e) = (t[0].device(), csr.n, csr.n_edges());
-        Ok((
-            Tensor::from_vec(hd, (e, h), dev)?,
-            Tensor::from_vec(out, (n, h), dev)?,
-            std::sync::Arc::new(arg),
-        ))
+        Ok((Tensor::from_vec(hd, (e, h), dev)?, Tensor::from_vec(out, (n, h), dev)?, std::sync::Arc::new(arg)))
     }
     let t = [x, w0b, w1, u, a, b];
     match x.dtype() {
@@ -292,7 +288,6 @@ pub(crate) fn edge_forward(
         dt => bail!("edgeconv-tiled: unsupported dtype {dt:?} (f32 or f64)"),
     }
 }
-
 
 /// The non-zeros of one tile's ∂Q (the max passes g to one edge per target and channel), twice:
 /// grouped by edge (for local edge `le`, the channels whose max it won and the gradient each
@@ -559,11 +554,47 @@ fn backward<T: Elem + 'static>(b: &BackwardIn<'_, T>, csr: &Csr, c: usize, h: us
             // thread's own [nt, C′], [C′, H] and [C′, 2H] buffers, tmp has room for nt·c and is
             // written whole (accumulate = false) before it is read.
             unsafe {
-                gemm_into(nt, c, 2 * h, gx_t.as_mut_ptr(), c, true, Mat::rows(gab_t.as_ptr(), 2 * h), Mat::rows(b.wab.as_ptr(), c));
-                gemm_into(nt, c, h, acc.tmp.as_mut_ptr(), c, false, Mat::rows(gu_t.as_ptr(), h), Mat::rows(b.w0a.as_ptr(), c));
+                gemm_into(
+                    nt,
+                    c,
+                    2 * h,
+                    gx_t.as_mut_ptr(),
+                    c,
+                    true,
+                    Mat::rows(gab_t.as_ptr(), 2 * h),
+                    Mat::rows(b.wab.as_ptr(), c),
+                );
+                gemm_into(
+                    nt,
+                    c,
+                    h,
+                    acc.tmp.as_mut_ptr(),
+                    c,
+                    false,
+                    Mat::rows(gu_t.as_ptr(), h),
+                    Mat::rows(b.w0a.as_ptr(), c),
+                );
                 acc.tmp.set_len(nt * c);
-                gemm_into(c, h, nt, acc.gw0a_t.as_mut_ptr(), h, true, Mat::t_of_rows(xr_t.as_ptr(), c), Mat::rows(gu_t.as_ptr(), h));
-                gemm_into(c, 2 * h, nt, acc.gwab_t.as_mut_ptr(), 2 * h, true, Mat::t_of_rows(x_t.as_ptr(), c), Mat::rows(gab_t.as_ptr(), 2 * h));
+                gemm_into(
+                    c,
+                    h,
+                    nt,
+                    acc.gw0a_t.as_mut_ptr(),
+                    h,
+                    true,
+                    Mat::t_of_rows(xr_t.as_ptr(), c),
+                    Mat::rows(gu_t.as_ptr(), h),
+                );
+                gemm_into(
+                    c,
+                    2 * h,
+                    nt,
+                    acc.gwab_t.as_mut_ptr(),
+                    2 * h,
+                    true,
+                    Mat::t_of_rows(x_t.as_ptr(), c),
+                    Mat::rows(gab_t.as_ptr(), 2 * h),
+                );
             }
             for ((o, &v), &xv) in gx_t.iter_mut().zip(&acc.tmp).zip(x_t) {
                 if xv > T::ZERO {
@@ -638,8 +669,15 @@ pub(crate) fn edge_backward(
             g.dims(), gab.dims(), x.dims(), xr.dims(), hd.dims(), w1.dims(), w0b.dims(), w0a.dims(), wab.dims(), csr.n, e
         );
     }
-    let t: Vec<Tensor> = [g, gab, x, xr, hd, w1, w0b, w0a, wab].iter().map(|t| t.contiguous()).collect::<candle_core::Result<_>>()?;
-    fn go<T: Elem + 'static>(t: &[Tensor], arg: &[u32], csr: &Csr, c: usize, h: usize) -> candle_core::Result<[Tensor; 6]> {
+    let t: Vec<Tensor> =
+        [g, gab, x, xr, hd, w1, w0b, w0a, wab].iter().map(|t| t.contiguous()).collect::<candle_core::Result<_>>()?;
+    fn go<T: Elem + 'static>(
+        t: &[Tensor],
+        arg: &[u32],
+        csr: &Csr,
+        c: usize,
+        h: usize,
+    ) -> candle_core::Result<[Tensor; 6]> {
         let guards: Vec<_> = t.iter().map(|t| t.storage_and_layout()).collect();
         let mut s: Vec<&[T]> = Vec::with_capacity(t.len());
         for (st, l) in &guards {
@@ -647,7 +685,18 @@ pub(crate) fn edge_backward(
             s.push(super::ops::data::<T>(cs, l, "edgeconv-tiled-bwd")?);
         }
         let out = backward(
-            &BackwardIn { g: s[0], gab: s[1], arg, x: s[2], xr: s[3], hd: s[4], w1: s[5], w0b: s[6], w0a: s[7], wab: s[8] },
+            &BackwardIn {
+                g: s[0],
+                gab: s[1],
+                arg,
+                x: s[2],
+                xr: s[3],
+                hd: s[4],
+                w1: s[5],
+                w0b: s[6],
+                w0a: s[7],
+                wab: s[8],
+            },
             csr,
             c,
             h,

@@ -21,8 +21,7 @@
 use std::sync::Arc;
 
 use candle_core::{
-    backend::BackendStorage, bail, CpuStorage, CustomOp1, CustomOp2, CustomOp3, DType, Layout,
-    Shape, Tensor, WithDType,
+    backend::BackendStorage, bail, CpuStorage, CustomOp1, CustomOp2, CustomOp3, DType, Layout, Shape, Tensor, WithDType,
 };
 use rayon::prelude::*;
 
@@ -110,11 +109,7 @@ impl Elem for f64 {
 }
 
 /// The contiguous data of a CPU storage under `l`.
-pub(crate) fn data<'a, T: WithDType>(
-    s: &'a CpuStorage,
-    l: &Layout,
-    op: &str,
-) -> candle_core::Result<&'a [T]> {
+pub(crate) fn data<'a, T: WithDType>(s: &'a CpuStorage, l: &Layout, op: &str) -> candle_core::Result<&'a [T]> {
     let d = s.as_slice::<T>()?;
     match l.contiguous_offsets() {
         Some((a, b)) => Ok(&d[a..b]),
@@ -192,16 +187,9 @@ pub fn segment_max(messages: &Tensor, csr: &Arc<Csr>) -> candle_core::Result<Ten
 pub fn segment_max_portable(messages: &Tensor, csr: &Arc<Csr>) -> candle_core::Result<Tensor> {
     let (e, h) = messages.dims2()?;
     if e != csr.n_edges() {
-        bail!(
-            "segment-max: {e} messages for a graph with {} edges",
-            csr.n_edges()
-        );
+        bail!("segment-max: {e} messages for a graph with {} edges", csr.n_edges());
     }
-    let k = (0..csr.n)
-        .map(|i| csr.seg(i).len())
-        .max()
-        .unwrap_or(0)
-        .max(1);
+    let k = (0..csr.n).map(|i| csr.seg(i).len()).max().unwrap_or(0).max(1);
     let mut idx = vec![e as u32; csr.n * k];
     let mut has = vec![0u8; csr.n];
     for i in 0..csr.n {
@@ -245,38 +233,18 @@ impl CustomOp1 for SegmentMax {
     fn cpu_fwd(&self, s: &CpuStorage, l: &Layout) -> candle_core::Result<(CpuStorage, Shape)> {
         let (e, h) = dims2(l, self.name(), "messages")?;
         if e != self.0.n_edges() {
-            bail!(
-                "segment-max: {e} messages for a graph with {} edges",
-                self.0.n_edges()
-            );
+            bail!("segment-max: {e} messages for a graph with {} edges", self.0.n_edges());
         }
         let out = dispatch!(self.name(), s, segment_max_fwd_dyn(&self.0, s, l, h))?;
         Ok((out, Shape::from((self.0.n, h))))
     }
-    fn bwd(
-        &self,
-        arg: &Tensor,
-        _res: &Tensor,
-        grad: &Tensor,
-    ) -> candle_core::Result<Option<Tensor>> {
-        Ok(Some(arg.apply_op2_no_bwd(
-            &grad.contiguous()?,
-            &SegmentMaxBwd(self.0.clone()),
-        )?))
+    fn bwd(&self, arg: &Tensor, _res: &Tensor, grad: &Tensor) -> candle_core::Result<Option<Tensor>> {
+        Ok(Some(arg.apply_op2_no_bwd(&grad.contiguous()?, &SegmentMaxBwd(self.0.clone()))?))
     }
 }
 
-fn segment_max_fwd_dyn<T: Elem>(
-    csr: &Csr,
-    s: &CpuStorage,
-    l: &Layout,
-    h: usize,
-) -> candle_core::Result<CpuStorage> {
-    Ok(segment_max_fwd::<T>(
-        csr,
-        data::<T>(s, l, "segment-max")?,
-        h,
-    ))
+fn segment_max_fwd_dyn<T: Elem>(csr: &Csr, s: &CpuStorage, l: &Layout, h: usize) -> candle_core::Result<CpuStorage> {
+    Ok(segment_max_fwd::<T>(csr, data::<T>(s, l, "segment-max")?, h))
 }
 
 struct SegmentMaxBwd(Arc<Csr>);
@@ -331,12 +299,7 @@ pub fn gather_diff_relu(x: &Tensor, csr: &Arc<Csr>) -> candle_core::Result<Tenso
 
 struct GatherDiffRelu(Arc<Csr>);
 
-fn gdr_fwd<T: Elem>(
-    csr: &Csr,
-    s: &CpuStorage,
-    l: &Layout,
-    c: usize,
-) -> candle_core::Result<CpuStorage> {
+fn gdr_fwd<T: Elem>(csr: &Csr, s: &CpuStorage, l: &Layout, c: usize) -> candle_core::Result<CpuStorage> {
     let x = data::<T>(s, l, "gather-diff-relu")?;
     let mut out = vec![T::ZERO; csr.n_edges() * c];
     out.par_chunks_mut(c).enumerate().for_each(|(e, row)| {
@@ -356,24 +319,13 @@ impl CustomOp1 for GatherDiffRelu {
     fn cpu_fwd(&self, s: &CpuStorage, l: &Layout) -> candle_core::Result<(CpuStorage, Shape)> {
         let (n, c) = dims2(l, self.name(), "x")?;
         if n != self.0.n {
-            bail!(
-                "gather-diff-relu: {n} rows for a graph with {} vertices",
-                self.0.n
-            );
+            bail!("gather-diff-relu: {n} rows for a graph with {} vertices", self.0.n);
         }
         let out = dispatch!(self.name(), s, gdr_fwd(&self.0, s, l, c))?;
         Ok((out, Shape::from((self.0.n_edges(), c))))
     }
-    fn bwd(
-        &self,
-        _arg: &Tensor,
-        res: &Tensor,
-        grad: &Tensor,
-    ) -> candle_core::Result<Option<Tensor>> {
-        Ok(Some(res.apply_op2_no_bwd(
-            &grad.contiguous()?,
-            &GatherDiffReluBwd(self.0.clone()),
-        )?))
+    fn bwd(&self, _arg: &Tensor, res: &Tensor, grad: &Tensor) -> candle_core::Result<Option<Tensor>> {
+        Ok(Some(res.apply_op2_no_bwd(&grad.contiguous()?, &GatherDiffReluBwd(self.0.clone()))?))
     }
 }
 
@@ -393,18 +345,12 @@ fn gdr_bwd<T: Elem>(
     out.par_chunks_mut(c).enumerate().for_each(|(v, row)| {
         for k in csr.src_offsets[v] as usize..csr.src_offsets[v + 1] as usize {
             let e = csr.src_edges[k] as usize;
-            for (o, (&dv, &gv)) in row
-                .iter_mut()
-                .zip(d[e * c..(e + 1) * c].iter().zip(&g[e * c..(e + 1) * c]))
-            {
+            for (o, (&dv, &gv)) in row.iter_mut().zip(d[e * c..(e + 1) * c].iter().zip(&g[e * c..(e + 1) * c])) {
                 *o += if dv > T::ZERO { gv } else { T::ZERO };
             }
         }
         for e in csr.seg(v) {
-            for (o, (&dv, &gv)) in row
-                .iter_mut()
-                .zip(d[e * c..(e + 1) * c].iter().zip(&g[e * c..(e + 1) * c]))
-            {
+            for (o, (&dv, &gv)) in row.iter_mut().zip(d[e * c..(e + 1) * c].iter().zip(&g[e * c..(e + 1) * c])) {
                 *o -= if dv > T::ZERO { gv } else { T::ZERO };
             }
         }
@@ -435,19 +381,8 @@ impl CustomOp2 for GatherDiffReluBwd {
 /// relu(P_{e mod E_P} + u_dst(e)) for every edge of `csr` (the T-fold replicated graph when
 /// `frames` = T > 1: a time-invariant P of E_P = E/T rows is shared by all frames).
 /// `p`: [E_P, H]; `u`: [n, H]; returns [E, H].
-pub fn edge_hidden(
-    p: &Tensor,
-    u: &Tensor,
-    csr: &Arc<Csr>,
-    frames: usize,
-) -> candle_core::Result<Tensor> {
-    p.contiguous()?.apply_op2(
-        &u.contiguous()?,
-        EdgeHidden {
-            csr: csr.clone(),
-            frames,
-        },
-    )
+pub fn edge_hidden(p: &Tensor, u: &Tensor, csr: &Arc<Csr>, frames: usize) -> candle_core::Result<Tensor> {
+    p.contiguous()?.apply_op2(&u.contiguous()?, EdgeHidden { csr: csr.clone(), frames })
 }
 
 struct EdgeHidden {
@@ -470,11 +405,7 @@ fn eh_fwd<T: Elem>(
     out.par_chunks_mut(h).enumerate().for_each(|(e, row)| {
         let i = csr.dst[e] as usize;
         let pe = e % ep;
-        for ((o, &a), &b) in row
-            .iter_mut()
-            .zip(&p[pe * h..(pe + 1) * h])
-            .zip(&u[i * h..(i + 1) * h])
-        {
+        for ((o, &a), &b) in row.iter_mut().zip(&p[pe * h..(pe + 1) * h]).zip(&u[i * h..(i + 1) * h]) {
             *o = relu(a + b);
         }
     });
@@ -496,7 +427,11 @@ impl CustomOp2 for EdgeHidden {
         let (n, h2) = dims2(l2, self.name(), "u")?;
         let e = self.csr.n_edges();
         if h != h2 || n != self.csr.n || ep * self.frames != e {
-            bail!("edge-hidden: p {ep}×{h}, u {n}×{h2} do not fit a graph of {} vertices, {e} edges, {} frames", self.csr.n, self.frames);
+            bail!(
+                "edge-hidden: p {ep}×{h}, u {n}×{h2} do not fit a graph of {} vertices, {e} edges, {} frames",
+                self.csr.n,
+                self.frames
+            );
         }
         let out = dispatch!(self.name(), s1, eh_fwd(&self.csr, ep, s1, l1, s2, l2, h))?;
         Ok((out, Shape::from((e, h))))
@@ -509,17 +444,9 @@ impl CustomOp2 for EdgeHidden {
         grad: &Tensor,
     ) -> candle_core::Result<(Option<Tensor>, Option<Tensor>)> {
         let ep = arg1.dim(0)?;
-        let packed = res.apply_op2_no_bwd(
-            &grad.contiguous()?,
-            &EdgeHiddenBwd {
-                csr: self.csr.clone(),
-                frames: self.frames,
-            },
-        )?;
-        Ok((
-            Some(packed.narrow(0, 0, ep)?),
-            Some(packed.narrow(0, ep, self.csr.n)?),
-        ))
+        let packed =
+            res.apply_op2_no_bwd(&grad.contiguous()?, &EdgeHiddenBwd { csr: self.csr.clone(), frames: self.frames })?;
+        Ok((Some(packed.narrow(0, 0, ep)?), Some(packed.narrow(0, ep, self.csr.n)?)))
     }
 }
 
@@ -546,10 +473,7 @@ fn eh_bwd<T: Elem>(
     gp.par_chunks_mut(h).enumerate().for_each(|(e0, row)| {
         for f in 0..frames {
             let e = f * ep + e0;
-            for (o, (&rv, &gv)) in row
-                .iter_mut()
-                .zip(r[e * h..(e + 1) * h].iter().zip(&g[e * h..(e + 1) * h]))
-            {
+            for (o, (&rv, &gv)) in row.iter_mut().zip(r[e * h..(e + 1) * h].iter().zip(&g[e * h..(e + 1) * h])) {
                 *o += if rv > T::ZERO { gv } else { T::ZERO };
             }
         }
@@ -568,10 +492,7 @@ fn eh_bwd<T: Elem>(
     }
     gu.par_chunks_mut(h).enumerate().for_each(|(i, row)| {
         for e in csr.seg(i) {
-            for (o, (&rv, &gv)) in row
-                .iter_mut()
-                .zip(r[e * h..(e + 1) * h].iter().zip(&g[e * h..(e + 1) * h]))
-            {
+            for (o, (&rv, &gv)) in row.iter_mut().zip(r[e * h..(e + 1) * h].iter().zip(&g[e * h..(e + 1) * h])) {
                 *o += if rv > T::ZERO { gv } else { T::ZERO };
             }
         }
@@ -591,11 +512,7 @@ impl CustomOp2 for EdgeHiddenBwd {
         l2: &Layout,
     ) -> candle_core::Result<(CpuStorage, Shape)> {
         let (e, h) = dims2(l1, self.name(), "res")?;
-        let out = dispatch!(
-            self.name(),
-            s1,
-            eh_bwd(&self.csr, self.frames, s1, l1, s2, l2, h)
-        )?;
+        let out = dispatch!(self.name(), s1, eh_bwd(&self.csr, self.frames, s1, l1, s2, l2, h))?;
         Ok((out, Shape::from((e / self.frames + self.csr.n, h))))
     }
 }
@@ -605,23 +522,13 @@ impl CustomOp2 for EdgeHiddenBwd {
 
 /// out_i = A_i + max_{e→i} (Q_e + B_src(e)) channel-wise; a target without edges gets 0 (the
 /// whole EdgeConv output of an isolated vertex is 0). `q`: [E, H]; `b`, `a`: [n, H]; returns [n, H].
-pub fn segment_max_plus(
-    q: &Tensor,
-    b: &Tensor,
-    a: &Tensor,
-    csr: &Arc<Csr>,
-) -> candle_core::Result<Tensor> {
-    q.contiguous()?
-        .apply_op3(&b.contiguous()?, &a.contiguous()?, SegMaxPlus(csr.clone()))
+pub fn segment_max_plus(q: &Tensor, b: &Tensor, a: &Tensor, csr: &Arc<Csr>) -> candle_core::Result<Tensor> {
+    q.contiguous()?.apply_op3(&b.contiguous()?, &a.contiguous()?, SegMaxPlus(csr.clone()))
 }
 
 struct SegMaxPlus(Arc<Csr>);
 
-fn smp_fwd<T: Elem>(
-    csr: &Csr,
-    ss: [(&CpuStorage, &Layout); 3],
-    h: usize,
-) -> candle_core::Result<CpuStorage> {
+fn smp_fwd<T: Elem>(csr: &Csr, ss: [(&CpuStorage, &Layout); 3], h: usize) -> candle_core::Result<CpuStorage> {
     let q = data::<T>(ss[0].0, ss[0].1, "segment-max-plus")?;
     let b = data::<T>(ss[1].0, ss[1].1, "segment-max-plus")?;
     let a = data::<T>(ss[2].0, ss[2].1, "segment-max-plus")?;
@@ -671,13 +578,13 @@ impl CustomOp3 for SegMaxPlus {
         let (nb, hb) = dims2(l2, self.name(), "b")?;
         let (na, ha) = dims2(l3, self.name(), "a")?;
         if e != self.0.n_edges() || nb != self.0.n || na != self.0.n || hb != h || ha != h {
-            bail!("segment-max-plus: q {e}×{h}, b {nb}×{hb}, a {na}×{ha} do not fit a graph of {} vertices, {} edges", self.0.n, self.0.n_edges());
+            bail!(
+                "segment-max-plus: q {e}×{h}, b {nb}×{hb}, a {na}×{ha} do not fit a graph of {} vertices, {} edges",
+                self.0.n,
+                self.0.n_edges()
+            );
         }
-        let out = dispatch!(
-            self.name(),
-            s1,
-            smp_fwd(&self.0, [(s1, l1), (s2, l2), (s3, l3)], h)
-        )?;
+        let out = dispatch!(self.name(), s1, smp_fwd(&self.0, [(s1, l1), (s2, l2), (s3, l3)], h))?;
         Ok((out, Shape::from((self.0.n, h))))
     }
     fn bwd(
@@ -690,21 +597,13 @@ impl CustomOp3 for SegMaxPlus {
     ) -> candle_core::Result<(Option<Tensor>, Option<Tensor>, Option<Tensor>)> {
         let (e, n) = (self.0.n_edges(), self.0.n);
         let packed = q.apply_op3_no_bwd(b, &grad.contiguous()?, &SegMaxPlusBwd(self.0.clone()))?;
-        Ok((
-            Some(packed.narrow(0, 0, e)?),
-            Some(packed.narrow(0, e, n)?),
-            Some(packed.narrow(0, e + n, n)?),
-        ))
+        Ok((Some(packed.narrow(0, 0, e)?), Some(packed.narrow(0, e, n)?), Some(packed.narrow(0, e + n, n)?)))
     }
 }
 
 struct SegMaxPlusBwd(Arc<Csr>);
 
-fn smp_bwd<T: Elem>(
-    csr: &Csr,
-    ss: [(&CpuStorage, &Layout); 3],
-    h: usize,
-) -> candle_core::Result<CpuStorage> {
+fn smp_bwd<T: Elem>(csr: &Csr, ss: [(&CpuStorage, &Layout); 3], h: usize) -> candle_core::Result<CpuStorage> {
     let q = data::<T>(ss[0].0, ss[0].1, "segment-max-plus-bwd")?;
     let b = data::<T>(ss[1].0, ss[1].1, "segment-max-plus-bwd")?;
     let g = data::<T>(ss[2].0, ss[2].1, "segment-max-plus-bwd")?;
@@ -753,11 +652,7 @@ impl CustomOp3 for SegMaxPlusBwd {
         l3: &Layout,
     ) -> candle_core::Result<(CpuStorage, Shape)> {
         let (e, h) = dims2(l1, self.name(), "q")?;
-        let out = dispatch!(
-            self.name(),
-            s1,
-            smp_bwd(&self.0, [(s1, l1), (s2, l2), (s3, l3)], h)
-        )?;
+        let out = dispatch!(self.name(), s1, smp_bwd(&self.0, [(s1, l1), (s2, l2), (s3, l3)], h))?;
         Ok((out, Shape::from((e + 2 * self.0.n, h))))
     }
 }
@@ -884,17 +779,12 @@ pub fn segment_max_linear(
 ) -> candle_core::Result<Tensor> {
     let q = hd.detach().matmul(&w1.detach().t()?)?;
     let wba = Tensor::cat(&[w1, b, a], 0)?;
-    hd.contiguous()?
-        .apply_op3(&q, &wba, SegMaxLinear(csr.clone()))
+    hd.contiguous()?.apply_op3(&q, &wba, SegMaxLinear(csr.clone()))
 }
 
 struct SegMaxLinear(Arc<Csr>);
 
-fn sml_fwd<T: Elem>(
-    csr: &Csr,
-    ss: [(&CpuStorage, &Layout); 2],
-    h: usize,
-) -> candle_core::Result<CpuStorage> {
+fn sml_fwd<T: Elem>(csr: &Csr, ss: [(&CpuStorage, &Layout); 2], h: usize) -> candle_core::Result<CpuStorage> {
     let q = data::<T>(ss[0].0, ss[0].1, "segment-max-linear")?;
     let wba = data::<T>(ss[1].0, ss[1].1, "segment-max-linear")?;
     let n = csr.n;
@@ -971,52 +861,26 @@ impl CustomOp3 for SegMaxLinear {
         let hg = Tensor::cat(&[hd, &grad.contiguous()?], 0)?;
         let packed = hg.apply_op3_no_bwd(q, wba, &SegMaxLinearBwd(self.0.clone()))?;
         let n = self.0.n;
-        Ok((
-            Some(packed.narrow(0, 0, e)?),
-            None,
-            Some(packed.narrow(0, e, h + 2 * n)?),
-        ))
+        Ok((Some(packed.narrow(0, 0, e)?), None, Some(packed.narrow(0, e, h + 2 * n)?)))
     }
 }
 
 struct SegMaxLinearBwd(Arc<Csr>);
 
-fn sml_bwd<T: Elem>(
-    csr: &Csr,
-    ss: [(&CpuStorage, &Layout); 3],
-    h: usize,
-) -> candle_core::Result<CpuStorage> {
+fn sml_bwd<T: Elem>(csr: &Csr, ss: [(&CpuStorage, &Layout); 3], h: usize) -> candle_core::Result<CpuStorage> {
     let hg = data::<T>(ss[0].0, ss[0].1, "segment-max-linear-bwd")?;
     let q = data::<T>(ss[1].0, ss[1].1, "segment-max-linear-bwd")?;
     let wba = data::<T>(ss[2].0, ss[2].1, "segment-max-linear-bwd")?;
     let (e, n) = (csr.n_edges(), csr.n);
     let (hd, g) = hg.split_at(e * h);
-    Ok(T::to_cpu_storage_owned(sml_bwd_core(
-        csr,
-        hd,
-        g,
-        q,
-        &wba[..h * h],
-        &wba[h * h..(h + n) * h],
-        h,
-    )))
+    Ok(T::to_cpu_storage_owned(sml_bwd_core(csr, hd, g, q, &wba[..h * h], &wba[h * h..(h + n) * h], h)))
 }
 
 /// Backward of out_i = A_i + max_e((Hd W₁ᵀ)_e + B_src): packed [∂Hd (E rows); ∂W₁ (H); ∂B (n); ∂A (n)].
-fn sml_bwd_core<T: Elem>(
-    csr: &Csr,
-    hd: &[T],
-    g: &[T],
-    q: &[T],
-    w1: &[T],
-    bb: &[T],
-    h: usize,
-) -> Vec<T> {
+fn sml_bwd_core<T: Elem>(csr: &Csr, hd: &[T], g: &[T], q: &[T], w1: &[T], bb: &[T], h: usize) -> Vec<T> {
     let (e, n) = (csr.n_edges(), csr.n);
     // The same sums and the same strict comparison as the forward, so the argmax is the forward's.
-    let arg = argmax_rows::<T>(csr, h, |e, c| {
-        q[e * h + c] + bb[csr.src[e] as usize * h + c]
-    });
+    let arg = argmax_rows::<T>(csr, h, |e, c| q[e * h + c] + bb[csr.src[e] as usize * h + c]);
     let mut out = vec![T::ZERO; (e + h + 2 * n) * h];
     let (ghd, rest) = out.split_at_mut(e * h);
     let (gw1, rest) = rest.split_at_mut(h * h);
@@ -1069,11 +933,7 @@ fn sml_bwd_core<T: Elem>(
             let ed = csr.src_edges[kk] as usize;
             let i = csr.dst[ed] as usize;
             for c in 0..h {
-                row[c] += if arg[i * h + c] == ed as u32 {
-                    g[i * h + c]
-                } else {
-                    T::ZERO
-                };
+                row[c] += if arg[i * h + c] == ed as u32 { g[i * h + c] } else { T::ZERO };
             }
         }
     });
@@ -1094,26 +954,12 @@ pub(crate) fn edge_hidden_bwd(
     frames: usize,
 ) -> candle_core::Result<(Tensor, usize)> {
     let ep = csr.n_edges() / frames;
-    Ok((
-        res.contiguous()?.apply_op2_no_bwd(
-            &grad.contiguous()?,
-            &EdgeHiddenBwd {
-                csr: csr.clone(),
-                frames,
-            },
-        )?,
-        ep,
-    ))
+    Ok((res.contiguous()?.apply_op2_no_bwd(&grad.contiguous()?, &EdgeHiddenBwd { csr: csr.clone(), frames })?, ep))
 }
 
 /// Backward of [`gather_diff_relu`] from its result D [E, C] and ∂D: ∂x [n, C].
-pub(crate) fn gather_diff_relu_bwd(
-    d: &Tensor,
-    grad: &Tensor,
-    csr: &Arc<Csr>,
-) -> candle_core::Result<Tensor> {
-    d.contiguous()?
-        .apply_op2_no_bwd(&grad.contiguous()?, &GatherDiffReluBwd(csr.clone()))
+pub(crate) fn gather_diff_relu_bwd(d: &Tensor, grad: &Tensor, csr: &Arc<Csr>) -> candle_core::Result<Tensor> {
+    d.contiguous()?.apply_op2_no_bwd(&grad.contiguous()?, &GatherDiffReluBwd(csr.clone()))
 }
 
 /// Σ over rows: [N, H] → [H], one row-major pass (no autograd).
@@ -1135,11 +981,7 @@ impl CustomOp3 for SegMaxLinearBwd {
         l3: &Layout,
     ) -> candle_core::Result<(CpuStorage, Shape)> {
         let (_, h) = dims2(l2, self.name(), "q")?;
-        let out = dispatch!(
-            self.name(),
-            s1,
-            sml_bwd(&self.0, [(s1, l1), (s2, l2), (s3, l3)], h)
-        )?;
+        let out = dispatch!(self.name(), s1, sml_bwd(&self.0, [(s1, l1), (s2, l2), (s3, l3)], h))?;
         Ok((out, Shape::from((self.0.n_edges() + h + 2 * self.0.n, h))))
     }
 }
@@ -1150,8 +992,7 @@ impl CustomOp3 for SegMaxLinearBwd {
 /// `acc + v ∘ 1[m > 0]` element-wise (no autograd); all [N, C]. The ReLU backward of a per-vertex
 /// product folded into the accumulation of an input gradient.
 pub(crate) fn add_masked(acc: &Tensor, v: &Tensor, m: &Tensor) -> candle_core::Result<Tensor> {
-    acc.contiguous()?
-        .apply_op3_no_bwd(&v.contiguous()?, &m.contiguous()?, &AddMasked)
+    acc.contiguous()?.apply_op3_no_bwd(&v.contiguous()?, &m.contiguous()?, &AddMasked)
 }
 
 struct AddMasked;
@@ -1185,11 +1026,7 @@ impl CustomOp3 for AddMasked {
     ) -> candle_core::Result<(CpuStorage, Shape)> {
         let (r, c) = dims2(l1, self.name(), "acc")?;
         if dims2(l2, self.name(), "v")? != (r, c) || dims2(l3, self.name(), "m")? != (r, c) {
-            bail!(
-                "add-masked: v {:?}, m {:?} for acc {r}×{c}",
-                l2.shape().dims(),
-                l3.shape().dims()
-            );
+            bail!("add-masked: v {:?}, m {:?} for acc {r}×{c}", l2.shape().dims(), l3.shape().dims());
         }
         let out = dispatch!(self.name(), s1, am_fwd([(s1, l1), (s2, l2), (s3, l3)]))?;
         Ok((out, Shape::from((r, c))))
