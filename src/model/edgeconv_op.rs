@@ -5,9 +5,10 @@
 //! frames share, whole-array kernels of [`super::ops`] and `model::segmax_arg`):
 //! A = x(W_sᵃ − W_sᵇ)ᵀ + b₁, B = xW_sᵇᵀ, u = relu(x)W₀ᵃᵀ + b₀, D = relu(x_src − x_dst),
 //! Hd = relu(D W₀ᵇᵀ + u_dst), out_i = A_i + max_{e→i}((Hd W₁ᵀ)_e + B_src). The backward is
-//! written out by hand from the saved D, Hd and the max's argmax. One node instead of a dozen means the large
-//! [E, ·] intermediates never enter candle's gradient store, whose per-node zero-fill and add
-//! dominated the backward.
+//! written out by hand from x, relu(x), the saved Hd and the max's argmax (the tiles gather D
+//! again; the shared-frame path saves it), the vertex products of the tiled path inside its tile
+//! loop. One node instead of a dozen means the large [E, ·] intermediates never enter candle's
+//! gradient store, whose per-node zero-fill and add dominated the backward.
 //!
 //! Parameters travel packed: `wp` = [W_sᵃ − W_sᵇ; W_sᵇ; W₀ᵃ; W₀ᵇ] ([4H, C′]) and
 //! `w1b` = [W₁; b₀; b₁] ([H + 2, H]); the packing is ordinary (differentiable) candle ops.
