@@ -11,9 +11,8 @@
 //! returns one index (candle's own max backward sends it to every tied channel).
 
 use candle_core::{backend::BackendStorage, bail, CpuStorage, CustomOp2, DType, Layout, Shape, Tensor};
-use rayon::prelude::*;
 
-use super::ops::{data, dims2, dispatch, Elem};
+use super::ops::{data, dims2, dispatch, filled, Elem};
 
 /// Rows per parallel work item: ≈ 35 KB of output at H = 128.
 const ROWS: usize = 64;
@@ -53,8 +52,7 @@ fn fwd<T: Elem>(
     let (hv, pv) = (data::<T>(sh, lh, "vertex-max-concat")?, data::<T>(sp, lp, "vertex-max-concat")?);
     let w = h + 1 + d;
     let n = hv.len() / h;
-    let mut out: Vec<T> = Vec::with_capacity(n * w);
-    out.spare_capacity_mut()[..n * w].par_chunks_mut(ROWS * w).enumerate().for_each(|(b, rows)| {
+    let out = filled(n * w, ROWS * w, |b, rows| {
         for (k, o) in rows.chunks_exact_mut(w).enumerate() {
             let i = b * ROWS + k;
             let hr = &hv[i * h..(i + 1) * h];
@@ -67,8 +65,6 @@ fn fwd<T: Elem>(
             }
         }
     });
-    // SAFETY: the chunks cover all n·w slots and every row wrote its w elements.
-    unsafe { out.set_len(n * w) };
     Ok(T::to_cpu_storage_owned(out))
 }
 
@@ -125,21 +121,16 @@ fn head_grad<T: Elem>(
 ) -> candle_core::Result<CpuStorage> {
     let (hv, gv) = (data::<T>(sh, lh, "vertex-max-concat-bwd")?, data::<T>(sg, lg, "vertex-max-concat-bwd")?);
     let n = hv.len() / h;
-    let mut out: Vec<T> = Vec::with_capacity(n * h);
-    out.spare_capacity_mut()[..n * h].par_chunks_mut(ROWS * h).enumerate().for_each(|(b, rows)| {
+    let out = filled(n * h, ROWS * h, |b, rows| {
         for (k, o) in rows.chunks_exact_mut(h).enumerate() {
             let i = b * ROWS + k;
             let (hr, gr) = (&hv[i * h..(i + 1) * h], &gv[i * w..(i + 1) * w]);
-            for (o, &g) in o.iter_mut().zip(&gr[..h]) {
-                o.write(g);
-            }
             let c = first_max(hr);
-            // SAFETY: written just above.
-            unsafe { *o[c].assume_init_mut() += gr[h] };
+            for (j, (o, &g)) in o.iter_mut().zip(&gr[..h]).enumerate() {
+                o.write(if j == c { g + gr[h] } else { g });
+            }
         }
     });
-    // SAFETY: the chunks cover all n·h slots and every row wrote its h elements.
-    unsafe { out.set_len(n * h) };
     Ok(T::to_cpu_storage_owned(out))
 }
 

@@ -681,16 +681,13 @@ fn ab_fwd<T: Elem>(
     let x = data::<T>(s1, l1, "add-bias")?;
     let b = data::<T>(s2, l2, "add-bias")?;
     // Written from x in parallel: a `to_vec` copy first would be one more single-threaded pass.
-    let mut out: Vec<T> = Vec::with_capacity(x.len());
-    out.spare_capacity_mut().par_chunks_mut(h * 64).zip(x.par_chunks(h * 64)).for_each(|(rows, xs)| {
-        for (row, xr) in rows.chunks_mut(h).zip(xs.chunks(h)) {
+    let out = filled(x.len(), h * 64, |k, rows| {
+        for (row, xr) in rows.chunks_mut(h).zip(x[k * h * 64..].chunks(h)) {
             for ((o, &xv), &bv) in row.iter_mut().zip(xr).zip(b) {
                 o.write(xv + bv);
             }
         }
     });
-    // SAFETY: the chunks cover all x.len() slots, each written above.
-    unsafe { out.set_len(x.len()) };
     Ok(T::to_cpu_storage_owned(out))
 }
 
@@ -1039,17 +1036,29 @@ impl CustomOp3 for AddMasked {
 /// Elements per parallel work item of the element-wise helpers (256 KB of f32).
 const ELEMS: usize = 1 << 16;
 
+/// A vector of `len` values all of which `fill` writes before anyone reads them: skips the zero
+/// pass (and the page clearing behind it) of `vec![0; len]` on these tens-of-MB buffers.
+/// `fill(k, chunk)` gets the k-th run of `chunk` slots (the last one may be shorter).
+pub(crate) fn filled<T: Copy + Send, F: Fn(usize, &mut [std::mem::MaybeUninit<T>]) + Sync>(
+    len: usize,
+    chunk: usize,
+    fill: F,
+) -> Vec<T> {
+    let mut v: Vec<T> = Vec::with_capacity(len);
+    v.spare_capacity_mut()[..len].par_chunks_mut(chunk).enumerate().for_each(|(k, c)| fill(k, c));
+    // SAFETY: every chunk of the first `len` slots was written by `fill` (callers write each
+    // element of their chunk), and T: Copy has no drop glue.
+    unsafe { v.set_len(len) };
+    v
+}
+
 /// A copy of `src` made on all rayon threads (candle's copies run on the calling thread alone).
 pub(crate) fn par_copy<T: Copy + Send + Sync>(src: &[T]) -> Vec<T> {
-    let mut out: Vec<T> = Vec::with_capacity(src.len());
-    out.spare_capacity_mut().par_chunks_mut(ELEMS).zip(src.par_chunks(ELEMS)).for_each(|(o, s)| {
-        for (o, &v) in o.iter_mut().zip(s) {
+    filled(src.len(), ELEMS, |k, o| {
+        for (o, &v) in o.iter_mut().zip(&src[k * ELEMS..]) {
             o.write(v);
         }
-    });
-    // SAFETY: every slot was written above.
-    unsafe { out.set_len(src.len()) };
-    out
+    })
 }
 
 /// relu(x), detached and computed in parallel (the EdgeConv's saved relu(x)).
@@ -1064,14 +1073,11 @@ struct ReluDetached;
 
 fn relu_fwd<T: Elem>(s: &CpuStorage, l: &Layout) -> candle_core::Result<CpuStorage> {
     let x = data::<T>(s, l, "relu-detached")?;
-    let mut out: Vec<T> = Vec::with_capacity(x.len());
-    out.spare_capacity_mut().par_chunks_mut(ELEMS).zip(x.par_chunks(ELEMS)).for_each(|(o, s)| {
-        for (o, &v) in o.iter_mut().zip(s) {
+    let out = filled(x.len(), ELEMS, |k, o| {
+        for (o, &v) in o.iter_mut().zip(&x[k * ELEMS..]) {
             o.write(relu(v));
         }
     });
-    // SAFETY: every slot was written above.
-    unsafe { out.set_len(x.len()) };
     Ok(T::to_cpu_storage_owned(out))
 }
 

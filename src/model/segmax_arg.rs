@@ -28,21 +28,6 @@ pub(crate) fn with_slice<T: Elem, R>(t: &Tensor, f: impl FnOnce(&[T]) -> R) -> c
     }
 }
 
-/// A vector of `len` values all of which `fill` writes before anyone reads them: skips the zero
-/// pass (and the page clearing behind it) of `vec![0; len]` on these tens-of-MB buffers.
-fn filled<T: Copy + Send, F: Fn(usize, &mut [std::mem::MaybeUninit<T>]) + Sync>(
-    len: usize,
-    chunk: usize,
-    fill: F,
-) -> Vec<T> {
-    let mut v: Vec<T> = Vec::with_capacity(len);
-    v.spare_capacity_mut()[..len].par_chunks_mut(chunk).enumerate().for_each(|(k, c)| fill(k, c));
-    // SAFETY: every chunk of the first `len` slots was written by `fill` (callers write each
-    // element of their chunk), and T: Copy has no drop glue.
-    unsafe { v.set_len(len) };
-    v
-}
-
 fn smpa<T: Elem>(q: &[T], b: &[T], a: &[T], csr: &Csr, h: usize) -> (Vec<T>, Vec<u32>) {
     let n = csr.n;
     let mut arg = vec![u32::MAX; n * h];
@@ -132,7 +117,7 @@ pub(crate) fn segment_max_plus_arg_bwd(
     let (n, h) = bwd_dims(g, arg, csr)?;
     fn go<T: Elem>(g: &[T], arg: &[u32], csr: &Csr, h: usize) -> (Vec<T>, Vec<T>) {
         // ∂Q_e[c] = g[dst e, c] where e is the argmax, else 0.
-        let gq = filled::<T, _>(csr.n_edges() * h, h, |e, row| {
+        let gq = ops::filled::<T, _>(csr.n_edges() * h, h, |e, row| {
             let i = csr.dst[e] as usize;
             let (ar, gr) = (&arg[i * h..(i + 1) * h], &g[i * h..(i + 1) * h]);
             for ((o, &a), &gv) in row.iter_mut().zip(ar).zip(gr) {
@@ -161,7 +146,7 @@ pub(crate) fn segment_max_plus_arg_bwd(
 /// ∂A_v = g_v (0 for a vertex without incoming edges: A is not added there), ∂B_v = Σ over v's
 /// outgoing edges e of g_{dst e} on the channels whose argmax is e.
 fn gab_from_arg<T: Elem>(g: &[T], arg: &[u32], csr: &Csr, h: usize) -> Vec<T> {
-    filled::<T, _>(csr.n * 2 * h, 2 * h, |v, row| {
+    ops::filled::<T, _>(csr.n * 2 * h, 2 * h, |v, row| {
         let (ga, gb) = row.split_at_mut(h);
         let live = !csr.seg(v).is_empty();
         for (o, &gv) in ga.iter_mut().zip(&g[v * h..(v + 1) * h]) {
