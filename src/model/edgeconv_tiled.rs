@@ -318,16 +318,10 @@ impl<T: Elem> Picks<T> {
         let mut next = start.clone();
         let n_t = verts.len();
         let mut by_chan = vec![(u32::MAX, T::ZERO); h * n_t];
-        for (li, i) in verts.clone().enumerate() {
+        for (li, i) in verts.enumerate() {
             for (c, (&a, &gv)) in arg[i * h..(i + 1) * h].iter().zip(&g[i * h..(i + 1) * h]).enumerate() {
                 if a != u32::MAX {
                     by_chan[c * n_t + li] = (a - e0 as u32, gv);
-                }
-            }
-        }
-        for i in verts {
-            for (c, (&a, &gv)) in arg[i * h..(i + 1) * h].iter().zip(&g[i * h..(i + 1) * h]).enumerate() {
-                if a != u32::MAX {
                     let p = &mut next[a as usize - e0];
                     chan[*p as usize] = c as u32;
                     grad[*p as usize] = gv;
@@ -417,9 +411,9 @@ fn sparse_dq_products<T: Elem>(pk: &Picks<T>, hd_t: &[T], w1: &[T], gw1: &mut [T
 }
 
 /// Per-thread state of the backward's tiles: the sums of the weight gradients over the tiles it
-/// ran, each accumulated transposed (as Dᵀ∂P the ∂W₀ᵇ GEMM ran at 166 GFLOP/s on one thread,
-/// against 121 for ∂Pᵀ D into [H, C′]): ∂W₁ [H, H], ∂W₀ᵇᵀ [C′, H], ∂W₀ᵃᵀ [C′, H],
-/// [∂W_A | ∂W_B]ᵀ [C′, 2H]; and the scratch for the tile's D and for (∂u W₀ᵃ).
+/// ran, ∂W₁ [H, H] and, accumulated transposed (as Dᵀ∂P the ∂W₀ᵇ GEMM ran at 166 GFLOP/s on one
+/// thread, against 121 for ∂Pᵀ D into [H, C′]), ∂W₀ᵇᵀ [C′, H], ∂W₀ᵃᵀ [C′, H] and
+/// [∂W_A | ∂W_B]ᵀ [C′, 2H]; and the scratch for the tile's D and for ∂u W₀ᵃ.
 struct TileAcc<T> {
     gw1: Vec<T>,
     gw0b_t: Vec<T>,
@@ -433,31 +427,31 @@ struct TileAcc<T> {
 /// (`segmax_arg::segment_max_plus_arg_bwd_ab`), the input `x` and relu(x) `xr` [n, C′], the saved
 /// argmax and Hd [E, H], and the weights, row-major: W₁ [H, H], W₀ᵇ and W₀ᵃ [H, C′],
 /// [W_A; W_B] [2H, C′] (A = x W_Aᵀ + b₁, B = x W_Bᵀ).
-pub(crate) struct BackwardIn<'a, T> {
-    pub g: &'a [T],
-    pub gab: &'a [T],
-    pub arg: &'a [u32],
-    pub x: &'a [T],
-    pub xr: &'a [T],
-    pub hd: &'a [T],
-    pub w1: &'a [T],
-    pub w0b: &'a [T],
-    pub w0a: &'a [T],
-    pub wab: &'a [T],
+struct BackwardIn<'a, T> {
+    g: &'a [T],
+    gab: &'a [T],
+    arg: &'a [u32],
+    x: &'a [T],
+    xr: &'a [T],
+    hd: &'a [T],
+    w1: &'a [T],
+    w0b: &'a [T],
+    w0a: &'a [T],
+    wab: &'a [T],
 }
 
 /// The gradients of one EdgeConv's backward, biases excepted (column sums of ∂u and ∂A).
-pub(crate) struct BackwardOut<T> {
+struct BackwardOut<T> {
     /// ∂W₁ [H, H].
-    pub gw1: Vec<T>,
+    gw1: Vec<T>,
     /// ∂u [n, H] (u = relu(x) W₀ᵃᵀ + b₀).
-    pub gu: Vec<T>,
+    gu: Vec<T>,
     /// ∂W₀ᵇ [H, C′], ∂W₀ᵃ [H, C′], [∂W_A; ∂W_B] [2H, C′].
-    pub gw0b: Vec<T>,
-    pub gw0a: Vec<T>,
-    pub gwab: Vec<T>,
+    gw0b: Vec<T>,
+    gw0a: Vec<T>,
+    gwab: Vec<T>,
     /// ∂x [n, C′], through D, u, A and B.
-    pub gx: Vec<T>,
+    gx: Vec<T>,
 }
 
 /// `src` [r, w] row-major, transposed into [w, r].
