@@ -4,8 +4,9 @@
 //! Written as candle ops it is a max_keepdim, a three-way concatenation and, in the backward, the
 //! concatenation's three narrows plus the max's eq → to_dtype → mul → add: half a dozen
 //! single-threaded passes over [N, H] per block, each with its own zero-filled gradient buffer,
-//! while the rayon threads wait (≈ 10 % of Φ's forward+backward, benches/README.md). Here the
-//! forward is one parallel pass and the backward another.
+//! while the rayon threads wait (part of the ≈ 24 % of Φ's forward+backward wall time that the
+//! calling thread held, benches/README.md). Here the forward is one parallel pass and the
+//! backward another.
 //!
 //! The max's gradient goes to the first maximal channel of the row, as PyTorch's `max(dim)`
 //! returns one index (candle's own max backward sends it to every tied channel).
