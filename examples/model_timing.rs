@@ -7,7 +7,7 @@
 //!
 //! Run: `cargo run --release --example model_timing [-- <shared dir>|synthetic [repeats [pair|phi|psi]]]`
 //! (`phi` / `psi`: only that network's forward+backward, `edgeconv`: only the EdgeConv node's
-//! rows, for profiling).
+//! rows, `edgeconv-alone`: those rows without the reference GEMMs, for profiling).
 //! Timings on a shared machine are approximate; take the best of the repeats.
 
 // mimalloc keeps freed pages for the next step (see `neuromorph::runtime`).
@@ -24,13 +24,7 @@ fn shape(dir: &std::path::Path, name: &str) -> anyhow::Result<ShapeInput> {
     let mesh = neuromorph::mesh::io::read_mesh(&dir.join(name))?;
     let v = mesh.vertices_f32();
     let n = neuromorph::geometry::vertex_normals_neuromorph(&v, mesh.faces());
-    Ok(ShapeInput::from_arrays(
-        &v,
-        &n,
-        mesh.faces(),
-        DType::F32,
-        &Device::Cpu,
-    )?)
+    Ok(ShapeInput::from_arrays(&v, &n, mesh.faces(), DType::F32, &Device::Cpu)?)
 }
 
 /// A UV sphere with `rings`·`segs` + 2 vertices (closed, genus 0; 37·54 + 2 = 2000), for runs
@@ -59,13 +53,7 @@ fn uv_sphere(rings: usize, segs: usize, squash: f32) -> anyhow::Result<ShapeInpu
         }
     }
     let n = neuromorph::geometry::vertex_normals_neuromorph(&v, &f);
-    Ok(ShapeInput::from_arrays(
-        &v,
-        &n,
-        &f,
-        DType::F32,
-        &Device::Cpu,
-    )?)
+    Ok(ShapeInput::from_arrays(&v, &n, &f, DType::F32, &Device::Cpu)?)
 }
 
 /// The reference GEMM pair of one EdgeConv ([E,135]×[135,128] + [E,128]×[128,128], written into
@@ -126,9 +114,8 @@ fn report(what: &str, secs: f64, gflop: f64) {
 fn report_exec(what: &str, secs: f64, gflop: f64, executed: Option<f64>) {
     let rate = *WINDOW_RATE.lock().unwrap();
     let share = |g: f64| rate.map_or(String::new(), |r| format!(" ({:>3.0} % of GEMM)", 100.0 * g / secs / r));
-    let exec = executed.map_or(String::new(), |x| {
-        format!("  | executed {x:>6.2} GFLOP {:>6.1} GFLOP/s{}", x / secs, share(x))
-    });
+    let exec = executed
+        .map_or(String::new(), |x| format!("  | executed {x:>6.2} GFLOP {:>6.1} GFLOP/s{}", x / secs, share(x)));
     let window = rate.map_or(String::new(), |r| format!("  [reference {r:.0} GFLOP/s]"));
     println!(
         "{what:<44} {:>8.1} ms  {gflop:>6.2} GFLOP  {:>6.1} GFLOP/s{}{exec}{window}",
@@ -173,29 +160,20 @@ fn edge_conv_rows(s: &ShapeInput, reps: usize) -> anyhow::Result<()> {
 fn main() -> anyhow::Result<()> {
     neuromorph::runtime::init();
     let args: Vec<String> = std::env::args().collect();
-    let shared = args
-        .get(1)
-        .map(PathBuf::from)
-        .unwrap_or_else(|| PathBuf::from("../shared"));
+    let shared = args.get(1).map(PathBuf::from).unwrap_or_else(|| PathBuf::from("../shared"));
     let reps: usize = args.get(2).and_then(|s| s.parse().ok()).unwrap_or(3);
     let dir = shared.join("fixtures/parity");
     let (x, y) = if shared.as_os_str() == "synthetic" {
         println!("synthetic UV spheres (2000 vertices)");
         (uv_sphere(37, 54, 1.0)?, uv_sphere(37, 54, 0.7)?)
     } else {
-        (
-            shape(&dir, "faust_000_n2000.off")?,
-            shape(&dir, "faust_001_n2000.off")?,
-        )
+        (shape(&dir, "faust_000_n2000.off")?, shape(&dir, "faust_001_n2000.off")?)
     };
     let dev = Device::Cpu;
     let (varmap, model) = NeuroMorph::init(NeuroMorphConfig::default(), 0, DType::F32, &dev)?;
     let vars = varmap.all_vars();
     let (n, e) = (x.graph.n, x.graph.n_edges());
-    println!(
-        "n = {n}, directed edges = {e}, threads: rayon {}",
-        rayon::current_num_threads()
-    );
+    println!("n = {n}, directed edges = {e}, threads: rayon {}", rayon::current_num_threads());
     let fl_phi = model.feat_module.forward_flops(n, e, 1, false) / 1e9;
     let fb_phi = fl_phi + model.feat_module.backward_flops(n, e, 1, false) / 1e9;
     let fx_phi = fl_phi + model.feat_module.backward_flops_executed(n, e, 1, false) / 1e9;
@@ -215,13 +193,17 @@ fn main() -> anyhow::Result<()> {
         let pi_y = y.vert.clone();
         let w3 = Tensor::randn(0f32, 1.0, (1, n, 3), &dev)?;
         let t = best(reps, || {
-            (model.interpolate(&x, &pi_y, &[1.0])? * &w3)?
-                .sum_all()?
-                .backward()?;
+            (model.interpolate(&x, &pi_y, &[1.0])? * &w3)?.sum_all()?.backward()?;
             Ok(())
         })?;
         report("Psi forward+backward, 1 frame", t, 0.0);
         return Ok(());
+    }
+
+    if args.get(3).is_some_and(|a| a == "edgeconv-alone") {
+        // Profiling aid: the EdgeConv node's rows with no reference GEMMs between the repeats
+        // (they would dominate a profile), so no share of the GEMM rate is printed.
+        return edge_conv_rows(&x, reps);
     }
 
     // The reference: the per-edge products of one EdgeConv, best of many on its own first, then
@@ -294,12 +276,7 @@ fn main() -> anyhow::Result<()> {
                 drop((fr * &w3)?.sum_all()?.backward()?);
                 Ok(())
             })?;
-            report_exec(
-                &format!("Psi forward+backward, {frames} frame(s)"),
-                t,
-                fb,
-                Some(fx),
-            );
+            report_exec(&format!("Psi forward+backward, {frames} frame(s)"), t, fb, Some(fx));
         }
     }
 
@@ -317,8 +294,8 @@ fn main() -> anyhow::Result<()> {
     report("matcher forward (Π, Π_inv)", t, 2.0 * score_gflop);
     let t = best(reps, || {
         let (p, q) = neuromorph::model::matcher::soft_correspondence(&fxv, &fyv, model.config.sigma)?;
-        let loss = ((p.matmul(&y.vert)? - &x.vert)?.sqr()?.sum_all()?
-            + (q.matmul(&x.vert)? - &y.vert)?.sqr()?.sum_all()?)?;
+        let loss =
+            ((p.matmul(&y.vert)? - &x.vert)?.sqr()?.sum_all()? + (q.matmul(&x.vert)? - &y.vert)?.sqr()?.sum_all()?)?;
         drop(loss.backward()?);
         Ok(())
     })?;
@@ -328,16 +305,11 @@ fn main() -> anyhow::Result<()> {
     // term 50·mean((Π D Πᵀ − D)²) of the real one's cost (symmetric D; 6 cubic GEMMs by autograd).
     let d = Tensor::rand(0f32, 1.0, (n, n), &dev)?;
     let d = ((&d + d.t()?)? * 0.5)?;
-    let input = PairInput {
-        x: x.clone(),
-        y: y.clone(),
-        num_timesteps: 0,
-    };
+    let input = PairInput { x: x.clone(), y: y.clone(), num_timesteps: 0 };
     // Budget of the pair: Φ twice, Ψ, and the matcher's scores (forward and backward, 3 products
     // of 2·n·m·C at the least; 6 run).
     let fl_pair = 2.0 * fb_phi
-        + (model.rn_ec.forward_flops(n, e, 1, true) + model.rn_ec.backward_flops(n, e, 1, true))
-            / 1e9
+        + (model.rn_ec.forward_flops(n, e, 1, true) + model.rn_ec.backward_flops(n, e, 1, true)) / 1e9
         + 3.0 * score_gflop;
     for geo in [false, true] {
         let mut fwd_t = f64::INFINITY;
@@ -345,35 +317,19 @@ fn main() -> anyhow::Result<()> {
             let t0 = Instant::now();
             let out = model.forward(&input)?;
             let x1 = out.frames.squeeze(0)?;
-            let mut loss = ((&out.pi_y - &x1)?.sqr()?.sum_all()?
-                + (&y.vert - out.pi_inv.matmul(&x1)?)?.sqr()?.sum_all()?)?;
+            let mut loss =
+                ((&out.pi_y - &x1)?.sqr()?.sum_all()? + (&y.vert - out.pi_inv.matmul(&x1)?)?.sqr()?.sum_all()?)?;
             if geo {
-                loss = (loss
-                    + ((out.pi.matmul(&d)?.matmul(&out.pi.t()?)? - &d)?
-                        .sqr()?
-                        .mean_all()?
-                        * 50.0)?)?;
+                loss = (loss + ((out.pi.matmul(&d)?.matmul(&out.pi.t()?)? - &d)?.sqr()?.mean_all()? * 50.0)?)?;
             }
             fwd_t = fwd_t.min(t0.elapsed().as_secs_f64());
             let grads = loss.backward()?;
             let n_grads = vars.iter().filter(|v| grads.get(v).is_some()).count();
-            anyhow::ensure!(
-                n_grads == vars.len(),
-                "only {n_grads} of {} parameters got a gradient",
-                vars.len()
-            );
+            anyhow::ensure!(n_grads == vars.len(), "only {n_grads} of {} parameters got a gradient", vars.len());
             Ok(())
         })?;
-        let cubic = if geo {
-            6.0 * 2.0 * (n as f64).powi(3) / 1e9
-        } else {
-            0.0
-        };
-        let what = if geo {
-            "pair fwd+bwd, T=1, + stand-in geodesic loss"
-        } else {
-            "pair fwd+bwd, T=1, network only"
-        };
+        let cubic = if geo { 6.0 * 2.0 * (n as f64).powi(3) / 1e9 } else { 0.0 };
+        let what = if geo { "pair fwd+bwd, T=1, + stand-in geodesic loss" } else { "pair fwd+bwd, T=1, network only" };
         println!("{what}: forward {:.1} ms", fwd_t * 1e3);
         report(what, t, fl_pair + cubic);
     }

@@ -413,14 +413,33 @@ fn sparse_dq_products<T: Elem>(pk: &Picks<T>, hd_t: &[T], w1: &[T], gw1: &mut [T
 /// Per-thread state of the backward's tiles: the sums of the weight gradients over the tiles it
 /// ran, ∂W₁ [H, H] and, accumulated transposed (as Dᵀ∂P the ∂W₀ᵇ GEMM ran at 166 GFLOP/s on one
 /// thread, against 121 for ∂Pᵀ D into [H, C′]), ∂W₀ᵇᵀ [C′, H], ∂W₀ᵃᵀ [C′, H] and
-/// [∂W_A | ∂W_B]ᵀ [C′, 2H]; and the scratch for the tile's D and for ∂u W₀ᵃ.
+/// [∂W_A | ∂W_B]ᵀ [C′, 2H]; the sources' share of ∂x [n, C′] (+Σ_{e: src e = v} ∂D_e: sources lie
+/// in any tile, so each thread sums into its own copy); and the scratch for the tile's D, ∂D and
+/// ∂u W₀ᵃ.
 struct TileAcc<T> {
     gw1: Vec<T>,
     gw0b_t: Vec<T>,
     gw0a_t: Vec<T>,
     gwab_t: Vec<T>,
+    gx_src: Vec<T>,
     d: Vec<T>,
+    gd: Vec<T>,
     tmp: Vec<T>,
+}
+
+impl<T: Elem> TileAcc<T> {
+    fn zero(n: usize, c: usize, h: usize) -> Self {
+        TileAcc {
+            gw1: vec![T::ZERO; h * h],
+            gw0b_t: vec![T::ZERO; c * h],
+            gw0a_t: vec![T::ZERO; c * h],
+            gwab_t: vec![T::ZERO; c * 2 * h],
+            gx_src: vec![T::ZERO; n * c],
+            d: Vec::new(),
+            gd: Vec::new(),
+            tmp: Vec::new(),
+        }
+    }
 }
 
 /// What the backward reads: the output gradient `g` [n, H] and [∂A | ∂B] `gab` [n, 2H]
@@ -468,157 +487,48 @@ fn transpose<T: Elem>(src: &[T], r: usize, w: usize) -> Vec<T> {
 /// Backward of [`forward`] and of the vertex products around it. Per tile of destinations:
 /// ∂W₁ += ∂Qᵀ Hd and ∂Hd = ∂Q W₁ from ∂Q's n_tile·H non-zeros ([`sparse_dq_products`]; ∂Q is
 /// never formed), ∂P = ∂Hd ∘ 1[Hd > 0], ∂u_i = Σ_{e→i} ∂P_e, D gathered again, ∂W₀ᵇ += ∂Pᵀ D,
-/// ∂D = (∂P W₀ᵇ) ∘ 1[D > 0] and its targets' share of ∂x (−Σ_{e→i} ∂D_e); then, on the tile's own
-/// rows while they are in cache, ∂x += [∂A | ∂B] [W_A; W_B] + (∂u W₀ᵃ) ∘ 1[x > 0],
-/// ∂W₀ᵃ += ∂uᵀ relu(x), [∂W_A; ∂W_B] += [∂A | ∂B]ᵀ x. Last, the sources' share of ∂x
-/// (+Σ_{e: src e = v} ∂D_e) in a pass by source, so that ∂D is read once.
+/// ∂D = (∂P W₀ᵇ) ∘ 1[D > 0], its targets' share of ∂x (−Σ_{e→i} ∂D_e) and its sources' share
+/// (+∂D_e into the thread's copy at row src e), so that ∂D never leaves the tile's scratch; then,
+/// on the tile's own rows while they are in cache, ∂x += [∂A | ∂B] [W_A; W_B] +
+/// (∂u W₀ᵃ) ∘ 1[x > 0], ∂W₀ᵃ += ∂uᵀ relu(x), [∂W_A; ∂W_B] += [∂A | ∂B]ᵀ x. Last, ∂x gets the
+/// threads' sources' shares.
+///
+/// The per-thread state lives in one slot per rayon thread rather than in a `fold`: a fold makes
+/// an accumulator (≈ 1.4 MB with the sources' share) for every split of the tile range and a
+/// tree of reductions over them, which took ≈ 3 % of the node's samples.
 fn backward<T: Elem + 'static>(b: &BackwardIn<'_, T>, csr: &Csr, c: usize, h: usize) -> BackwardOut<T> {
-    let (n, e) = (csr.n, csr.n_edges());
+    let n = csr.n;
     let mut gu = vec![T::ZERO; n * h];
     let mut gx = vec![T::ZERO; n * c];
-    let mut gd: Vec<T> = Vec::with_capacity(e * c);
-    let gdrows = Rows(gd.as_mut_ptr());
-    let zero = || TileAcc {
-        gw1: vec![T::ZERO; h * h],
-        gw0b_t: vec![T::ZERO; c * h],
-        gw0a_t: vec![T::ZERO; c * h],
-        gwab_t: vec![T::ZERO; c * 2 * h],
-        d: Vec::new(),
-        tmp: Vec::new(),
-    };
-    let acc = gu
-        .par_chunks_mut(TILE_VERTICES * h)
-        .zip(gx.par_chunks_mut(TILE_VERTICES * c))
-        .enumerate()
-        .fold(zero, |mut acc, (t, (gu_t, gx_t))| {
-            let (v0, v1, e0, e1) = tile(csr, t);
-            let m = e1 - e0;
-            if m > 0 {
-                let hd_t = &b.hd[e0 * h..e1 * h];
-                let pk = Picks::new(b.g, b.arg, v0..v1, e0, m, h);
-                let mut dp = sparse_dq_products(&pk, hd_t, b.w1, &mut acc.gw1, m, h);
-                for (o, &r) in dp.iter_mut().zip(hd_t) {
-                    *o = if r > T::ZERO { *o } else { T::ZERO };
-                }
-                for (li, row) in gu_t.chunks_exact_mut(h).enumerate() {
-                    for ed in csr.seg(v0 + li) {
-                        for (o, &v) in row.iter_mut().zip(&dp[(ed - e0) * h..(ed - e0 + 1) * h]) {
-                            *o += v;
-                        }
-                    }
-                }
-                let d_t = gather_d(b.x, c, csr, e0, m, &mut acc.d);
-                // SAFETY: gw0b_t is [C′, H] (row stride h), ∂P [m, H] and D [m, C′] are the
-                // tile's rows; the ∂D rows e0..e1 of gd belong to this tile alone, and the GEMM
-                // writes all m·c of them.
-                let gd_t: &mut [T] = unsafe {
-                    gemm_into(
-                        c,
-                        h,
-                        m,
-                        acc.gw0b_t.as_mut_ptr(),
-                        h,
-                        true,
-                        Mat::t_of_rows(d_t.as_ptr(), c),
-                        Mat::rows(dp.as_ptr(), h),
-                    );
-                    gemm_fill(gdrows.take(e0, m, c), m, c, h, Mat::rows(dp.as_ptr(), h), Mat::rows(b.w0b.as_ptr(), c))
-                };
-                for (o, &dv) in gd_t.iter_mut().zip(d_t) {
-                    *o = if dv > T::ZERO { *o } else { T::ZERO };
-                }
-                // The targets' share: −Σ_{e→i} ∂D_e, for this tile's rows of ∂x.
-                for (li, row) in gx_t.chunks_exact_mut(c).enumerate() {
-                    for ed in csr.seg(v0 + li) {
-                        for (o, &v) in row.iter_mut().zip(&gd_t[(ed - e0) * c..(ed - e0 + 1) * c]) {
-                            *o -= v;
-                        }
-                    }
-                }
-            }
-            // The vertex products, on the tile's rows (a tile without incoming edges still has
-            // ∂B from the edges it sends).
-            let nt = v1 - v0;
-            let (x_t, xr_t) = (&b.x[v0 * c..v1 * c], &b.xr[v0 * c..v1 * c]);
-            let gab_t = &b.gab[v0 * 2 * h..v1 * 2 * h];
-            acc.tmp.clear();
-            acc.tmp.reserve(nt * c);
-            // SAFETY: every operand is a whole row-major block of this tile's rows or a whole
-            // weight matrix, with the row strides given; gx_t and the accumulators are this
-            // thread's own [nt, C′], [C′, H] and [C′, 2H] buffers, tmp has room for nt·c and is
-            // written whole (accumulate = false) before it is read.
-            unsafe {
-                gemm_into(
-                    nt,
-                    c,
-                    2 * h,
-                    gx_t.as_mut_ptr(),
-                    c,
-                    true,
-                    Mat::rows(gab_t.as_ptr(), 2 * h),
-                    Mat::rows(b.wab.as_ptr(), c),
-                );
-                gemm_into(
-                    nt,
-                    c,
-                    h,
-                    acc.tmp.as_mut_ptr(),
-                    c,
-                    false,
-                    Mat::rows(gu_t.as_ptr(), h),
-                    Mat::rows(b.w0a.as_ptr(), c),
-                );
-                acc.tmp.set_len(nt * c);
-                gemm_into(
-                    c,
-                    h,
-                    nt,
-                    acc.gw0a_t.as_mut_ptr(),
-                    h,
-                    true,
-                    Mat::t_of_rows(xr_t.as_ptr(), c),
-                    Mat::rows(gu_t.as_ptr(), h),
-                );
-                gemm_into(
-                    c,
-                    2 * h,
-                    nt,
-                    acc.gwab_t.as_mut_ptr(),
-                    2 * h,
-                    true,
-                    Mat::t_of_rows(x_t.as_ptr(), c),
-                    Mat::rows(gab_t.as_ptr(), 2 * h),
-                );
-            }
-            for ((o, &v), &xv) in gx_t.iter_mut().zip(&acc.tmp).zip(x_t) {
-                if xv > T::ZERO {
-                    *o += v;
-                }
-            }
-            acc
-        })
-        .map(|a| [a.gw1, a.gw0b_t, a.gw0a_t, a.gwab_t])
-        .reduce(
-            || [vec![T::ZERO; h * h], vec![T::ZERO; c * h], vec![T::ZERO; c * h], vec![T::ZERO; c * 2 * h]],
-            |mut a, b| {
-                for (x, y) in a.iter_mut().zip(&b) {
-                    x.iter_mut().zip(y).for_each(|(x, &y)| *x += y);
-                }
-                a
-            },
-        );
-    // SAFETY: the tiles cover every vertex and edge, and each wrote all c elements of its ∂D rows.
-    unsafe { gd.set_len(e * c) };
-    // The sources' share: +Σ_{e: src e = v} ∂D_e, by source (no write conflicts).
-    gx.par_chunks_mut(c).enumerate().for_each(|(v, row)| {
-        for k in csr.src_offsets[v] as usize..csr.src_offsets[v + 1] as usize {
-            let ed = csr.src_edges[k] as usize;
-            for (o, &g) in row.iter_mut().zip(&gd[ed * c..(ed + 1) * c]) {
-                *o += g;
+    let slots: Vec<std::sync::Mutex<Option<TileAcc<T>>>> =
+        (0..rayon::current_num_threads()).map(|_| std::sync::Mutex::new(None)).collect();
+    gu.par_chunks_mut(TILE_VERTICES * h).zip(gx.par_chunks_mut(TILE_VERTICES * c)).enumerate().for_each(
+        |(t, (gu_t, gx_t))| {
+            // Uncontended: a tile body makes no rayon calls, so a thread never holds its slot
+            // while it runs another tile.
+            let k = rayon::current_thread_index().unwrap_or(0) % slots.len();
+            let mut slot = slots[k].lock().unwrap_or_else(|p| p.into_inner());
+            let acc = slot.get_or_insert_with(|| TileAcc::zero(n, c, h));
+            backward_tile(b, csr, c, h, t, gu_t, gx_t, acc);
+        },
+    );
+    let accs: Vec<TileAcc<T>> =
+        slots.into_iter().filter_map(|s| s.into_inner().unwrap_or_else(|p| p.into_inner())).collect();
+    gx.par_chunks_mut(TILE_VERTICES * c).enumerate().for_each(|(t, gx_t)| {
+        let (r0, len) = (t * TILE_VERTICES * c, gx_t.len());
+        for a in &accs {
+            for (o, &v) in gx_t.iter_mut().zip(&a.gx_src[r0..r0 + len]) {
+                *o += v;
             }
         }
     });
-    let [gw1, gw0b_t, gw0a_t, gwab_t] = acc;
+    let mut sums = [vec![T::ZERO; h * h], vec![T::ZERO; c * h], vec![T::ZERO; c * h], vec![T::ZERO; c * 2 * h]];
+    for a in &accs {
+        for (x, y) in sums.iter_mut().zip([&a.gw1, &a.gw0b_t, &a.gw0a_t, &a.gwab_t]) {
+            x.iter_mut().zip(y).for_each(|(x, &y)| *x += y);
+        }
+    }
+    let [gw1, gw0b_t, gw0a_t, gwab_t] = sums;
     BackwardOut {
         gw1,
         gu,
@@ -626,6 +536,131 @@ fn backward<T: Elem + 'static>(b: &BackwardIn<'_, T>, csr: &Csr, c: usize, h: us
         gw0a: transpose(&gw0a_t, c, h),
         gwab: transpose(&gwab_t, c, 2 * h),
         gx,
+    }
+}
+
+/// One tile `t` of [`backward`]: writes its rows `gu_t` [n_tile, H] and `gx_t` [n_tile, C′]
+/// (targets' share and vertex products) and adds to the thread's `acc`.
+#[allow(clippy::too_many_arguments)]
+fn backward_tile<T: Elem + 'static>(
+    b: &BackwardIn<'_, T>,
+    csr: &Csr,
+    c: usize,
+    h: usize,
+    t: usize,
+    gu_t: &mut [T],
+    gx_t: &mut [T],
+    acc: &mut TileAcc<T>,
+) {
+    let (v0, v1, e0, e1) = tile(csr, t);
+    let m = e1 - e0;
+    if m > 0 {
+        let hd_t = &b.hd[e0 * h..e1 * h];
+        let pk = Picks::new(b.g, b.arg, v0..v1, e0, m, h);
+        let mut dp = sparse_dq_products(&pk, hd_t, b.w1, &mut acc.gw1, m, h);
+        for (o, &r) in dp.iter_mut().zip(hd_t) {
+            *o = if r > T::ZERO { *o } else { T::ZERO };
+        }
+        for (li, row) in gu_t.chunks_exact_mut(h).enumerate() {
+            for ed in csr.seg(v0 + li) {
+                for (o, &v) in row.iter_mut().zip(&dp[(ed - e0) * h..(ed - e0 + 1) * h]) {
+                    *o += v;
+                }
+            }
+        }
+        let d_t = gather_d(b.x, c, csr, e0, m, &mut acc.d);
+        acc.gd.clear();
+        acc.gd.reserve(m * c);
+        // SAFETY: gw0b_t is [C′, H] (row stride h), ∂P [m, H] and D [m, C′] are the tile's rows;
+        // gd has room for the m·c elements of ∂D, and the GEMM writes all of them.
+        let gd_t: &mut [T] = unsafe {
+            gemm_into(
+                c,
+                h,
+                m,
+                acc.gw0b_t.as_mut_ptr(),
+                h,
+                true,
+                Mat::t_of_rows(d_t.as_ptr(), c),
+                Mat::rows(dp.as_ptr(), h),
+            );
+            gemm_fill(
+                &mut acc.gd.spare_capacity_mut()[..m * c],
+                m,
+                c,
+                h,
+                Mat::rows(dp.as_ptr(), h),
+                Mat::rows(b.w0b.as_ptr(), c),
+            )
+        };
+        for (o, &dv) in gd_t.iter_mut().zip(d_t) {
+            *o = if dv > T::ZERO { *o } else { T::ZERO };
+        }
+        // The targets' share: −Σ_{e→i} ∂D_e, for this tile's rows of ∂x.
+        for (li, row) in gx_t.chunks_exact_mut(c).enumerate() {
+            for ed in csr.seg(v0 + li) {
+                for (o, &v) in row.iter_mut().zip(&gd_t[(ed - e0) * c..(ed - e0 + 1) * c]) {
+                    *o -= v;
+                }
+            }
+        }
+        // The sources' share, into this thread's copy.
+        for (le, gd_e) in gd_t.chunks_exact(c).enumerate() {
+            let j = csr.src[e0 + le] as usize;
+            for (o, &v) in acc.gx_src[j * c..(j + 1) * c].iter_mut().zip(gd_e) {
+                *o += v;
+            }
+        }
+    }
+    // The vertex products, on the tile's rows (a tile without incoming edges still has ∂B from
+    // the edges it sends).
+    let nt = v1 - v0;
+    let (x_t, xr_t) = (&b.x[v0 * c..v1 * c], &b.xr[v0 * c..v1 * c]);
+    let gab_t = &b.gab[v0 * 2 * h..v1 * 2 * h];
+    acc.tmp.clear();
+    acc.tmp.reserve(nt * c);
+    // SAFETY: every operand is a whole row-major block of this tile's rows or a whole weight
+    // matrix, with the row strides given; gx_t and the accumulators are this thread's own
+    // [nt, C′], [C′, H] and [C′, 2H] buffers, tmp has room for nt·c and is written whole
+    // (accumulate = false) before it is read.
+    unsafe {
+        gemm_into(
+            nt,
+            c,
+            2 * h,
+            gx_t.as_mut_ptr(),
+            c,
+            true,
+            Mat::rows(gab_t.as_ptr(), 2 * h),
+            Mat::rows(b.wab.as_ptr(), c),
+        );
+        gemm_into(nt, c, h, acc.tmp.as_mut_ptr(), c, false, Mat::rows(gu_t.as_ptr(), h), Mat::rows(b.w0a.as_ptr(), c));
+        acc.tmp.set_len(nt * c);
+        gemm_into(
+            c,
+            h,
+            nt,
+            acc.gw0a_t.as_mut_ptr(),
+            h,
+            true,
+            Mat::t_of_rows(xr_t.as_ptr(), c),
+            Mat::rows(gu_t.as_ptr(), h),
+        );
+        gemm_into(
+            c,
+            2 * h,
+            nt,
+            acc.gwab_t.as_mut_ptr(),
+            2 * h,
+            true,
+            Mat::t_of_rows(x_t.as_ptr(), c),
+            Mat::rows(gab_t.as_ptr(), 2 * h),
+        );
+    }
+    for ((o, &v), &xv) in gx_t.iter_mut().zip(&acc.tmp).zip(x_t) {
+        if xv > T::ZERO {
+            *o += v;
+        }
     }
 }
 
