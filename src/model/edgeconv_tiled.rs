@@ -289,17 +289,15 @@ pub(crate) fn edge_forward(
     }
 }
 
-/// The non-zeros of one tile's ∂Q (the max passes g to one edge per target and channel), twice:
-/// grouped by edge (for local edge `le`, the channels whose max it won and the gradient each
-/// brings) and by channel (`by_chan[c · n_t + li]`: the winning local edge of the tile's target
-/// `li` in channel c, or `u32::MAX`, and its gradient). Both products then accumulate in
-/// registers: ∂Hd row by row over an edge's picks, ∂W₁ row by row over a channel's.
+/// The non-zeros of one tile's ∂Q (the max passes g to one edge per target and channel),
+/// grouped by edge: for local edge `le`, the channels whose max it won and the gradient each
+/// brings, so that ∂Hd accumulates row by row in registers. (∂W₁ reads the same non-zeros by
+/// channel straight from g and the argmax, whose tile rows are in L1/L2; a second, transposed
+/// pick list written column by column cost more than it saved.)
 struct Picks<T> {
     start: Vec<u32>,
     chan: Vec<u32>,
     grad: Vec<T>,
-    by_chan: Vec<(u32, T)>,
-    n_t: usize,
 }
 
 impl<T: Elem> Picks<T> {
@@ -316,12 +314,9 @@ impl<T: Elem> Picks<T> {
         let total = start[m] as usize;
         let (mut chan, mut grad) = (vec![0u32; total], vec![T::ZERO; total]);
         let mut next = start.clone();
-        let n_t = verts.len();
-        let mut by_chan = vec![(u32::MAX, T::ZERO); h * n_t];
-        for (li, i) in verts.enumerate() {
+        for i in verts {
             for (c, (&a, &gv)) in arg[i * h..(i + 1) * h].iter().zip(&g[i * h..(i + 1) * h]).enumerate() {
                 if a != u32::MAX {
-                    by_chan[c * n_t + li] = (a - e0 as u32, gv);
                     let p = &mut next[a as usize - e0];
                     chan[*p as usize] = c as u32;
                     grad[*p as usize] = gv;
@@ -329,7 +324,7 @@ impl<T: Elem> Picks<T> {
                 }
             }
         }
-        Picks { start, chan, grad, by_chan, n_t }
+        Picks { start, chan, grad }
     }
 
     fn of(&self, le: usize) -> std::ops::Range<usize> {
@@ -337,58 +332,166 @@ impl<T: Elem> Picks<T> {
     }
 }
 
-/// Columns cb..cb+W of ∂Hd = ∂Q W₁ (row le: Σ over its picks of g·W₁[c, :]), written into `dp`.
+/// `W` values from `p` on as an array. SAFETY (caller): `p..p + W` is inside one slice.
 #[inline(always)]
-fn sparse_dhd_block<T: Elem, const W: usize>(pk: &Picks<T>, w1: &[T], dp: &mut [T], m: usize, h: usize, cb: usize) {
-    for le in 0..m {
-        let mut acc = [T::ZERO; W];
-        for p in pk.of(le) {
-            let (c, gv) = (pk.chan[p] as usize, pk.grad[p]);
-            let w: &[T; W] = w1[c * h + cb..c * h + cb + W].try_into().unwrap();
+unsafe fn row<'a, T, const W: usize>(p: *const T) -> &'a [T; W] {
+    &*(p as *const [T; W])
+}
+
+/// Columns cb..cb+W of ∂P = (∂Q W₁) ∘ 1[Hd > 0] (row le: Σ over its picks of g·W₁[c, :], then
+/// masked), written into `dp`, and of ∂u_i = Σ_{e→i} ∂P_e, written into `gu_t`: the mask and
+/// the segment sum ride on the row while it is in registers. Picks are taken two at a time into
+/// two sets of accumulators, so that consecutive multiply-adds do not wait on each other (one
+/// chain is bound by the FMA latency, 4 cycles a pick).
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn sparse_dp_block<T: Elem, const W: usize>(
+    pk: &Picks<T>,
+    w1: &[T],
+    hd_t: &[T],
+    dp: &mut [T],
+    gu_t: &mut [T],
+    csr: &Csr,
+    v0: usize,
+    e0: usize,
+    h: usize,
+    cb: usize,
+) {
+    debug_assert!(cb + W <= h && w1.len() == h * h && dp.len() == hd_t.len());
+    for (li, gu_row) in gu_t.chunks_exact_mut(h).enumerate() {
+        let mut sum = [T::ZERO; W];
+        for ed in csr.seg(v0 + li) {
+            let le = ed - e0;
+            let (chan, grad) = (&pk.chan[pk.of(le)], &pk.grad[pk.of(le)]);
+            let (mut a0, mut a1) = ([T::ZERO; W], [T::ZERO; W]);
+            let pairs = chan.len() / 2;
+            for q in 0..pairs {
+                let (c0, c1) = (chan[2 * q] as usize, chan[2 * q + 1] as usize);
+                let (g0, g1) = (grad[2 * q], grad[2 * q + 1]);
+                debug_assert!(c0 < h && c1 < h);
+                // SAFETY: channels are < h (Picks::new), so row c, columns cb..cb+W lie in W₁.
+                let (r0, r1) =
+                    unsafe { (row::<T, W>(w1.as_ptr().add(c0 * h + cb)), row::<T, W>(w1.as_ptr().add(c1 * h + cb))) };
+                for k in 0..W {
+                    a0[k] = g0.mul_add_fast(r0[k], a0[k]);
+                    a1[k] = g1.mul_add_fast(r1[k], a1[k]);
+                }
+            }
+            if chan.len() % 2 == 1 {
+                let (c0, g0) = (chan[chan.len() - 1] as usize, grad[chan.len() - 1]);
+                debug_assert!(c0 < h);
+                // SAFETY: as above.
+                let r0 = unsafe { row::<T, W>(w1.as_ptr().add(c0 * h + cb)) };
+                for k in 0..W {
+                    a0[k] = g0.mul_add_fast(r0[k], a0[k]);
+                }
+            }
+            let (hr, out): (&[T; W], &mut [T; W]) =
+                (hd_t[le * h + cb..][..W].try_into().unwrap(), (&mut dp[le * h + cb..][..W]).try_into().unwrap());
             for k in 0..W {
-                acc[k] = gv.mul_add_fast(w[k], acc[k]);
+                let v = if hr[k] > T::ZERO { a0[k] + a1[k] } else { T::ZERO };
+                out[k] = v;
+                sum[k] += v;
             }
         }
-        dp[le * h + cb..le * h + cb + W].copy_from_slice(&acc);
+        gu_row[cb..cb + W].copy_from_slice(&sum);
     }
 }
 
-/// Columns cb..cb+W of ∂W₁ += ∂Qᵀ Hd: row c accumulates g · Hd[winner] over the tile's targets
-/// in registers and is added to ∂W₁ once (a read-modify-write of ∂W₁ per pick ran at a quarter
-/// of this rate).
+/// Targets per group of [`sparse_dw1_block`]: their incoming edges' Hd rows (≈ 16 · 6 · 256 B =
+/// 24 KB at W = 64) stay in L1 while all H channels read them.
+const DW1_GROUP: usize = 16;
+
+/// Columns cb..cb+W of ∂W₁ += ∂Qᵀ Hd: per group of [`DW1_GROUP`] targets, row c accumulates
+/// g[i, c] · Hd[argmax(i, c)] over the group's targets i in registers (two chains, as in
+/// [`sparse_dp_block`]) and is added to ∂W₁ once per group. Over the whole tile at once, each
+/// channel's picks read Hd rows scattered over the tile's 400 KB, from L2 (29 against 50 GFLOP/s
+/// grouped, one thread, in a scratch benchmark of the tile's shapes); a read-modify-write of ∂W₁
+/// per pick ran slower still.
 #[inline(always)]
-fn sparse_dw1_block<T: Elem, const W: usize>(pk: &Picks<T>, hd_t: &[T], gw1: &mut [T], h: usize, cb: usize) {
-    for (c, picks) in pk.by_chan.chunks_exact(pk.n_t).enumerate() {
-        let mut acc = [T::ZERO; W];
-        for &(le, gv) in picks {
-            if le == u32::MAX {
-                continue;
-            }
-            let le = le as usize;
-            let r: &[T; W] = hd_t[le * h + cb..le * h + cb + W].try_into().unwrap();
-            for k in 0..W {
-                acc[k] = gv.mul_add_fast(r[k], acc[k]);
-            }
+#[allow(clippy::too_many_arguments)]
+fn sparse_dw1_block<T: Elem, const W: usize>(
+    g: &[T],
+    arg: &[u32],
+    verts: std::ops::Range<usize>,
+    e0: usize,
+    m: usize,
+    hd_t: &[T],
+    gw1: &mut [T],
+    h: usize,
+    cb: usize,
+) {
+    debug_assert!(cb + W <= h && hd_t.len() == m * h);
+    // A target without edges has no pick: its slot reads row 0 with a zero gradient.
+    let pick = |i: usize, c: usize| -> (usize, T) {
+        let a = arg[i * h + c];
+        if a == u32::MAX {
+            (0, T::ZERO)
+        } else {
+            let le = a as usize - e0;
+            assert!(le < m, "edgeconv-tiled-bwd: argmax {a} outside the tile's edges");
+            (le, g[i * h + c])
         }
-        for (o, &a) in gw1[c * h + cb..c * h + cb + W].iter_mut().zip(&acc) {
-            *o += a;
+    };
+    for i0 in verts.clone().step_by(DW1_GROUP) {
+        let i1 = (i0 + DW1_GROUP).min(verts.end);
+        for c in 0..h {
+            let (mut a0, mut a1) = ([T::ZERO; W], [T::ZERO; W]);
+            let mut i = i0;
+            while i + 1 < i1 {
+                let ((l0, g0), (l1, g1)) = (pick(i, c), pick(i + 1, c));
+                // SAFETY: l0, l1 < m (checked in `pick`), and cb + W ≤ h.
+                let (r0, r1) = unsafe {
+                    (row::<T, W>(hd_t.as_ptr().add(l0 * h + cb)), row::<T, W>(hd_t.as_ptr().add(l1 * h + cb)))
+                };
+                for k in 0..W {
+                    a0[k] = g0.mul_add_fast(r0[k], a0[k]);
+                    a1[k] = g1.mul_add_fast(r1[k], a1[k]);
+                }
+                i += 2;
+            }
+            if i < i1 {
+                let (l0, g0) = pick(i, c);
+                // SAFETY: as above.
+                let r0 = unsafe { row::<T, W>(hd_t.as_ptr().add(l0 * h + cb)) };
+                for k in 0..W {
+                    a0[k] = g0.mul_add_fast(r0[k], a0[k]);
+                }
+            }
+            for (k, o) in gw1[c * h + cb..c * h + cb + W].iter_mut().enumerate() {
+                *o += a0[k] + a1[k];
+            }
         }
     }
 }
 
-/// The two products of ∂Q, sparse: ∂W₁ += ∂Qᵀ Hd and returns ∂Hd = ∂Q W₁ [m, H]
-/// (2·n_tile·H² multiply-adds instead of 2·m·H²).
-fn sparse_dq_products<T: Elem>(pk: &Picks<T>, hd_t: &[T], w1: &[T], gw1: &mut [T], m: usize, h: usize) -> Vec<T> {
+/// The two products of the tile's ∂Q, sparse (2·n_tile·H² multiply-adds instead of 2·m·H²):
+/// ∂W₁ += ∂Qᵀ Hd, and ∂P = (∂Q W₁) ∘ 1[Hd > 0] [m, H] returned, with ∂u of the tile's targets
+/// written into `gu_t` [n_tile, H].
+#[allow(clippy::too_many_arguments)]
+fn sparse_dq_products<T: Elem>(
+    b: &BackwardIn<'_, T>,
+    csr: &Csr,
+    verts: std::ops::Range<usize>,
+    e0: usize,
+    m: usize,
+    h: usize,
+    gw1: &mut [T],
+    gu_t: &mut [T],
+) -> Vec<T> {
+    let hd_t = &b.hd[e0 * h..(e0 + m) * h];
+    let pk = Picks::new(b.g, b.arg, verts.clone(), e0, m, h);
     let mut dp = vec![T::ZERO; m * h];
-    // Column blocks of 64 (64 accumulators in registers, a 64-column block of W₁ or ∂W₁, 32 KB at
-    // H = 128, in L1), then one each of 32, 16 and 8 for what is left, then single columns:
-    // every block is one pass over the picks, so a width below 64 (the demo's H = 32) must not
-    // fall through to one pass per column (that made its training 20 % slower than dense GEMMs).
+    // Column blocks of 64 (two sets of 64 accumulators in registers; a 64-column block of W₁ or
+    // ∂W₁, 32 KB at H = 128, in L1), then one each of 32, 16 and 8 for what is left, then single
+    // columns: every block is one pass over the picks, so a width below 64 (the demo's H = 32)
+    // must not fall through to one pass per column (that made its training 20 % slower than
+    // dense GEMMs).
     let mut cb = 0;
     macro_rules! block {
         ($w:literal) => {{
-            sparse_dhd_block::<T, $w>(pk, w1, &mut dp, m, h, cb);
-            sparse_dw1_block::<T, $w>(pk, hd_t, gw1, h, cb);
+            sparse_dp_block::<T, $w>(&pk, b.w1, hd_t, &mut dp, gu_t, csr, verts.start, e0, h, cb);
+            sparse_dw1_block::<T, $w>(b.g, b.arg, verts.clone(), e0, m, hd_t, gw1, h, cb);
             cb += $w;
         }};
     }
@@ -555,19 +658,7 @@ fn backward_tile<T: Elem + 'static>(
     let (v0, v1, e0, e1) = tile(csr, t);
     let m = e1 - e0;
     if m > 0 {
-        let hd_t = &b.hd[e0 * h..e1 * h];
-        let pk = Picks::new(b.g, b.arg, v0..v1, e0, m, h);
-        let mut dp = sparse_dq_products(&pk, hd_t, b.w1, &mut acc.gw1, m, h);
-        for (o, &r) in dp.iter_mut().zip(hd_t) {
-            *o = if r > T::ZERO { *o } else { T::ZERO };
-        }
-        for (li, row) in gu_t.chunks_exact_mut(h).enumerate() {
-            for ed in csr.seg(v0 + li) {
-                for (o, &v) in row.iter_mut().zip(&dp[(ed - e0) * h..(ed - e0 + 1) * h]) {
-                    *o += v;
-                }
-            }
-        }
+        let dp = sparse_dq_products(b, csr, v0..v1, e0, m, h, &mut acc.gw1, gu_t);
         let d_t = gather_d(b.x, c, csr, e0, m, &mut acc.d);
         acc.gd.clear();
         acc.gd.reserve(m * c);
@@ -815,7 +906,14 @@ mod tests {
         let dev = Device::Cpu;
         // Column blocks of the sparse products: H = 5 single columns only; 70 = 64 + 6 singles;
         // 45 = 32 + 8 + 5 singles; 16 = one 16-block.
-        for (csr, h) in [(kernel_test_graph(), 5), (ring(300), 5), (ring(300), 70), (ring(300), 45), (ring(300), 16)] {
+        for (csr, h) in [
+            (kernel_test_graph(), 5),
+            (ring(300), 5),
+            (ring(300), 70),
+            (ring(300), 45),
+            (ring(300), 16),
+            (ring(301), 8),
+        ] {
             let (n, c) = (csr.n, 7);
             let x = Tensor::randn(0f64, 1.0, (n, c), &dev).unwrap();
             let w0b = Tensor::randn(0f64, 1.0, (h, c), &dev).unwrap();
