@@ -42,6 +42,17 @@ impl<T> Rows<T> {
     }
 }
 
+/// `s` filled with `v` and returned as initialised. The tiles clear their own rows of an output
+/// just before they write them (on their thread, into cache) instead of a `vec![v; len]` on the
+/// calling thread, which left the other threads waiting (≈ 1 MB per output at n = 2000).
+fn fill_init<T: Copy>(s: &mut [MaybeUninit<T>], v: T) -> &mut [T] {
+    for o in s.iter_mut() {
+        o.write(v);
+    }
+    // SAFETY: every element was written above.
+    unsafe { &mut *(s as *mut [MaybeUninit<T>] as *mut [T]) }
+}
+
 /// Tile `t`: its destination vertices v0..v1 and their incoming edges e0..e1 (contiguous: the
 /// CSR is ordered by destination).
 fn tile(csr: &Csr, t: usize) -> (usize, usize, usize, usize) {
@@ -86,12 +97,14 @@ fn forward<T: Elem + 'static>(
 ) -> (Vec<T>, Vec<T>, Vec<u32>) {
     let (n, e) = (csr.n, csr.n_edges());
     let mut hd: Vec<T> = Vec::with_capacity(e * h);
-    let mut out = vec![T::ZERO; n * h];
-    let mut arg = vec![u32::MAX; n * h];
+    let (mut out, mut arg): (Vec<T>, Vec<u32>) = (Vec::with_capacity(n * h), Vec::with_capacity(n * h));
     let hrows = Rows(hd.as_mut_ptr());
-    out.par_chunks_mut(TILE_VERTICES * h).zip(arg.par_chunks_mut(TILE_VERTICES * h)).enumerate().for_each_init(
+    let (out_u, arg_u) = (&mut out.spare_capacity_mut()[..n * h], &mut arg.spare_capacity_mut()[..n * h]);
+    out_u.par_chunks_mut(TILE_VERTICES * h).zip(arg_u.par_chunks_mut(TILE_VERTICES * h)).enumerate().for_each_init(
         Vec::new,
-        |scratch, (t, (out_t, arg_t))| {
+        |scratch, (t, (out_u, arg_u))| {
+            // 0 and no argmax for a target without edges.
+            let (out_t, arg_t) = (fill_init(out_u, T::ZERO), fill_init(arg_u, u32::MAX));
             let (v0, v1, e0, e1) = tile(csr, t);
             let m = e1 - e0;
             if m == 0 {
@@ -161,8 +174,12 @@ fn forward<T: Elem + 'static>(
         },
     );
     // SAFETY: the tiles cover every vertex, hence every edge (offsets[0] = 0, offsets[n] = E), and
-    // each wrote all h elements of each of its Hd rows.
-    unsafe { hd.set_len(e * h) };
+    // each wrote all h elements of each of its Hd rows, and all of its rows of out and arg.
+    unsafe {
+        hd.set_len(e * h);
+        out.set_len(n * h);
+        arg.set_len(n * h);
+    }
     (hd, out, arg)
 }
 
@@ -469,7 +486,7 @@ fn sparse_dw1_block<T: Elem, const W: usize>(
 /// ∂W₁ += ∂Qᵀ Hd, and ∂P = (∂Q W₁) ∘ 1[Hd > 0] [m, H] returned, with ∂u of the tile's targets
 /// written into `gu_t` [n_tile, H].
 #[allow(clippy::too_many_arguments)]
-fn sparse_dq_products<T: Elem>(
+fn sparse_dq_products<'a, T: Elem>(
     b: &BackwardIn<'_, T>,
     csr: &Csr,
     verts: std::ops::Range<usize>,
@@ -478,10 +495,16 @@ fn sparse_dq_products<T: Elem>(
     h: usize,
     gw1: &mut [T],
     gu_t: &mut [T],
-) -> Vec<T> {
+    dp: &'a mut Vec<T>,
+) -> &'a [T] {
     let hd_t = &b.hd[e0 * h..(e0 + m) * h];
     let pk = Picks::new(b.g, b.arg, verts.clone(), e0, m, h);
-    let mut dp = vec![T::ZERO; m * h];
+    // Reused across tiles and grown only: every row is written below (each edge has a target in
+    // the tile, and the blocks cover all columns), so no zero pass.
+    if dp.len() < m * h {
+        dp.resize(m * h, T::ZERO);
+    }
+    let dp = &mut dp[..m * h];
     // Column blocks of 64 (two sets of 64 accumulators in registers; a 64-column block of W₁ or
     // ∂W₁, 32 KB at H = 128, in L1), then one each of 32, 16 and 8 for what is left, then single
     // columns: every block is one pass over the picks, so a width below 64 (the demo's H = 32)
@@ -490,7 +513,7 @@ fn sparse_dq_products<T: Elem>(
     let mut cb = 0;
     macro_rules! block {
         ($w:literal) => {{
-            sparse_dp_block::<T, $w>(&pk, b.w1, hd_t, &mut dp, gu_t, csr, verts.start, e0, h, cb);
+            sparse_dp_block::<T, $w>(&pk, b.w1, hd_t, dp, gu_t, csr, verts.start, e0, h, cb);
             sparse_dw1_block::<T, $w>(b.g, b.arg, verts.clone(), e0, m, hd_t, gw1, h, cb);
             cb += $w;
         }};
@@ -517,7 +540,7 @@ fn sparse_dq_products<T: Elem>(
 /// ran, ∂W₁ [H, H] and, accumulated transposed (as Dᵀ∂P the ∂W₀ᵇ GEMM ran at 166 GFLOP/s on one
 /// thread, against 121 for ∂Pᵀ D into [H, C′]), ∂W₀ᵇᵀ [C′, H], ∂W₀ᵃᵀ [C′, H] and
 /// [∂W_A | ∂W_B]ᵀ [C′, 2H]; the sources' share of ∂x [n, C′] (+Σ_{e: src e = v} ∂D_e: sources lie
-/// in any tile, so each thread sums into its own copy); and the scratch for the tile's D, ∂D and
+/// in any tile, so each thread sums into its own copy); and the scratch for the tile's ∂P, D, ∂D and
 /// ∂u W₀ᵃ.
 struct TileAcc<T> {
     gw1: Vec<T>,
@@ -525,6 +548,7 @@ struct TileAcc<T> {
     gw0a_t: Vec<T>,
     gwab_t: Vec<T>,
     gx_src: Vec<T>,
+    dp: Vec<T>,
     d: Vec<T>,
     gd: Vec<T>,
     tmp: Vec<T>,
@@ -538,6 +562,7 @@ impl<T: Elem> TileAcc<T> {
             gw0a_t: vec![T::ZERO; c * h],
             gwab_t: vec![T::ZERO; c * 2 * h],
             gx_src: vec![T::ZERO; n * c],
+            dp: Vec::new(),
             d: Vec::new(),
             gd: Vec::new(),
             tmp: Vec::new(),
@@ -601,12 +626,13 @@ fn transpose<T: Elem>(src: &[T], r: usize, w: usize) -> Vec<T> {
 /// tree of reductions over them, which took ≈ 3 % of the node's samples.
 fn backward<T: Elem + 'static>(b: &BackwardIn<'_, T>, csr: &Csr, c: usize, h: usize) -> BackwardOut<T> {
     let n = csr.n;
-    let mut gu = vec![T::ZERO; n * h];
-    let mut gx = vec![T::ZERO; n * c];
+    let (mut gu, mut gx): (Vec<T>, Vec<T>) = (Vec::with_capacity(n * h), Vec::with_capacity(n * c));
     let slots: Vec<std::sync::Mutex<Option<TileAcc<T>>>> =
         (0..rayon::current_num_threads()).map(|_| std::sync::Mutex::new(None)).collect();
-    gu.par_chunks_mut(TILE_VERTICES * h).zip(gx.par_chunks_mut(TILE_VERTICES * c)).enumerate().for_each(
-        |(t, (gu_t, gx_t))| {
+    let (gu_u, gx_u) = (&mut gu.spare_capacity_mut()[..n * h], &mut gx.spare_capacity_mut()[..n * c]);
+    gu_u.par_chunks_mut(TILE_VERTICES * h).zip(gx_u.par_chunks_mut(TILE_VERTICES * c)).enumerate().for_each(
+        |(t, (gu_u, gx_u))| {
+            let (gu_t, gx_t) = (fill_init(gu_u, T::ZERO), fill_init(gx_u, T::ZERO));
             // Uncontended: a tile body makes no rayon calls, so a thread never holds its slot
             // while it runs another tile.
             let k = rayon::current_thread_index().unwrap_or(0) % slots.len();
@@ -615,6 +641,11 @@ fn backward<T: Elem + 'static>(b: &BackwardIn<'_, T>, csr: &Csr, c: usize, h: us
             backward_tile(b, csr, c, h, t, gu_t, gx_t, acc);
         },
     );
+    // SAFETY: the tiles cover every vertex, and each filled its rows of gu and gx first.
+    unsafe {
+        gu.set_len(n * h);
+        gx.set_len(n * c);
+    }
     let accs: Vec<TileAcc<T>> =
         slots.into_iter().filter_map(|s| s.into_inner().unwrap_or_else(|p| p.into_inner())).collect();
     gx.par_chunks_mut(TILE_VERTICES * c).enumerate().for_each(|(t, gx_t)| {
@@ -658,7 +689,7 @@ fn backward_tile<T: Elem + 'static>(
     let (v0, v1, e0, e1) = tile(csr, t);
     let m = e1 - e0;
     if m > 0 {
-        let dp = sparse_dq_products(b, csr, v0..v1, e0, m, h, &mut acc.gw1, gu_t);
+        let dp = sparse_dq_products(b, csr, v0..v1, e0, m, h, &mut acc.gw1, gu_t, &mut acc.dp);
         let d_t = gather_d(b.x, c, csr, e0, m, &mut acc.d);
         acc.gd.clear();
         acc.gd.reserve(m * c);
