@@ -125,6 +125,49 @@ fn report_exec(what: &str, secs: f64, gflop: f64, executed: Option<f64>) {
     );
 }
 
+/// Σ o ∘ w as a scalar node whose backward hands `w` on as o's gradient: the upstream gradient
+/// of the timed forward+backward rows. A `(o * w).sum_all()` head instead runs a multiply, a sum
+/// and, in the backward, a broadcast multiply and two gradient buffers through candle on the
+/// calling thread alone (≈ 0.7 ms of the EdgeConv node's 15 ms, from per-thread samples) — time
+/// of the harness, not of the network.
+struct Probe(Tensor);
+
+impl candle_core::CustomOp1 for Probe {
+    fn name(&self) -> &'static str {
+        "probe"
+    }
+    fn cpu_fwd(
+        &self,
+        s: &candle_core::CpuStorage,
+        l: &candle_core::Layout,
+    ) -> candle_core::Result<(candle_core::CpuStorage, candle_core::Shape)> {
+        use rayon::prelude::*;
+        let (candle_core::CpuStorage::F32(o), Some((a, b))) = (s, l.contiguous_offsets()) else {
+            candle_core::bail!("probe: contiguous f32 only")
+        };
+        let w = self.0.flatten_all()?.to_vec1::<f32>()?;
+        if b - a != w.len() {
+            candle_core::bail!("probe: {} values against a gradient of {}", b - a, w.len())
+        }
+        let sum: f32 = o[a..b]
+            .par_chunks(1 << 14)
+            .zip(w.par_chunks(1 << 14))
+            .map(|(o, w)| o.iter().zip(w).map(|(x, y)| x * y).sum::<f32>())
+            .sum();
+        Ok((candle_core::CpuStorage::F32(vec![sum]), candle_core::Shape::from(())))
+    }
+    fn bwd(&self, _arg: &Tensor, _res: &Tensor, grad: &Tensor) -> candle_core::Result<Option<Tensor>> {
+        let g = grad.to_scalar::<f32>()?;
+        Ok(Some(if g == 1.0 { self.0.clone() } else { self.0.affine(g as f64, 0.0)? }))
+    }
+}
+
+/// Forward+backward through `o` with upstream gradient `w` (same shape), via [`Probe`].
+fn backward_with(o: &Tensor, w: &Tensor) -> anyhow::Result<()> {
+    drop(o.apply_op1(Probe(w.clone()))?.backward()?);
+    Ok(())
+}
+
 /// One EdgeConv of blocks 1–4 (C′ = H + 1 + 6 = 135 inputs, H = 128) as the fused autograd node
 /// alone, on the shape's graph, with random inputs and weights: the network's hot path.
 fn edge_conv_rows(s: &ShapeInput, reps: usize) -> anyhow::Result<()> {
@@ -150,7 +193,7 @@ fn edge_conv_rows(s: &ShapeInput, reps: usize) -> anyhow::Result<()> {
     report("EdgeConv node (blocks 1-4) forward", t, fwd);
     let t = best(reps, || {
         let o = neuromorph::model::edgeconv_op::fused_edge_conv(&x, &wp, &w1b, &csr, None)?;
-        drop((o * &w)?.sum_all()?.backward()?);
+        backward_with(&o, &w)?;
         Ok(())
     })?;
     report("EdgeConv node (blocks 1-4) forward+backward", t, fwd + bwd);
@@ -182,7 +225,7 @@ fn main() -> anyhow::Result<()> {
         // Profiling aid: Φ forward+backward only.
         let w = Tensor::randn(0f32, 1.0, (n, 128), &dev)?;
         let t = best(reps, || {
-            drop((model.features(&x)? * &w)?.sum_all()?.backward()?);
+            backward_with(&model.features(&x)?, &w)?;
             Ok(())
         })?;
         report("Phi forward+backward", t, fb_phi);
@@ -193,7 +236,7 @@ fn main() -> anyhow::Result<()> {
         let pi_y = y.vert.clone();
         let w3 = Tensor::randn(0f32, 1.0, (1, n, 3), &dev)?;
         let t = best(reps, || {
-            (model.interpolate(&x, &pi_y, &[1.0])? * &w3)?.sum_all()?.backward()?;
+            backward_with(&model.interpolate(&x, &pi_y, &[1.0])?, &w3)?;
             Ok(())
         })?;
         report("Psi forward+backward, 1 frame", t, 0.0);
@@ -246,12 +289,7 @@ fn main() -> anyhow::Result<()> {
         })?;
         report("Phi forward", t, fl_phi);
         let w = Tensor::randn(0f32, 1.0, (n, 128), &dev)?;
-        let t = best(reps, || {
-            let f = model.features(&x)?;
-            let g = (f * &w)?.sum_all()?.backward()?;
-            drop(g);
-            Ok(())
-        })?;
+        let t = best(reps, || backward_with(&model.features(&x)?, &w))?;
         report_exec("Phi forward+backward", t, fb_phi, Some(fx_phi));
         let t = best(1.max(reps / 2), || {
             model.features_naive(&x)?;
@@ -273,7 +311,7 @@ fn main() -> anyhow::Result<()> {
             let w3 = Tensor::randn(0f32, 1.0, (frames, n, 3), &dev)?;
             let t = best(reps, || {
                 let fr = model.interpolate(&x, &pi_y, &times)?;
-                drop((fr * &w3)?.sum_all()?.backward()?);
+                backward_with(&fr, &w3)?;
                 Ok(())
             })?;
             report_exec(&format!("Psi forward+backward, {frames} frame(s)"), t, fb, Some(fx));
