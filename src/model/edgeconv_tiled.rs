@@ -18,6 +18,7 @@ use std::mem::MaybeUninit;
 use candle_core::{bail, DType, Tensor};
 use rayon::prelude::*;
 
+use super::edgeconv_sparse::{sparse_dq_products, SparseIn};
 use super::graph::Csr;
 use super::ops::Elem;
 use super::segmax_arg::{with_slice, Argmax};
@@ -306,236 +307,6 @@ pub(crate) fn edge_forward(
     }
 }
 
-/// The non-zeros of one tile's ∂Q (the max passes g to one edge per target and channel),
-/// grouped by edge: for local edge `le`, the channels whose max it won and the gradient each
-/// brings, so that ∂Hd accumulates row by row in registers. (∂W₁ reads the same non-zeros by
-/// channel straight from g and the argmax, whose tile rows are in L1/L2; a second, transposed
-/// pick list written column by column cost more than it saved.)
-struct Picks<T> {
-    start: Vec<u32>,
-    chan: Vec<u32>,
-    grad: Vec<T>,
-}
-
-impl<T: Elem> Picks<T> {
-    fn new(g: &[T], arg: &[u32], verts: std::ops::Range<usize>, e0: usize, m: usize, h: usize) -> Self {
-        let mut start = vec![0u32; m + 1];
-        for &a in &arg[verts.start * h..verts.end * h] {
-            if a != u32::MAX {
-                start[a as usize - e0 + 1] += 1;
-            }
-        }
-        for k in 0..m {
-            start[k + 1] += start[k];
-        }
-        let total = start[m] as usize;
-        let (mut chan, mut grad) = (vec![0u32; total], vec![T::ZERO; total]);
-        let mut next = start.clone();
-        for i in verts {
-            for (c, (&a, &gv)) in arg[i * h..(i + 1) * h].iter().zip(&g[i * h..(i + 1) * h]).enumerate() {
-                if a != u32::MAX {
-                    let p = &mut next[a as usize - e0];
-                    chan[*p as usize] = c as u32;
-                    grad[*p as usize] = gv;
-                    *p += 1;
-                }
-            }
-        }
-        Picks { start, chan, grad }
-    }
-
-    fn of(&self, le: usize) -> std::ops::Range<usize> {
-        self.start[le] as usize..self.start[le + 1] as usize
-    }
-}
-
-/// `W` values from `p` on as an array. SAFETY (caller): `p..p + W` is inside one slice.
-#[inline(always)]
-unsafe fn row<'a, T, const W: usize>(p: *const T) -> &'a [T; W] {
-    &*(p as *const [T; W])
-}
-
-/// Columns cb..cb+W of ∂P = (∂Q W₁) ∘ 1[Hd > 0] (row le: Σ over its picks of g·W₁[c, :], then
-/// masked), written into `dp`, and of ∂u_i = Σ_{e→i} ∂P_e, written into `gu_t`: the mask and
-/// the segment sum ride on the row while it is in registers. Picks are taken two at a time into
-/// two sets of accumulators, so that consecutive multiply-adds do not wait on each other (one
-/// chain is bound by the FMA latency, 4 cycles a pick).
-#[inline(always)]
-#[allow(clippy::too_many_arguments)]
-fn sparse_dp_block<T: Elem, const W: usize>(
-    pk: &Picks<T>,
-    w1: &[T],
-    hd_t: &[T],
-    dp: &mut [T],
-    gu_t: &mut [T],
-    csr: &Csr,
-    v0: usize,
-    e0: usize,
-    h: usize,
-    cb: usize,
-) {
-    debug_assert!(cb + W <= h && w1.len() == h * h && dp.len() == hd_t.len());
-    for (li, gu_row) in gu_t.chunks_exact_mut(h).enumerate() {
-        let mut sum = [T::ZERO; W];
-        for ed in csr.seg(v0 + li) {
-            let le = ed - e0;
-            let (chan, grad) = (&pk.chan[pk.of(le)], &pk.grad[pk.of(le)]);
-            let (mut a0, mut a1) = ([T::ZERO; W], [T::ZERO; W]);
-            let pairs = chan.len() / 2;
-            for q in 0..pairs {
-                let (c0, c1) = (chan[2 * q] as usize, chan[2 * q + 1] as usize);
-                let (g0, g1) = (grad[2 * q], grad[2 * q + 1]);
-                debug_assert!(c0 < h && c1 < h);
-                // SAFETY: channels are < h (Picks::new), so row c, columns cb..cb+W lie in W₁.
-                let (r0, r1) =
-                    unsafe { (row::<T, W>(w1.as_ptr().add(c0 * h + cb)), row::<T, W>(w1.as_ptr().add(c1 * h + cb))) };
-                for k in 0..W {
-                    a0[k] = g0.mul_add_fast(r0[k], a0[k]);
-                    a1[k] = g1.mul_add_fast(r1[k], a1[k]);
-                }
-            }
-            if chan.len() % 2 == 1 {
-                let (c0, g0) = (chan[chan.len() - 1] as usize, grad[chan.len() - 1]);
-                debug_assert!(c0 < h);
-                // SAFETY: as above.
-                let r0 = unsafe { row::<T, W>(w1.as_ptr().add(c0 * h + cb)) };
-                for k in 0..W {
-                    a0[k] = g0.mul_add_fast(r0[k], a0[k]);
-                }
-            }
-            let (hr, out): (&[T; W], &mut [T; W]) =
-                (hd_t[le * h + cb..][..W].try_into().unwrap(), (&mut dp[le * h + cb..][..W]).try_into().unwrap());
-            for k in 0..W {
-                let v = if hr[k] > T::ZERO { a0[k] + a1[k] } else { T::ZERO };
-                out[k] = v;
-                sum[k] += v;
-            }
-        }
-        gu_row[cb..cb + W].copy_from_slice(&sum);
-    }
-}
-
-/// Targets per group of [`sparse_dw1_block`]: their incoming edges' Hd rows (≈ 16 · 6 · 256 B =
-/// 24 KB at W = 64) stay in L1 while all H channels read them.
-const DW1_GROUP: usize = 16;
-
-/// Columns cb..cb+W of ∂W₁ += ∂Qᵀ Hd: per group of [`DW1_GROUP`] targets, row c accumulates
-/// g[i, c] · Hd[argmax(i, c)] over the group's targets i in registers (two chains, as in
-/// [`sparse_dp_block`]) and is added to ∂W₁ once per group. Over the whole tile at once, each
-/// channel's picks read Hd rows scattered over the tile's 400 KB, from L2 (29 against 50 GFLOP/s
-/// grouped, one thread, in a scratch benchmark of the tile's shapes); a read-modify-write of ∂W₁
-/// per pick ran slower still.
-#[inline(always)]
-#[allow(clippy::too_many_arguments)]
-fn sparse_dw1_block<T: Elem, const W: usize>(
-    g: &[T],
-    arg: &[u32],
-    verts: std::ops::Range<usize>,
-    e0: usize,
-    m: usize,
-    hd_t: &[T],
-    gw1: &mut [T],
-    h: usize,
-    cb: usize,
-) {
-    debug_assert!(cb + W <= h && hd_t.len() == m * h);
-    // A target without edges has no pick: its slot reads row 0 with a zero gradient.
-    let pick = |i: usize, c: usize| -> (usize, T) {
-        let a = arg[i * h + c];
-        if a == u32::MAX {
-            (0, T::ZERO)
-        } else {
-            let le = a as usize - e0;
-            assert!(le < m, "edgeconv-tiled-bwd: argmax {a} outside the tile's edges");
-            (le, g[i * h + c])
-        }
-    };
-    for i0 in verts.clone().step_by(DW1_GROUP) {
-        let i1 = (i0 + DW1_GROUP).min(verts.end);
-        for c in 0..h {
-            let (mut a0, mut a1) = ([T::ZERO; W], [T::ZERO; W]);
-            let mut i = i0;
-            while i + 1 < i1 {
-                let ((l0, g0), (l1, g1)) = (pick(i, c), pick(i + 1, c));
-                // SAFETY: l0, l1 < m (checked in `pick`), and cb + W ≤ h.
-                let (r0, r1) = unsafe {
-                    (row::<T, W>(hd_t.as_ptr().add(l0 * h + cb)), row::<T, W>(hd_t.as_ptr().add(l1 * h + cb)))
-                };
-                for k in 0..W {
-                    a0[k] = g0.mul_add_fast(r0[k], a0[k]);
-                    a1[k] = g1.mul_add_fast(r1[k], a1[k]);
-                }
-                i += 2;
-            }
-            if i < i1 {
-                let (l0, g0) = pick(i, c);
-                // SAFETY: as above.
-                let r0 = unsafe { row::<T, W>(hd_t.as_ptr().add(l0 * h + cb)) };
-                for k in 0..W {
-                    a0[k] = g0.mul_add_fast(r0[k], a0[k]);
-                }
-            }
-            for (k, o) in gw1[c * h + cb..c * h + cb + W].iter_mut().enumerate() {
-                *o += a0[k] + a1[k];
-            }
-        }
-    }
-}
-
-/// The two products of the tile's ∂Q, sparse (2·n_tile·H² multiply-adds instead of 2·m·H²):
-/// ∂W₁ += ∂Qᵀ Hd, and ∂P = (∂Q W₁) ∘ 1[Hd > 0] [m, H] returned, with ∂u of the tile's targets
-/// written into `gu_t` [n_tile, H].
-#[allow(clippy::too_many_arguments)]
-fn sparse_dq_products<'a, T: Elem>(
-    b: &BackwardIn<'_, T>,
-    csr: &Csr,
-    verts: std::ops::Range<usize>,
-    e0: usize,
-    m: usize,
-    h: usize,
-    gw1: &mut [T],
-    gu_t: &mut [T],
-    dp: &'a mut Vec<T>,
-) -> &'a [T] {
-    let hd_t = &b.hd[e0 * h..(e0 + m) * h];
-    let pk = Picks::new(b.g, b.arg, verts.clone(), e0, m, h);
-    // Reused across tiles and grown only: every row is written below (each edge has a target in
-    // the tile, and the blocks cover all columns), so no zero pass.
-    if dp.len() < m * h {
-        dp.resize(m * h, T::ZERO);
-    }
-    let dp = &mut dp[..m * h];
-    // Column blocks of 64 (two sets of 64 accumulators in registers; a 64-column block of W₁ or
-    // ∂W₁, 32 KB at H = 128, in L1), then one each of 32, 16 and 8 for what is left, then single
-    // columns: every block is one pass over the picks, so a width below 64 (the demo's H = 32)
-    // must not fall through to one pass per column (that made its training 20 % slower than
-    // dense GEMMs).
-    let mut cb = 0;
-    macro_rules! block {
-        ($w:literal) => {{
-            sparse_dp_block::<T, $w>(&pk, b.w1, hd_t, dp, gu_t, csr, verts.start, e0, h, cb);
-            sparse_dw1_block::<T, $w>(b.g, b.arg, verts.clone(), e0, m, hd_t, gw1, h, cb);
-            cb += $w;
-        }};
-    }
-    while h - cb >= 64 {
-        block!(64);
-    }
-    if h - cb >= 32 {
-        block!(32);
-    }
-    if h - cb >= 16 {
-        block!(16);
-    }
-    if h - cb >= 8 {
-        block!(8);
-    }
-    while cb < h {
-        block!(1);
-    }
-    dp
-}
-
 /// Per-thread state of the backward's tiles: the sums of the weight gradients over the tiles it
 /// ran, ∂W₁ [H, H] and, accumulated transposed (as Dᵀ∂P the ∂W₀ᵇ GEMM ran at 166 GFLOP/s on one
 /// thread, against 121 for ∂Pᵀ D into [H, C′]), ∂W₀ᵇᵀ [C′, H], ∂W₀ᵃᵀ [C′, H] and
@@ -689,7 +460,16 @@ fn backward_tile<T: Elem + 'static>(
     let (v0, v1, e0, e1) = tile(csr, t);
     let m = e1 - e0;
     if m > 0 {
-        let dp = sparse_dq_products(b, csr, v0..v1, e0, m, h, &mut acc.gw1, gu_t, &mut acc.dp);
+        let dp = sparse_dq_products(
+            &SparseIn { g: b.g, arg: b.arg, hd_t: &b.hd[e0 * h..e1 * h], w1: b.w1 },
+            csr,
+            v0..v1,
+            e0,
+            h,
+            &mut acc.gw1,
+            gu_t,
+            &mut acc.dp,
+        );
         let d_t = gather_d(b.x, c, csr, e0, m, &mut acc.d);
         acc.gd.clear();
         acc.gd.reserve(m * c);

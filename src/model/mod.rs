@@ -5,6 +5,7 @@
 
 pub mod block_input;
 pub mod edgeconv_op;
+mod edgeconv_sparse;
 mod edgeconv_tiled;
 mod fast_exp;
 pub mod error;
