@@ -14,6 +14,7 @@ use std::sync::Arc;
 use candle_core::{Device, Tensor, D};
 use candle_nn::{Init, VarBuilder};
 
+use super::edgeconv_weights::{packed_edge_weights, Collapse};
 use super::error::{ModelError, Result};
 use super::graph::{Csr, MeshGraph};
 use super::ops;
@@ -33,11 +34,7 @@ impl GraphTensors {
         let csr = Csr::new(g);
         let src = Tensor::from_slice(&csr.src, csr.src.len(), device)?;
         let dst = Tensor::from_slice(&csr.dst, csr.dst.len(), device)?;
-        Ok(Self {
-            csr: Arc::new(csr),
-            src,
-            dst,
-        })
+        Ok(Self { csr: Arc::new(csr), src, dst })
     }
     pub fn n(&self) -> usize {
         self.csr.n
@@ -68,11 +65,7 @@ impl Linear {
         let k = 1.0 / (in_dim as f64).sqrt();
         let uni = Init::Uniform { lo: -k, up: k };
         let weight = vb.get_with_hints((out_dim, in_dim), "weight", w_init.unwrap_or(uni))?;
-        let bias = if bias {
-            Some(vb.get_with_hints(out_dim, "bias", uni)?)
-        } else {
-            None
-        };
+        let bias = if bias { Some(vb.get_with_hints(out_dim, "bias", uni)?) } else { None };
         Ok(Self { weight, bias })
     }
 
@@ -110,21 +103,9 @@ impl ResnetBlockFC {
     /// `zero_init_fc1`: the ONet intent (W₁ = 0); the official code overwrites it (spec §2.3).
     pub fn new(c_in: usize, h: usize, zero_init_fc1: bool, vb: VarBuilder) -> Result<Self> {
         let fc_0 = Linear::new(c_in, h, true, vb.pp("fc_0"))?;
-        let fc_1 = Linear::with_weight_init(
-            h,
-            h,
-            true,
-            zero_init_fc1.then_some(Init::Const(0.0)),
-            vb.pp("fc_1"),
-        )?;
+        let fc_1 = Linear::with_weight_init(h, h, true, zero_init_fc1.then_some(Init::Const(0.0)), vb.pp("fc_1"))?;
         let shortcut = Linear::new(c_in, h, false, vb.pp("shortcut"))?;
-        Ok(Self {
-            fc_0,
-            fc_1,
-            shortcut,
-            c_in,
-            h,
-        })
+        Ok(Self { fc_0, fc_1, shortcut, c_in, h })
     }
 
     /// `x`: [N, C_in] → [N, H] (candle ops only: the reference).
@@ -135,35 +116,11 @@ impl ResnetBlockFC {
     }
 }
 
-/// The weights of one EdgeConv split for the per-vertex/per-edge evaluation (spec §8.2), with
-/// the input columns optionally collapsed (spec §8.3). All [H, C′] except biases [H].
-struct SplitWeights {
-    /// W_sᵃ − W_sᵇ stacked over W_sᵇ: [2H, C′].
-    ws: Tensor,
-    w0a: Tensor,
-    w0b: Tensor,
-    b0: Tensor,
-    w1: Tensor,
-    b1: Tensor,
-}
-
-/// How the input columns of a block k ≥ 1 are laid out: [h (H), pooled (H copies), p (d)].
-#[derive(Debug, Clone, Copy)]
-struct Collapse {
-    h: usize,
-    d: usize,
-}
-
-/// Sums the H columns that multiply the broadcast pooled channel into one: [H, 2H+d] → [H, H+1+d].
-fn collapse_cols(w: &Tensor, c: Collapse) -> Result<Tensor> {
-    Ok(Tensor::cat(
-        &[
-            w.narrow(1, 0, c.h)?,
-            w.narrow(1, c.h, c.h)?.sum_keepdim(1)?,
-            w.narrow(1, 2 * c.h, c.d)?,
-        ],
-        1,
-    )?)
+/// The fused op's weight operands of one EdgeConv: W_p = [W_A; W_B; W₀ᵃ; W₀ᵇ] [4H, C′] and
+/// [W₁; b₀; b₁] [H + 2, H].
+struct FusedWeights {
+    wp: Tensor,
+    w1b: Tensor,
 }
 
 /// EdgeConv with max aggregation (PyG, spec §2.3): x′_i = max_{j→i} nn([x_i, x_j − x_i]); a
@@ -176,9 +133,7 @@ pub struct EdgeConv {
 impl EdgeConv {
     /// `c_in` is the message width (twice the vertex feature width).
     pub fn new(c_in: usize, h: usize, zero_init_fc1: bool, vb: VarBuilder) -> Result<Self> {
-        Ok(Self {
-            nn: ResnetBlockFC::new(c_in, h, zero_init_fc1, vb.pp("nn"))?,
-        })
+        Ok(Self { nn: ResnetBlockFC::new(c_in, h, zero_init_fc1, vb.pp("nn"))? })
     }
 
     /// Reference evaluation. `x`: [N, C_in/2] → [N, H].
@@ -190,31 +145,13 @@ impl EdgeConv {
         Ok(ops::segment_max(&m, &g.csr)?)
     }
 
-    fn split(&self, collapse: Option<Collapse>) -> Result<SplitWeights> {
-        let half = self.nn.c_in / 2;
-        let f = |w: Tensor| -> Result<Tensor> {
-            match collapse {
-                Some(c) => collapse_cols(&w, c),
-                None => Ok(w),
-            }
-        };
-        let w0 = &self.nn.fc_0.weight;
-        let wsf = &self.nn.shortcut.weight;
-        let (wsa, wsb) = (f(wsf.narrow(1, 0, half)?)?, f(wsf.narrow(1, half, half)?)?);
-        let ws = Tensor::cat(&[(&wsa - &wsb)?, wsb], 0)?;
-        let bias = |l: &Linear| {
-            l.bias
-                .clone()
-                .ok_or_else(|| ModelError::Input("ResnetBlockFC linear without bias".into()))
-        };
-        Ok(SplitWeights {
-            ws,
-            w0a: f(w0.narrow(1, 0, half)?)?,
-            w0b: f(w0.narrow(1, half, half)?)?,
-            b0: bias(&self.nn.fc_0)?,
-            w1: self.nn.fc_1.weight.clone(),
-            b1: bias(&self.nn.fc_1)?,
-        })
+    fn fused_weights(&self, collapse: Option<Collapse>) -> Result<FusedWeights> {
+        let bias =
+            |l: &Linear| l.bias.clone().ok_or_else(|| ModelError::Input("ResnetBlockFC linear without bias".into()));
+        let wp = packed_edge_weights(&self.nn.fc_0.weight, &self.nn.shortcut.weight, collapse)?;
+        let (b0, b1) = (bias(&self.nn.fc_0)?, bias(&self.nn.fc_1)?);
+        let w1b = Tensor::cat(&[self.nn.fc_1.weight.clone(), b0.unsqueeze(0)?, b1.unsqueeze(0)?], 0)?;
+        Ok(FusedWeights { wp, w1b })
     }
 
     /// Fast evaluation on (possibly collapsed) inputs as one fused autograd node
@@ -224,16 +161,12 @@ impl EdgeConv {
     fn forward_fused(
         &self,
         x: &Tensor,
-        w: &SplitWeights,
+        w: &FusedWeights,
         g: &GraphTensors,
         shared: Option<(&GraphTensors, usize)>,
     ) -> Result<Tensor> {
-        let wp = Tensor::cat(&[&w.ws, &w.w0a, &w.w0b], 0)?;
-        let w1b = Tensor::cat(&[w.w1.clone(), w.b0.unsqueeze(0)?, w.b1.unsqueeze(0)?], 0)?;
         let shared = shared.map(|(b, t)| (b.csr.clone(), t));
-        Ok(super::edgeconv_op::fused_edge_conv(
-            x, &wp, &w1b, &g.csr, shared,
-        )?)
+        Ok(super::edgeconv_op::fused_edge_conv(x, &w.wp, &w.w1b, &g.csr, shared)?)
     }
 }
 
@@ -257,35 +190,15 @@ pub struct ResnetECPos {
 pub const N_BLOCKS: usize = 5;
 
 impl ResnetECPos {
-    pub fn new(
-        d: usize,
-        c: usize,
-        h: usize,
-        global_pool: bool,
-        zero_init_fc1: bool,
-        vb: VarBuilder,
-    ) -> Result<Self> {
+    pub fn new(d: usize, c: usize, h: usize, global_pool: bool, zero_init_fc1: bool, vb: VarBuilder) -> Result<Self> {
         let fc_pos = Linear::new(d, 2 * h, true, vb.pp("fc_pos"))?;
         let mut blocks = Vec::with_capacity(N_BLOCKS);
         blocks.push(EdgeConv::new(4 * h, h, zero_init_fc1, vb.pp("block_0"))?);
         for k in 1..N_BLOCKS {
-            blocks.push(EdgeConv::new(
-                4 * h + 2 * d,
-                h,
-                zero_init_fc1,
-                vb.pp(format!("block_{k}")),
-            )?);
+            blocks.push(EdgeConv::new(4 * h + 2 * d, h, zero_init_fc1, vb.pp(format!("block_{k}")))?);
         }
         let fc_c = Linear::new(h, c, true, vb.pp("fc_c"))?;
-        Ok(Self {
-            fc_pos,
-            blocks,
-            fc_c,
-            d,
-            c,
-            h,
-            global_pool,
-        })
+        Ok(Self { fc_pos, blocks, fc_c, d, c, h, global_pool })
     }
 
     fn check(&self, p: &Tensor, g: &GraphTensors, frames: usize) -> Result<()> {
@@ -308,9 +221,7 @@ impl ResnetECPos {
             let m = h.reshape((frames, per, hd))?.max_keepdim(1)?;
             Ok(m.broadcast_as((frames, per, hd))?.reshape((n, hd))?)
         } else {
-            Ok(h.max_keepdim(D::Minus1)?
-                .broadcast_as((n, hd))?
-                .contiguous()?)
+            Ok(h.max_keepdim(D::Minus1)?.broadcast_as((n, hd))?.contiguous()?)
         }
     }
 
@@ -341,22 +252,16 @@ impl ResnetECPos {
     ) -> Result<Tensor> {
         self.check(p, g, frames)?;
         let h0 = self.fc_pos.forward(p)?;
-        let w0 = self.blocks[0].split(None)?;
+        let w0 = self.blocks[0].fused_weights(None)?;
         let shared = (time_invariant_edges && frames > 1).then_some((base, frames));
         let mut h = self.blocks[0].forward_fused(&h0, &w0, g, shared)?;
         for blk in &self.blocks[1..] {
             let (x, w) = if self.global_pool {
-                (
-                    Tensor::cat(&[&h, &self.pooled_full(&h, frames)?, p], 1)?,
-                    blk.split(None)?,
-                )
+                (Tensor::cat(&[&h, &self.pooled_full(&h, frames)?, p], 1)?, blk.fused_weights(None)?)
             } else {
                 (
                     super::block_input::vertex_max_concat(&h, p)?,
-                    blk.split(Some(Collapse {
-                        h: self.h,
-                        d: self.d,
-                    }))?,
+                    blk.fused_weights(Some(Collapse { h: self.h, d: self.d }))?,
                 )
             };
             h = blk.forward_fused(&x, &w, g, None)?;
@@ -369,20 +274,10 @@ impl ResnetECPos {
     /// Multiply-add count ×2 (FLOP) of the GEMMs of one fast forward pass on `frames` copies of
     /// a graph with `n` vertices and `e` directed edges (backward ≈ 2× this). The kernels'
     /// element-wise work (O((n + e)·H) per block) is not counted.
-    pub fn forward_flops(
-        &self,
-        n: usize,
-        e: usize,
-        frames: usize,
-        time_invariant_edges: bool,
-    ) -> f64 {
+    pub fn forward_flops(&self, n: usize, e: usize, frames: usize, time_invariant_edges: bool) -> f64 {
         let (h, d, c) = (self.h as f64, self.d as f64, self.c as f64);
         let (nt, et, e1) = ((n * frames) as f64, (e * frames) as f64, e as f64);
-        let cp = if self.global_pool {
-            2.0 * h + d
-        } else {
-            h + 1.0 + d
-        };
+        let cp = if self.global_pool { 2.0 * h + d } else { h + 1.0 + d };
         let ec0_edge = if time_invariant_edges { e1 } else { et } * 2.0 * h * h + et * h * h;
         let ec0 = nt * 2.0 * h * 3.0 * h + ec0_edge;
         let eck = nt * cp * 3.0 * h + et * (cp * h + h * h);
@@ -394,13 +289,7 @@ impl ResnetECPos {
     /// untiled) does the max's backward as two dense GEMMs over the edges (∂Hd = ∂Q W₁ and
     /// ∂W₁ = ∂Qᵀ Hd, 2·E·H² each, ∂Q zero off the argmax) instead of the sparse 2·n·H² pair of
     /// the tiled EdgeConvs.
-    pub fn backward_flops_executed(
-        &self,
-        n: usize,
-        e: usize,
-        frames: usize,
-        time_invariant_edges: bool,
-    ) -> f64 {
+    pub fn backward_flops_executed(&self, n: usize, e: usize, frames: usize, time_invariant_edges: bool) -> f64 {
         let (h, nt, et) = (self.h as f64, (n * frames) as f64, (e * frames) as f64);
         let dense_blocks = if time_invariant_edges && frames > 1 { 1.0 } else { 0.0 };
         self.backward_flops(n, e, frames, time_invariant_edges) + 4.0 * dense_blocks * (et - nt) * h * h
@@ -409,20 +298,10 @@ impl ResnetECPos {
     /// FLOP of the GEMM-like work of the matching backward pass (parameter and input
     /// gradients): two products per forward GEMM, except the last message map, whose sparse
     /// argmax backward costs 2·n·H² multiply-adds instead of 2·E·H².
-    pub fn backward_flops(
-        &self,
-        n: usize,
-        e: usize,
-        frames: usize,
-        time_invariant_edges: bool,
-    ) -> f64 {
+    pub fn backward_flops(&self, n: usize, e: usize, frames: usize, time_invariant_edges: bool) -> f64 {
         let (h, d, c) = (self.h as f64, self.d as f64, self.c as f64);
         let (nt, et, e1) = ((n * frames) as f64, (e * frames) as f64, e as f64);
-        let cp = if self.global_pool {
-            2.0 * h + d
-        } else {
-            h + 1.0 + d
-        };
+        let cp = if self.global_pool { 2.0 * h + d } else { h + 1.0 + d };
         let ec0_edge = if time_invariant_edges { e1 } else { et } * 2.0 * h * h;
         let ec0 = nt * 2.0 * h * 3.0 * h + ec0_edge;
         let eck = nt * cp * 3.0 * h + et * cp * h;

@@ -7,6 +7,7 @@ pub mod block_input;
 pub mod edgeconv_op;
 mod edgeconv_sparse;
 mod edgeconv_tiled;
+pub mod edgeconv_weights;
 mod fast_exp;
 pub mod error;
 pub mod gemm;
