@@ -266,7 +266,7 @@ impl ResnetECPos {
             };
             h = blk.forward_fused(&x, &w, g, None)?;
         }
-        self.fc_c.forward(&h.relu()?)
+        self.fc_c.forward(&ops::relu_parallel(&h)?)
     }
 }
 

@@ -1061,6 +1061,68 @@ pub(crate) fn par_copy<T: Copy + Send + Sync>(src: &[T]) -> Vec<T> {
     })
 }
 
+/// relu(x) with its backward g ∘ 1[x > 0] (PyTorch's: 0 at x = 0), both in parallel. candle's
+/// relu runs on the calling thread, and its backward is five passes there (zeros, comparison,
+/// cast, product, gradient sum). Other devices fall back to candle's relu.
+pub fn relu_parallel(x: &Tensor) -> candle_core::Result<Tensor> {
+    if !x.device().is_cpu() {
+        return x.relu();
+    }
+    x.contiguous()?.apply_op1(Relu)
+}
+
+struct Relu;
+
+impl CustomOp1 for Relu {
+    fn name(&self) -> &'static str {
+        "relu"
+    }
+    fn cpu_fwd(&self, s: &CpuStorage, l: &Layout) -> candle_core::Result<(CpuStorage, Shape)> {
+        let out = dispatch!(self.name(), s, relu_fwd(s, l))?;
+        Ok((out, l.shape().clone()))
+    }
+    fn bwd(&self, arg: &Tensor, _res: &Tensor, grad: &Tensor) -> candle_core::Result<Option<Tensor>> {
+        Ok(Some(grad.contiguous()?.apply_op2_no_bwd(&arg.contiguous()?, &ReluGrad)?))
+    }
+}
+
+/// g ∘ 1[x > 0] for [`Relu`]'s backward.
+struct ReluGrad;
+
+fn relu_grad_fwd<T: Elem>(
+    sg: &CpuStorage,
+    lg: &Layout,
+    sx: &CpuStorage,
+    lx: &Layout,
+) -> candle_core::Result<CpuStorage> {
+    let (g, x) = (data::<T>(sg, lg, "relu-grad")?, data::<T>(sx, lx, "relu-grad")?);
+    if g.len() != x.len() {
+        bail!("relu-grad: gradient of {} values for an input of {}", g.len(), x.len());
+    }
+    let out = filled(g.len(), ELEMS, |k, o| {
+        for ((o, &gv), &xv) in o.iter_mut().zip(&g[k * ELEMS..]).zip(&x[k * ELEMS..]) {
+            o.write(if xv > T::ZERO { gv } else { T::ZERO });
+        }
+    });
+    Ok(T::to_cpu_storage_owned(out))
+}
+
+impl CustomOp2 for ReluGrad {
+    fn name(&self) -> &'static str {
+        "relu-grad"
+    }
+    fn cpu_fwd(
+        &self,
+        sg: &CpuStorage,
+        lg: &Layout,
+        sx: &CpuStorage,
+        lx: &Layout,
+    ) -> candle_core::Result<(CpuStorage, Shape)> {
+        let out = dispatch!(self.name(), sg, relu_grad_fwd(sg, lg, sx, lx))?;
+        Ok((out, lg.shape().clone()))
+    }
+}
+
 /// relu(x), detached and computed in parallel (the EdgeConv's saved relu(x)).
 pub(crate) fn relu_detached(x: &Tensor) -> candle_core::Result<Tensor> {
     if !x.device().is_cpu() {
@@ -1072,7 +1134,7 @@ pub(crate) fn relu_detached(x: &Tensor) -> candle_core::Result<Tensor> {
 struct ReluDetached;
 
 fn relu_fwd<T: Elem>(s: &CpuStorage, l: &Layout) -> candle_core::Result<CpuStorage> {
-    let x = data::<T>(s, l, "relu-detached")?;
+    let x = data::<T>(s, l, "relu")?;
     let out = filled(x.len(), ELEMS, |k, o| {
         for (o, &v) in o.iter_mut().zip(&x[k * ELEMS..]) {
             o.write(relu(v));
@@ -1129,6 +1191,25 @@ mod tests {
 
     /// Sizes around the work-item length, so that the last item is partial.
     const LENS: [usize; 3] = [7, super::ELEMS, 3 * super::ELEMS + 5];
+
+    #[test]
+    fn parallel_relu_and_its_gradient_equal_pytorchs_rule() {
+        let dev = Device::Cpu;
+        for len in LENS {
+            let mut xs: Vec<f64> = Tensor::randn(0f64, 1.0, len, &dev).unwrap().to_vec1().unwrap();
+            xs[len / 2] = 0.0; // PyTorch's relu passes no gradient at 0 (candle's passes 1).
+            let x = candle_core::Var::from_vec(xs.clone(), len, &dev).unwrap();
+            let w: Vec<f64> = Tensor::randn(0f64, 1.0, len, &dev).unwrap().to_vec1().unwrap();
+            let y = super::relu_parallel(&x).unwrap();
+            let ys: Vec<f64> = y.to_vec1().unwrap();
+            let g = (y * Tensor::new(w.as_slice(), &dev).unwrap()).unwrap().sum_all().unwrap().backward().unwrap();
+            let gs: Vec<f64> = g.get(&x).unwrap().to_vec1().unwrap();
+            for k in 0..len {
+                assert_eq!(ys[k], xs[k].max(0.0));
+                assert_eq!(gs[k], if xs[k] > 0.0 { w[k] } else { 0.0 }, "at {k}, x = {}", xs[k]);
+            }
+        }
+    }
 
     #[test]
     fn parallel_helpers_equal_their_serial_definitions() {
