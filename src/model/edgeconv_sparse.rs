@@ -127,6 +127,21 @@ fn sparse_dp_block<T: Elem, const W: usize>(
     }
 }
 
+/// Target i's pick in channel c for ∂W₁: its winning edge, local to the tile (edges e0..e0 + m),
+/// and the gradient it brings. A target without edges has no pick: its slot reads row 0 with a
+/// zero gradient.
+#[inline(always)]
+fn pick<T: Elem>(g: &[T], arg: &[u32], i: usize, c: usize, e0: usize, m: usize, h: usize) -> (usize, T) {
+    let a = arg[i * h + c];
+    if a == u32::MAX {
+        (0, T::ZERO)
+    } else {
+        let le = a as usize - e0;
+        assert!(le < m, "edgeconv-tiled-bwd: argmax {a} outside the tile's edges");
+        (le, g[i * h + c])
+    }
+}
+
 /// Targets per group of [`sparse_dw1_block`]: their incoming edges' Hd rows (≈ 16 · 6 · 256 B =
 /// 24 KB at W = 64) stay in L1 while all H channels read them.
 const DW1_GROUP: usize = 16;
@@ -151,17 +166,7 @@ fn sparse_dw1_block<T: Elem, const W: usize>(
     cb: usize,
 ) {
     debug_assert!(cb + W <= h && hd_t.len() == m * h);
-    // A target without edges has no pick: its slot reads row 0 with a zero gradient.
-    let pick = |i: usize, c: usize| -> (usize, T) {
-        let a = arg[i * h + c];
-        if a == u32::MAX {
-            (0, T::ZERO)
-        } else {
-            let le = a as usize - e0;
-            assert!(le < m, "edgeconv-tiled-bwd: argmax {a} outside the tile's edges");
-            (le, g[i * h + c])
-        }
-    };
+    let pick = |i: usize, c: usize| pick(g, arg, i, c, e0, m, h);
     for i0 in verts.clone().step_by(DW1_GROUP) {
         let i1 = (i0 + DW1_GROUP).min(verts.end);
         for c in 0..h {
@@ -268,7 +273,7 @@ mod zmm {
     use std::any::TypeId;
     use std::arch::x86_64::*;
 
-    use super::{Csr, Elem, Picks, SparseIn, DW1_GROUP};
+    use super::{pick, Csr, Elem, Picks, SparseIn, DW1_GROUP};
 
     /// f32 views of one tile's operands and outputs.
     pub(super) struct F32<'a> {
@@ -393,16 +398,7 @@ mod zmm {
     ) {
         let zero = _mm512_setzero_ps();
         let (g, arg) = (f.g, f.arg);
-        let pick = |i: usize, c: usize| -> (usize, f32) {
-            let a = arg[i * h + c];
-            if a == u32::MAX {
-                (0, 0.0)
-            } else {
-                let le = a as usize - e0;
-                assert!(le < m, "edgeconv-tiled-bwd: argmax {a} outside the tile's edges");
-                (le, g[i * h + c])
-            }
-        };
+        let pick = |i: usize, c: usize| pick(g, arg, i, c, e0, m, h);
         for i0 in verts.clone().step_by(DW1_GROUP) {
             let i1 = (i0 + DW1_GROUP).min(verts.end);
             for c in 0..h {
@@ -442,7 +438,7 @@ mod tests {
     use rand::{Rng, SeedableRng};
 
     use super::*;
-    use crate::model::graph::MeshGraph;
+    use crate::model::graph::ring_test_graph;
 
     /// On an AVX-512 build the 64-column blocks go through the 512-bit kernels: they must give the
     /// portable kernels' values bit for bit (same chains, same order), at a width with two blocks
@@ -450,16 +446,7 @@ mod tests {
     #[test]
     fn dispatched_products_equal_the_portable_kernels_bit_for_bit() {
         let n = 150;
-        let mut edges = Vec::new();
-        for i in 0..n as u32 {
-            if i == 5 {
-                continue;
-            }
-            for k in 1..=(1 + i % 3) {
-                edges.push(((i + k) % n as u32, i));
-            }
-        }
-        let csr = Csr::new(&MeshGraph::from_directed_edges(n, &edges).unwrap());
+        let csr = ring_test_graph(n);
         let mut rng = rand::rngs::StdRng::seed_from_u64(11);
         for h in [64usize, 133] {
             let nt = 100;

@@ -655,7 +655,7 @@ mod tests {
 
     use candle_core::{Device, Tensor};
 
-    use super::super::graph::{kernel_test_graph, Csr, MeshGraph};
+    use super::super::graph::{kernel_test_graph, ring_test_graph, Csr};
     use super::super::{gemm, ops, segmax_arg};
 
     /// The whole-array kernels the tiles replace.
@@ -680,25 +680,10 @@ mod tests {
         (a - b).unwrap().abs().unwrap().max_all().unwrap().to_scalar::<f64>().unwrap()
     }
 
-    /// A ring of `n` vertices, each receiving edges from its 1..=3 successors (degree varies), so
-    /// that tiles of 128 destinations split it at several places; vertex 5 has no incoming edges.
-    fn ring(n: usize) -> Arc<Csr> {
-        let mut edges = Vec::new();
-        for i in 0..n as u32 {
-            if i == 5 {
-                continue;
-            }
-            for k in 1..=(1 + i % 3) {
-                edges.push(((i + k) % n as u32, i));
-            }
-        }
-        Arc::new(Csr::new(&MeshGraph::from_directed_edges(n, &edges).unwrap()))
-    }
-
     #[test]
     fn tiles_equal_the_whole_array_kernels_in_f64() {
         let dev = Device::Cpu;
-        for csr in [kernel_test_graph(), ring(300)] {
+        for csr in [kernel_test_graph(), ring_test_graph(300)] {
             let (n, c, h) = (csr.n, 7, 5);
             let x = Tensor::randn(0f64, 1.0, (n, c), &dev).unwrap();
             let w0b = Tensor::randn(0f64, 1.0, (h, c), &dev).unwrap();
@@ -719,11 +704,11 @@ mod tests {
         // 45 = 32 + 8 + 5 singles; 16 = one 16-block.
         for (csr, h) in [
             (kernel_test_graph(), 5),
-            (ring(300), 5),
-            (ring(300), 70),
-            (ring(300), 45),
-            (ring(300), 16),
-            (ring(301), 8),
+            (ring_test_graph(300), 5),
+            (ring_test_graph(300), 70),
+            (ring_test_graph(300), 45),
+            (ring_test_graph(300), 16),
+            (ring_test_graph(301), 8),
         ] {
             let (n, c) = (csr.n, 7);
             let x = Tensor::randn(0f64, 1.0, (n, c), &dev).unwrap();

@@ -51,14 +51,10 @@ impl MeshGraph {
         let mut pairs: Vec<(u32, u32)> = Vec::with_capacity(edges.len());
         for (k, &(j, i)) in edges.iter().enumerate() {
             if j as usize >= n || i as usize >= n {
-                return Err(ModelError::Graph(format!(
-                    "edge {k} ({j}→{i}) is out of range for {n} vertices"
-                )));
+                return Err(ModelError::Graph(format!("edge {k} ({j}→{i}) is out of range for {n} vertices")));
             }
             if i == j {
-                return Err(ModelError::Graph(format!(
-                    "edge {k} is a self loop at vertex {i}"
-                )));
+                return Err(ModelError::Graph(format!("edge {k} is a self loop at vertex {i}")));
             }
             pairs.push((i, j));
         }
@@ -69,10 +65,7 @@ impl MeshGraph {
 
     fn from_sorted_pairs(n: usize, pairs: &[(u32, u32)]) -> Result<Self, ModelError> {
         if pairs.len() >= u32::MAX as usize || n >= u32::MAX as usize {
-            return Err(ModelError::Graph(format!(
-                "graph too large: {n} vertices, {} edges",
-                pairs.len()
-            )));
+            return Err(ModelError::Graph(format!("graph too large: {n} vertices, {} edges", pairs.len())));
         }
         let mut offsets = vec![0u32; n + 1];
         for &(i, _) in pairs {
@@ -82,11 +75,7 @@ impl MeshGraph {
             offsets[i + 1] += offsets[i];
         }
         let neighbors = pairs.iter().map(|&(_, j)| j).collect();
-        Ok(Self {
-            n,
-            offsets,
-            neighbors,
-        })
+        Ok(Self { n, offsets, neighbors })
     }
 
     /// Number of directed edges E.
@@ -127,11 +116,7 @@ impl MeshGraph {
             eo += g.n_edges() as u32;
         }
         offsets.push(eo);
-        Self {
-            n,
-            offsets,
-            neighbors,
-        }
+        Self { n, offsets, neighbors }
     }
 
     /// The block-diagonal union of `copies` copies of this graph (vertex `v` of copy `f` becomes
@@ -146,11 +131,7 @@ impl MeshGraph {
             neighbors.extend(self.neighbors.iter().map(|&j| j + vo));
         }
         offsets.push((copies * e) as u32);
-        Self {
-            n: copies * self.n,
-            offsets,
-            neighbors,
-        }
+        Self { n: copies * self.n, offsets, neighbors }
     }
 }
 
@@ -186,14 +167,7 @@ impl Csr {
             src_edges[fill[j as usize] as usize] = e as u32;
             fill[j as usize] += 1;
         }
-        Self {
-            n: g.n,
-            offsets: g.offsets.clone(),
-            src: g.neighbors.clone(),
-            dst,
-            src_offsets,
-            src_edges,
-        }
+        Self { n: g.n, offsets: g.offsets.clone(), src: g.neighbors.clone(), dst, src_offsets, src_edges }
     }
 
     pub fn n_edges(&self) -> usize {
@@ -213,6 +187,23 @@ impl Csr {
 pub(crate) fn kernel_test_graph() -> std::sync::Arc<Csr> {
     let edges = [(1, 0), (2, 0), (3, 0), (0, 1), (2, 1), (0, 2), (1, 2)];
     std::sync::Arc::new(Csr::new(&MeshGraph::from_directed_edges(5, &edges).unwrap()))
+}
+
+/// A ring of `n` vertices for tiled-kernel tests, each receiving edges from its 1..=3 successors
+/// (the degree varies), so that tiles of destinations split it at several places; vertex 5 has no
+/// incoming edges.
+#[cfg(test)]
+pub(crate) fn ring_test_graph(n: usize) -> std::sync::Arc<Csr> {
+    let mut edges = Vec::new();
+    for i in 0..n as u32 {
+        if i == 5 {
+            continue;
+        }
+        for k in 1..=(1 + i % 3) {
+            edges.push(((i + k) % n as u32, i));
+        }
+    }
+    std::sync::Arc::new(Csr::new(&MeshGraph::from_directed_edges(n, &edges).unwrap()))
 }
 
 #[cfg(test)]
