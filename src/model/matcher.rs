@@ -37,7 +37,7 @@ fn normalize_fwd<T: Elem>(s: &CpuStorage, l: &Layout) -> candle_core::Result<Cpu
     let mut out = f.to_vec();
     out.par_chunks_mut(c.max(1)).for_each(|r| {
         let k = norm(r);
-        r.iter_mut().for_each(|v| *v = *v / k);
+        r.iter_mut().for_each(|v| *v /= k);
     });
     Ok(T::to_cpu_storage_owned(out))
 }
