@@ -308,3 +308,25 @@ fn vertex_max_concat_forward_and_gradient() {
         block_input::vertex_max_concat(&t[0], &t[1]).unwrap()
     });
 }
+
+#[test]
+fn packed_edge_weights_relu_and_row_normalisation_gradients() {
+    use neuromorph::model::edgeconv_weights::{packed_edge_weights, Collapse};
+    let mut rng = ChaCha8Rng::seed_from_u64(12);
+    // H = 4 rows; inputs [h (4), pooled copies (4), p (3)] → half = 11, collapsed C′ = 8.
+    let w0 = rand_t(&mut rng, (4, 22));
+    let ws = rand_t(&mut rng, (4, 22));
+    for collapse in [None, Some(Collapse { h: 4, d: 3 })] {
+        check_grad("packed_edge_weights", &[w0.clone(), ws.clone()], &|t| {
+            packed_edge_weights(&t[0], &t[1], collapse).unwrap()
+        });
+    }
+    // Away from the kink at 0 (central differences straddle it otherwise).
+    let x = rand_t(&mut rng, (9, 6));
+    let x = (x.sign().unwrap() * 0.1 + &x).unwrap();
+    check_grad("relu_parallel", &[x], &|t| ops::relu_parallel(&t[0]).unwrap());
+    let f = rand_t(&mut rng, (9, 6));
+    check_grad("normalize_rows", &[f], &|t| {
+        neuromorph::model::matcher::normalize_rows(&t[0]).unwrap()
+    });
+}
