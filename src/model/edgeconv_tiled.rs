@@ -307,11 +307,11 @@ pub(crate) fn edge_forward(
     }
 }
 
-/// Per-thread state of the backward's tiles: the sums of the weight gradients over the tiles it
+/// One run's state in the backward's tiles ([`backward`]): the sums of the weight gradients over the tiles it
 /// ran, ∂W₁ [H, H] and, accumulated transposed (as Dᵀ∂P the ∂W₀ᵇ GEMM ran at 166 GFLOP/s on one
 /// thread, against 121 for ∂Pᵀ D into [H, C′]), ∂W₀ᵇᵀ [C′, H], ∂W₀ᵃᵀ [C′, H] and
 /// [∂W_A | ∂W_B]ᵀ [C′, 2H]; the sources' share of ∂x [n, C′] (+Σ_{e: src e = v} ∂D_e: sources lie
-/// in any tile, so each thread sums into its own copy); and the scratch for the tile's ∂P, D, ∂D and
+/// in any tile, so each run sums into its own copy); and the scratch for the tile's ∂P, D, ∂D and
 /// ∂u W₀ᵃ.
 struct TileAcc<T> {
     gw1: Vec<T>,
@@ -387,38 +387,44 @@ fn transpose<T: Elem>(src: &[T], r: usize, w: usize) -> Vec<T> {
 /// ∂W₁ += ∂Qᵀ Hd and ∂Hd = ∂Q W₁ from ∂Q's n_tile·H non-zeros ([`sparse_dq_products`]; ∂Q is
 /// never formed), ∂P = ∂Hd ∘ 1[Hd > 0], ∂u_i = Σ_{e→i} ∂P_e, D gathered again, ∂W₀ᵇ += ∂Pᵀ D,
 /// ∂D = (∂P W₀ᵇ) ∘ 1[D > 0], its targets' share of ∂x (−Σ_{e→i} ∂D_e) and its sources' share
-/// (+∂D_e into the thread's copy at row src e), so that ∂D never leaves the tile's scratch; then,
+/// (+∂D_e into the run's copy at row src e), so that ∂D never leaves the tile's scratch; then,
 /// on the tile's own rows while they are in cache, ∂x += [∂A | ∂B] [W_A; W_B] +
 /// (∂u W₀ᵃ) ∘ 1[x > 0], ∂W₀ᵃ += ∂uᵀ relu(x), [∂W_A; ∂W_B] += [∂A | ∂B]ᵀ x. Last, ∂x gets the
-/// threads' sources' shares.
+/// runs' sources' shares.
 ///
-/// The per-thread state lives in one slot per rayon thread rather than in a `fold`: a fold makes
-/// an accumulator (≈ 1.4 MB with the sources' share) for every split of the tile range and a
-/// tree of reductions over them, which took ≈ 3 % of the node's samples.
+/// The tiles run in as many contiguous runs as there are rayon threads, each run in order into its
+/// own [`TileAcc`] (weight gradients and a copy of ∂x for the sources' share), and the runs' sums
+/// are added in run order. So the result depends on the thread count only, not on which thread
+/// ran which tile: training is reproducible bit for bit at a given `RAYON_NUM_THREADS`. (Slots
+/// taken by whichever thread ran a tile were no faster, but not reproducible; fixed groups of two
+/// tiles with ∂D saved and summed by source, reproducible for any thread count, made the node
+/// ≈ 10 % slower. A `fold` made an accumulator for every split of the tile range and a tree of
+/// reductions over them, ≈ 3 % of the node's samples.)
 fn backward<T: Elem + 'static>(b: &BackwardIn<'_, T>, csr: &Csr, c: usize, h: usize) -> BackwardOut<T> {
     let n = csr.n;
     let (mut gu, mut gx): (Vec<T>, Vec<T>) = (Vec::with_capacity(n * h), Vec::with_capacity(n * c));
-    let slots: Vec<std::sync::Mutex<Option<TileAcc<T>>>> =
-        (0..rayon::current_num_threads()).map(|_| std::sync::Mutex::new(None)).collect();
+    let tiles = n.div_ceil(TILE_VERTICES).max(1);
+    let per_run = tiles.div_ceil(rayon::current_num_threads().clamp(1, tiles));
     let (gu_u, gx_u) = (&mut gu.spare_capacity_mut()[..n * h], &mut gx.spare_capacity_mut()[..n * c]);
-    gu_u.par_chunks_mut(TILE_VERTICES * h).zip(gx_u.par_chunks_mut(TILE_VERTICES * c)).enumerate().for_each(
-        |(t, (gu_u, gx_u))| {
-            let (gu_t, gx_t) = (fill_init(gu_u, T::ZERO), fill_init(gx_u, T::ZERO));
-            // Uncontended: a tile body makes no rayon calls, so a thread never holds its slot
-            // while it runs another tile.
-            let k = rayon::current_thread_index().unwrap_or(0) % slots.len();
-            let mut slot = slots[k].lock().unwrap_or_else(|p| p.into_inner());
-            let acc = slot.get_or_insert_with(|| TileAcc::zero(n, c, h));
-            backward_tile(b, csr, c, h, t, gu_t, gx_t, acc);
-        },
-    );
+    let accs: Vec<TileAcc<T>> = gu_u
+        .par_chunks_mut(per_run * TILE_VERTICES * h)
+        .zip(gx_u.par_chunks_mut(per_run * TILE_VERTICES * c))
+        .enumerate()
+        .map(|(r, (gu_r, gx_r))| {
+            let mut acc = TileAcc::zero(n, c, h);
+            let run = gu_r.chunks_mut(TILE_VERTICES * h).zip(gx_r.chunks_mut(TILE_VERTICES * c));
+            for (k, (gu_u, gx_u)) in run.enumerate() {
+                let (gu_t, gx_t) = (fill_init(gu_u, T::ZERO), fill_init(gx_u, T::ZERO));
+                backward_tile(b, csr, c, h, r * per_run + k, gu_t, gx_t, &mut acc);
+            }
+            acc
+        })
+        .collect();
     // SAFETY: the tiles cover every vertex, and each filled its rows of gu and gx first.
     unsafe {
         gu.set_len(n * h);
         gx.set_len(n * c);
     }
-    let accs: Vec<TileAcc<T>> =
-        slots.into_iter().filter_map(|s| s.into_inner().unwrap_or_else(|p| p.into_inner())).collect();
     gx.par_chunks_mut(TILE_VERTICES * c).enumerate().for_each(|(t, gx_t)| {
         let (r0, len) = (t * TILE_VERTICES * c, gx_t.len());
         for a in &accs {
@@ -445,7 +451,7 @@ fn backward<T: Elem + 'static>(b: &BackwardIn<'_, T>, csr: &Csr, c: usize, h: us
 }
 
 /// One tile `t` of [`backward`]: writes its rows `gu_t` [n_tile, H] and `gx_t` [n_tile, C′]
-/// (targets' share and vertex products) and adds to the thread's `acc`.
+/// (targets' share and vertex products) and adds to its run's `acc`.
 #[allow(clippy::too_many_arguments)]
 fn backward_tile<T: Elem + 'static>(
     b: &BackwardIn<'_, T>,
@@ -506,7 +512,7 @@ fn backward_tile<T: Elem + 'static>(
                 }
             }
         }
-        // The sources' share, into this thread's copy.
+        // The sources' share, into this run's copy.
         for (le, gd_e) in gd_t.chunks_exact(c).enumerate() {
             let j = csr.src[e0 + le] as usize;
             for (o, &v) in acc.gx_src[j * c..(j + 1) * c].iter_mut().zip(gd_e) {
@@ -522,7 +528,7 @@ fn backward_tile<T: Elem + 'static>(
     acc.tmp.clear();
     acc.tmp.reserve(nt * c);
     // SAFETY: every operand is a whole row-major block of this tile's rows or a whole weight
-    // matrix, with the row strides given; gx_t and the accumulators are this thread's own
+    // matrix, with the row strides given; gx_t and the accumulators are this run's own
     // [nt, C′], [C′, H] and [C′, 2H] buffers, tmp has room for nt·c and is written whole
     // (accumulate = false) before it is read.
     unsafe {
