@@ -11,7 +11,8 @@
 //! gradient store, whose per-node zero-fill and add dominated the backward.
 //!
 //! Parameters travel packed: `wp` = [W_sᵃ − W_sᵇ; W_sᵇ; W₀ᵃ; W₀ᵇ] ([4H, C′]) and
-//! `w1b` = [W₁; b₀; b₁] ([H + 2, H]); the packing is ordinary (differentiable) candle ops.
+//! `w1b` = [W₁; b₀; b₁] ([H + 2, H]); `wp` is packed by a node of its own
+//! ([`super::edgeconv_weights`]), `w1b` by a candle concatenation.
 
 use std::sync::Arc;
 

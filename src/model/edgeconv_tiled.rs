@@ -6,7 +6,7 @@
 //! for the same shapes on cache-resident operands (benches/README.md). Here one tile of
 //! `TILE_VERTICES` destinations (≈ 770 edges at mean degree 6) goes through
 //! gather → GEMM → ReLU → GEMM → max (backward: the argmax's sparse products → mask → segment
-//! sum → GEMMs → D's backward, with per-thread weight-gradient sums) while its rows sit in L2
+//! sum → GEMMs → D's backward, with one weight-gradient sum per run of tiles) while its rows sit in L2
 //! (≈ 1.2 MB at C′ = 135, H = 128), tiles in parallel, each GEMM single-threaded. D and Q live
 //! only in a tile's scratch (the backward gathers D again from x, cheaper than writing and
 //! reading back a 6.5 MB array); ∂Q is never formed. Only Hd and the argmax are saved.

@@ -1123,15 +1123,11 @@ impl CustomOp2 for ReluGrad {
     }
 }
 
-/// relu(x), detached and computed in parallel (the EdgeConv's saved relu(x)).
+/// relu(x), detached and computed in parallel (the EdgeConv's saved relu(x)): [`relu_parallel`]
+/// on a detached input, which records no graph node.
 pub(crate) fn relu_detached(x: &Tensor) -> candle_core::Result<Tensor> {
-    if !x.device().is_cpu() {
-        return x.detach().relu();
-    }
-    x.contiguous()?.apply_op1_no_bwd(&ReluDetached)
+    relu_parallel(&x.detach())
 }
-
-struct ReluDetached;
 
 fn relu_fwd<T: Elem>(s: &CpuStorage, l: &Layout) -> candle_core::Result<CpuStorage> {
     let x = data::<T>(s, l, "relu")?;
@@ -1141,16 +1137,6 @@ fn relu_fwd<T: Elem>(s: &CpuStorage, l: &Layout) -> candle_core::Result<CpuStora
         }
     });
     Ok(T::to_cpu_storage_owned(out))
-}
-
-impl CustomOp1 for ReluDetached {
-    fn name(&self) -> &'static str {
-        "relu-detached"
-    }
-    fn cpu_fwd(&self, s: &CpuStorage, l: &Layout) -> candle_core::Result<(CpuStorage, Shape)> {
-        let out = dispatch!(self.name(), s, relu_fwd(s, l))?;
-        Ok((out, l.shape().clone()))
-    }
 }
 
 /// `acc += v` in place and in parallel, both contiguous with the same shape. For gradient sums
