@@ -3,9 +3,10 @@
 //!
 //! Layers, lowest first; a layer only imports layers before it in this list:
 //! `math`, `atomic` → `mesh` → `geometry` → `render`, `shapes` → `preprocess` → `model` → `infer` → `train` →
-//! `eval` → `report` → `pipeline` → `cli`. (`model` uses only `math` and candle; `eval` never uses candle.)
+//! `eval` → `augment` → `report` → `pipeline` → `cli`. (`model` uses only `math` and candle; `eval` never uses candle.)
 
 pub mod atomic;
+pub mod augment;
 pub mod cli;
 pub mod eval;
 pub mod geometry;

@@ -3,6 +3,7 @@
 use clap::{Args, Parser, Subcommand};
 
 use crate::cli::commands::{
+    augment::AugmentArgs,
     evaluate::EvaluateArgs, generate::GenerateArgs, interpolate::InterpolateArgs, match_pair::MatchArgs,
     preprocess::PreprocessArgs, report::ReportArgs, run::RunArgs, scan::ScanArgs, train::TrainArgs,
 };
@@ -58,6 +59,9 @@ pub enum Command {
     Train(TrainArgs),
     /// Correspondence of two meshes with a trained checkpoint: a full-resolution map file (and JSON).
     Match(MatchArgs),
+    /// New training shapes: intermediate poses of shape pairs at full resolution (mesh files,
+    /// `poses.csv` with their metrics, IGR point clouds), resumable and shardable.
+    Augment(AugmentArgs),
     /// Interpolation frames between two meshes with a trained checkpoint, one mesh file per time.
     Interpolate(InterpolateArgs),
     /// Run model weights on one pair and write Π's argmax both ways, every loss term and the

@@ -9,6 +9,8 @@ pub mod measures;
 pub mod normalize;
 pub mod normals;
 pub mod remesh;
+pub mod surface_binding;
+pub mod surface_sample;
 pub mod transform;
 
 pub use decimate::{decimate, DecimateError, DecimateOptions, Decimation};
@@ -16,4 +18,6 @@ pub use measures::{bounding_box, centroid, face_areas, face_normals, total_area,
 pub use normalize::{normalize_official, NormalizeParams, OFFICIAL_TOTAL_AREA};
 pub use normals::{vertex_normals, vertex_normals_neuromorph, NormalWeighting};
 pub use remesh::{random_remeshings, RemeshError, RemeshOptions, Remeshing, ResolutionDraw};
+pub use surface_binding::{bind_to_surface, closest_point_on_triangle, BindError, SurfaceBinding};
+pub use surface_sample::{sample_surface, SurfaceSamples};
 pub use transform::{rotate_about_axis, rotation_about_axis, Axis};

@@ -43,7 +43,7 @@ pub fn frames(
     let disp = fr.broadcast_sub(&pred.x.vert.unsqueeze(0)?)?.to_dtype(DType::F64)?.flatten_all()?.to_vec1::<f64>()?;
     let (base, scale): (Vec<Vec3>, f64) = match space {
         FrameSpace::Normalized => (x.sub.vertices().to_vec(), 1.0),
-        FrameSpace::Original => (x.samples.iter().map(|&s| x.original.vertices()[s as usize]).collect(), x.norm.scale),
+        FrameSpace::Original => (x.sub_original_vertices(), x.norm.scale),
     };
     (0..times.len())
         .map(|k| {

@@ -14,6 +14,9 @@ pub use lift::{lift_x_to_y, lift_y_to_x, nearest_vertices};
 pub use matching::{predict, write_point_map, Assignment, PairPrediction};
 pub use prepare::{prepare_mesh, PreparedShape};
 
+/// Sub-mesh resolution when neither the command nor the checkpoint gives one (the official 2000).
+pub const DEFAULT_RESOLUTION: usize = 2000;
+
 /// The candle device named on the command line: `cpu` or `cuda` (GPU 0; needs the `cuda` cargo
 /// feature, otherwise candle reports that it was built without CUDA).
 pub fn device_from_name(name: &str) -> Result<candle_core::Device> {

@@ -39,6 +39,11 @@ pub fn prepare_mesh(name: &str, mesh: &Mesh, resolution: usize) -> Result<Prepar
 }
 
 impl PreparedShape {
+    /// The sub-mesh's vertices in the original coordinates: `original[samples[k]]`.
+    pub fn sub_original_vertices(&self) -> Vec<crate::math::Vec3> {
+        self.samples.iter().map(|&s| self.original.vertices()[s as usize]).collect()
+    }
+
     /// The sub-mesh as network input (f32 vertices, official normals, no rotation).
     pub fn input(&self, device: &Device) -> Result<ShapeInput> {
         let v = self.sub.vertices_f32();

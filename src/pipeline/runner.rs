@@ -158,11 +158,27 @@ pub fn run(plan: &Plan, opts: &RunOptions) -> Result<RunSummary, PipelineError> 
             stale_reason(records[i].as_ref(), &key, &params, seed, &inputs, run_dir, stage.as_ref())?
         };
 
+        let ctx = StageContext {
+            run_dir: run_dir.clone(),
+            stage: name.clone(),
+            seed,
+            shard: opts.shard,
+            force: opts.force,
+            params_key,
+            progress: opts.progress,
+        };
         if opts.dry_run {
             let action = match (reason, upstream_change) {
                 (Some(r), _) => StageAction::WouldRun(r),
                 (None, Some(up)) => StageAction::WouldRun(format!("stage `{up}` will run and may change its inputs")),
                 (None, None) => StageAction::UpToDate,
+            };
+            let action = match action {
+                StageAction::WouldRun(r) => match stage.dry_run_note(&ctx) {
+                    Some(note) => StageAction::WouldRun(format!("{r}; {note}")),
+                    None => StageAction::WouldRun(r),
+                },
+                other => other,
             };
             if matches!(action, StageAction::WouldRun(_)) {
                 will_change.extend(stage.outputs().into_iter().map(|o| (name.clone(), o)));
@@ -201,15 +217,6 @@ pub fn run(plan: &Plan, opts: &RunOptions) -> Result<RunSummary, PipelineError> 
         records[i] = Some(record.clone());
         save(&mut manifest, &records, &manifest_path)?;
 
-        let ctx = StageContext {
-            run_dir: run_dir.clone(),
-            stage: name.clone(),
-            seed,
-            shard: opts.shard,
-            force: opts.force,
-            params_key,
-            progress: opts.progress,
-        };
         let t0 = Instant::now();
         let result = stage.run(&ctx).and_then(|report| {
             let mut outputs = Vec::new();

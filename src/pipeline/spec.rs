@@ -17,6 +17,7 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
+use crate::pipeline::stage::augment::AugmentSpec;
 use crate::pipeline::stage::evaluate::EvaluateSpec;
 use crate::pipeline::stage::generate::GenerateSpec;
 use crate::pipeline::stage::match_pairs::MatchSpec;
@@ -69,6 +70,8 @@ pub enum StageSpec {
     Train(TrainSpec),
     /// Maps of shape pairs predicted by a checkpoint ([`crate::pipeline::stage::match_pairs`]).
     Match(MatchSpec),
+    /// Intermediate poses of shape pairs ([`crate::pipeline::stage::augment`]).
+    Augment(AugmentSpec),
 }
 
 impl StageSpec {
@@ -82,6 +85,7 @@ impl StageSpec {
             Self::Report(s) => Box::new(s.build()?),
             Self::Train(s) => Box::new(crate::pipeline::stage::train::build(s)?),
             Self::Match(s) => Box::new(s.build()?),
+            Self::Augment(s) => Box::new(s.build()?),
         })
     }
 }

@@ -1,5 +1,6 @@
 //! One module per subcommand.
 
+pub mod augment;
 pub mod evaluate;
 pub mod generate;
 pub mod interpolate;

@@ -48,6 +48,15 @@ pub fn run(args: RunArgs, global: &GlobalArgs) -> anyhow::Result<ExitStatus> {
         progress: global.quiet == 0 && std::io::IsTerminal::is_terminal(&std::io::stderr()),
     };
     let summary = crate::pipeline::run(&plan, &opts)?;
+    print_stages(&summary)?;
+    if !opts.dry_run {
+        tracing::info!("manifest: {}", summary.manifest.display());
+    }
+    Ok(if summary.has_failed_items() { ExitStatus::Failure } else { ExitStatus::Success })
+}
+
+/// One line per stage on stdout: name, kind, and what happened.
+pub(crate) fn print_stages(summary: &crate::pipeline::RunSummary) -> std::io::Result<()> {
     let width = summary.stages.iter().map(|s| s.name.len()).max().unwrap_or(0);
     let mut stdout = std::io::stdout().lock();
     for s in &summary.stages {
@@ -65,8 +74,5 @@ pub fn run(args: RunArgs, global: &GlobalArgs) -> anyhow::Result<ExitStatus> {
         };
         writeln!(stdout, "{:<width$}  {:<10}  {what}", s.name, s.kind)?;
     }
-    if !opts.dry_run {
-        tracing::info!("manifest: {}", summary.manifest.display());
-    }
-    Ok(if summary.has_failed_items() { ExitStatus::Failure } else { ExitStatus::Success })
+    Ok(())
 }

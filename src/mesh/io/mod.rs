@@ -24,7 +24,8 @@ pub use write::{PlyEncoding, Precision, WriteOptions};
 use crate::mesh::Mesh;
 
 /// Mesh file formats.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
 pub enum MeshFormat {
     /// Object File Format (`.off`).
     Off,

@@ -24,7 +24,7 @@ use crate::infer::{lift_y_to_x, predict, prepare_mesh, write_point_map, Assignme
 use crate::pipeline::error::BoxError;
 use crate::pipeline::hash::{hash_file, is_inside_relative, slash_path};
 use crate::pipeline::item::{for_each_item, Item, ItemOutput};
-use crate::pipeline::scan::MESH_EXTENSIONS;
+use crate::pipeline::stage::shape_files::{list_shapes, remove_stale, ShapeFile};
 use crate::pipeline::stage::{Stage, StageContext, StageReport};
 use crate::pipeline::PipelineError;
 use crate::train::{load_model, LAST_CHECKPOINT};
@@ -121,44 +121,10 @@ pub struct MatchStage {
     spec: MatchSpec,
 }
 
-/// One shape: name and mesh file.
-#[derive(Debug, Clone)]
-struct ShapeFile {
-    name: String,
-    path: PathBuf,
-}
-
 impl MatchStage {
     /// The shapes, in pair order.
     fn list_shapes(&self, ctx: &StageContext) -> Result<Vec<ShapeFile>, PipelineError> {
-        let dir = ctx.path(&self.spec.shapes_dir);
-        if let Some(names) = &self.spec.shapes {
-            return Ok(names
-                .iter()
-                .map(|n| ShapeFile { name: n.clone(), path: dir.join(format!("{n}.{}", self.spec.shape_extension)) })
-                .collect());
-        }
-        let rd = std::fs::read_dir(&dir).map_err(|e| PipelineError::io(&dir, e))?;
-        let mut out = Vec::new();
-        for entry in rd {
-            let entry = entry.map_err(|e| PipelineError::io(&dir, e))?;
-            let path = entry.path();
-            let hidden = entry.file_name().to_string_lossy().starts_with('.');
-            let ext = path.extension().map(|e| e.to_string_lossy().to_ascii_lowercase());
-            if hidden || !path.is_file() || !ext.is_some_and(|e| MESH_EXTENSIONS.contains(&e.as_str())) {
-                continue;
-            }
-            let name = path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
-            out.push(ShapeFile { name, path });
-        }
-        out.sort_by(|a, b| a.name.cmp(&b.name));
-        if let Some(w) = out.windows(2).find(|w| w[0].name == w[1].name) {
-            return Err(PipelineError::stage(
-                &self.name,
-                format!("{} and {} have the same name", w[0].path.display(), w[1].path.display()),
-            ));
-        }
-        Ok(out)
+        list_shapes(&self.name, &ctx.path(&self.spec.shapes_dir), self.spec.shapes.as_deref(), &self.spec.shape_extension)
     }
 
     /// (source, target) indices into `shapes`.
@@ -325,23 +291,6 @@ impl Stage for MatchStage {
             }),
         })
     }
-}
-
-/// Removes files under `dir` (not hidden) that are not maps of this run: pairs gone or failed.
-fn remove_stale(dir: &Path, keep: &BTreeSet<PathBuf>) -> Result<(), PipelineError> {
-    if !dir.is_dir() {
-        return Ok(());
-    }
-    let walker = walkdir::WalkDir::new(dir)
-        .into_iter()
-        .filter_entry(|e| e.depth() == 0 || !e.file_name().to_string_lossy().starts_with('.'));
-    for entry in walker {
-        let entry = entry.map_err(|e| PipelineError::io(dir, e.into()))?;
-        if entry.file_type().is_file() && !keep.contains(entry.path()) {
-            std::fs::remove_file(entry.path()).map_err(|e| PipelineError::io(entry.path(), e))?;
-        }
-    }
-    Ok(())
 }
 
 #[cfg(test)]

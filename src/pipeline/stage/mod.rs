@@ -2,12 +2,14 @@
 //! `deny_unknown_fields` TOML parameters — and the type implementing [`Stage`]), plus one variant
 //! of [`crate::pipeline::spec::StageSpec`] and its arm in `StageSpec::build`.
 
+pub mod augment;
 pub mod evaluate;
 pub mod generate;
 pub mod match_pairs;
 pub mod preprocess;
 pub mod report;
 pub mod scan;
+pub mod shape_files;
 pub mod train;
 
 use std::path::{Path, PathBuf};
@@ -85,6 +87,11 @@ pub trait Stage: Send + Sync + std::fmt::Debug {
     fn inputs(&self) -> Vec<PathBuf>;
     /// Files or folders written, relative to the run folder; each is rewritten in full.
     fn outputs(&self) -> Vec<PathBuf>;
+    /// For `--dry-run`: what the stage would write (e.g. "570 files, 1.2 GB"), when it can
+    /// tell from its inputs without running; `None` by default.
+    fn dry_run_note(&self, _ctx: &StageContext) -> Option<String> {
+        None
+    }
     /// Runs the stage.
     fn run(&self, ctx: &StageContext) -> Result<StageReport, PipelineError>;
 }

@@ -1,0 +1,146 @@
+//! The poses of one pair: the target on the source's sub-mesh (ΠY, from one of three
+//! correspondence sources), the sub-mesh displacements at the requested times (Ψ or linear),
+//! and the metrics of a lifted pose against its source.
+
+use candle_core::{DType, Tensor};
+use serde::{Deserialize, Serialize};
+
+use crate::eval::interpolation::{chamfer_symmetric, conformal_distortion, mips_energy, signed_volume};
+use crate::math::Vec3;
+use crate::mesh::Mesh;
+use crate::model::{softmax::soft_map, matcher::normalize_rows, NeuroMorph};
+
+use super::error::{AugmentError, Result};
+use super::shape::AugmentShape;
+
+/// Where the target positions ΠY on the source's sub-mesh come from.
+#[derive(Debug, Clone, Copy)]
+pub enum Correspondence<'a> {
+    /// The network's soft correspondence: ΠY = softmax_rows(σ F̂_S F̂_Tᵀ) Y (the paper).
+    Model(&'a NeuroMorph),
+    /// Source and target share one vertex order (SMPL/SURREAL, FAUST registrations): ΠY is the
+    /// target's vertex at each sampled source vertex.
+    SharedTopology,
+    /// A dense full-resolution point map source → target (line i: target vertex of source vertex i).
+    Map(&'a [u32]),
+}
+
+/// How the frames between the source and ΠY are made.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "snake_case")]
+pub enum Interpolation {
+    /// X(t) = X + t·Ψ([X, ΠY − X, t]) (the paper).
+    #[default]
+    Model,
+    /// X(t) = (1 − t)·X + t·ΠY: the baseline.
+    Linear,
+}
+
+impl Interpolation {
+    /// `model` or `linear`.
+    pub fn label(self) -> &'static str {
+        match self {
+            Self::Model => "model",
+            Self::Linear => "linear",
+        }
+    }
+}
+
+/// ΠY [n_sub(S), 3] (f32, in the target's normalised coordinates, which the network pairs with
+/// the source's: both are centred with area 0.44).
+pub fn target_on_source(c: Correspondence<'_>, s: &AugmentShape, t: &AugmentShape) -> Result<Tensor> {
+    let device = s.input.vert.device();
+    let gather = |full_target: &[u32]| -> Result<Tensor> {
+        let tv = t.prepared.full.vertices();
+        let mut out = Vec::with_capacity(full_target.len() * 3);
+        for &k in full_target {
+            let v = tv.get(k as usize).ok_or_else(|| {
+                AugmentError::Input(format!("target vertex {k} out of range (target has {})", tv.len()))
+            })?;
+            out.extend([v.x as f32, v.y as f32, v.z as f32]);
+        }
+        Ok(Tensor::from_vec(out, (full_target.len(), 3), device)?)
+    };
+    let samples = &s.prepared.samples;
+    match c {
+        Correspondence::Model(model) => {
+            let (fs, ft) = match (&s.features, &t.features) {
+                (Some(a), Some(b)) => (a, b),
+                _ => return Err(AugmentError::Input("model correspondences need Φ of both shapes".into())),
+            };
+            // Only Π is needed (not Π_inv): one [n, m] softmax per pair instead of two.
+            let pi = soft_map(&normalize_rows(fs)?, &normalize_rows(ft)?, model.config.sigma)?;
+            Ok(pi.matmul(&t.input.vert)?.detach())
+        }
+        Correspondence::SharedTopology => {
+            let (ns, nt) = (s.prepared.full.n_vertices(), t.prepared.full.n_vertices());
+            if ns != nt {
+                return Err(AugmentError::Input(format!(
+                    "shared_topology: {} has {ns} vertices, {} has {nt}",
+                    s.name(),
+                    t.name()
+                )));
+            }
+            gather(samples)
+        }
+        Correspondence::Map(map) => {
+            let ns = s.prepared.full.n_vertices();
+            if map.len() != ns {
+                return Err(AugmentError::Input(format!("map has {} entries for {ns} source vertices", map.len())));
+            }
+            gather(&samples.iter().map(|&k| map[k as usize]).collect::<Vec<_>>())
+        }
+    }
+}
+
+/// Sub-mesh displacements X(t) − X in normalised coordinates, one `(n_sub)` vector per time.
+/// The model's are its f32 frames minus X (an exact 0 at t = 0); linear's are t·(ΠY − X).
+pub fn sub_displacements(
+    how: Interpolation,
+    model: Option<&NeuroMorph>,
+    s: &AugmentShape,
+    pi_y: &Tensor,
+    times: &[f64],
+) -> Result<Vec<Vec<Vec3>>> {
+    let n = s.prepared.sub.n_vertices();
+    let rows = |t: &Tensor| -> Result<Vec<f64>> { Ok(t.to_dtype(DType::F64)?.flatten_all()?.to_vec1::<f64>()?) };
+    let to_vecs = |d: &[f64]| d.chunks_exact(3).map(|c| Vec3::new(c[0], c[1], c[2])).collect::<Vec<_>>();
+    match how {
+        Interpolation::Linear => {
+            let d = rows(&(pi_y - &s.input.vert)?)?;
+            Ok(times.iter().map(|&t| to_vecs(&d).into_iter().map(|v| v * t).collect()).collect())
+        }
+        Interpolation::Model => {
+            let model = model.ok_or_else(|| AugmentError::Input("model interpolation needs a checkpoint".into()))?;
+            let fr = model.interpolate(&s.input, pi_y, times)?.detach();
+            let d = rows(&fr.broadcast_sub(&s.input.vert.unsqueeze(0)?)?)?;
+            Ok((0..times.len()).map(|k| to_vecs(&d[k * n * 3..(k + 1) * n * 3])).collect())
+        }
+    }
+}
+
+/// Metrics of one pose against its source, in normalised coordinates (area 0.44, as the
+/// official evaluation): NaN where a metric is undefined (e.g. the volume of an open mesh).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct PoseMetrics {
+    /// Official conformal distortion (mean over all triangles; 0 for an isometry).
+    pub conformal_distortion: f64,
+    /// Mean MIPS energy σ₁/σ₂ + σ₂/σ₁ (2 for a conformal map).
+    pub mips: f64,
+    /// Enclosed volume of the pose over the source's.
+    pub volume_ratio: f64,
+    /// Symmetric vertex Chamfer distance to the target, at t = 1 only.
+    pub chamfer_to_target: Option<f64>,
+}
+
+/// Metrics of `pose` (original coordinates, on the source's faces) of pair (s, t) at `time`.
+pub fn pose_metrics(s: &AugmentShape, t: &AugmentShape, pose: &Mesh, time: f64) -> PoseMetrics {
+    let v = s.normalize(pose.vertices());
+    let reference = &s.prepared.full;
+    let conformal_distortion = conformal_distortion(reference, &v).unwrap_or(f64::NAN);
+    let mips = mips_energy(reference, &v).unwrap_or(f64::NAN);
+    let volume_ratio = if s.volume != 0.0 { signed_volume(&v, reference.faces()) / s.volume } else { f64::NAN };
+    let chamfer_to_target =
+        (time == 1.0).then(|| chamfer_symmetric(&v, t.prepared.full.vertices()).unwrap_or(f64::NAN));
+    PoseMetrics { conformal_distortion, mips, volume_ratio, chamfer_to_target }
+}

@@ -1,0 +1,69 @@
+//! The mesh files a per-pair stage works on (`match`, `augment`): named shapes of a folder, or
+//! every mesh file of it sorted by name.
+
+use std::path::{Path, PathBuf};
+
+use crate::pipeline::scan::MESH_EXTENSIONS;
+use crate::pipeline::PipelineError;
+
+/// One shape: name (file stem) and mesh file.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct ShapeFile {
+    /// File stem.
+    pub name: String,
+    /// The mesh file.
+    pub path: PathBuf,
+}
+
+/// `<dir>/<name>.<extension>` for each of `names`, in their order; without names, every mesh
+/// file of `dir` (not hidden), sorted by name. Two files with one stem are an error of `stage`.
+pub fn list_shapes(
+    stage: &str,
+    dir: &Path,
+    names: Option<&[String]>,
+    extension: &str,
+) -> Result<Vec<ShapeFile>, PipelineError> {
+    if let Some(names) = names {
+        return Ok(names.iter().map(|n| ShapeFile { name: n.clone(), path: dir.join(format!("{n}.{extension}")) }).collect());
+    }
+    let rd = std::fs::read_dir(dir).map_err(|e| PipelineError::io(dir, e))?;
+    let mut out = Vec::new();
+    for entry in rd {
+        let entry = entry.map_err(|e| PipelineError::io(dir, e))?;
+        let path = entry.path();
+        let hidden = entry.file_name().to_string_lossy().starts_with('.');
+        let ext = path.extension().map(|e| e.to_string_lossy().to_ascii_lowercase());
+        if hidden || !path.is_file() || !ext.is_some_and(|e| MESH_EXTENSIONS.contains(&e.as_str())) {
+            continue;
+        }
+        let name = path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
+        out.push(ShapeFile { name, path });
+    }
+    out.sort_by(|a, b| a.name.cmp(&b.name));
+    if let Some(w) = out.windows(2).find(|w| w[0].name == w[1].name) {
+        return Err(PipelineError::stage(
+            stage,
+            format!("{} and {} have the same name", w[0].path.display(), w[1].path.display()),
+        ));
+    }
+    Ok(out)
+}
+
+/// Removes the files under `dir` that are not in `keep`, and the temporary files an
+/// interrupted atomic write left (hidden `*.tmp`); other hidden entries are left alone.
+pub fn remove_stale(dir: &Path, keep: &std::collections::BTreeSet<PathBuf>) -> Result<(), PipelineError> {
+    if !dir.is_dir() {
+        return Ok(());
+    }
+    let walker = walkdir::WalkDir::new(dir).into_iter().filter_entry(|e| {
+        let name = e.file_name().to_string_lossy();
+        e.depth() == 0 || !name.starts_with('.') || (e.file_type().is_file() && name.ends_with(".tmp"))
+    });
+    for entry in walker {
+        let entry = entry.map_err(|e| PipelineError::io(dir, e.into()))?;
+        if entry.file_type().is_file() && !keep.contains(entry.path()) {
+            std::fs::remove_file(entry.path()).map_err(|e| PipelineError::io(entry.path(), e))?;
+        }
+    }
+    Ok(())
+}
