@@ -68,8 +68,8 @@ setup_munge() {
   rm -f /run/munge/munged.pid
   # --force: a stale socket left by a killed munged would otherwise stop it from starting.
   runuser -u munge -- munged --force --pid-file=/run/munge/munged.pid
-  local i
-  for i in $(seq 50); do
+  local _
+  for _ in $(seq 50); do
     [ -s /run/munge/munged.pid ] && break
     sleep 0.1
   done
@@ -134,16 +134,16 @@ start() {
 
 # Sends TERM to the process in PIDFILE, waits up to 10 s, then KILL.
 stop_one() {
-  local f=$1 pid i
+  local f=$1 pid _
   [ -f "$f" ] || return 0
   pid=$(cat "$f")
   if kill -0 "$pid" 2>/dev/null; then
     kill -TERM "$pid" 2>/dev/null || true
-    for i in $(seq 100); do
+    for _ in $(seq 100); do
       kill -0 "$pid" 2>/dev/null || break
       sleep 0.1
     done
-    kill -0 "$pid" 2>/dev/null && kill -KILL "$pid" 2>/dev/null || true
+    if kill -0 "$pid" 2>/dev/null; then kill -KILL "$pid" 2>/dev/null || true; fi
   fi
   rm -f "$f"
 }

@@ -128,6 +128,15 @@ fn files(dir: &Path) -> BTreeMap<PathBuf, Vec<u8>> {
         .collect()
 }
 
+/// `path: line N: <a> | <b>`, the first differing line of two files (or just their sizes).
+fn first_difference(path: &Path, a: &[u8], b: &[u8]) -> String {
+    let (ta, tb) = (String::from_utf8_lossy(a), String::from_utf8_lossy(b));
+    match ta.lines().zip(tb.lines()).enumerate().find(|(_, (x, y))| x != y) {
+        Some((i, (x, y))) => format!("{}: line {}: unsharded `{x}` | sharded `{y}`", path.display(), i + 1),
+        None => format!("{}: {} vs {} bytes", path.display(), a.len(), b.len()),
+    }
+}
+
 /// Everything the jobs wrote to their logs, for failure messages.
 fn slurm_logs(run: &Path) -> String {
     files(&run.join("slurm-logs"))
@@ -189,9 +198,9 @@ fn sharded_augment_on_slurm_equals_the_unsharded_run() {
     let (fa, fb) = (files(&a.join("augment")), files(&b.join("augment")));
     assert!(!fa.is_empty(), "the reference run wrote nothing under augment/");
     assert_eq!(fa.keys().collect::<Vec<_>>(), fb.keys().collect::<Vec<_>>(), "different file sets");
-    let differ: Vec<_> =
-        fa.iter().filter(|(p, bytes)| fb[*p] != **bytes).map(|(p, _)| p.display().to_string()).collect();
-    assert!(differ.is_empty(), "{} of {} files differ: {differ:?}", differ.len(), fa.len());
+    let differ: Vec<String> =
+        fa.iter().filter(|(p, bytes)| fb[*p] != **bytes).map(|(p, bytes)| first_difference(p, bytes, &fb[p])).collect();
+    assert!(differ.is_empty(), "{} of {} files differ:\n{}", differ.len(), fa.len(), differ.join("\n"));
     let bytes: usize = fa.values().map(Vec::len).sum();
     println!(
         "augment/: {} files, {bytes} bytes, identical in the unsharded and the {SHARDS}-shard Slurm run",

@@ -13,9 +13,11 @@ pub mod igr;
 pub mod pairs;
 pub mod pose;
 pub mod shape;
+pub mod table;
 
 pub use error::{AugmentError, Result};
 pub use igr::{encode_npy, igr_cloud, IgrCloud, IgrSplit};
 pub use pairs::{d2_descriptor, PairChoice};
 pub use pose::{pose_metrics, sub_displacements, target_on_source, Correspondence, Interpolation, PoseMetrics};
 pub use shape::AugmentShape;
+pub use table::{poses_csv, read_poses_csv, PoseRecord};

@@ -56,6 +56,23 @@ th{background:#f3f3f3}td.l,th.l{text-align:left}.row{display:flex;flex-wrap:wrap
 figure{margin:0;text-align:center}figcaption{font-size:0.85em;color:#555}.note{color:#555;font-size:0.9em}\
 pre{background:#f7f7f7;padding:8px;overflow:auto;font-size:0.8em}";
 
+/// `page` (a whole report) with `sections` inserted before its end.
+pub fn with_sections(mut page: String, sections: &[String]) -> String {
+    let at = page.rfind("</body>").unwrap_or(page.len());
+    page.insert_str(at, &sections.concat());
+    page
+}
+
+/// A page holding only `sections` (an augment-only report).
+pub fn sections_page(title: &str, sections: &[String]) -> String {
+    format!(
+        "<!DOCTYPE html><html lang=\"en\"><head><meta charset=\"utf-8\"><title>{0}</title><style>{STYLE}</style>\
+         </head><body><h1>{0}</h1>{1}</body></html>",
+        escape(title),
+        sections.concat()
+    )
+}
+
 /// The whole page.
 pub fn report_html(r: &EvaluationResult) -> Result<String, ReportError> {
     let c = &r.config;

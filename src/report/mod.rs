@@ -2,6 +2,7 @@
 //! (inline SVG: cumulative error curves, per-vertex error heat map, conformal distortion per
 //! frame, a strip of interpolation frames). Renders eval outputs and nothing else.
 
+pub mod augment;
 pub mod colormap;
 pub mod error;
 pub mod html;
@@ -36,6 +37,16 @@ pub struct ReportFiles {
 /// Writes `pairs.csv`, `summary.json` and `report.html` into `out_dir` (created if needed), each
 /// atomically.
 pub fn write_report(result: &EvaluationResult, out_dir: &Path) -> Result<ReportFiles, ReportError> {
+    write_report_with(Some(result), &[], out_dir)
+}
+
+/// As [`write_report`], with the sections of augment stages' outputs after the evaluation's; with
+/// no evaluation, `report.html` holds the augment sections only (no `pairs.csv`, `summary.json`).
+pub fn write_report_with(
+    result: Option<&EvaluationResult>,
+    augments: &[augment::AugmentOutputs],
+    out_dir: &Path,
+) -> Result<ReportFiles, ReportError> {
     std::fs::create_dir_all(out_dir).map_err(|e| ReportError::io(out_dir, e))?;
     let files = ReportFiles {
         pairs_csv: out_dir.join(PAIRS_CSV),
@@ -43,10 +54,17 @@ pub fn write_report(result: &EvaluationResult, out_dir: &Path) -> Result<ReportF
         html: out_dir.join(REPORT_HTML),
     };
     let write = |p: &Path, bytes: &[u8]| crate::atomic::write_atomic(p, bytes).map_err(|e| ReportError::io(p, e));
-    write(&files.pairs_csv, &tables::pairs_csv(result)?)?;
-    let json = serde_json::to_vec_pretty(&tables::summary(result))
-        .map_err(|e| ReportError::Result(format!("summary json: {e}")))?;
-    write(&files.summary_json, &json)?;
-    write(&files.html, html::report_html(result)?.as_bytes())?;
+    let sections = augments.iter().map(augment::augment_section).collect::<Result<Vec<_>, _>>()?;
+    let page = match result {
+        Some(result) => {
+            write(&files.pairs_csv, &tables::pairs_csv(result)?)?;
+            let json = serde_json::to_vec_pretty(&tables::summary(result))
+                .map_err(|e| ReportError::Result(format!("summary json: {e}")))?;
+            write(&files.summary_json, &json)?;
+            html::with_sections(html::report_html(result)?, &sections)
+        }
+        None => html::sections_page("NeuroMorph augmentation report", &sections),
+    };
+    write(&files.html, page.as_bytes())?;
     Ok(files)
 }

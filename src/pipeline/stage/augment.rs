@@ -23,8 +23,9 @@ use serde::{Deserialize, Serialize};
 
 use crate::augment::{
     d2_descriptor, encode_npy, igr_cloud, pose_metrics, sub_displacements, target_on_source, AugmentShape,
-    Correspondence, IgrSplit, Interpolation, PairChoice, PoseMetrics,
+    Correspondence, IgrSplit, Interpolation, PairChoice, PoseMetrics, PoseRecord,
 };
+use crate::augment::{poses_csv, table::defined};
 use crate::eval::correspondence::expand_pair_pattern;
 use crate::mesh::io::{IndexBase, MeshFormat, WriteOptions};
 use crate::pipeline::error::BoxError;
@@ -35,8 +36,7 @@ use crate::pipeline::stage::{Stage, StageContext, StageReport};
 use crate::pipeline::PipelineError;
 use crate::train::{load_model, LoadedModel, LAST_CHECKPOINT};
 
-/// The per-pose table, inside `out`.
-pub const POSES_CSV: &str = "poses.csv";
+pub use crate::augment::table::POSES_CSV;
 /// Failed items with their errors, inside `out`.
 pub const FAILURES_CSV: &str = "failures.csv";
 /// Counts and metric summaries, inside `out`.
@@ -653,40 +653,33 @@ impl AugmentStage {
             Ok(())
         };
         let corr = self.spec.correspondence.label();
-        let mut csv = csv::Writer::from_writer(Vec::new());
-        let num = |v: f64| if v.is_finite() { v.to_string() } else if v.is_nan() { String::new() } else { v.to_string() };
-        let csv_err = |e: csv::Error| PipelineError::stage(&self.name, format!("poses.csv: {e}"));
-        csv.write_record([
-            "source", "target", "t", "interpolation", "correspondence", "vertices", "faces",
-            "conformal_distortion", "mips", "volume_ratio", "chamfer_to_target", "file",
-        ])
-        .map_err(csv_err)?;
+        let csv_err = |e: csv::Error| PipelineError::stage(&self.name, format!("table: {e}"));
+        let mut rows = Vec::new();
         // Per interpolation and time: the values for summary.json.
         let mut stats: BTreeMap<(String, String), Vec<PoseMetrics>> = BTreeMap::new();
         for d in &data {
             if let ItemData::Pair { source, target, poses, .. } = d {
                 for p in poses {
                     let m = &p.metrics;
-                    csv.write_record([
-                        source.clone(),
-                        target.clone(),
-                        p.t.to_string(),
-                        p.interpolation.label().into(),
-                        corr.into(),
-                        p.vertices.to_string(),
-                        p.faces.to_string(),
-                        num(m.conformal_distortion),
-                        num(m.mips),
-                        num(m.volume_ratio),
-                        m.chamfer_to_target.map(num).unwrap_or_default(),
-                        p.files.first().cloned().unwrap_or_default(),
-                    ])
-                    .map_err(csv_err)?;
+                    rows.push(PoseRecord {
+                        source: source.clone(),
+                        target: target.clone(),
+                        t: p.t,
+                        interpolation: p.interpolation.label().into(),
+                        correspondence: corr.into(),
+                        vertices: p.vertices,
+                        faces: p.faces,
+                        conformal_distortion: defined(m.conformal_distortion),
+                        mips: defined(m.mips),
+                        volume_ratio: defined(m.volume_ratio),
+                        chamfer_to_target: m.chamfer_to_target.and_then(defined),
+                        file: p.files.first().cloned().unwrap_or_default(),
+                    });
                     stats.entry((p.interpolation.label().into(), format!("{:.4}", p.t))).or_default().push(*m);
                 }
             }
         }
-        write(POSES_CSV, csv.into_inner().map_err(|e| PipelineError::stage(&self.name, e.to_string()))?)?;
+        write(POSES_CSV, poses_csv(&rows).map_err(csv_err)?)?;
 
         let mut f = csv::Writer::from_writer(Vec::new());
         f.write_record(["item", "error"]).map_err(csv_err)?;

@@ -9,10 +9,14 @@ use crate::eval::EvaluationResult;
 use crate::pipeline::hash::{is_inside_relative, slash_path};
 use crate::pipeline::stage::{Stage, StageContext, StageReport};
 use crate::pipeline::PipelineError;
+use crate::augment::table::POSES_CSV;
 use crate::report::{PAIRS_CSV, REPORT_HTML, SUMMARY_JSON};
 
 fn default_input() -> PathBuf {
     PathBuf::from(super::evaluate::DEFAULT_OUT)
+}
+fn default_true() -> bool {
+    true
 }
 fn default_out() -> PathBuf {
     PathBuf::from("report")
@@ -28,6 +32,13 @@ pub struct ReportSpec {
     /// The evaluation result, relative to the run folder or absolute (default `evaluation.json`).
     #[serde(default = "default_input")]
     pub input: PathBuf,
+    /// Render the evaluation in `input` (default true; false for an augment-only report).
+    #[serde(default = "default_true")]
+    pub evaluation: bool,
+    /// Folders of augment stages (their `out`) to add as sections: metrics, distributions,
+    /// pose strips, failures.
+    #[serde(default)]
+    pub augment: Vec<PathBuf>,
     /// Output folder, relative to the run folder (default `report`).
     #[serde(default = "default_out")]
     pub out: PathBuf,
@@ -62,25 +73,47 @@ impl Stage for ReportStage {
         "report"
     }
     fn params(&self) -> serde_json::Value {
-        serde_json::json!({ "input": slash_path(&self.spec.input), "out": slash_path(&self.spec.out) })
+        let mut p = serde_json::json!({ "input": slash_path(&self.spec.input), "out": slash_path(&self.spec.out) });
+        // Keys only when used: reports written before these keys keep their cache keys.
+        if !self.spec.evaluation {
+            p["evaluation"] = false.into();
+        }
+        if !self.spec.augment.is_empty() {
+            p["augment"] = self.spec.augment.iter().map(|a| slash_path(a)).collect::<Vec<_>>().into();
+        }
+        p
     }
     fn inputs(&self) -> Vec<PathBuf> {
-        vec![self.spec.input.clone()]
+        let mut v: Vec<PathBuf> = self.spec.evaluation.then(|| self.spec.input.clone()).into_iter().collect();
+        v.extend(self.spec.augment.iter().flat_map(|a| [a.join(POSES_CSV), a.join("poses")]));
+        v
     }
     fn outputs(&self) -> Vec<PathBuf> {
-        [PAIRS_CSV, SUMMARY_JSON, REPORT_HTML].iter().map(|f| self.spec.out.join(f)).collect()
+        let files: &[&str] = if self.spec.evaluation { &[PAIRS_CSV, SUMMARY_JSON, REPORT_HTML] } else { &[REPORT_HTML] };
+        files.iter().map(|f| self.spec.out.join(f)).collect()
     }
 
     fn run(&self, ctx: &StageContext) -> Result<StageReport, PipelineError> {
-        let result = EvaluationResult::read_json(&ctx.path(&self.spec.input))
+        let result = if self.spec.evaluation {
+            Some(EvaluationResult::read_json(&ctx.path(&self.spec.input)).map_err(|e| PipelineError::stage(&self.name, e))?)
+        } else {
+            None
+        };
+        let augments = self
+            .spec
+            .augment
+            .iter()
+            .map(|a| crate::report::augment::read_augment(&ctx.path(a), &slash_path(a)))
+            .collect::<Result<Vec<_>, _>>()
             .map_err(|e| PipelineError::stage(&self.name, e))?;
-        let files = crate::report::write_report(&result, &ctx.path(&self.spec.out))
+        let files = crate::report::write_report_with(result.as_ref(), &augments, &ctx.path(&self.spec.out))
             .map_err(|e| PipelineError::stage(&self.name, e))?;
         tracing::info!("report: {}", files.html.display());
         Ok(StageReport {
             summary: serde_json::json!({
-                "methods": result.methods.len(),
-                "failures": result.failures.len(),
+                "methods": result.as_ref().map(|r| r.methods.len()),
+                "failures": result.as_ref().map(|r| r.failures.len()),
+                "augment_sections": augments.len(),
                 "html": slash_path(&self.spec.out.join(REPORT_HTML)),
             }),
             ..Default::default()
