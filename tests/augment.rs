@@ -105,7 +105,10 @@ fn lifting_keeps_the_source_at_t0_and_rigid_motions_rigid() {
 /// Every regular file below `dir` (hidden state and manifests excluded) with its bytes.
 fn tree(dir: &Path) -> BTreeMap<String, Vec<u8>> {
     let mut out = BTreeMap::new();
-    for e in walkdir::WalkDir::new(dir).into_iter().filter_entry(|e| e.depth() == 0 || !e.file_name().to_string_lossy().starts_with('.')) {
+    for e in walkdir::WalkDir::new(dir)
+        .into_iter()
+        .filter_entry(|e| e.depth() == 0 || !e.file_name().to_string_lossy().starts_with('.'))
+    {
         let e = e.unwrap();
         let rel = e.path().strip_prefix(dir).unwrap().to_string_lossy().into_owned();
         if e.file_type().is_file() && !rel.starts_with("manifest") {
@@ -129,7 +132,12 @@ fn augment_args(f: &Fixture, out: &Path, extra: &[&str]) -> Vec<String> {
         .iter()
         .map(|s| s.to_string())
         .collect();
-    v.extend(["--shapes".into(), f.shapes.display().to_string(), "--checkpoint".into(), f.checkpoint.display().to_string()]);
+    v.extend([
+        "--shapes".into(),
+        f.shapes.display().to_string(),
+        "--checkpoint".into(),
+        f.checkpoint.display().to_string(),
+    ]);
     v.extend(["--igr-points".into(), "3000".into(), "--out".into(), out.display().to_string()]);
     v.extend(extra.iter().map(|s| s.to_string()));
     v
@@ -157,7 +165,12 @@ fn shards_merged_by_an_unsharded_run_equal_one_unsharded_run_byte_for_byte() {
     let out = neuromorph().args(augment_args(f, &b, &[])).assert().success().get_output().stdout.clone();
     let manifest: serde_json::Value = serde_json::from_slice(&std::fs::read(b.join("manifest.json")).unwrap()).unwrap();
     let items = &manifest["stages"][0]["items"];
-    assert_eq!((items["done"].as_u64(), items["reused"].as_u64()), (Some(0), Some(36)), "{}", String::from_utf8_lossy(&out));
+    assert_eq!(
+        (items["done"].as_u64(), items["reused"].as_u64()),
+        (Some(0), Some(36)),
+        "{}",
+        String::from_utf8_lossy(&out)
+    );
     let (ta, tb) = (tree(&a), tree(&b));
     compare(&ta, &tb, "sharded vs unsharded");
     // 30 ordered pairs × 3 times × 2 formats + 6 originals' and 90 poses' clouds + 4 IGR tables + 3 stage tables.
@@ -241,7 +254,11 @@ fn bad_shapes_fail_their_pairs_and_the_others_go_on() {
     }
     std::fs::write(shapes.join("broken.off"), "OFF\n3 1 0\n0 0 0\n1 0\n").unwrap();
     // A valid mesh with fewer vertices than the model's resolution (300).
-    let tiny = Mesh::from_arrays(&[[0., 0., 0.], [1., 0., 0.], [0., 1., 0.], [0., 0., 1.]], &[[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]]).unwrap();
+    let tiny = Mesh::from_arrays(
+        &[[0., 0., 0.], [1., 0., 0.], [0., 1., 0.], [0., 0., 1.]],
+        &[[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]],
+    )
+    .unwrap();
     neuromorph::mesh::io::write_mesh(&shapes.join("tiny.off"), &tiny).unwrap();
     let out = d.path().join("out");
     let r = neuromorph()
@@ -262,7 +279,8 @@ fn bad_shapes_fail_their_pairs_and_the_others_go_on() {
     assert!(lines.iter().filter(|l| l.contains("broken")).all(|l| l.contains("broken.off")), "{failures}");
     assert!(failures.contains("fewer than the model's resolution 300"), "{failures}");
     let poses = neuromorph::augment::read_poses_csv(&out.join("poses.csv")).unwrap();
-    let pairs: std::collections::BTreeSet<(String, String)> = poses.iter().map(|p| (p.source.clone(), p.target.clone())).collect();
+    let pairs: std::collections::BTreeSet<(String, String)> =
+        poses.iter().map(|p| (p.source.clone(), p.target.clone())).collect();
     assert_eq!(pairs.len(), 3, "the three good pairs are done: {pairs:?}");
     println!("{} failed pairs, one line each, e.g. {}", lines.len(), lines[0]);
 }
@@ -274,12 +292,21 @@ fn nearest_pairs_and_the_dry_run_estimate() {
     let out = d.path().join("out");
     let base = |extra: &[&str]| {
         let mut c = neuromorph();
-        c.args(["-q", "augment", "--pairs", "nearest:2", "--correspondence", "shared_topology", "--interpolation", "linear"])
-            .arg("--shapes")
-            .arg(&f.shapes)
-            .arg("--out")
-            .arg(&out)
-            .args(extra);
+        c.args([
+            "-q",
+            "augment",
+            "--pairs",
+            "nearest:2",
+            "--correspondence",
+            "shared_topology",
+            "--interpolation",
+            "linear",
+        ])
+        .arg("--shapes")
+        .arg(&f.shapes)
+        .arg("--out")
+        .arg(&out)
+        .args(extra);
         c
     };
     let dry = base(&["--dry-run"]).assert().success().get_output().stdout.clone();
@@ -289,9 +316,17 @@ fn nearest_pairs_and_the_dry_run_estimate() {
     base(&[]).assert().success();
     let poses = neuromorph::augment::read_poses_csv(&out.join("poses.csv")).unwrap();
     assert_eq!(poses.len(), 36);
-    let written: u64 = walkdir::WalkDir::new(out.join("poses")).into_iter().filter_map(Result::ok).filter(|e| e.file_type().is_file()).map(|e| e.metadata().unwrap().len()).sum();
+    let written: u64 = walkdir::WalkDir::new(out.join("poses"))
+        .into_iter()
+        .filter_map(Result::ok)
+        .filter(|e| e.file_type().is_file())
+        .map(|e| e.metadata().unwrap().len())
+        .sum();
     let mb: f64 = dry.split("files, ").nth(1).unwrap().split(" MB").next().unwrap().parse().unwrap();
-    assert!((mb * 1e6 - written as f64).abs() <= 0.05e6 + 0.01 * written as f64, "estimate {mb} MB, written {written} bytes");
+    assert!(
+        (mb * 1e6 - written as f64).abs() <= 0.05e6 + 0.01 * written as f64,
+        "estimate {mb} MB, written {written} bytes"
+    );
     for s in 0..6 {
         assert_eq!(poses.iter().filter(|p| p.source == format!("humanoid_{s:03}")).count(), 6);
     }
@@ -307,7 +342,18 @@ fn igr_clouds_pass_numpy_and_trimesh_checks() {
     let d = tempfile::tempdir().unwrap();
     let out = d.path().join("out");
     neuromorph()
-        .args(["-q", "augment", "--shape", "humanoid_000", "--shape", "humanoid_003", "--shape", "humanoid_004", "--igr-points", "20000"])
+        .args([
+            "-q",
+            "augment",
+            "--shape",
+            "humanoid_000",
+            "--shape",
+            "humanoid_003",
+            "--shape",
+            "humanoid_004",
+            "--igr-points",
+            "20000",
+        ])
         .arg("--shapes")
         .arg(&f.shapes)
         .arg("--checkpoint")
@@ -328,4 +374,58 @@ fn igr_clouds_pass_numpy_and_trimesh_checks() {
     let r: serde_json::Value = serde_json::from_str(stdout.trim()).unwrap();
     assert_eq!(r["clouds"], 3 + 3 * 3);
     println!("IGR clouds (numpy + trimesh): {}", stdout.trim());
+}
+
+#[test]
+fn identity_maps_give_the_shared_topology_poses() {
+    // The generated humanoids share one vertex order, so the identity map per pair is their true
+    // correspondence: `maps` must then make exactly the poses `shared_topology` makes.
+    let f = fixture();
+    let d = tempfile::tempdir().unwrap();
+    let maps = d.path().join("maps");
+    std::fs::create_dir_all(&maps).unwrap();
+    let n = neuromorph::mesh::io::read_mesh(&f.shapes.join("humanoid_000.off")).unwrap().n_vertices();
+    let identity: String = (0..n).map(|i| format!("{i}\n")).collect();
+    for (s, t) in [(0, 1), (0, 2), (1, 2)] {
+        std::fs::write(maps.join(format!("humanoid_{s:03}_to_humanoid_{t:03}")), &identity).unwrap();
+    }
+    let run = |corr: String, out: &Path| {
+        neuromorph()
+            .args(["-q", "augment", "--shape", "humanoid_000", "--shape", "humanoid_001", "--shape", "humanoid_002"])
+            .arg("--shapes")
+            .arg(&f.shapes)
+            .arg("--checkpoint")
+            .arg(&f.checkpoint)
+            .args(["--correspondence", &corr])
+            .arg("--out")
+            .arg(out)
+            .assert()
+            .success();
+    };
+    let (a, b) = (d.path().join("shared"), d.path().join("maps_out"));
+    run("shared_topology".into(), &a);
+    run(format!("maps:{}", maps.display()), &b);
+    let (ta, tb) = (tree(&a.join("poses")), tree(&b.join("poses")));
+    assert_eq!(ta.len(), 9);
+    compare(&ta, &tb, "maps (identity) vs shared_topology");
+    // A map of the wrong length fails its pair with a message; the others go on.
+    std::fs::write(maps.join("humanoid_000_to_humanoid_002"), "0\n1\n").unwrap();
+    let c = d.path().join("bad_map");
+    let r = neuromorph()
+        .args(["-q", "augment", "--shape", "humanoid_000", "--shape", "humanoid_001", "--shape", "humanoid_002"])
+        .arg("--shapes")
+        .arg(&f.shapes)
+        .arg("--checkpoint")
+        .arg(&f.checkpoint)
+        .arg("--correspondence")
+        .arg(format!("maps:{}", maps.display()))
+        .arg("--out")
+        .arg(&c)
+        .assert()
+        .code(1);
+    drop(r);
+    let failures = std::fs::read_to_string(c.join("failures.csv")).unwrap();
+    assert!(failures.contains("maps/humanoid_000_to_humanoid_002: map has 2 entries"), "{failures}");
+    assert_eq!(failures.lines().count(), 2, "{failures}");
+    println!("identity maps = shared_topology: 9 pose files equal; a short map fails its pair: {}", failures.lines().nth(1).unwrap());
 }

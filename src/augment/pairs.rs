@@ -61,7 +61,9 @@ impl PairChoice {
             Self::Unordered => (0..n).flat_map(|i| (i + 1..n).map(move |j| (i, j))).collect(),
             Self::Ordered => (0..n).flat_map(|i| (0..n).filter(move |&j| j != i).map(move |j| (i, j))).collect(),
             Self::List(l) => {
-                let at = |s: &str| names.iter().position(|x| x == s).ok_or_else(|| format!("pair shape {s:?} is not among the shapes"));
+                let at = |s: &str| {
+                    names.iter().position(|x| x == s).ok_or_else(|| format!("pair shape {s:?} is not among the shapes"))
+                };
                 l.iter().map(|[a, b]| Ok((at(a)?, at(b)?))).collect::<Result<_, String>>()?
             }
             Self::Nearest(k) => {
@@ -132,8 +134,18 @@ mod tests {
         let v: Vec<[f64; 3]> =
             (0..8).map(|i| [(i & 1) as f64 - 0.5, ((i >> 1) & 1) as f64 - 0.5, ((i >> 2) & 1) as f64 - 0.5]).collect();
         let f: Vec<[u32; 3]> = vec![
-            [0, 2, 1], [1, 2, 3], [4, 5, 6], [5, 7, 6], [0, 1, 4], [1, 5, 4],
-            [2, 6, 3], [3, 6, 7], [0, 4, 2], [2, 4, 6], [1, 3, 5], [3, 7, 5],
+            [0, 2, 1],
+            [1, 2, 3],
+            [4, 5, 6],
+            [5, 7, 6],
+            [0, 1, 4],
+            [1, 5, 4],
+            [2, 6, 3],
+            [3, 6, 7],
+            [0, 4, 2],
+            [2, 4, 6],
+            [1, 3, 5],
+            [3, 7, 5],
         ];
         let mesh = Mesh::from_arrays(&v, &f).unwrap();
         let moved = Mesh::from_arrays(
@@ -141,8 +153,7 @@ mod tests {
             &f,
         )
         .unwrap();
-        let stretched =
-            Mesh::from_arrays(&v.iter().map(|p| [4.0 * p[0], p[1], p[2]]).collect::<Vec<_>>(), &f).unwrap();
+        let stretched = Mesh::from_arrays(&v.iter().map(|p| [4.0 * p[0], p[1], p[2]]).collect::<Vec<_>>(), &f).unwrap();
         let a = d2_descriptor(&mesh, 1).unwrap();
         let b = d2_descriptor(&moved, 1).unwrap();
         let c = d2_descriptor(&stretched, 1).unwrap();

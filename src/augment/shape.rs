@@ -81,8 +81,7 @@ impl AugmentShape {
             )));
         }
         let s = p.norm.scale;
-        let moved: Vec<Vec3> =
-            p.sub_original_vertices().iter().zip(displacement).map(|(v, d)| v + d / s).collect();
+        let moved: Vec<Vec3> = p.sub_original_vertices().iter().zip(displacement).map(|(v, d)| v + d / s).collect();
         Mesh::new(self.binding.apply(&moved), p.original.faces().to_vec())
             .map_err(|source| AugmentError::Mesh { shape: p.name.clone(), source })
     }

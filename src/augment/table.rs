@@ -51,8 +51,18 @@ pub fn poses_csv(rows: &[PoseRecord]) -> Result<Vec<u8>, csv::Error> {
     }
     if rows.is_empty() {
         w.write_record([
-            "source", "target", "t", "interpolation", "correspondence", "vertices", "faces",
-            "conformal_distortion", "mips", "volume_ratio", "chamfer_to_target", "file",
+            "source",
+            "target",
+            "t",
+            "interpolation",
+            "correspondence",
+            "vertices",
+            "faces",
+            "conformal_distortion",
+            "mips",
+            "volume_ratio",
+            "chamfer_to_target",
+            "file",
         ])?;
     }
     w.into_inner().map_err(|e| csv::Error::from(e.into_error()))

@@ -41,13 +41,27 @@ pub fn slash_path(p: &Path) -> String {
     p.components().map(|c| c.as_os_str().to_string_lossy()).collect::<Vec<_>>().join("/")
 }
 
-/// Resolves a declared path: relative ones are taken from the run folder.
+/// Resolves a declared path: relative ones are taken from the run folder, with `..` folded into
+/// it lexically (`out/a` + `../b/c` → `out/b/c`), so that an input beside a run folder that does
+/// not exist yet (a dry run's) still resolves.
 pub fn resolve(run_dir: &Path, declared: &Path) -> PathBuf {
     if declared.is_absolute() {
-        declared.to_path_buf()
-    } else {
-        run_dir.join(declared)
+        return declared.to_path_buf();
     }
+    let mut out = PathBuf::new();
+    for c in run_dir.join(declared).components() {
+        match c {
+            Component::ParentDir if matches!(out.components().next_back(), Some(Component::Normal(_))) => {
+                out.pop();
+            }
+            Component::CurDir => {}
+            other => out.push(other.as_os_str()),
+        }
+    }
+    if out.as_os_str().is_empty() {
+        out.push(".");
+    }
+    out
 }
 
 /// True when `p` is relative, non-empty and stays inside its base (no `..`, no root).
@@ -119,6 +133,15 @@ pub fn derive_seed(pipeline_seed: u64, stage: &str) -> u64 {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn resolve_folds_parent_components_lexically() {
+        assert_eq!(resolve(Path::new("out/a"), Path::new("../b/c")), Path::new("out/b/c"));
+        assert_eq!(resolve(Path::new("out/a"), Path::new("../../../s/d")), Path::new("../s/d"));
+        assert_eq!(resolve(Path::new("/r/a"), Path::new("./x/../y")), Path::new("/r/a/y"));
+        assert_eq!(resolve(Path::new("out"), Path::new("/abs")), Path::new("/abs"));
+        assert_eq!(resolve(Path::new("a"), Path::new("..")), Path::new("."));
+    }
 
     #[test]
     fn folder_records_are_sorted_relative_and_skip_hidden() {

@@ -171,7 +171,7 @@ pub fn augment_section(a: &AugmentOutputs) -> Result<String, ReportError> {
             let points = v.iter().enumerate().map(|(i, &x)| (x, (i + 1) as f64 / n)).collect();
             lines.push(Line { label: format!("{interp} t={:.2}", *t as f64 / 1e4), points });
         }
-        if lines.is_empty() || !(hi > lo) {
+        if lines.is_empty() || hi.partial_cmp(&lo) != Some(std::cmp::Ordering::Greater) {
             continue;
         }
         let lo = if lo_is_zero { 0.0 } else { lo };

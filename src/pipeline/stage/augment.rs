@@ -295,7 +295,12 @@ impl AugmentStage {
     }
 
     fn shapes(&self, ctx: &StageContext) -> Result<Vec<ShapeFile>, PipelineError> {
-        list_shapes(&self.name, &ctx.path(&self.spec.shapes_dir), self.spec.shapes.as_deref(), &self.spec.shape_extension)
+        list_shapes(
+            &self.name,
+            &ctx.path(&self.spec.shapes_dir),
+            self.spec.shapes.as_deref(),
+            &self.spec.shape_extension,
+        )
     }
 
     /// Pose file of a pair at time `t` in `format`, relative to `out`.
@@ -411,7 +416,13 @@ impl Stage for AugmentStage {
             .map(|m| {
                 m.as_ref().map_or_else(
                     || vec![0; self.spec.formats.len()],
-                    |m| self.spec.formats.iter().map(|&f| crate::mesh::io::encode_mesh(m, f, &opts).len() as u64).collect(),
+                    |m| {
+                        self.spec
+                            .formats
+                            .iter()
+                            .map(|&f| crate::mesh::io::encode_mesh(m, f, &opts).len() as u64)
+                            .collect()
+                    },
                 )
             })
             .collect();
@@ -509,17 +520,23 @@ impl Stage for AugmentStage {
                 let loaded = load().map_err(|e| e.to_string())?;
                 let m = mesh(k).map_err(|e| e.to_string())?;
                 let res = resolution_of(spec, loaded);
-                let phi = if spec.correspondence == CorrespondenceSpec::Model { loaded.map(|l| &l.model) } else { None };
+                let phi =
+                    if spec.correspondence == CorrespondenceSpec::Model { loaded.map(|l| &l.model) } else { None };
                 AugmentShape::new(&s.name, m, res, phi, &device).map_err(|e| format!("{}: {e}", s.path.display()))
             });
             r.as_ref().map_err(|e| e.clone().into())
         };
         let write_opts = WriteOptions::default();
 
-        let write_cloud = |mesh: &crate::mesh::Mesh, igr: &IgrSpec, instance: &str, shape: &str| -> Result<(PathBuf, Cloud), BoxError> {
+        let write_cloud = |mesh: &crate::mesh::Mesh,
+                           igr: &IgrSpec,
+                           instance: &str,
+                           shape: &str|
+         -> Result<(PathBuf, Cloud), BoxError> {
             let rel = self.out_rel(Self::cloud_file(igr, instance, shape));
             let seed = derive_seed(ctx.seed, &format!("igr/{instance}/{shape}"));
-            let cloud = igr_cloud(mesh, igr.points, seed).ok_or_else(|| format!("{shape}: the mesh has no area to sample"))?;
+            let cloud =
+                igr_cloud(mesh, igr.points, seed).ok_or_else(|| format!("{shape}: the mesh has no area to sample"))?;
             crate::atomic::write_atomic(&ctx.path(&rel), &encode_npy(&cloud)?)?;
             Ok((rel, Cloud { instance: instance.into(), shape: shape.into(), center: cloud.center }))
         };
@@ -547,7 +564,10 @@ impl Stage for AugmentStage {
                             Correspondence::Map(&map_storage)
                         }
                     };
-                    let pi_y = target_on_source(c, s, t)?;
+                    let pi_y = target_on_source(c, s, t).map_err(|e| match self.map_path(ctx, s.name(), t.name()) {
+                        Some(map) => format!("{}: {e}", map.display()),
+                        None => e.to_string(),
+                    })?;
                     let net = loaded.map(|l| &l.model);
                     let mut files = Vec::new();
                     let mut poses = Vec::new();
@@ -564,7 +584,8 @@ impl Stage for AugmentStage {
                             pose_files.push(name);
                         }
                         if let Some(igr) = &spec.igr {
-                            let (rel, cloud) = write_cloud(&pose, igr, s.name(), &Self::pose_name(s.name(), t.name(), time))?;
+                            let (rel, cloud) =
+                                write_cloud(&pose, igr, s.name(), &Self::pose_name(s.name(), t.name(), time))?;
                             files.push(rel);
                             clouds.push(cloud);
                         }
@@ -591,8 +612,7 @@ impl Stage for AugmentStage {
                             });
                         }
                     }
-                    let data =
-                        ItemData::Pair { source: s.name().into(), target: t.name().into(), poses, clouds };
+                    let data = ItemData::Pair { source: s.name().into(), target: t.name().into(), poses, clouds };
                     Ok(ItemOutput { files, data: serde_json::to_value(&data)? })
                 }
             }
@@ -720,7 +740,8 @@ impl AugmentStage {
         write(SUMMARY_JSON, pretty(&summary)?)?;
 
         if let Some(igr) = &self.spec.igr {
-            let (mut originals, mut augmented, mut all) = (IgrSplit::default(), IgrSplit::default(), IgrSplit::default());
+            let (mut originals, mut augmented, mut all) =
+                (IgrSplit::default(), IgrSplit::default(), IgrSplit::default());
             let mut centers = serde_json::Map::new();
             for d in &data {
                 let (clouds, split) = match d {
@@ -766,7 +787,11 @@ mod tests {
         assert!(matches!(&s.correspondence, CorrespondenceSpec::Maps(m) if m.pattern == "{source}_to_{target}"));
         assert_eq!(s.igr.as_ref().unwrap().class, "augment");
         assert!(s.clone().build().is_ok());
-        let bad = |t: &str| toml::from_str::<AugmentSpec>(t).map_err(|e| e.to_string()).and_then(|s| s.build().map(|_| ()).map_err(|e| e.to_string()));
+        let bad = |t: &str| {
+            toml::from_str::<AugmentSpec>(t)
+                .map_err(|e| e.to_string())
+                .and_then(|s| s.build().map(|_| ()).map_err(|e| e.to_string()))
+        };
         assert!(bad("times = [1.5]").unwrap_err().contains("[0, 1]"));
         assert!(bad("times = [0.5, 0.50001]").unwrap_err().contains("decimals"));
         assert!(bad("pairs = { nearest = 0 }").is_err());

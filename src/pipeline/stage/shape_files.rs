@@ -24,7 +24,10 @@ pub fn list_shapes(
     extension: &str,
 ) -> Result<Vec<ShapeFile>, PipelineError> {
     if let Some(names) = names {
-        return Ok(names.iter().map(|n| ShapeFile { name: n.clone(), path: dir.join(format!("{n}.{extension}")) }).collect());
+        return Ok(names
+            .iter()
+            .map(|n| ShapeFile { name: n.clone(), path: dir.join(format!("{n}.{extension}")) })
+            .collect());
     }
     let rd = std::fs::read_dir(dir).map_err(|e| PipelineError::io(dir, e))?;
     let mut out = Vec::new();
