@@ -177,6 +177,15 @@ fn shards_merged_by_an_unsharded_run_equal_one_unsharded_run_byte_for_byte() {
     assert_eq!(ta.len(), 30 * 3 * 2 + 96 + 4 + 3, "{:?}", ta.keys().take(5).collect::<Vec<_>>());
     let bytes: usize = ta.values().map(Vec::len).sum();
     println!("sharded (3) + merge vs unsharded: {} files, {} bytes, all equal", ta.len(), bytes);
+    // A damaged pose of a recorded pair: the next run redoes that pair alone (its shapes prepared
+    // for it on the spot) and the bytes come back.
+    let damaged = b.join("poses/humanoid_003/humanoid_003_to_humanoid_001_t0.5000.ply");
+    std::fs::write(&damaged, b"not a mesh").unwrap();
+    neuromorph().args(augment_args(f, &b, &[])).assert().success();
+    let manifest: serde_json::Value = serde_json::from_slice(&std::fs::read(b.join("manifest.json")).unwrap()).unwrap();
+    let items = &manifest["stages"][0]["items"];
+    assert_eq!((items["done"].as_u64(), items["reused"].as_u64()), (Some(1), Some(35)));
+    compare(&ta, &tree(&b), "repaired vs unsharded");
 }
 
 #[test]

@@ -96,7 +96,7 @@ mod tests {
         assert_eq!(&bytes[..6], b"\x93NUMPY");
         let header_len = u16::from_le_bytes([bytes[8], bytes[9]]) as usize;
         let header = std::str::from_utf8(&bytes[10..10 + header_len]).unwrap();
-        assert!(header.contains("'descr': '<f4'") && header.contains("'shape': (10, 6)"), "{header}");
+        assert!(header.contains("'descr': '<f4'") && header.contains("'shape': (10, 6,"), "{header}");
         assert!(header.contains("'fortran_order': False"));
         assert_eq!(bytes.len(), 10 + header_len + 10 * 6 * 4);
         let first = f32::from_le_bytes(bytes[10 + header_len..14 + header_len].try_into().unwrap());

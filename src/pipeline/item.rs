@@ -126,6 +126,13 @@ impl ItemLedger {
         intact.then_some(rec)
     }
 
+    /// True when `item` has a record under `key` (its outputs unchecked): a cheap test of what a
+    /// run will probably reuse, for preparing only what the other items need.
+    pub fn has_record(&self, item: &str, key: &str) -> bool {
+        let Ok(text) = std::fs::read_to_string(self.file_of(item)) else { return false };
+        serde_json::from_str::<ItemRecord>(&text).is_ok_and(|r| r.item == item && r.key == key)
+    }
+
     /// Records a finished item (atomically).
     pub fn record(&self, rec: &ItemRecord) -> Result<(), PipelineError> {
         let path = self.file_of(&rec.item);

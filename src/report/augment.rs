@@ -55,10 +55,22 @@ pub fn read_augment(dir: &Path, label: &str) -> Result<AugmentOutputs, ReportErr
         }
         let mesh = crate::mesh::io::read_mesh(&dir.join(&p.file)).map_err(|e| ReportError::Result(e.to_string()))?;
         if let Some(last) = strip.last_mut() {
-            last.1.push((p.t, MeshData::of(&mesh)));
+            last.1.push((p.t, MeshData::of(&display_mesh(mesh))));
         }
     }
     Ok(AugmentOutputs { label: label.into(), poses, failures, strip })
+}
+
+/// Vertices of a pose as drawn in the strip: finer poses are decimated to this many, which keeps
+/// an inline-SVG strip of full-resolution registrations at a few hundred kB instead of megabytes.
+pub const STRIP_VERTICES: usize = 1500;
+
+fn display_mesh(mesh: crate::mesh::Mesh) -> crate::mesh::Mesh {
+    if mesh.n_vertices() <= STRIP_VERTICES {
+        return mesh;
+    }
+    let opts = crate::geometry::DecimateOptions { target_vertices: STRIP_VERTICES, ..Default::default() };
+    crate::geometry::decimate(&mesh, &opts).map(|d| d.mesh).unwrap_or(mesh)
 }
 
 fn quantile(sorted: &[f64], q: f64) -> f64 {

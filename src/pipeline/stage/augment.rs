@@ -16,7 +16,6 @@
 
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
-use std::sync::OnceLock;
 
 use candle_core::Device;
 use serde::{Deserialize, Serialize};
@@ -30,7 +29,7 @@ use crate::eval::correspondence::expand_pair_pattern;
 use crate::mesh::io::{IndexBase, MeshFormat, WriteOptions};
 use crate::pipeline::error::BoxError;
 use crate::pipeline::hash::{derive_seed, hash_file, is_inside_relative, slash_path};
-use crate::pipeline::item::{for_each_item, Item, ItemOutput, ItemRecord};
+use crate::pipeline::item::{for_each_item, Item, ItemLedger, ItemOutput, ItemRecord};
 use crate::pipeline::stage::shape_files::{list_shapes, remove_stale, ShapeFile};
 use crate::pipeline::stage::{Stage, StageContext, StageReport};
 use crate::pipeline::PipelineError;
@@ -495,9 +494,35 @@ impl Stage for AugmentStage {
             std::fs::create_dir_all(&d).map_err(|e| PipelineError::io(&d, e))?;
         }
 
-        // Loaded and prepared only when some item needs them: a cached re-run reads nothing.
+        // Loaded and prepared up front, in parallel over shapes, for the items this run will
+        // probably do (selected, not recorded): a resumed run prepares only what is left. Not
+        // lazily inside the items: Φ and the binding run parallel loops, and a rayon thread that
+        // waits in one may steal another item that waits on the same lazy cell, its own.
+        use rayon::prelude::*;
         let device = Device::Cpu;
-        let model: OnceLock<Result<LoadedModel, String>> = OnceLock::new();
+        let ledger = ItemLedger::new(&ctx.run_dir, &ctx.stage);
+        let pending: Vec<bool> = items
+            .iter()
+            .enumerate()
+            .map(|(i, it)| {
+                ctx.shard.is_none_or(|s| s.contains(i)) && (ctx.force || !ledger.has_record(&it.id, &it.key))
+            })
+            .collect();
+        let (mut need_mesh, mut need_shape) = (vec![false; shapes.len()], vec![false; shapes.len()]);
+        for ((_, w), _) in work.iter().zip(&pending).filter(|(_, &p)| p) {
+            match *w {
+                Work::Original(k) => need_mesh[k] = true,
+                Work::Pair(s, t) => {
+                    for k in [s, t] {
+                        need_mesh[k] = true;
+                        need_shape[k] = true;
+                    }
+                }
+            }
+        }
+        // The model: loaded now when a pending pair needs it, else on first use (an item redone
+        // because its outputs were damaged). Loading runs no parallel loop, so a lazy cell is safe.
+        let model: std::sync::OnceLock<Result<LoadedModel, String>> = std::sync::OnceLock::new();
         let load = || -> Result<Option<&LoadedModel>, BoxError> {
             if !spec.uses_model() {
                 return Ok(None);
@@ -505,26 +530,57 @@ impl Stage for AugmentStage {
             let m = model.get_or_init(|| load_model(&ckpt, &device).map_err(|e| format!("{}: {e}", ckpt.display())));
             m.as_ref().map(Some).map_err(|e| e.clone().into())
         };
-        let meshes: Vec<OnceLock<Result<crate::mesh::Mesh, String>>> = shapes.iter().map(|_| OnceLock::new()).collect();
-        let mesh = |k: usize| -> Result<&crate::mesh::Mesh, BoxError> {
-            let r = meshes[k].get_or_init(|| {
-                let s = &shapes[k];
-                crate::mesh::io::read_mesh(&s.path).map_err(|e| e.to_string())
-            });
-            r.as_ref().map_err(|e| e.clone().into())
+        if need_shape.iter().any(|&b| b) {
+            let _ = load();
+        }
+        let read = |k: usize| -> Result<crate::mesh::Mesh, String> {
+            crate::mesh::io::read_mesh(&shapes[k].path).map_err(|e| e.to_string())
         };
-        let prepared: Vec<OnceLock<Result<AugmentShape, String>>> = shapes.iter().map(|_| OnceLock::new()).collect();
-        let prepare = |k: usize| -> Result<&AugmentShape, BoxError> {
-            let r = prepared[k].get_or_init(|| {
-                let s = &shapes[k];
-                let loaded = load().map_err(|e| e.to_string())?;
-                let m = mesh(k).map_err(|e| e.to_string())?;
-                let res = resolution_of(spec, loaded);
-                let phi =
-                    if spec.correspondence == CorrespondenceSpec::Model { loaded.map(|l| &l.model) } else { None };
-                AugmentShape::new(&s.name, m, res, phi, &device).map_err(|e| format!("{}: {e}", s.path.display()))
-            });
-            r.as_ref().map_err(|e| e.clone().into())
+        let meshes: Vec<Option<Result<crate::mesh::Mesh, String>>> =
+            (0..shapes.len()).into_par_iter().map(|k| need_mesh[k].then(|| read(k))).collect();
+        let prep = |k: usize, m: &crate::mesh::Mesh| -> Result<AugmentShape, String> {
+            let s = &shapes[k];
+            let loaded = load().map_err(|e| e.to_string())?;
+            let res = resolution_of(spec, loaded);
+            let phi = if spec.correspondence == CorrespondenceSpec::Model { loaded.map(|l| &l.model) } else { None };
+            AugmentShape::new(&s.name, m, res, phi, &device).map_err(|e| format!("{}: {e}", s.path.display()))
+        };
+        let prepared: Vec<Option<Result<AugmentShape, String>>> = (0..shapes.len())
+            .into_par_iter()
+            .map(|k| match &meshes[k] {
+                Some(Ok(m)) if need_shape[k] => Some(prep(k, m)),
+                Some(Err(e)) if need_shape[k] => Some(Err(e.clone())),
+                _ => None,
+            })
+            .collect();
+        // An item found recorded above whose outputs then turn out damaged is redone with its
+        // own copy of what it needs (rare: no sharing needed).
+        enum Held<'a, T> {
+            Shared(&'a T),
+            Own(T),
+        }
+        impl<T> std::ops::Deref for Held<'_, T> {
+            type Target = T;
+            fn deref(&self) -> &T {
+                match self {
+                    Held::Shared(t) => t,
+                    Held::Own(t) => t,
+                }
+            }
+        }
+        let mesh = |k: usize| -> Result<Held<'_, crate::mesh::Mesh>, BoxError> {
+            match &meshes[k] {
+                Some(Ok(m)) => Ok(Held::Shared(m)),
+                Some(Err(e)) => Err(e.clone().into()),
+                None => Ok(Held::Own(read(k)?)),
+            }
+        };
+        let prepare = |k: usize| -> Result<Held<'_, AugmentShape>, BoxError> {
+            match &prepared[k] {
+                Some(Ok(p)) => Ok(Held::Shared(p)),
+                Some(Err(e)) => Err(e.clone().into()),
+                None => Ok(Held::Own(prep(k, &*mesh(k)?)?)),
+            }
         };
         let write_opts = WriteOptions::default();
 
@@ -546,13 +602,14 @@ impl Stage for AugmentStage {
                 Work::Original(k) => {
                     let igr = spec.igr.as_ref().ok_or("no igr export")?;
                     let m = mesh(k).map_err(|e| format!("{}: {e}", shapes[k].path.display()))?;
-                    let (rel, cloud) = write_cloud(m, igr, &shapes[k].name, &shapes[k].name)?;
+                    let (rel, cloud) = write_cloud(&m, igr, &shapes[k].name, &shapes[k].name)?;
                     let data = ItemData::Original { shape: shapes[k].name.clone(), clouds: vec![cloud] };
                     Ok(ItemOutput { files: vec![rel], data: serde_json::to_value(&data)? })
                 }
                 Work::Pair(si, ti) => {
                     let loaded = load()?;
                     let (s, t) = (prepare(si)?, prepare(ti)?);
+                    let (s, t): (&AugmentShape, &AugmentShape) = (&s, &t);
                     let map_storage;
                     let c = match &spec.correspondence {
                         CorrespondenceSpec::Model => Correspondence::Model(&loaded.ok_or("no model")?.model),
