@@ -225,10 +225,10 @@ fn demo_pipeline_ends_in_a_report_and_a_second_run_is_cached() {
     let first = actions(&stdout);
     assert!(first.iter().all(|(_, a)| a == "ran"), "{stdout}");
     let names: Vec<&str> = first.iter().map(|(n, _)| n.as_str()).collect();
-    assert!(names.ends_with(&["evaluate", "report"]), "{names:?}");
+    assert!(names.ends_with(&["evaluate", "augment", "report"]), "{names:?}");
 
     let html = std::fs::read_to_string(out.join("report/report.html")).unwrap();
-    for id in ["summary", "cumulative-curves", "heat-map"] {
+    for id in ["summary", "cumulative-curves", "heat-map", "augment-augment"] {
         assert!(html.contains(&format!("id=\"{id}\"")), "section {id} missing");
     }
     assert!(html.matches("<svg").count() >= 3, "plots missing");
@@ -246,6 +246,10 @@ fn demo_pipeline_ends_in_a_report_and_a_second_run_is_cached() {
     }));
     assert_eq!(ev["sequences"].as_array().unwrap().len(), 2, "the train stage's two frame sequences");
     assert_eq!(method(&ev, "neuromorph")["pairs"].as_array().unwrap().len(), 28);
+    // The augment stage: 8 shapes × their 2 nearest × 3 times, model and linear rows.
+    let poses = neuromorph::augment::read_poses_csv(&out.join("augment/poses.csv")).unwrap();
+    assert_eq!(poses.len(), 8 * 2 * 3 * 2);
+    assert!(out.join("augment/igr/split_all.json").is_file());
 
     let m = json(&out.join("manifest.json"));
     let stage = |name: &str| m["stages"].as_array().unwrap().iter().find(|s| s["name"] == name).unwrap().clone();
@@ -261,7 +265,11 @@ fn demo_pipeline_ends_in_a_report_and_a_second_run_is_cached() {
     );
     assert_eq!(stage("evaluate")["outputs"].as_array().unwrap().len(), 1);
     assert_eq!(stage("report")["outputs"].as_array().unwrap().len(), 3);
-    assert_eq!(stage("report")["inputs"], stage("evaluate")["outputs"]);
+    // The report reads the evaluation and the augment stage's tables.
+    let report_inputs = stage("report")["inputs"].as_array().unwrap().clone();
+    assert_eq!(report_inputs[0], stage("evaluate")["outputs"][0]);
+    let rest: Vec<&str> = report_inputs[1..].iter().map(|i| i["path"].as_str().unwrap()).collect();
+    assert_eq!(rest, ["augment/poses.csv", "augment/failures.csv"]);
     let cache = out.join(".neuromorph/geodesic-cache");
     assert!(std::fs::read_dir(&cache).unwrap().count() >= 7, "geodesic cache not written");
 

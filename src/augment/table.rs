@@ -7,6 +7,8 @@ use serde::{Deserialize, Serialize};
 
 /// File name of the table inside an augment stage's folder.
 pub const POSES_CSV: &str = "poses.csv";
+/// File name of the failed items (item, error) inside an augment stage's folder.
+pub const FAILURES_CSV: &str = "failures.csv";
 
 /// One row of `poses.csv`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

@@ -36,7 +36,7 @@ pub fn read_augment(dir: &Path, label: &str) -> Result<AugmentOutputs, ReportErr
     let poses = read_poses_csv(&dir.join(crate::augment::table::POSES_CSV))
         .map_err(|e| ReportError::Result(format!("{}: {e}", dir.join("poses.csv").display())))?;
     let mut failures = Vec::new();
-    let fpath = dir.join("failures.csv");
+    let fpath = dir.join(crate::augment::table::FAILURES_CSV);
     if fpath.is_file() {
         let mut r = csv::Reader::from_path(&fpath).map_err(|e| ReportError::io(&fpath, e))?;
         for rec in r.records() {

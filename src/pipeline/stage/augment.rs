@@ -35,9 +35,7 @@ use crate::pipeline::stage::{Stage, StageContext, StageReport};
 use crate::pipeline::PipelineError;
 use crate::train::{load_model, LoadedModel, LAST_CHECKPOINT};
 
-pub use crate::augment::table::POSES_CSV;
-/// Failed items with their errors, inside `out`.
-pub const FAILURES_CSV: &str = "failures.csv";
+pub use crate::augment::table::{FAILURES_CSV, POSES_CSV};
 /// Counts and metric summaries, inside `out`.
 pub const SUMMARY_JSON: &str = "summary.json";
 

@@ -9,7 +9,7 @@ use crate::eval::EvaluationResult;
 use crate::pipeline::hash::{is_inside_relative, slash_path};
 use crate::pipeline::stage::{Stage, StageContext, StageReport};
 use crate::pipeline::PipelineError;
-use crate::augment::table::POSES_CSV;
+use crate::augment::table::{FAILURES_CSV, POSES_CSV};
 use crate::report::{PAIRS_CSV, REPORT_HTML, SUMMARY_JSON};
 
 fn default_input() -> PathBuf {
@@ -85,7 +85,9 @@ impl Stage for ReportStage {
     }
     fn inputs(&self) -> Vec<PathBuf> {
         let mut v: Vec<PathBuf> = self.spec.evaluation.then(|| self.spec.input.clone()).into_iter().collect();
-        v.extend(self.spec.augment.iter().flat_map(|a| [a.join(POSES_CSV), a.join("poses")]));
+        // The tables, not every pose: they name the poses, and hashing thousands of meshes to key a
+        // report would cost more than drawing it.
+        v.extend(self.spec.augment.iter().flat_map(|a| [a.join(POSES_CSV), a.join(FAILURES_CSV)]));
         v
     }
     fn outputs(&self) -> Vec<PathBuf> {
