@@ -436,5 +436,42 @@ fn identity_maps_give_the_shared_topology_poses() {
     let failures = std::fs::read_to_string(c.join("failures.csv")).unwrap();
     assert!(failures.contains("maps/humanoid_000_to_humanoid_002: map has 2 entries"), "{failures}");
     assert_eq!(failures.lines().count(), 2, "{failures}");
-    println!("identity maps = shared_topology: 9 pose files equal; a short map fails its pair: {}", failures.lines().nth(1).unwrap());
+    println!(
+        "identity maps = shared_topology: 9 pose files equal; a short map fails its pair: {}",
+        failures.lines().nth(1).unwrap()
+    );
+}
+
+#[test]
+fn a_second_writer_is_refused_at_once_and_a_killed_ones_lock_does_not_block() {
+    let f = fixture();
+    let d = tempfile::tempdir().unwrap();
+    let out = d.path().join("out");
+    let bin = assert_cmd::cargo::cargo_bin("neuromorph");
+    let mut first = Process::new(&bin)
+        .args(augment_args(f, &out, &["--resolution", "1000"]))
+        .env("RAYON_NUM_THREADS", "2")
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let owner = out.join(".neuromorph/run.owner");
+    let t0 = Instant::now();
+    while !owner.is_file() && t0.elapsed() < Duration::from_secs(20) {
+        std::thread::sleep(Duration::from_millis(20));
+    }
+    let t1 = Instant::now();
+    let second = neuromorph().args(augment_args(f, &out, &[])).output().unwrap();
+    let refused_in = t1.elapsed();
+    let err = String::from_utf8_lossy(&second.stderr).into_owned();
+    let still_running = first.try_wait().unwrap().is_none();
+    first.kill().unwrap(); // SIGKILL: the kernel drops its lock
+    first.wait().unwrap();
+    assert!(still_running, "the first run ended before the second started; nothing was tested");
+    assert_eq!(second.status.code(), Some(2), "{err}");
+    assert!(err.contains("in use") && err.contains(&format!("pid {}", first.id())), "{err}");
+    assert!(refused_in < Duration::from_secs(2), "refused after {refused_in:?}");
+    // The killed run held the lock: the next run takes it and completes (resuming its items).
+    neuromorph().args(augment_args(f, &out, &[])).assert().success();
+    println!("second writer refused in {:.0} ms: {}", refused_in.as_secs_f64() * 1e3, err.trim());
 }

@@ -90,6 +90,16 @@ pub enum PipelineError {
         #[source]
         source: BoxError,
     },
+    /// Another live process writes the run folder (its OS lock is held).
+    #[error("{}: in use: {what} (held by {holders}); wait for it or stop it", run_dir.display())]
+    Busy {
+        /// The run folder.
+        run_dir: PathBuf,
+        /// What holds it, as seen by this run.
+        what: String,
+        /// The holders' pid, host, shard and start time, `; `-separated.
+        holders: String,
+    },
     /// The scan could not start.
     #[error(transparent)]
     Scan(#[from] crate::pipeline::scan::ScanError),

@@ -7,6 +7,7 @@
 pub mod error;
 pub mod hash;
 pub mod item;
+pub mod lock;
 pub mod manifest;
 pub mod plan;
 pub mod runner;

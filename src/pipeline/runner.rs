@@ -91,6 +91,13 @@ pub fn run(plan: &Plan, opts: &RunOptions) -> Result<RunSummary, PipelineError> 
     if let Some(only) = &opts.only {
         plan.stage(only)?;
     }
+    // One writer per run folder (shards of one run side by side): held until the run returns.
+    let _lock = if opts.dry_run {
+        None
+    } else {
+        std::fs::create_dir_all(run_dir).map_err(|e| PipelineError::io(run_dir, e))?;
+        Some(crate::pipeline::lock::RunLock::acquire(run_dir, opts.shard)?)
+    };
     let manifest_path = run_dir.join(Manifest::file_name(opts.shard));
     let previous = Manifest::load(&run_dir.join(Manifest::file_name(None)));
     let mut manifest = Manifest {
@@ -103,9 +110,6 @@ pub fn run(plan: &Plan, opts: &RunOptions) -> Result<RunSummary, PipelineError> 
     // Stages not reached (or not selected) keep their previous records.
     let mut records: Vec<Option<StageRecord>> =
         plan.stages.iter().map(|s| previous.as_ref().and_then(|m| m.stage(s.name())).cloned()).collect();
-    if !opts.dry_run {
-        std::fs::create_dir_all(run_dir).map_err(|e| PipelineError::io(run_dir, e))?;
-    }
     let mut outcomes = Vec::with_capacity(plan.stages.len());
     let mut will_change: Vec<(String, PathBuf)> = Vec::new();
     let mut blocked_by: Option<String> = None;
