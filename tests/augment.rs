@@ -287,6 +287,12 @@ fn bad_shapes_fail_their_pairs_and_the_others_go_on() {
     assert_eq!(lines.len(), 7, "{failures}");
     assert!(lines.iter().filter(|l| l.contains("broken")).all(|l| l.contains("broken.off")), "{failures}");
     assert!(failures.contains("fewer than the model's resolution 300"), "{failures}");
+    let in_ledger = std::fs::read_dir(out.join(".neuromorph/items/augment"))
+        .unwrap()
+        .filter_map(Result::ok)
+        .filter(|e| e.file_name().to_string_lossy().ends_with(".failed.json"))
+        .count();
+    assert_eq!(in_ledger, 7, "each failed pair's error is kept in the ledger");
     let poses = neuromorph::augment::read_poses_csv(&out.join("poses.csv")).unwrap();
     let pairs: std::collections::BTreeSet<(String, String)> =
         poses.iter().map(|p| (p.source.clone(), p.target.clone())).collect();

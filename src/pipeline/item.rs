@@ -133,11 +133,32 @@ impl ItemLedger {
         serde_json::from_str::<ItemRecord>(&text).is_ok_and(|r| r.item == item && r.key == key)
     }
 
+    /// Where a failed item's error is kept: beside its record's place, `.failed` before `.json`
+    /// (a record file never has that name, so lookups never read it).
+    fn failure_file_of(&self, item: &str) -> PathBuf {
+        self.file_of(item).with_extension("failed.json")
+    }
+
+    /// Keeps the one-line error of a failed item in the ledger (atomically), replaced by its
+    /// record when a later run finishes it.
+    pub fn record_failure(&self, failure: &ItemFailure, key: &str) -> Result<(), PipelineError> {
+        let path = self.failure_file_of(&failure.item);
+        let v = serde_json::json!({ "item": failure.item, "key": key, "error": failure.error });
+        let bytes = serde_json::to_vec_pretty(&v).map_err(|e| PipelineError::io(&path, e.into()))?;
+        crate::atomic::write_atomic(&path, &bytes).map_err(|e| PipelineError::io(&path, e))
+    }
+
     /// Records a finished item (atomically).
     pub fn record(&self, rec: &ItemRecord) -> Result<(), PipelineError> {
         let path = self.file_of(&rec.item);
         let bytes = serde_json::to_vec_pretty(rec).map_err(|e| PipelineError::io(&path, e.into()))?;
-        crate::atomic::write_atomic(&path, &bytes).map_err(|e| PipelineError::io(&path, e))
+        crate::atomic::write_atomic(&path, &bytes).map_err(|e| PipelineError::io(&path, e))?;
+        match std::fs::remove_file(self.failure_file_of(&rec.item)) {
+            Err(e) if e.kind() != std::io::ErrorKind::NotFound => {
+                Err(PipelineError::io(self.failure_file_of(&rec.item), e))
+            }
+            _ => Ok(()),
+        }
     }
 }
 
@@ -251,7 +272,9 @@ where
                 Err(e) => {
                     let error = error_chain(e.as_ref());
                     tracing::warn!(stage = %ctx.stage, item = %item.id, "item failed: {error}");
-                    return Ok(Outcome::Failed(ItemFailure { item: item.id.clone(), error }));
+                    let failure = ItemFailure { item: item.id.clone(), error };
+                    ledger.record_failure(&failure, &item.key)?;
+                    return Ok(Outcome::Failed(failure));
                 }
             };
             let mut outputs = Vec::with_capacity(out.files.len());
@@ -260,7 +283,9 @@ where
                     Ok((size, blake3)) => outputs.push(FileRecord { path: slash_path(f), size, blake3 }),
                     Err(e) => {
                         let error = format!("declared item output missing: {}", error_chain(&e));
-                        return Ok(Outcome::Failed(ItemFailure { item: item.id.clone(), error }));
+                        let failure = ItemFailure { item: item.id.clone(), error };
+                        ledger.record_failure(&failure, &item.key)?;
+                        return Ok(Outcome::Failed(failure));
                     }
                 }
             }
@@ -348,9 +373,21 @@ mod tests {
         assert_eq!(s.failures.iter().map(|f| f.item.as_str()).collect::<Vec<_>>(), ["it03", "it07"]);
         assert!(s.failures[0].error.contains("simulated interruption at it03"));
 
+        let ledger = ItemLedger::new(d.path(), "work");
+        let failed_files = || {
+            std::fs::read_dir(&ledger.dir)
+                .unwrap()
+                .filter_map(Result::ok)
+                .filter(|e| e.file_name().to_string_lossy().ends_with(".failed.json"))
+                .count()
+        };
+        assert_eq!(failed_files(), 2);
+        let text = std::fs::read_to_string(ledger.failure_file_of("it03")).unwrap();
+        assert!(text.contains("simulated interruption at it03"), "{text}");
         calls.lock().unwrap().clear();
         let s = for_each_item(&ctx(d.path(), None, false), &its, writer(d.path(), &calls, &[])).unwrap();
         assert_eq!((s.counts.done, s.counts.failed, s.counts.reused), (2, 0, 8));
+        assert_eq!(failed_files(), 0, "a finished item's failure record is gone");
         let mut redone = calls.lock().unwrap().clone();
         redone.sort();
         assert_eq!(redone, ["it03", "it07"]);
