@@ -30,24 +30,18 @@ use crate::mesh::io::{IndexBase, MeshFormat, WriteOptions};
 use crate::pipeline::error::BoxError;
 use crate::pipeline::hash::{derive_seed, hash_file, is_inside_relative, slash_path};
 use crate::pipeline::item::{for_each_item, Item, ItemLedger, ItemOutput, ItemRecord};
-use crate::pipeline::stage::shape_files::{list_shapes, remove_stale, ShapeFile};
+use crate::pipeline::stage::shape_files::{
+    default_checkpoint, default_extension, default_pair_pattern, default_shapes_dir, list_shapes, remove_stale,
+    ShapeFile,
+};
 use crate::pipeline::stage::{Stage, StageContext, StageReport};
 use crate::pipeline::PipelineError;
-use crate::train::{load_model, LoadedModel, LAST_CHECKPOINT};
+use crate::train::{load_model, LoadedModel};
 
 pub use crate::augment::table::{FAILURES_CSV, POSES_CSV};
 /// Counts and metric summaries, inside `out`.
 pub const SUMMARY_JSON: &str = "summary.json";
 
-fn default_checkpoint() -> PathBuf {
-    Path::new("train").join(LAST_CHECKPOINT)
-}
-fn default_shapes_dir() -> PathBuf {
-    PathBuf::from("shapes")
-}
-fn default_extension() -> String {
-    "off".into()
-}
 fn default_times() -> Vec<f64> {
     vec![0.25, 0.5, 0.75]
 }
@@ -59,9 +53,6 @@ fn default_true() -> bool {
 }
 fn default_out() -> PathBuf {
     PathBuf::from("augment")
-}
-fn default_pattern() -> String {
-    "{source}_to_{target}".into()
 }
 fn default_points() -> usize {
     250_000
@@ -105,7 +96,7 @@ pub struct MapFilesSpec {
     pub dir: PathBuf,
     /// File name with `{source}` and `{target}` (default `{source}_to_{target}`); line i holds the
     /// target vertex of source vertex i.
-    #[serde(default = "default_pattern")]
+    #[serde(default = "default_pair_pattern")]
     pub pattern: String,
     /// Whether indices count from 0 (default) or 1.
     #[serde(default)]

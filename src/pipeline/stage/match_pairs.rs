@@ -24,25 +24,15 @@ use crate::infer::{lift_y_to_x, predict, prepare_mesh, write_point_map, Assignme
 use crate::pipeline::error::BoxError;
 use crate::pipeline::hash::{hash_file, is_inside_relative, slash_path};
 use crate::pipeline::item::{for_each_item, Item, ItemOutput};
-use crate::pipeline::stage::shape_files::{list_shapes, remove_stale, ShapeFile};
+use crate::pipeline::stage::shape_files::{
+    default_checkpoint, default_extension, default_pair_pattern, default_shapes_dir, list_shapes, remove_stale, ShapeFile,
+};
 use crate::pipeline::stage::{Stage, StageContext, StageReport};
 use crate::pipeline::PipelineError;
-use crate::train::{load_model, LAST_CHECKPOINT};
+use crate::train::load_model;
 
-fn default_checkpoint() -> PathBuf {
-    Path::new("train").join(LAST_CHECKPOINT)
-}
-fn default_shapes_dir() -> PathBuf {
-    PathBuf::from("shapes")
-}
-fn default_extension() -> String {
-    "off".into()
-}
 fn default_out() -> PathBuf {
     PathBuf::from("maps")
-}
-fn default_pattern() -> String {
-    "{source}_to_{target}".into()
 }
 
 /// Parameters of a `match` stage.
@@ -77,7 +67,7 @@ pub struct MatchSpec {
     #[serde(default = "default_out")]
     pub out: PathBuf,
     /// Map file name with `{source}` and `{target}` (default `{source}_to_{target}`).
-    #[serde(default = "default_pattern")]
+    #[serde(default = "default_pair_pattern")]
     pub pattern: String,
 }
 

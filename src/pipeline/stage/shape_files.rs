@@ -6,6 +6,23 @@ use std::path::{Path, PathBuf};
 use crate::pipeline::scan::MESH_EXTENSIONS;
 use crate::pipeline::PipelineError;
 
+/// Default checkpoint of the per-pair stages: the train stage's last one.
+pub fn default_checkpoint() -> PathBuf {
+    Path::new("train").join(crate::train::LAST_CHECKPOINT)
+}
+/// Default folder of the meshes (the generate stage's).
+pub fn default_shapes_dir() -> PathBuf {
+    PathBuf::from("shapes")
+}
+/// Default extension of listed shape names.
+pub fn default_extension() -> String {
+    "off".into()
+}
+/// Default name of a pair's map file.
+pub fn default_pair_pattern() -> String {
+    "{source}_to_{target}".into()
+}
+
 /// One shape: name (file stem) and mesh file.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct ShapeFile {
