@@ -59,3 +59,16 @@ mod tests {
         assert!(v == -1 || std::env::var_os("MIMALLOC_PURGE_DELAY").is_some());
     }
 }
+
+/// CPU time of this process so far (user + system, all threads), seconds; 0 where the OS does not
+/// say. Learning curves are drawn against it: unlike wall time it does not count the time other
+/// processes on a busy machine take.
+pub fn process_cpu_seconds() -> f64 {
+    // SAFETY: getrusage only writes the struct it is given.
+    let mut u: libc::rusage = unsafe { std::mem::zeroed() };
+    if unsafe { libc::getrusage(libc::RUSAGE_SELF, &mut u) } != 0 {
+        return 0.0;
+    }
+    let t = |v: libc::timeval| v.tv_sec as f64 + v.tv_usec as f64 * 1e-6;
+    t(u.ru_utime) + t(u.ru_stime)
+}

@@ -59,6 +59,9 @@ pub struct CheckpointMeta {
     pub lambda_geo: f64,
     /// Training wall time so far (all sessions), seconds.
     pub wall_s: f64,
+    /// Process CPU time of training so far (all sessions), seconds.
+    #[serde(default)]
+    pub cpu_s: f64,
     /// Latest validation loss, if any.
     pub last_val_loss: Option<f64>,
     /// True once all epochs are done.

@@ -31,6 +31,8 @@ pub struct TrainShape {
     pub remeshings: Vec<Remeshing>,
     /// Sub-mesh geodesics with the loader clamp (> 1e2 → 2) applied; `None` = no geodesic loss.
     pub geodesics: Option<DistanceMatrix>,
+    /// `(n)` full-mesh vertex of every sub-mesh vertex (identity when built from parts).
+    pub samples: Vec<u32>,
 }
 
 impl TrainShape {
@@ -62,12 +64,23 @@ impl TrainShape {
                 )));
             }
         }
-        Ok(Self { name, sub, remeshings, geodesics: geodesics.map(DistanceMatrix::clamped) })
+        let samples = (0..n as u32).collect();
+        Ok(Self { name, sub, remeshings, geodesics: geodesics.map(DistanceMatrix::clamped), samples })
     }
 
     /// From a preprocessing artifact (spec §1: sub-mesh, remeshings, geodesics).
     pub fn from_artifact(a: &crate::preprocess::ShapeArtifact) -> Result<Self> {
-        Self::new(a.name.clone(), a.sub.clone(), a.remeshings.clone(), Some(&a.geodesics))
+        let mut s = Self::new(a.name.clone(), a.sub.clone(), a.remeshings.clone(), Some(&a.geodesics))?;
+        if a.samples.len() != s.sub.n_vertices() {
+            return Err(TrainError::Dataset(format!(
+                "{}: {} samples for a {}-vertex sub-mesh",
+                a.name,
+                a.samples.len(),
+                s.sub.n_vertices()
+            )));
+        }
+        s.samples = a.samples.clone();
+        Ok(s)
     }
 
     /// Preprocesses an in-memory mesh exactly as the preprocessing stage does

@@ -10,7 +10,6 @@ use std::time::Duration;
 use candle_core::Device;
 use serde::{Deserialize, Serialize};
 
-use crate::geometry::NormalizeParams;
 use crate::mesh::io::{write_mesh, MeshFormat};
 use crate::preprocess::{PreprocessConfig, RemeshConfig};
 
@@ -18,7 +17,8 @@ use super::collection::{list_shape_files, load_shapes};
 use super::dataset::{DatasetConfig, PairDataset, TrainShape};
 use super::error::{Result, TrainError};
 use super::preset::Preset;
-use super::schedule::Schedule;
+use super::schedule::{LrSchedule, Schedule};
+use super::val_error::{as_prepared, ShapeTruth, ValErrorSet, ValTruthSpec};
 use super::trainer::{ResumePolicy, RunControl, TrainConfig, TrainOutcome, Trainer};
 
 fn default_out() -> PathBuf {
@@ -88,6 +88,9 @@ pub struct TrainJobSpec {
     /// Learning rate.
     #[serde(default)]
     pub lr: Option<f64>,
+    /// Warm-up and cosine decay of the learning rate.
+    #[serde(default)]
+    pub lr_schedule: Option<LrSchedule>,
     /// Hidden width H.
     #[serde(default)]
     pub hidden: Option<usize>,
@@ -97,6 +100,16 @@ pub struct TrainJobSpec {
     /// Validation pairs.
     #[serde(default)]
     pub val_pairs: Option<usize>,
+    /// Ground truth of the validation meshes: with it, every validation also measures the mean
+    /// geodesic error of the hard correspondences (`val_error` in the log; `val_error.rs`).
+    #[serde(default)]
+    pub val_truth: Option<ValTruthSpec>,
+    /// Pairs of distinct validation shapes the test error is measured on (default 20).
+    #[serde(default)]
+    pub val_error_pairs: Option<usize>,
+    /// Points per pair of the test error, evenly strided over the sub-mesh (default 1000).
+    #[serde(default)]
+    pub val_error_points: Option<usize>,
     /// Checkpoint cadence (epochs).
     #[serde(default)]
     pub checkpoint_every: Option<u64>,
@@ -148,9 +161,13 @@ impl TrainJobSpec {
             pairs_per_epoch: None,
             pairs_per_step: None,
             lr: None,
+            lr_schedule: None,
             hidden: None,
             validate_every: None,
             val_pairs: None,
+            val_truth: None,
+            val_error_pairs: None,
+            val_error_points: None,
             checkpoint_every: None,
             checkpoint_every_steps: None,
             schedule: None,
@@ -158,6 +175,24 @@ impl TrainJobSpec {
             max_minutes: None,
             frames: None,
         }
+    }
+
+    /// The folder of the validation ground truth's template files, if any.
+    pub fn val_truth_dir(&self) -> Option<&Path> {
+        match &self.val_truth {
+            Some(ValTruthSpec::Template { dir, .. }) => Some(dir),
+            _ => None,
+        }
+    }
+
+    /// The spec with the ground truth's folder resolved by `resolve` (the data folders are
+    /// passed to [`run_job`] resolved already).
+    pub fn with_resolved_truth(&self, resolve: impl Fn(&Path) -> PathBuf) -> Self {
+        let mut s = self.clone();
+        if let Some(ValTruthSpec::Template { dir, .. }) = &mut s.val_truth {
+            *dir = resolve(dir);
+        }
+        s
     }
 
     /// Preset values with the overrides applied, seeded by `seed`; validated.
@@ -175,6 +210,7 @@ impl TrainJobSpec {
         set!(epochs);
         set!(pairs_per_step);
         set!(lr);
+        set!(lr_schedule);
         set!(validate_every);
         set!(checkpoint_every);
         set!(checkpoint_every_steps);
@@ -272,10 +308,11 @@ pub fn run_job(
     let job = spec.resolve(seed)?;
     let range = spec.range.map(|[a, b]| (a, b));
     let train_shapes = load_shapes(&list_shape_files(data, range)?, &job.preprocess)?;
-    let val_shapes = match val_data {
-        Some(v) => Some(load_shapes(&list_shape_files(v, spec.val_range.map(|[a, b]| (a, b)))?, &job.preprocess)?),
+    let val_files = match val_data {
+        Some(v) => Some(list_shape_files(v, spec.val_range.map(|[a, b]| (a, b)))?),
         None => None,
     };
+    let val_shapes = val_files.as_deref().map(|f| load_shapes(f, &job.preprocess)).transpose()?;
     let counts = (train_shapes.len(), val_shapes.as_ref().map_or(0, Vec::len));
     tracing::info!("training on {} shapes, validating on {}", counts.0, counts.1);
     let ds = job.train.dataset.clone();
@@ -284,6 +321,15 @@ pub fn run_job(
     let policy = if fresh { ResumePolicy::Never } else { ResumePolicy::Auto };
     let resolution = Some(job.preprocess.target_vertices);
     let mut trainer = Trainer::new(job.train.clone(), train.clone(), val.clone(), out_dir, device, resolution, policy)?;
+    if let Some(truth) = &spec.val_truth {
+        let (Some(val), Some(files)) = (&val, &val_files) else {
+            return Err(TrainError::Config("val_truth needs validation data (val_data)".into()));
+        };
+        let truths = load_truths(files, val.shapes(), truth)?;
+        let pairs = spec.val_error_pairs.unwrap_or(DEFAULT_VAL_ERROR_PAIRS);
+        let points = spec.val_error_points.unwrap_or(DEFAULT_VAL_ERROR_POINTS);
+        trainer.set_val_error(ValErrorSet::new(val, truths, pairs, points)?);
+    }
     let ctl = RunControl {
         stop: stop_flag(),
         max_pairs: None,
@@ -299,6 +345,33 @@ pub fn run_job(
     let pairs_per_s =
         if outcome.session_train_s > 0.0 { outcome.session_pairs as f64 / outcome.session_train_s } else { 0.0 };
     Ok(JobReport { outcome, shapes: counts, frames, pairs_per_s })
+}
+
+/// Test-error pairs when `val_error_pairs` is not given.
+pub const DEFAULT_VAL_ERROR_PAIRS: usize = 20;
+/// Test-error points per pair when `val_error_points` is not given.
+pub const DEFAULT_VAL_ERROR_POINTS: usize = 1000;
+
+/// The ground truth of every validation shape (`files[i]` gave `shapes[i]`); needs mesh files,
+/// whose vertices the template files index.
+fn load_truths(files: &[PathBuf], shapes: &[TrainShape], spec: &ValTruthSpec) -> Result<Vec<ShapeTruth>> {
+    use rayon::prelude::*;
+    files
+        .par_iter()
+        .zip(shapes)
+        .map(|(f, s)| {
+            if MeshFormat::from_path(f).is_none() {
+                return Err(TrainError::Dataset(format!(
+                    "{}: val_truth needs the validation meshes (.off/.obj/.ply), not preprocessing artifacts",
+                    f.display()
+                )));
+            }
+            ShapeTruth::load(f, &s.samples, &s.sub, spec).map_err(|e| match e {
+                TrainError::Dataset(m) => TrainError::Dataset(format!("{}: {m}", f.display())),
+                e => e,
+            })
+        })
+        .collect()
 }
 
 /// Writes `spec.pairs` interpolation sequences between distinct shapes of `shapes` (pairs in the
@@ -331,16 +404,4 @@ fn write_frames(
 
 fn infer_err(e: crate::infer::InferError) -> TrainError {
     TrainError::Dataset(format!("frames: {e}"))
-}
-
-/// A training shape seen as an already prepared inference input (its sub-mesh is the full mesh).
-fn as_prepared(s: &TrainShape) -> crate::infer::PreparedShape {
-    crate::infer::PreparedShape {
-        name: s.name.clone(),
-        original: s.sub.clone(),
-        norm: NormalizeParams { center: [0.0; 3], scale: 1.0 },
-        full: s.sub.clone(),
-        sub: s.sub.clone(),
-        samples: (0..s.sub.n_vertices() as u32).collect(),
-    }
 }

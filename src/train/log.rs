@@ -36,8 +36,18 @@ pub struct LogRow {
     pub total: Option<f64>,
     /// Mean total loss over the validation pairs (`val` rows).
     pub val_loss: Option<f64>,
+    /// Mean normalised geodesic error of the hard correspondences on the fixed test-error pairs
+    /// (`val` rows, when the validation set has ground truth; see `val_error.rs`).
+    #[serde(default)]
+    pub val_error: Option<f64>,
+    /// Fraction of those points with error ≤ 0.05.
+    #[serde(default)]
+    pub val_error_005: Option<f64>,
     /// Training wall time so far, seconds (all sessions).
     pub wall_s: f64,
+    /// Process CPU time of training so far, seconds (all sessions).
+    #[serde(default)]
+    pub cpu_s: f64,
 }
 
 /// An open training log.
@@ -109,6 +119,9 @@ fn write_header<W: std::io::Write>(w: &mut csv::Writer<W>) -> csv::Result<()> {
         "geo",
         "total",
         "val_loss",
+        "val_error",
+        "val_error_005",
         "wall_s",
+        "cpu_s",
     ])
 }

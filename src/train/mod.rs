@@ -7,6 +7,7 @@
 //! the weights, the Adam moments, the partial gradient sum of an unfinished step and the position
 //! in the epoch, so a resumed run continues bit for bit (same thread count, same build).
 
+pub mod adapt;
 pub mod checkpoint;
 pub mod collection;
 pub mod dataset;
@@ -17,12 +18,15 @@ pub mod preset;
 pub mod rng;
 pub mod schedule;
 pub mod trainer;
+pub mod val_error;
 
+pub use adapt::{adapt_sample, adapt_to_pair, AdaptConfig};
 pub use checkpoint::{load_model, read_checkpoint_meta, Checkpoint, CheckpointMeta, LoadedModel, CHECKPOINT_FORMAT};
 pub use dataset::{DatasetConfig, PairDataset, PairSample, ShapeSample, TrainShape};
 pub use error::{Result, TrainError};
 pub use preset::Preset;
-pub use schedule::{Phase, Schedule};
+pub use schedule::{LrSchedule, Phase, Schedule};
+pub use val_error::{ShapeTruth, ValErrorSet, ValTruthSpec};
 pub use trainer::{
     ResumePolicy, RunControl, StopReason, TrainConfig, TrainOutcome, Trainer, LAST_CHECKPOINT, LOG_FILE,
 };

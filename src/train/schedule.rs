@@ -96,6 +96,49 @@ impl From<Schedule> for Vec<Phase> {
     }
 }
 
+/// The learning rate over a run, as a factor of the configured (peak) rate: an optional linear
+/// warm-up, then an optional cosine decay to `final_fraction` at the last step. The default is
+/// constant (the official). The decay spans the configured epochs, so extending a finished run
+/// with more epochs changes the rate of the later steps.
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct LrSchedule {
+    /// Steps of linear warm-up: step s < warmup_steps uses (s + 1)/warmup_steps of the rate.
+    pub warmup_steps: u64,
+    /// Cosine decay to this fraction of the rate at the last step (`None`: no decay).
+    pub final_fraction: Option<f64>,
+}
+
+impl LrSchedule {
+    /// True for the constant rate.
+    pub fn is_constant(&self) -> bool {
+        self.warmup_steps == 0 && self.final_fraction.is_none()
+    }
+
+    /// Checks the decay fraction.
+    pub fn validate(&self) -> Result<(), String> {
+        match self.final_fraction {
+            Some(f) if !(f.is_finite() && (0.0..=1.0).contains(&f)) => {
+                Err(format!("lr_schedule.final_fraction = {f} (need 0 ≤ f ≤ 1)"))
+            }
+            _ => Ok(()),
+        }
+    }
+
+    /// Factor of step `step` (0-based) of a run of `total` steps; exactly 1 when constant.
+    pub fn factor(&self, step: u64, total: u64) -> f64 {
+        let warm = if step < self.warmup_steps { (step + 1) as f64 / self.warmup_steps as f64 } else { 1.0 };
+        let decay = match self.final_fraction {
+            Some(f) => {
+                let p = (step as f64 / total.max(1) as f64).min(1.0);
+                f + (1.0 - f) * 0.5 * (1.0 + (std::f64::consts::PI * p).cos())
+            }
+            None => 1.0,
+        };
+        warm * decay
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -133,5 +176,19 @@ mod tests {
         assert!(toml::from_str::<T>(&bad).is_err());
         assert_eq!(Schedule::scaled_official(8).phases().len(), 4);
         assert_eq!(Schedule::scaled_official(2).phases().len(), 2);
+    }
+
+    #[test]
+    fn lr_schedule() {
+        let c = LrSchedule::default();
+        assert!(c.is_constant());
+        assert_eq!(c.factor(0, 10), 1.0);
+        assert_eq!(c.factor(99, 10), 1.0);
+        let s = LrSchedule { warmup_steps: 4, final_fraction: Some(0.1) };
+        assert!((s.factor(0, 100) - 0.25).abs() < 1e-12);
+        assert!((s.factor(50, 100) - 0.55).abs() < 1e-12);
+        assert!((s.factor(100, 100) - 0.1).abs() < 1e-12);
+        assert!(s.factor(70, 100) < s.factor(60, 100));
+        assert!(LrSchedule { warmup_steps: 0, final_fraction: Some(1.5) }.validate().is_err());
     }
 }

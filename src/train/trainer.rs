@@ -8,7 +8,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::{Duration, Instant};
 
 use candle_core::{DType, Device, Tensor, Var};
-use candle_nn::VarMap;
+use candle_nn::{Optimizer, VarMap};
 use serde::{Deserialize, Serialize};
 
 use crate::model::loss::{neuromorph_loss, LossConfig, LossInputs, N_NORMALIZE};
@@ -20,7 +20,8 @@ use super::dataset::{DatasetConfig, PairDataset, PairSample};
 use super::error::{Result, TrainError};
 use super::log::{LogRow, TrainLog};
 use super::rng::DERIVATION;
-use super::schedule::{Phase, Schedule};
+use super::schedule::{LrSchedule, Phase, Schedule};
+use super::val_error::{ValError, ValErrorSet};
 
 /// File name of the latest checkpoint in the output folder.
 pub const LAST_CHECKPOINT: &str = "ckpt_last.safetensors";
@@ -40,8 +41,10 @@ pub struct TrainConfig {
     pub pairs_per_step: usize,
     /// Pairs per epoch: a random subset of this size per epoch (`None`: all pairs).
     pub pairs_per_epoch: Option<usize>,
-    /// Adam learning rate.
+    /// Adam learning rate (the peak, with a learning-rate schedule).
     pub lr: f64,
+    /// Warm-up and decay of the learning rate over the run (default: constant, the official).
+    pub lr_schedule: LrSchedule,
     /// Time steps and λ_geo by epoch.
     pub schedule: Schedule,
     /// Validate every this many epochs (after epochs e with (e+1) mod k = 0; 0 = never).
@@ -70,6 +73,7 @@ impl Default for TrainConfig {
             pairs_per_step: 16,
             pairs_per_epoch: None,
             lr: 1e-4,
+            lr_schedule: LrSchedule::default(),
             schedule: Schedule::official_faust(),
             validate_every: 10,
             val_pairs: None,
@@ -99,21 +103,32 @@ impl TrainConfig {
         if !(self.lr.is_finite() && self.lr > 0.0) {
             return bad(format!("lr = {} (need > 0)", self.lr));
         }
+        self.lr_schedule.validate().map_err(TrainError::Config)?;
         if self.model.hidden == 0 {
             return bad("model.hidden must be at least 1".into());
         }
         Ok(())
     }
 
+    /// The learning rate of Adam step `step` (0-based) of a run of `total` steps.
+    pub fn lr_at(&self, step: u64, total: u64) -> f64 {
+        self.lr_schedule.factor(step, total) * self.lr
+    }
+
     /// blake3 of everything that determines the sequence of weights: changing any of it makes a
     /// checkpoint unusable for resume. The number of epochs, validation and checkpoint cadence
     /// are left out (a run may be extended).
     pub fn trajectory_hash(&self, shape_names: &[String]) -> String {
-        let v = serde_json::json!({
+        let mut v = serde_json::json!({
             "model": self.model, "pairs_per_step": self.pairs_per_step, "pairs_per_epoch": self.pairs_per_epoch,
             "lr": self.lr, "schedule": self.schedule, "dataset": self.dataset, "n_normalize": self.n_normalize,
             "seed": self.seed, "shapes": shape_names, "version": CHECKPOINT_VERSION,
         });
+        // Only a non-constant learning rate enters the hash, so runs from before the option
+        // existed keep their hash (and resume).
+        if !self.lr_schedule.is_constant() {
+            v["lr_schedule"] = serde_json::json!(self.lr_schedule);
+        }
         blake3::hash(v.to_string().as_bytes()).to_hex().to_string()
     }
 }
@@ -160,6 +175,9 @@ pub struct TrainOutcome {
     pub session_train_s: f64,
     /// Latest validation loss.
     pub last_val_loss: Option<f64>,
+    /// Latest test error (mean normalised geodesic error on the test-error pairs), if measured
+    /// in this session.
+    pub last_val_error: Option<f64>,
     /// Mean total loss of the latest step.
     pub last_train_loss: Option<f64>,
     /// Whether this session resumed a checkpoint.
@@ -188,7 +206,9 @@ struct Position {
     accum_pairs: usize,
     accum_terms: [f64; 4],
     wall_s: f64,
+    cpu_s: f64,
     last_val: Option<f64>,
+    last_val_error: Option<f64>,
 }
 
 /// A training run over a data set of pairs.
@@ -208,6 +228,7 @@ pub struct Trainer {
     config_hash: String,
     resolution: Option<usize>,
     resumed: bool,
+    val_error: Option<ValErrorSet>,
 }
 
 impl Trainer {
@@ -248,6 +269,7 @@ impl Trainer {
             config_hash,
             resolution,
             resumed: false,
+            val_error: None,
         };
         let last = t.out_dir.join(LAST_CHECKPOINT);
         match resume {
@@ -291,7 +313,9 @@ impl Trainer {
             accum_pairs: m.accum_pairs,
             accum_terms: m.accum_terms,
             wall_s: m.wall_s,
+            cpu_s: m.cpu_s,
             last_val: m.last_val_loss,
+            last_val_error: None,
         };
         self.resumed = true;
         tracing::info!(
@@ -319,6 +343,13 @@ impl Trainer {
         self.out_dir.join(LAST_CHECKPOINT)
     }
 
+    /// Adam steps of the whole run (the end of the learning-rate schedule).
+    fn total_steps(&self) -> u64 {
+        let len = self.epoch_len() as u64;
+        let per_epoch = len.div_ceil(self.cfg.pairs_per_step as u64);
+        self.cfg.epochs.saturating_mul(per_epoch)
+    }
+
     fn epoch_len(&self) -> usize {
         self.cfg.pairs_per_epoch.map_or(self.train.len(), |l| l.min(self.train.len()))
     }
@@ -343,6 +374,7 @@ impl Trainer {
             num_timesteps: phase.num_timesteps,
             lambda_geo: phase.lambda_geo,
             wall_s: self.at.wall_s,
+            cpu_s: self.at.cpu_s,
             last_val_loss: self.at.last_val,
             finished: self.at.epoch >= self.cfg.epochs,
             resolution: self.resolution,
@@ -369,23 +401,7 @@ impl Trainer {
 
     /// Forward pass and loss terms [logged arap, reg, geo, total] of one drawn pair.
     fn pair_loss(&self, sample: &PairSample, phase: Phase) -> Result<(Tensor, [f64; 4])> {
-        let pt = sample.tensors(phase.num_timesteps, DType::F32, &self.device)?;
-        let out = self.model.forward(&pt.input)?;
-        let inputs = LossInputs {
-            x: &pt.input.x.vert,
-            y: &pt.input.y.vert,
-            frames: &out.frames,
-            pi_y: &out.pi_y,
-            pi: &out.pi,
-            pi_inv: &out.pi_inv,
-            graph: &pt.arap,
-            distances: pt.dist.as_ref().map(|(a, b)| (a, b)),
-        };
-        let lc = LossConfig { n_normalize: self.cfg.n_normalize, lambda_geo: phase.lambda_geo };
-        let terms = neuromorph_loss(&inputs, &lc)?;
-        let [a, r, g] = terms.logged()?;
-        let total = terms.total.to_dtype(DType::F64)?.to_scalar::<f64>()?;
-        Ok((terms.total, [a, r, g, total]))
+        pair_loss(&self.model, sample, phase, self.cfg.n_normalize, &self.device)
     }
 
     fn check_finite(&self, v: f64, epoch: u64, sample: &PairSample) -> Result<()> {
@@ -399,6 +415,20 @@ impl Trainer {
             x: sample.x.name.clone(),
             y: sample.y.name.clone(),
         })
+    }
+
+    /// Measures the test error on the validation pairs with ground truth at every validation
+    /// (see [`ValErrorSet`]); the set must come from this trainer's validation data.
+    pub fn set_val_error(&mut self, set: ValErrorSet) {
+        self.val_error = Some(set);
+    }
+
+    /// The test error of the current weights, when a [`ValErrorSet`] is set.
+    pub fn val_error(&self) -> Result<Option<ValError>> {
+        match (&self.val_error, &self.val) {
+            (Some(set), Some(val)) => Ok(Some(set.measure(&self.model, val, &self.device)?)),
+            _ => Ok(None),
+        }
     }
 
     /// Mean total loss over the validation pairs (a fixed subset, drawn once: epoch 0 draws),
@@ -451,6 +481,7 @@ impl Trainer {
                     break;
                 }
                 let t0 = Instant::now();
+                let c0 = crate::runtime::process_cpu_seconds();
                 let sample = self.train.draw(epoch, order[self.at.pos])?;
                 let (loss, terms) = self.pair_loss(&sample, phase)?;
                 self.check_finite(terms[3], epoch, &sample)?;
@@ -477,6 +508,7 @@ impl Trainer {
                             grads.insert(var.as_tensor(), a);
                         }
                     }
+                    self.adam.set_learning_rate(self.cfg.lr_at(self.at.step, self.total_steps()));
                     self.adam.step(&grads)?;
                     self.at.step += 1;
                     stepped = true;
@@ -485,6 +517,7 @@ impl Trainer {
                 let dt = t0.elapsed().as_secs_f64();
                 train_s += dt;
                 self.at.wall_s += dt;
+                self.at.cpu_s += crate::runtime::process_cpu_seconds() - c0;
                 if stepped {
                     let c = self.at.accum_pairs as f64;
                     let m = self.at.accum_terms.map(|s| s / c);
@@ -501,7 +534,10 @@ impl Trainer {
                         geo: Some(m[2]),
                         total: Some(m[3]),
                         val_loss: None,
+                        val_error: None,
+                        val_error_005: None,
                         wall_s: self.at.wall_s,
+                        cpu_s: self.at.cpu_s,
                     })?;
                     self.at.accum_pairs = 0;
                     self.at.accum_terms = [0.0; 4];
@@ -528,8 +564,17 @@ impl Trainer {
             let k = self.cfg.validate_every;
             if k > 0 && (epoch + 1).is_multiple_of(k) {
                 if let Some(v) = self.validate(epoch)? {
-                    tracing::info!("epoch {epoch}: validation loss {v:.6}");
+                    let err = self.val_error()?;
+                    match err {
+                        Some(e) => tracing::info!(
+                            "epoch {epoch}: validation loss {v:.6}, test error {:.2} (×100), {:.1} % ≤ 0.05",
+                            100.0 * e.mean,
+                            100.0 * e.under_005
+                        ),
+                        None => tracing::info!("epoch {epoch}: validation loss {v:.6}"),
+                    }
                     self.at.last_val = Some(v);
+                    self.at.last_val_error = err.map(|e| e.mean);
                     log.write(&LogRow {
                         kind: "val".into(),
                         step: self.at.step,
@@ -542,7 +587,10 @@ impl Trainer {
                         geo: None,
                         total: None,
                         val_loss: Some(v),
+                        val_error: err.map(|e| e.mean),
+                        val_error_005: err.map(|e| e.under_005),
                         wall_s: self.at.wall_s,
+                        cpu_s: self.at.cpu_s,
                     })?;
                 }
             }
@@ -565,6 +613,7 @@ impl Trainer {
             session_pairs,
             session_train_s: train_s,
             last_val_loss: self.at.last_val,
+            last_val_error: self.at.last_val_error,
             last_train_loss,
             resumed: self.resumed,
             checkpoint,
@@ -580,6 +629,34 @@ impl Trainer {
         }
         Ok(out)
     }
+}
+
+/// Forward pass of `model` on a drawn pair and its loss: the total (in the autograd graph) and
+/// the logged terms [arap, reg, geo, total].
+pub fn pair_loss(
+    model: &NeuroMorph,
+    sample: &PairSample,
+    phase: Phase,
+    n_normalize: f64,
+    device: &Device,
+) -> Result<(Tensor, [f64; 4])> {
+    let pt = sample.tensors(phase.num_timesteps, DType::F32, device)?;
+    let out = model.forward(&pt.input)?;
+    let inputs = LossInputs {
+        x: &pt.input.x.vert,
+        y: &pt.input.y.vert,
+        frames: &out.frames,
+        pi_y: &out.pi_y,
+        pi: &out.pi,
+        pi_inv: &out.pi_inv,
+        graph: &pt.arap,
+        distances: pt.dist.as_ref().map(|(a, b)| (a, b)),
+    };
+    let lc = LossConfig { n_normalize, lambda_geo: phase.lambda_geo };
+    let terms = neuromorph_loss(&inputs, &lc)?;
+    let [a, r, g] = terms.logged()?;
+    let total = terms.total.to_dtype(DType::F64)?.to_scalar::<f64>()?;
+    Ok((terms.total, [a, r, g, total]))
 }
 
 fn progress_bar(show: bool, total: u64, done: u64) -> Option<indicatif::ProgressBar> {

@@ -9,7 +9,7 @@ use anyhow::{bail, Context};
 use crate::cli::{ExitStatus, GlobalArgs};
 use crate::pipeline::{Plan, RunOptions, StageAction};
 use crate::train::job::{install_ctrlc_handler, run_job, TrainJobSpec};
-use crate::train::Preset;
+use crate::train::{Preset, ValTruthSpec};
 
 /// Arguments of `train`.
 #[derive(Debug, clap::Args)]
@@ -55,6 +55,19 @@ pub struct TrainArgs {
     /// Override: hidden width H.
     #[arg(long)]
     pub hidden: Option<usize>,
+    /// Override: Adam learning rate.
+    #[arg(long)]
+    pub lr: Option<f64>,
+    /// Override: pairs whose gradients are summed per Adam step.
+    #[arg(long)]
+    pub pairs_per_step: Option<usize>,
+    /// Ground truth of the validation meshes, for the test error logged at every validation:
+    /// a folder of template files `<stem>.vts` (0-based), or `shared-topology`.
+    #[arg(long, value_name = "DIR|shared-topology", requires = "val_data")]
+    pub val_truth: Option<PathBuf>,
+    /// The template files of --val-truth are 1-based (SMAL_r).
+    #[arg(long, requires = "val_truth")]
+    pub val_truth_one_based: bool,
     /// Stop after this many minutes (checkpoint written; run the same command again to resume).
     #[arg(long, value_name = "MIN")]
     pub max_minutes: Option<f64>,
@@ -101,6 +114,15 @@ pub fn run(args: TrainArgs, global: &GlobalArgs) -> anyhow::Result<ExitStatus> {
     spec.val_pairs = args.val_pairs;
     spec.validate_every = args.validate_every;
     spec.max_minutes = args.max_minutes;
+    spec.lr = args.lr;
+    spec.pairs_per_step = args.pairs_per_step;
+    spec.val_truth = args.val_truth.clone().map(|d| {
+        if d.as_os_str() == "shared-topology" {
+            ValTruthSpec::SharedTopology
+        } else {
+            ValTruthSpec::Template { dir: d, extension: "vts".into(), one_based: args.val_truth_one_based }
+        }
+    });
     let out = args.out.clone().unwrap_or_else(|| PathBuf::from("out/train"));
     let device = crate::infer::device_from_name(&args.device)?;
     let report = run_job(&spec, args.seed, &data, args.val_data.as_deref(), &out, &device, progress, args.fresh)?;

@@ -29,7 +29,7 @@ use crate::pipeline::stage::shape_files::{
 };
 use crate::pipeline::stage::{Stage, StageContext, StageReport};
 use crate::pipeline::PipelineError;
-use crate::train::load_model;
+use crate::train::{adapt_sample, adapt_to_pair, load_model, AdaptConfig, ShapeSample};
 
 fn default_out() -> PathBuf {
     PathBuf::from("maps")
@@ -69,6 +69,10 @@ pub struct MatchSpec {
     /// Map file name with `{source}` and `{target}` (default `{source}_to_{target}`).
     #[serde(default = "default_pair_pattern")]
     pub pattern: String,
+    /// Test-time adaptation: Adam steps of the unsupervised loss on each pair before matching
+    /// (`{ steps = K, lr = 1e-4, lambda_geo = 50 }`; absent: none).
+    #[serde(default)]
+    pub adapt: Option<AdaptConfig>,
 }
 
 impl MatchSpec {
@@ -85,6 +89,9 @@ impl MatchSpec {
         }
         if !is_inside_relative(Path::new(&expand_pair_pattern(&self.pattern, "a", "b"))) {
             return Err(invalid(format!("pattern {:?} must name a file inside `out`", self.pattern)));
+        }
+        if let Some(a) = &self.adapt {
+            a.validate().map_err(invalid)?;
         }
         if self.resolution == Some(0) {
             return Err(invalid("resolution must be positive".into()));
@@ -160,7 +167,7 @@ impl Stage for MatchStage {
         "match"
     }
     fn params(&self) -> serde_json::Value {
-        serde_json::json!({
+        let mut v = serde_json::json!({
             "checkpoint": slash_path(&self.spec.checkpoint),
             "shapes_dir": slash_path(&self.spec.shapes_dir),
             "shapes": self.spec.shapes,
@@ -170,7 +177,12 @@ impl Stage for MatchStage {
             "assignment": self.spec.assignment,
             "out": slash_path(&self.spec.out),
             "pattern": self.spec.pattern,
-        })
+        });
+        // Only present when set, so the key of a stage without adaptation is what it was before.
+        if let Some(a) = &self.spec.adapt {
+            v["adapt"] = serde_json::json!(a);
+        }
+        v
     }
     fn inputs(&self) -> Vec<PathBuf> {
         let mut v = vec![self.spec.checkpoint.clone()];
@@ -232,6 +244,11 @@ impl Stage for MatchStage {
             });
             r.as_ref().map_err(|e| e.clone().into())
         };
+        let samples: Vec<OnceLock<Result<ShapeSample, String>>> = shapes.iter().map(|_| OnceLock::new()).collect();
+        let sample = |k: usize, p: &PreparedShape| -> Result<&ShapeSample, BoxError> {
+            let r = samples[k].get_or_init(|| adapt_sample(p).map_err(|e| format!("{}: {e}", shapes[k].path.display())));
+            r.as_ref().map_err(|e| e.clone().into())
+        };
 
         let summary = for_each_item(&ctx.item_run(), &items, |k, _| -> Result<ItemOutput, BoxError> {
             let (s, t) = pairs[k];
@@ -239,7 +256,13 @@ impl Stage for MatchStage {
             let src = prepare(s, *res)?;
             let tgt = prepare(t, *res)?;
             // X = target, Y = source: T_{Y→X} sends every source vertex onto the target.
-            let pred = predict(&loaded.model, tgt, src, &device)?;
+            let pred = match self.spec.adapt.filter(|a| a.steps > 0) {
+                Some(a) => {
+                    let adapted = adapt_to_pair(loaded, sample(t, tgt)?, sample(s, src)?, &a, &device)?;
+                    predict(&adapted, tgt, src, &device)?
+                }
+                None => predict(&loaded.model, tgt, src, &device)?,
+            };
             let map = lift_y_to_x(tgt, src, pred.y_to_x(self.spec.assignment))?;
             let rel = self.map_rel(&src.name, &tgt.name);
             let path = ctx.path(&rel);

@@ -58,6 +58,9 @@ impl Stage for TrainStage {
                 v.push(d.clone());
             }
         }
+        if let Some(d) = self.spec.val_truth_dir() {
+            v.push(d.to_path_buf());
+        }
         v
     }
     fn outputs(&self) -> Vec<PathBuf> {
@@ -69,7 +72,8 @@ impl Stage for TrainStage {
         let data = ctx.path(&self.spec.data);
         let val = self.spec.val_data.as_ref().map(|d| ctx.path(d));
         let out = ctx.path(&self.spec.out);
-        let report = run_job(&self.spec, ctx.seed, &data, val.as_deref(), &out, &Device::Cpu, ctx.progress, ctx.force)
+        let spec = self.spec.with_resolved_truth(|p| ctx.path(p));
+        let report = run_job(&spec, ctx.seed, &data, val.as_deref(), &out, &Device::Cpu, ctx.progress, ctx.force)
             .map_err(|e| PipelineError::stage(&self.name, e))?;
         let o = &report.outcome;
         let failures = match o.stopped {
@@ -90,7 +94,7 @@ impl Stage for TrainStage {
             partial_shard: false,
             summary: serde_json::json!({
                 "epoch": o.epoch, "step": o.step, "pairs_seen": o.pairs_seen, "session_pairs": o.session_pairs,
-                "pairs_per_s": report.pairs_per_s, "last_val_loss": o.last_val_loss, "last_train_loss": o.last_train_loss,
+                "pairs_per_s": report.pairs_per_s, "last_val_loss": o.last_val_loss, "last_val_error": o.last_val_error, "last_train_loss": o.last_train_loss,
                 "resumed": o.resumed, "train_shapes": report.shapes.0, "val_shapes": report.shapes.1,
                 "frames": report.frames.len(),
             }),

@@ -1,0 +1,108 @@
+//! Test-time adaptation: a few Adam steps of the unsupervised loss (spec §4, with the geodesic
+//! term) on the very pair to be matched, starting from the trained weights, before matching.
+//! The loss needs no labels, so a pair can pull the network towards its own shapes; the price is
+//! K forward and backward passes (plus the two sub-mesh geodesic matrices) per pair.
+//!
+//! Deterministic: the pair is used as given (no remeshing, no rotation), one pair per step.
+
+use candle_core::{DType, Device};
+use serde::{Deserialize, Serialize};
+
+use crate::geometry::geodesic::{distance_matrix, GeodesicMethod};
+use crate::geometry::vertex_normals_neuromorph;
+use crate::infer::PreparedShape;
+use crate::model::loss::N_NORMALIZE;
+use crate::model::optim::{Adam, ParamsAdam};
+use crate::model::NeuroMorph;
+
+use super::checkpoint::{set_vars, sorted_vars, LoadedModel};
+use super::dataset::{PairSample, ShapeSample};
+use super::error::{Result, TrainError};
+use super::schedule::Phase;
+use super::trainer::pair_loss;
+
+fn default_lr() -> f64 {
+    1e-4
+}
+fn default_lambda_geo() -> f64 {
+    50.0
+}
+
+/// How a model adapts to a pair.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct AdaptConfig {
+    /// Adam steps (0: no adaptation).
+    pub steps: usize,
+    /// Learning rate (default 1e-4, the official training rate).
+    #[serde(default = "default_lr")]
+    pub lr: f64,
+    /// Weight of the geodesic term (default 50, the official).
+    #[serde(default = "default_lambda_geo")]
+    pub lambda_geo: f64,
+}
+
+impl AdaptConfig {
+    /// Checks the settings.
+    pub fn validate(&self) -> std::result::Result<(), String> {
+        if !(self.lr.is_finite() && self.lr > 0.0) || !(self.lambda_geo.is_finite() && self.lambda_geo >= 0.0) {
+            return Err(format!("adapt: lr = {}, lambda_geo = {} (need lr > 0, λ ≥ 0)", self.lr, self.lambda_geo));
+        }
+        Ok(())
+    }
+}
+
+/// A prepared shape as a training sample: its sub-mesh, official normals, and clamped sub-mesh
+/// geodesics (fast marching, as preprocessing computes them).
+pub fn adapt_sample(s: &PreparedShape) -> Result<ShapeSample> {
+    let vert: Vec<[f32; 3]> = s.sub.vertices().iter().map(|p| [p.x as f32, p.y as f32, p.z as f32]).collect();
+    let faces = s.sub.faces().to_vec();
+    let normal = vertex_normals_neuromorph(&vert, &faces);
+    let d = distance_matrix(&s.sub, GeodesicMethod::FastMarching)
+        .map_err(|e| TrainError::Dataset(format!("{}: sub-mesh geodesics: {e}", s.name)))?;
+    Ok(ShapeSample {
+        name: s.name.clone(),
+        idx: (0..vert.len() as u32).collect(),
+        vert,
+        normal,
+        faces,
+        remeshing: None,
+        dist: Some(d.clamped().data),
+    })
+}
+
+/// A copy of `loaded`'s network after `cfg.steps` Adam steps on the pair (X, Y), given as
+/// samples ([`adapt_sample`]); `loaded` itself is left unchanged.
+pub fn adapt_to_pair(
+    loaded: &LoadedModel,
+    x: &ShapeSample,
+    y: &ShapeSample,
+    cfg: &AdaptConfig,
+    device: &Device,
+) -> Result<NeuroMorph> {
+    cfg.validate().map_err(TrainError::Config)?;
+    let (varmap, model) = NeuroMorph::init(loaded.meta.model.clone(), 0, DType::F32, device)?;
+    let (names, values): (Vec<String>, Vec<candle_core::Tensor>) = sorted_vars(&loaded.varmap)?
+        .into_iter()
+        .map(|(n, v)| Ok((n, v.as_tensor().copy()?)))
+        .collect::<Result<Vec<_>>>()?
+        .into_iter()
+        .unzip();
+    set_vars(&varmap, &names, &values, std::path::Path::new("<trained weights>"))?;
+    if cfg.steps == 0 {
+        return Ok(model);
+    }
+    let vars: Vec<_> = sorted_vars(&varmap)?.into_iter().map(|(_, v)| v).collect();
+    let mut adam = Adam::new(vars, ParamsAdam { lr: cfg.lr, ..ParamsAdam::default() })?;
+    let sample = PairSample { pair: 0, x: x.clone(), y: y.clone(), angle: 0.0 };
+    let phase = Phase { from_epoch: 0, num_timesteps: 0, lambda_geo: cfg.lambda_geo };
+    for step in 0..cfg.steps {
+        let (loss, terms) = pair_loss(&model, &sample, phase, N_NORMALIZE, device)?;
+        if !terms[3].is_finite() {
+            return Err(TrainError::NonFinite { value: terms[3], epoch: step as u64, pair: 0, x: x.name.clone(), y: y.name.clone() });
+        }
+        let grads = loss.backward()?;
+        adam.step(&grads)?;
+    }
+    Ok(model)
+}
