@@ -9,6 +9,7 @@ pub mod html;
 pub mod mesh_svg;
 pub mod plots;
 pub mod tables;
+pub mod training;
 
 use std::path::{Path, PathBuf};
 
@@ -40,11 +41,26 @@ pub fn write_report(result: &EvaluationResult, out_dir: &Path) -> Result<ReportF
     write_report_with(Some(result), &[], out_dir)
 }
 
-/// As [`write_report`], with the sections of augment stages' outputs after the evaluation's; with
-/// no evaluation, `report.html` holds the augment sections only (no `pairs.csv`, `summary.json`).
+/// The extra sections of a report, in page order: training runs, then augment stages.
+pub fn extra_sections(
+    training: &[training::TrainingRun],
+    augments: &[augment::AugmentOutputs],
+) -> Result<Vec<String>, ReportError> {
+    let mut v = Vec::new();
+    if !training.is_empty() {
+        v.push(training::training_section(training)?);
+    }
+    for a in augments {
+        v.push(augment::augment_section(a)?);
+    }
+    Ok(v)
+}
+
+/// As [`write_report`], with extra sections ([`extra_sections`]) after the evaluation's; with no
+/// evaluation, `report.html` holds the extra sections only (no `pairs.csv`, `summary.json`).
 pub fn write_report_with(
     result: Option<&EvaluationResult>,
-    augments: &[augment::AugmentOutputs],
+    sections: &[String],
     out_dir: &Path,
 ) -> Result<ReportFiles, ReportError> {
     std::fs::create_dir_all(out_dir).map_err(|e| ReportError::io(out_dir, e))?;
@@ -54,16 +70,15 @@ pub fn write_report_with(
         html: out_dir.join(REPORT_HTML),
     };
     let write = |p: &Path, bytes: &[u8]| crate::atomic::write_atomic(p, bytes).map_err(|e| ReportError::io(p, e));
-    let sections = augments.iter().map(augment::augment_section).collect::<Result<Vec<_>, _>>()?;
     let page = match result {
         Some(result) => {
             write(&files.pairs_csv, &tables::pairs_csv(result)?)?;
             let json = serde_json::to_vec_pretty(&tables::summary(result))
                 .map_err(|e| ReportError::Result(format!("summary json: {e}")))?;
             write(&files.summary_json, &json)?;
-            html::with_sections(html::report_html(result)?, &sections)
+            html::with_sections(html::report_html(result)?, sections)
         }
-        None => html::sections_page("NeuroMorph augmentation report", &sections),
+        None => html::sections_page("NeuroMorph report", sections),
     };
     write(&files.html, page.as_bytes())?;
     Ok(files)

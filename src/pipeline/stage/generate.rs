@@ -7,6 +7,7 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
+use crate::geometry::{rotate_about_axis, Axis};
 use crate::mesh::Mesh;
 use crate::pipeline::error::BoxError;
 use crate::pipeline::hash::{is_inside_relative, slash_path};
@@ -61,6 +62,11 @@ pub struct GenerateSpec {
     /// in it that the stage did not write are removed.
     #[serde(default = "default_out")]
     pub out: PathBuf,
+    /// Turn every shape by its own random angle, uniform in [0, 2π), about this axis (the
+    /// figures stand on y): a collection in which 3-D nearest neighbours cannot find the
+    /// correspondence and a method has to use the shapes themselves. Angles from the stage seed.
+    #[serde(default)]
+    pub random_rotation: Option<Axis>,
 }
 
 impl GenerateSpec {
@@ -93,12 +99,17 @@ impl Stage for GenerateStage {
         "generate"
     }
     fn params(&self) -> serde_json::Value {
-        serde_json::json!({
+        let mut p = serde_json::json!({
             "figure": self.spec.figure,
             "count": self.spec.count,
             "format": self.spec.format,
             "out": slash_path(&self.spec.out),
-        })
+        });
+        // Only when set: collections generated before the option keep their cache keys.
+        if let Some(a) = self.spec.random_rotation {
+            p["random_rotation"] = serde_json::json!(a);
+        }
+        p
     }
     fn inputs(&self) -> Vec<PathBuf> {
         Vec::new()
@@ -109,7 +120,14 @@ impl Stage for GenerateStage {
 
     fn run(&self, ctx: &StageContext) -> Result<StageReport, PipelineError> {
         let cfg = GenerateConfig { kind: self.spec.figure, count: self.spec.count, seed: ctx.seed };
-        let shapes = crate::shapes::generate(&cfg).map_err(|e| PipelineError::stage(&self.name, e))?;
+        let mut shapes = crate::shapes::generate(&cfg).map_err(|e| PipelineError::stage(&self.name, e))?;
+        if let Some(axis) = self.spec.random_rotation {
+            for (i, s) in shapes.iter_mut().enumerate() {
+                let mut rng = crate::train::rng::derived_rng("generate.rotation", ctx.seed, &[i as u64]);
+                let angle = rand::Rng::gen_range(&mut rng, 0.0..std::f64::consts::TAU);
+                s.mesh = rotate_about_axis(&s.mesh, axis, angle).map_err(|e| PipelineError::stage(&self.name, e))?;
+            }
+        }
         let out_dir = ctx.path(&self.spec.out);
         std::fs::create_dir_all(&out_dir).map_err(|e| PipelineError::io(&out_dir, e))?;
         // The key holds the mesh content, so a changed generator never reuses a stale file.

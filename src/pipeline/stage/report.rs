@@ -39,6 +39,10 @@ pub struct ReportSpec {
     /// pose strips, failures.
     #[serde(default)]
     pub augment: Vec<PathBuf>,
+    /// Output folders of train stages (holding `train_log.csv`) to add as a training section:
+    /// test error and validation loss against training CPU minutes, one line per run.
+    #[serde(default)]
+    pub training: Vec<PathBuf>,
     /// Output folder, relative to the run folder (default `report`).
     #[serde(default = "default_out")]
     pub out: PathBuf,
@@ -81,6 +85,9 @@ impl Stage for ReportStage {
         if !self.spec.augment.is_empty() {
             p["augment"] = self.spec.augment.iter().map(|a| slash_path(a)).collect::<Vec<_>>().into();
         }
+        if !self.spec.training.is_empty() {
+            p["training"] = self.spec.training.iter().map(|a| slash_path(a)).collect::<Vec<_>>().into();
+        }
         p
     }
     fn inputs(&self) -> Vec<PathBuf> {
@@ -88,6 +95,7 @@ impl Stage for ReportStage {
         // The tables, not every pose: they name the poses, and hashing thousands of meshes to key a
         // report would cost more than drawing it.
         v.extend(self.spec.augment.iter().flat_map(|a| [a.join(POSES_CSV), a.join(FAILURES_CSV)]));
+        v.extend(self.spec.training.iter().map(|t| t.join(crate::train::LOG_FILE)));
         v
     }
     fn outputs(&self) -> Vec<PathBuf> {
@@ -108,7 +116,15 @@ impl Stage for ReportStage {
             .map(|a| crate::report::augment::read_augment(&ctx.path(a), &slash_path(a)))
             .collect::<Result<Vec<_>, _>>()
             .map_err(|e| PipelineError::stage(&self.name, e))?;
-        let files = crate::report::write_report_with(result.as_ref(), &augments, &ctx.path(&self.spec.out))
+        let training = self
+            .spec
+            .training
+            .iter()
+            .map(|t| crate::report::training::read_training(&ctx.path(t), &slash_path(t)))
+            .collect::<Result<Vec<_>, _>>()
+            .map_err(|e| PipelineError::stage(&self.name, e))?;
+        let sections = crate::report::extra_sections(&training, &augments).map_err(|e| PipelineError::stage(&self.name, e))?;
+        let files = crate::report::write_report_with(result.as_ref(), &sections, &ctx.path(&self.spec.out))
             .map_err(|e| PipelineError::stage(&self.name, e))?;
         tracing::info!("report: {}", files.html.display());
         Ok(StageReport {
@@ -116,6 +132,7 @@ impl Stage for ReportStage {
                 "methods": result.as_ref().map(|r| r.methods.len()),
                 "failures": result.as_ref().map(|r| r.failures.len()),
                 "augment_sections": augments.len(),
+                "training_runs": training.len(),
                 "html": slash_path(&self.spec.out.join(REPORT_HTML)),
             }),
             ..Default::default()
