@@ -9,6 +9,7 @@ pub mod measures;
 pub mod normalize;
 pub mod normals;
 pub mod remesh;
+pub mod spectral;
 pub mod surface_binding;
 pub mod surface_sample;
 pub mod transform;

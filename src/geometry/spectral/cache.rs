@@ -1,0 +1,122 @@
+//! Eigenpairs on disk: one safetensors file per shape (`values` (k), `vectors` (k, n) — row j is
+//! eigenvector j —, `mass` (n), all f64), with the key it was computed for in its metadata. A
+//! file whose key differs (another mesh, k or solver version) is not used.
+
+use std::collections::HashMap;
+use std::path::Path;
+
+use safetensors::tensor::TensorView;
+use safetensors::{Dtype, SafeTensors};
+
+use super::eigen::{EigenOptions, EigenStats, LaplaceEigen};
+use super::SpectralError;
+use crate::mesh::Mesh;
+
+/// Bumped whenever the Laplacian or the solver changes what it returns.
+const SOLVER_VERSION: &str = "cotan-lumped/shift-invert-block-lanczos/1";
+
+/// blake3 of the mesh (vertex coordinates and faces, little-endian), k, the tolerance and the
+/// solver version.
+pub fn eigen_cache_key(mesh: &Mesh, opts: &EigenOptions) -> String {
+    let mut h = blake3::Hasher::new();
+    h.update(SOLVER_VERSION.as_bytes());
+    h.update(&(mesh.n_vertices() as u64).to_le_bytes());
+    for v in mesh.vertices() {
+        for c in v.iter() {
+            h.update(&c.to_le_bytes());
+        }
+    }
+    h.update(&(mesh.n_faces() as u64).to_le_bytes());
+    for f in mesh.faces() {
+        for c in f {
+            h.update(&c.to_le_bytes());
+        }
+    }
+    h.update(&(opts.k as u64).to_le_bytes());
+    h.update(&opts.tol.to_le_bytes());
+    h.update(&(opts.block as u64).to_le_bytes());
+    h.finalize().to_hex().to_string()
+}
+
+fn bytes_of(v: &[f64]) -> Vec<u8> {
+    v.iter().flat_map(|x| x.to_le_bytes()).collect()
+}
+
+/// Writes `eigen` to `path` atomically, tagged with `key`.
+pub fn save_eigen(path: &Path, eigen: &LaplaceEigen, key: &str) -> Result<(), SpectralError> {
+    let (n, k) = (eigen.n, eigen.k());
+    let io = |source| SpectralError::Io { path: path.to_path_buf(), source };
+    let bad = |message: String| SpectralError::BadCache { path: path.to_path_buf(), message };
+    let data = [bytes_of(&eigen.values), bytes_of(&eigen.vectors), bytes_of(&eigen.mass)];
+    let shapes = [vec![k], vec![k, n], vec![n]];
+    let views: Vec<(&str, TensorView<'_>)> = ["values", "vectors", "mass"]
+        .iter()
+        .zip(data.iter().zip(shapes))
+        .map(|(name, (d, s))| TensorView::new(Dtype::F64, s, d).map(|v| (*name, v)))
+        .collect::<Result<_, _>>()
+        .map_err(|e| bad(e.to_string()))?;
+    let stats = serde_json::to_string(&eigen.stats).map_err(|e| bad(e.to_string()))?;
+    let header = HashMap::from([("key".to_string(), key.to_string()), ("stats".to_string(), stats)]);
+    let bytes = safetensors::serialize(views, Some(header)).map_err(|e| bad(e.to_string()))?;
+    crate::atomic::write_atomic(path, &bytes).map_err(io)
+}
+
+/// Reads the eigenpairs at `path` when they were saved with `key` and have `n` vertices;
+/// `Ok(None)` when the file is missing or holds another key.
+pub fn load_eigen(path: &Path, key: &str, n: usize) -> Result<Option<LaplaceEigen>, SpectralError> {
+    let bytes = match std::fs::read(path) {
+        Ok(b) => b,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
+        Err(source) => return Err(SpectralError::Io { path: path.to_path_buf(), source }),
+    };
+    let bad = |message: String| SpectralError::BadCache { path: path.to_path_buf(), message };
+    let (_, md) = SafeTensors::read_metadata(&bytes).map_err(|e| bad(e.to_string()))?;
+    let header = md.metadata().clone().unwrap_or_default();
+    if header.get("key").map(String::as_str) != Some(key) {
+        return Ok(None);
+    }
+    let stats: EigenStats =
+        header.get("stats").and_then(|s| serde_json::from_str(s).ok()).unwrap_or_default();
+    let st = SafeTensors::deserialize(&bytes).map_err(|e| bad(e.to_string()))?;
+    let read = |name: &str| -> Result<(Vec<usize>, Vec<f64>), SpectralError> {
+        let t = st.tensor(name).map_err(|e| bad(format!("{name}: {e}")))?;
+        if t.dtype() != Dtype::F64 {
+            return Err(bad(format!("{name}: dtype {:?}, expected F64", t.dtype())));
+        }
+        let v = t.data().chunks_exact(8).map(|c| f64::from_le_bytes(c.try_into().unwrap_or([0; 8]))).collect();
+        Ok((t.shape().to_vec(), v))
+    };
+    let (sv, values) = read("values")?;
+    let (sx, vectors) = read("vectors")?;
+    let (sm, mass) = read("mass")?;
+    let k = values.len();
+    if sv != [k] || sx != [k, n] || sm != [n] {
+        return Err(bad(format!("shapes {sv:?}, {sx:?}, {sm:?} do not fit {k} pairs on {n} vertices")));
+    }
+    Ok(Some(LaplaceEigen { n, values, vectors, mass, stats }))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn roundtrip_and_key_mismatch() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("e.safetensors");
+        let e = LaplaceEigen {
+            n: 3,
+            values: vec![0.0, 2.5],
+            vectors: vec![1.0, 2.0, 3.0, 4.0, 5.0, 6.0],
+            mass: vec![0.1, 0.2, 0.3],
+            stats: EigenStats { krylov_dim: 7, ..Default::default() },
+        };
+        assert!(load_eigen(&p, "k1", 3).unwrap().is_none());
+        save_eigen(&p, &e, "k1").unwrap();
+        assert_eq!(load_eigen(&p, "k1", 3).unwrap(), Some(e));
+        assert!(load_eigen(&p, "k2", 3).unwrap().is_none());
+        assert!(load_eigen(&p, "k1", 4).is_err());
+        std::fs::write(&p, b"garbage").unwrap();
+        assert!(load_eigen(&p, "k1", 3).is_err());
+    }
+}

@@ -1,0 +1,232 @@
+//! ZoomOut (Melzi et al. 2019): refine a point-to-point map by alternating between a functional
+//! map of growing size and the point map it induces.
+//!
+//! Conventions (as pyFM): shape 1 is the target X, shape 2 the source Y; the map is
+//! `p2p_21[y] = x` (one target vertex per source vertex, the map-file direction). For each k of
+//! the schedule: `C = Φ₂[:, :k]ᵀ M₂ Φ₁[p2p_21, :k]` (k × k, maps X-coefficients to
+//! Y-coefficients), then `p2p_21[y] = argmin_x ‖(Φ₂[:, :k] C)[y] − Φ₁[x, :k]‖₂`. With the ideal
+//! C, row y of Φ₂C is row p(y) of Φ₁, hence the nearest-neighbour step.
+//!
+//! The nearest neighbours are brute force, as ‖b‖² − 2a·b (‖a‖² is the same for every candidate)
+//! from GEMMs over blocks of source rows in parallel: a k-d tree is no help in 20–100
+//! dimensions. Ties go to the smallest target index. Cost per step ≈ 2·n_X·n_Y·k flops.
+
+use std::time::Instant;
+
+use faer::linalg::matmul::matmul;
+use faer::{Accum, Mat, MatRef, Par};
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+use super::eigen::LaplaceEigen;
+use super::SpectralError;
+
+fn default_k_init() -> usize {
+    20
+}
+fn default_k_final() -> usize {
+    100
+}
+fn default_step() -> usize {
+    5
+}
+
+/// The sizes k of the functional maps, `k_init, k_init + step, …, k_final`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ZoomOutSchedule {
+    /// First size (default 20).
+    #[serde(default = "default_k_init")]
+    pub k_init: usize,
+    /// Last size (default 100); the eigenpairs computed per shape.
+    #[serde(default = "default_k_final")]
+    pub k_final: usize,
+    /// Increment (default 5).
+    #[serde(default = "default_step")]
+    pub step: usize,
+}
+
+impl Default for ZoomOutSchedule {
+    fn default() -> Self {
+        Self { k_init: default_k_init(), k_final: default_k_final(), step: default_step() }
+    }
+}
+
+impl ZoomOutSchedule {
+    /// Checks `1 ≤ k_init ≤ k_final`, `step ≥ 1` and that the steps land on k_final.
+    pub fn validate(&self) -> Result<(), SpectralError> {
+        let bad = |m: String| Err(SpectralError::Schedule(m));
+        if self.k_init == 0 || self.k_init > self.k_final {
+            return bad(format!("need 1 <= k_init ({}) <= k_final ({})", self.k_init, self.k_final));
+        }
+        if self.step == 0 {
+            return bad("step must be at least 1".into());
+        }
+        if (self.k_final - self.k_init) % self.step != 0 {
+            return bad(format!(
+                "k_final - k_init ({}) is not a multiple of step ({})",
+                self.k_final - self.k_init,
+                self.step
+            ));
+        }
+        Ok(())
+    }
+
+    /// The sizes, in order.
+    pub fn dims(&self) -> Vec<usize> {
+        (self.k_init..=self.k_final).step_by(self.step.max(1)).collect()
+    }
+}
+
+/// What a ZoomOut run did.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct ZoomOutStats {
+    /// Steps run.
+    pub iterations: usize,
+    /// Floating-point operations (multiply-adds counted as 2), all steps.
+    pub flops: f64,
+    /// Wall time.
+    pub seconds: f64,
+    /// Source vertices whose target changed from the initial map.
+    pub changed: usize,
+}
+
+/// Source rows per GEMM block of the nearest-neighbour search.
+const BLOCK_ROWS: usize = 128;
+
+/// Refines `init` (`p2p_21`: source Y vertex → target X vertex) with ZoomOut. `target` holds
+/// the eigenpairs of X (shape 1), `source` those of Y (shape 2), each with at least `k_final`.
+pub fn zoomout(
+    target: &LaplaceEigen,
+    source: &LaplaceEigen,
+    init: &[u32],
+    schedule: &ZoomOutSchedule,
+) -> Result<(Vec<u32>, ZoomOutStats), SpectralError> {
+    schedule.validate()?;
+    let (n1, n2) = (target.n, source.n);
+    if init.len() != n2 {
+        return Err(SpectralError::Size { what: "initial map (source vertices)".into(), expected: n2, got: init.len() });
+    }
+    if let Some(&bad) = init.iter().find(|&&x| x as usize >= n1) {
+        return Err(SpectralError::Size { what: "initial map entry (target vertices)".into(), expected: n1, got: bad as usize });
+    }
+    for (e, what) in [(target, "target eigenpairs"), (source, "source eigenpairs")] {
+        if e.k() < schedule.k_final {
+            return Err(SpectralError::Size { what: what.into(), expected: schedule.k_final, got: e.k() });
+        }
+        if e.vectors.len() != e.n * e.k() || e.mass.len() != e.n {
+            return Err(SpectralError::Size { what: format!("{what} (n·k)"), expected: e.n * e.k(), got: e.vectors.len() });
+        }
+    }
+    let start = Instant::now();
+    let mut p2p: Vec<u32> = init.to_vec();
+    let mut flops = 0.0;
+    let dims = schedule.dims();
+    for &k in &dims {
+        // Column-major (n, k) views of the first k eigenvectors.
+        let phi1 = MatRef::from_column_major_slice(&target.vectors[..n1 * k], n1, k);
+        let phi2 = MatRef::from_column_major_slice(&source.vectors[..n2 * k], n2, k);
+        let pulled = Mat::<f64>::from_fn(n2, k, |y, b| source.mass[y] * phi1[(p2p[y] as usize, b)]);
+        let mut c = Mat::<f64>::zeros(k, k);
+        matmul(c.as_mut(), Accum::Replace, phi2.transpose(), pulled.as_ref(), 1.0, Par::Seq);
+        let mut emb = Mat::<f64>::zeros(n2, k);
+        matmul(emb.as_mut(), Accum::Replace, phi2, c.as_ref(), 1.0, Par::Seq);
+        p2p = nearest_rows(phi1, emb.as_ref());
+        flops += 4.0 * (n2 * k * k) as f64 + 2.0 * (n1 * n2 * k) as f64;
+    }
+    let changed = p2p.iter().zip(init).filter(|(a, b)| a != b).count();
+    Ok((p2p, ZoomOutStats { iterations: dims.len(), flops, seconds: start.elapsed().as_secs_f64(), changed }))
+}
+
+/// For each row of `queries` (n_q, k), the index of the nearest row of `points` (n_p, k);
+/// smallest index on ties.
+pub fn nearest_rows(points: MatRef<'_, f64>, queries: MatRef<'_, f64>) -> Vec<u32> {
+    let (np, nq) = (points.nrows(), queries.nrows());
+    let sq: Vec<f64> = (0..np).map(|x| (0..points.ncols()).map(|b| points[(x, b)].powi(2)).sum()).collect();
+    let starts: Vec<usize> = (0..nq).step_by(BLOCK_ROWS).collect();
+    let parts: Vec<Vec<u32>> = starts
+        .par_iter()
+        .map(|&s| {
+            let rows = BLOCK_ROWS.min(nq - s);
+            // G = P Qᵀ (n_p, rows): column j holds a·b for query s + j, contiguous.
+            let mut g = Mat::<f64>::zeros(np, rows);
+            matmul(g.as_mut(), Accum::Replace, points, queries.subrows(s, rows).transpose(), 1.0, Par::Seq);
+            (0..rows)
+                .map(|j| {
+                    let col = g.col_as_slice(j);
+                    let mut best = (f64::INFINITY, 0usize);
+                    for (x, (&dot, &s2)) in col.iter().zip(&sq).enumerate() {
+                        let d = s2 - 2.0 * dot;
+                        if d < best.0 {
+                            best = (d, x);
+                        }
+                    }
+                    best.1 as u32
+                })
+                .collect()
+        })
+        .collect();
+    parts.concat()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::geometry::spectral::eigen::{laplace_eigen, EigenOptions};
+    use crate::math::Vec3;
+    use crate::mesh::Mesh;
+
+    /// A bumpy, asymmetric height field on an (m+1)² grid.
+    fn bumpy(m: usize) -> Mesh {
+        let mut v = Vec::new();
+        for j in 0..=m {
+            for i in 0..=m {
+                let (x, y) = (i as f64 / m as f64, j as f64 / m as f64);
+                v.push(Vec3::new(x + 0.2 * y * y, y, 0.3 * (3.0 * x + 1.0).sin() * (2.0 * y * y + x).cos() + 0.1 * x * y));
+            }
+        }
+        let id = |i: usize, j: usize| (j * (m + 1) + i) as u32;
+        let mut f = Vec::new();
+        for j in 0..m {
+            for i in 0..m {
+                f.push([id(i, j), id(i + 1, j), id(i + 1, j + 1)]);
+                f.push([id(i, j), id(i + 1, j + 1), id(i, j + 1)]);
+            }
+        }
+        Mesh::new(v, f).unwrap()
+    }
+
+    #[test]
+    fn identity_stays_identity() {
+        let mesh = bumpy(20);
+        let e = laplace_eigen(&mesh, &EigenOptions::with_k(30)).unwrap();
+        let id: Vec<u32> = (0..mesh.n_vertices() as u32).collect();
+        let sched = ZoomOutSchedule { k_init: 10, k_final: 30, step: 5 };
+        let (out, stats) = zoomout(&e, &e, &id, &sched).unwrap();
+        assert_eq!(out, id);
+        assert_eq!((stats.iterations, stats.changed), (5, 0));
+    }
+
+    #[test]
+    fn bad_inputs_are_errors() {
+        let mesh = bumpy(6);
+        let e = laplace_eigen(&mesh, &EigenOptions::with_k(10)).unwrap();
+        let id: Vec<u32> = (0..mesh.n_vertices() as u32).collect();
+        let s = ZoomOutSchedule { k_init: 4, k_final: 10, step: 2 };
+        assert!(zoomout(&e, &e, &id[1..], &s).is_err());
+        let mut bad = id.clone();
+        bad[0] = 10_000;
+        assert!(zoomout(&e, &e, &bad, &s).is_err());
+        assert!(zoomout(&e, &e, &id, &ZoomOutSchedule { k_final: 12, ..s }).is_err());
+        assert!(ZoomOutSchedule { k_init: 4, k_final: 11, step: 2 }.validate().is_err());
+        assert!(ZoomOutSchedule { k_init: 0, ..s }.validate().is_err());
+        assert_eq!(s.dims(), vec![4, 6, 8, 10]);
+    }
+
+    #[test]
+    fn nearest_rows_ties_to_smallest() {
+        let p = Mat::<f64>::from_fn(4, 2, |i, j| if i < 2 { 1.0 } else { (i + j) as f64 });
+        let q = Mat::<f64>::from_fn(1, 2, |_, _| 1.0);
+        assert_eq!(nearest_rows(p.as_ref(), q.as_ref()), vec![0]);
+    }
+}
