@@ -5,7 +5,7 @@ use clap::{Args, Parser, Subcommand};
 use crate::cli::commands::{
     augment::AugmentArgs,
     evaluate::EvaluateArgs, generate::GenerateArgs, interpolate::InterpolateArgs, match_pair::MatchArgs,
-    preprocess::PreprocessArgs, report::ReportArgs, run::RunArgs, scan::ScanArgs, train::TrainArgs,
+    preprocess::PreprocessArgs, refine::RefineArgs, report::ReportArgs, run::RunArgs, scan::ScanArgs, train::TrainArgs,
 };
 
 /// NeuroMorph shape correspondence and interpolation as a batch pipeline: generate or scan mesh
@@ -59,6 +59,8 @@ pub enum Command {
     Train(TrainArgs),
     /// Correspondence of two meshes with a trained checkpoint: a full-resolution map file (and JSON).
     Match(MatchArgs),
+    /// Refine a map file with ZoomOut (spectral upsampling of the functional map it induces).
+    Refine(RefineArgs),
     /// New training shapes: intermediate poses of shape pairs at full resolution (mesh files,
     /// `poses.csv` with their metrics, IGR point clouds), resumable and shardable.
     Augment(AugmentArgs),

@@ -22,6 +22,7 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitStatus> {
         Command::Report(a) => commands::report::run(a, &cli.global),
         Command::Train(a) => commands::train::run(a, &cli.global),
         Command::Match(a) => commands::match_pair::run(a, &cli.global),
+        Command::Refine(a) => commands::refine::run(a, &cli.global),
         Command::Augment(a) => commands::augment::run(a, &cli.global),
         Command::Interpolate(a) => commands::interpolate::run(a, &cli.global),
         Command::InspectPair(a) => commands::inspect_pair::run(a, &cli.global),

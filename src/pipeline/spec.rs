@@ -22,6 +22,7 @@ use crate::pipeline::stage::evaluate::EvaluateSpec;
 use crate::pipeline::stage::generate::GenerateSpec;
 use crate::pipeline::stage::match_pairs::MatchSpec;
 use crate::pipeline::stage::preprocess::PreprocessSpec;
+use crate::pipeline::stage::refine::RefineSpec;
 use crate::pipeline::stage::report::ReportSpec;
 use crate::pipeline::stage::scan::ScanSpec;
 use crate::pipeline::stage::train::TrainSpec;
@@ -72,6 +73,8 @@ pub enum StageSpec {
     Match(MatchSpec),
     /// Intermediate poses of shape pairs ([`crate::pipeline::stage::augment`]).
     Augment(AugmentSpec),
+    /// ZoomOut refinement of maps of shape pairs ([`crate::pipeline::stage::refine`]).
+    Refine(RefineSpec),
 }
 
 impl StageSpec {
@@ -86,6 +89,7 @@ impl StageSpec {
             Self::Train(s) => Box::new(crate::pipeline::stage::train::build(s)?),
             Self::Match(s) => Box::new(s.build()?),
             Self::Augment(s) => Box::new(s.build()?),
+            Self::Refine(s) => Box::new(s.build()?),
         })
     }
 }

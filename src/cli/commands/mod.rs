@@ -6,6 +6,7 @@ pub mod generate;
 pub mod interpolate;
 pub mod match_pair;
 pub mod preprocess;
+pub mod refine;
 pub mod report;
 pub mod inspect_pair;
 pub mod run;

@@ -35,7 +35,7 @@ pub struct EigenOptions {
     pub tol: f64,
     /// Lanczos block size: the largest eigenvalue multiplicity found reliably.
     pub block: usize,
-    /// Largest Krylov space before giving up (`None`: max(4k, k + 200), at most the vertices).
+    /// Largest Krylov space before giving up (`None`: max(6k, k + 300), at most the vertices; k = 100 on a 5000-vertex FAUST_r shape converges at about 390).
     pub max_dim: Option<usize>,
 }
 
@@ -158,7 +158,7 @@ pub fn laplace_eigen_of(op: &LaplaceOperator, opts: &EigenOptions) -> Result<Lap
     let solver = ShiftedSolver::new(&l, &m, sigma)?;
 
     let block = opts.block.clamp(1, n);
-    let cap = opts.max_dim.unwrap_or_else(|| (4 * k).max(k + 200)).clamp(k.min(n), n);
+    let cap = opts.max_dim.unwrap_or_else(|| (6 * k).max(k + 300)).clamp(k.min(n), n);
     // Q: the M-orthonormal Krylov basis; Z = A Q (the solves); H = Qᵀ M Z, the projection of A,
     // filled block by block from Z itself (not from the recurrence's coefficients), so it stays
     // exact whatever the orthogonalisation drops or a breakdown replaces.

@@ -93,6 +93,8 @@ pub struct ZoomOutStats {
 
 /// Source rows per GEMM block of the nearest-neighbour search.
 const BLOCK_ROWS: usize = 128;
+/// Target rows per GEMM block: 256 × 128 f64 products (256 KiB) stay in L2 while scanned.
+const BLOCK_POINTS: usize = 256;
 
 /// Refines `init` (`p2p_21`: source Y vertex → target X vertex) with ZoomOut. `target` holds
 /// the eigenpairs of X (shape 1), `source` those of Y (shape 2), each with at least `k_final`.
@@ -148,22 +150,27 @@ pub fn nearest_rows(points: MatRef<'_, f64>, queries: MatRef<'_, f64>) -> Vec<u3
         .par_iter()
         .map(|&s| {
             let rows = BLOCK_ROWS.min(nq - s);
-            // G = P Qᵀ (n_p, rows): column j holds a·b for query s + j, contiguous.
-            let mut g = Mat::<f64>::zeros(np, rows);
-            matmul(g.as_mut(), Accum::Replace, points, queries.subrows(s, rows).transpose(), 1.0, Par::Seq);
-            (0..rows)
-                .map(|j| {
-                    let col = g.col_as_slice(j);
-                    let mut best = (f64::INFINITY, 0usize);
-                    for (x, (&dot, &s2)) in col.iter().zip(&sq).enumerate() {
+            let qt = queries.subrows(s, rows).transpose();
+            let mut best = vec![(f64::INFINITY, 0usize); rows];
+            // G = P_b Qᵀ (points of one block × these queries): column j holds a·b for query
+            // s + j, contiguous; blocks of points keep G in cache while it is scanned.
+            let mut g = Mat::<f64>::zeros(BLOCK_POINTS.min(np), rows);
+            for p0 in (0..np).step_by(BLOCK_POINTS) {
+                let len = BLOCK_POINTS.min(np - p0);
+                matmul(g.as_mut().subrows_mut(0, len), Accum::Replace, points.subrows(p0, len), qt, 1.0, Par::Seq);
+                for (j, b) in best.iter_mut().enumerate() {
+                    let col = &g.col_as_slice(j)[..len];
+                    for (x, (&dot, &s2)) in col.iter().zip(&sq[p0..p0 + len]).enumerate() {
                         let d = s2 - 2.0 * dot;
-                        if d < best.0 {
-                            best = (d, x);
+                        // Points are scanned in increasing order and only a strictly smaller
+                        // distance replaces: ties keep the smallest index.
+                        if d < b.0 {
+                            *b = (d, p0 + x);
                         }
                     }
-                    best.1 as u32
-                })
-                .collect()
+                }
+            }
+            best.into_iter().map(|b| b.1 as u32).collect()
         })
         .collect();
     parts.concat()

@@ -7,6 +7,7 @@ pub mod evaluate;
 pub mod generate;
 pub mod match_pairs;
 pub mod preprocess;
+pub mod refine;
 pub mod report;
 pub mod scan;
 pub mod shape_files;

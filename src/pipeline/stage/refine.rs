@@ -1,0 +1,457 @@
+//! `refine` stage: ZoomOut refinement (Melzi et al. 2019, [`crate::geometry::spectral`]) of the
+//! point-to-point maps of shape pairs, written as map files in the `map_files` layout
+//! (`<out>/<pattern>`, line i = 0-based target vertex of source vertex i), the same direction as
+//! the `match` stage's. docs/refine.md.
+//!
+//! The initial maps are an earlier stage's map folder (`init = { maps = "maps" }`, default) or
+//! the 3-D nearest-neighbour baseline (`init = "nearest_neighbour"`). Each shape's first
+//! `k_final` Laplace–Beltrami eigenpairs are computed once per run, in parallel over shapes, and
+//! cached in `<out>/.eigen/<name>.safetensors` under a hash of the mesh and the solver settings.
+//! Pairs are ledger items keyed by both meshes, the initial map and the parameters: a re-run
+//! redoes only what changed. A broken mesh or a wrong-length map fails its pairs with a one-line
+//! error naming the file; the other pairs go on.
+
+use std::collections::BTreeSet;
+use std::path::{Component, Path, PathBuf};
+use std::sync::Mutex;
+use std::time::Instant;
+
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+use crate::eval::baselines::nearest_neighbour_map;
+use crate::eval::config::PairSelection;
+use crate::eval::correspondence::{expand_pair_pattern, PointMap};
+use crate::geometry::spectral::{eigen_cache_key, laplace_eigen, load_eigen, save_eigen, zoomout};
+use crate::geometry::spectral::{EigenOptions, LaplaceEigen, ZoomOutSchedule};
+use crate::mesh::io::IndexBase;
+use crate::mesh::Mesh;
+use crate::pipeline::error::BoxError;
+use crate::pipeline::hash::{hash_file, is_inside_relative, slash_path};
+use crate::pipeline::item::{for_each_item, Item, ItemLedger, ItemOutput};
+use crate::pipeline::stage::shape_files::{
+    default_extension, default_pair_pattern, default_shapes_dir, list_shapes, remove_stale, ShapeFile,
+};
+use crate::pipeline::stage::{Stage, StageContext, StageReport};
+use crate::pipeline::PipelineError;
+
+fn default_out() -> PathBuf {
+    PathBuf::from("refined")
+}
+fn default_maps_dir() -> PathBuf {
+    PathBuf::from("maps")
+}
+
+/// Folder of the eigenpair cache inside `out` (hidden: not a map file, kept by the stale sweep).
+pub const EIGEN_DIR: &str = ".eigen";
+
+/// Where the initial maps come from.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum InitSpec {
+    /// A computed baseline: `init = "nearest_neighbour"`.
+    Baseline(InitBaseline),
+    /// Map files: `init = { maps = "maps", pattern = "{source}_to_{target}" }`.
+    Maps(InitMaps),
+}
+
+impl Default for InitSpec {
+    fn default() -> Self {
+        Self::Maps(InitMaps { maps: default_maps_dir(), pattern: default_pair_pattern(), one_based: false })
+    }
+}
+
+/// Computed initial maps.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum InitBaseline {
+    /// Nearest target vertex in 3-D after the official normalisation
+    /// ([`crate::eval::baselines::nearest_neighbour_map`]).
+    NearestNeighbour,
+}
+
+/// Initial maps from files.
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct InitMaps {
+    /// Folder of the map files (an earlier stage's output, or absolute).
+    #[serde(default = "default_maps_dir")]
+    pub maps: PathBuf,
+    /// File name with `{source}` and `{target}` (default `{source}_to_{target}`).
+    #[serde(default = "default_pair_pattern")]
+    pub pattern: String,
+    /// Indices count from 1 (default: from 0).
+    #[serde(default)]
+    pub one_based: bool,
+}
+
+/// Parameters of a `refine` stage.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RefineSpec {
+    /// Stage name (default `refine`).
+    #[serde(default)]
+    pub name: Option<String>,
+    /// Folder of the full-resolution meshes (default `shapes`).
+    #[serde(default = "default_shapes_dir")]
+    pub shapes_dir: PathBuf,
+    /// Shape names (file stems), in pair order; absent: every mesh file of `shapes_dir`, sorted.
+    #[serde(default)]
+    pub shapes: Option<Vec<String>>,
+    /// Extension of the mesh files when `shapes` is given (default `off`).
+    #[serde(default = "default_extension")]
+    pub shape_extension: String,
+    /// `unordered` (default), `ordered` or `{ list = [[source, target], …] }`.
+    #[serde(default)]
+    pub pairs: PairSelection,
+    /// The maps to refine (default `{ maps = "maps" }`, the match stage's).
+    #[serde(default)]
+    pub init: InitSpec,
+    /// ZoomOut sizes (default k 20 → 100 step 5).
+    #[serde(default)]
+    pub zoomout: ZoomOutSchedule,
+    /// Output folder inside the run folder (default `refined`); owned by the stage.
+    #[serde(default = "default_out")]
+    pub out: PathBuf,
+    /// Output file name with `{source}` and `{target}` (default `{source}_to_{target}`).
+    #[serde(default = "default_pair_pattern")]
+    pub pattern: String,
+}
+
+impl RefineSpec {
+    /// Validates the parameters into a stage.
+    pub fn build(self) -> Result<RefineStage, PipelineError> {
+        let name = self.name.clone().unwrap_or_else(|| "refine".into());
+        let invalid = |message: String| PipelineError::InvalidStage { stage: name.clone(), message };
+        let below = is_inside_relative(&self.out) && self.out.components().any(|c| matches!(c, Component::Normal(_)));
+        if !below {
+            return Err(invalid(format!("out {:?} must be a folder inside the run folder", self.out)));
+        }
+        let patterns = std::iter::once(("pattern", &self.pattern))
+            .chain(match &self.init {
+                InitSpec::Maps(m) => Some(("init.pattern", &m.pattern)),
+                InitSpec::Baseline(_) => None,
+            })
+            .collect::<Vec<_>>();
+        for (key, p) in patterns {
+            if !p.contains("{source") || !p.contains("{target") {
+                return Err(invalid(format!("{key} {p:?} must hold {{source}} and {{target}}")));
+            }
+        }
+        if !is_inside_relative(Path::new(&expand_pair_pattern(&self.pattern, "a", "b"))) {
+            return Err(invalid(format!("pattern {:?} must name a file inside `out`", self.pattern)));
+        }
+        self.zoomout.validate().map_err(|e| invalid(format!("zoomout: {e}")))?;
+        if let Some(names) = &self.shapes {
+            let mut seen = BTreeSet::new();
+            if let Some(dup) = names.iter().find(|n| !seen.insert(n.as_str())) {
+                return Err(invalid(format!("shape {dup:?} is listed twice")));
+            }
+            if let PairSelection::List(l) = &self.pairs {
+                if let Some(bad) = l.iter().flatten().find(|n| !seen.contains(n.as_str())) {
+                    return Err(invalid(format!("pair shape {bad:?} is not in `shapes`")));
+                }
+            }
+        }
+        Ok(RefineStage { name, spec: self })
+    }
+}
+
+/// A validated `refine` stage.
+#[derive(Debug, Clone)]
+pub struct RefineStage {
+    name: String,
+    spec: RefineSpec,
+}
+
+/// Per-pair facts kept in the ledger.
+#[derive(Debug, Clone, Serialize, Deserialize)]
+struct PairInfo {
+    source: String,
+    target: String,
+    map: String,
+    init: String,
+    /// Source vertices whose target changed.
+    changed: usize,
+    zoomout_s: f64,
+    gflop: f64,
+}
+
+impl RefineStage {
+    fn list_shapes(&self, ctx: &StageContext) -> Result<Vec<ShapeFile>, PipelineError> {
+        list_shapes(&self.name, &ctx.path(&self.spec.shapes_dir), self.spec.shapes.as_deref(), &self.spec.shape_extension)
+    }
+
+    /// (source, target) indices into `shapes`.
+    fn pair_indices(&self, shapes: &[ShapeFile]) -> Vec<(usize, usize)> {
+        let n = shapes.len();
+        match &self.spec.pairs {
+            PairSelection::Unordered => (0..n).flat_map(|i| (i + 1..n).map(move |j| (i, j))).collect(),
+            PairSelection::Ordered => {
+                (0..n).flat_map(|i| (0..n).filter(move |&j| j != i).map(move |j| (i, j))).collect()
+            }
+            PairSelection::List(l) => {
+                let at = |s: &str| shapes.iter().position(|f| f.name == s);
+                l.iter().filter_map(|[a, b]| Some((at(a)?, at(b)?))).collect()
+            }
+        }
+    }
+
+    fn out_rel(&self, rel: impl AsRef<Path>) -> PathBuf {
+        let mut p: PathBuf = self.spec.out.components().filter(|c| !matches!(c, Component::CurDir)).collect();
+        p.push(rel);
+        p
+    }
+
+    /// Initial map file of a pair (`None` for a computed baseline).
+    fn init_path(&self, ctx: &StageContext, source: &str, target: &str) -> Option<PathBuf> {
+        match &self.spec.init {
+            InitSpec::Maps(m) => Some(ctx.path(&m.maps).join(expand_pair_pattern(&m.pattern, source, target))),
+            InitSpec::Baseline(_) => None,
+        }
+    }
+
+    fn eigen_options(&self) -> EigenOptions {
+        EigenOptions::with_k(self.spec.zoomout.k_final)
+    }
+}
+
+/// The eigenpairs of one shape, from the cache when its key matches, else computed and cached.
+/// Returns them and whether they were computed.
+fn shape_eigen(mesh: &Mesh, cache: &Path, opts: &EigenOptions) -> Result<(LaplaceEigen, bool), BoxError> {
+    let key = eigen_cache_key(mesh, opts);
+    // An unreadable cache file is recomputed over, not an error: it is only a cache.
+    if let Ok(Some(e)) = load_eigen(cache, &key, mesh.n_vertices()) {
+        return Ok((e, false));
+    }
+    let e = laplace_eigen(mesh, opts)?;
+    save_eigen(cache, &e, &key)?;
+    Ok((e, true))
+}
+
+impl Stage for RefineStage {
+    fn name(&self) -> &str {
+        &self.name
+    }
+    fn kind(&self) -> &'static str {
+        "refine"
+    }
+    fn params(&self) -> serde_json::Value {
+        let s = &self.spec;
+        let init = match &s.init {
+            InitSpec::Baseline(b) => serde_json::to_value(b).unwrap_or_default(),
+            InitSpec::Maps(m) => serde_json::json!({
+                "maps": slash_path(&m.maps), "pattern": m.pattern, "one_based": m.one_based,
+            }),
+        };
+        serde_json::json!({
+            "shapes_dir": slash_path(&s.shapes_dir),
+            "shapes": s.shapes,
+            "shape_extension": s.shape_extension,
+            "pairs": s.pairs,
+            "init": init,
+            "zoomout": s.zoomout,
+            "out": slash_path(&s.out),
+            "pattern": s.pattern,
+        })
+    }
+    fn inputs(&self) -> Vec<PathBuf> {
+        let s = &self.spec;
+        let mut v = Vec::new();
+        match &s.shapes {
+            Some(names) => v.extend(names.iter().map(|n| s.shapes_dir.join(format!("{n}.{}", s.shape_extension)))),
+            None => v.push(s.shapes_dir.clone()),
+        }
+        if let InitSpec::Maps(m) = &s.init {
+            v.push(m.maps.clone());
+        }
+        v
+    }
+    fn outputs(&self) -> Vec<PathBuf> {
+        vec![self.spec.out.clone()]
+    }
+
+    fn run(&self, ctx: &StageContext) -> Result<StageReport, PipelineError> {
+        let spec = &self.spec;
+        if let InitSpec::Maps(m) = &spec.init {
+            if !ctx.path(&m.maps).is_dir() {
+                return Err(PipelineError::MissingInput { stage: self.name.clone(), path: m.maps.clone() });
+            }
+        }
+        let shapes = self.list_shapes(ctx)?;
+        let pairs = self.pair_indices(&shapes);
+        if pairs.is_empty() {
+            return Err(PipelineError::stage(&self.name, format!("no pairs among {} shapes", shapes.len())));
+        }
+        let digests: Vec<Option<String>> =
+            shapes.par_iter().map(|s| hash_file(&s.path).ok().map(|(_, d)| d)).collect();
+        let init_label = match &spec.init {
+            InitSpec::Baseline(InitBaseline::NearestNeighbour) => "nearest_neighbour",
+            InitSpec::Maps(_) => "maps",
+        };
+        let items: Vec<Item> = pairs
+            .iter()
+            .map(|&(s, t)| {
+                let id = slash_path(&self.out_rel(expand_pair_pattern(&spec.pattern, &shapes[s].name, &shapes[t].name)));
+                let init = self
+                    .init_path(ctx, &shapes[s].name, &shapes[t].name)
+                    .map(|p| hash_file(&p).ok().map(|(_, d)| d));
+                let inputs = serde_json::json!({
+                    "source": digests[s], "target": digests[t], "init": init_label, "init_map": init,
+                });
+                Item { key: ctx.item_key(&id, &inputs), id }
+            })
+            .collect();
+
+        // Meshes and eigenpairs up front, in parallel over the shapes that pending pairs need
+        // (as in `augment`: not lazily inside the items, whose parallel loops could otherwise
+        // wait on each other's lazy cells).
+        let ledger = ItemLedger::new(&ctx.run_dir, &ctx.stage);
+        let mut need = vec![false; shapes.len()];
+        for (i, (it, &(s, t))) in items.iter().zip(&pairs).enumerate() {
+            let pending = ctx.shard.is_none_or(|sh| sh.contains(i)) && (ctx.force || !ledger.has_record(&it.id, &it.key));
+            if pending {
+                need[s] = true;
+                need[t] = true;
+            }
+        }
+        let eigen_dir = ctx.path(&self.out_rel(EIGEN_DIR));
+        let opts = self.eigen_options();
+        let read = |k: usize| -> Result<Mesh, String> {
+            crate::mesh::io::read_mesh(&shapes[k].path).map_err(|e| e.to_string())
+        };
+        let prepare = |k: usize| -> Result<(Mesh, LaplaceEigen, bool, f64), String> {
+            let mesh = read(k)?;
+            let t0 = Instant::now();
+            let cache = eigen_dir.join(format!("{}.safetensors", shapes[k].name));
+            let (e, computed) = shape_eigen(&mesh, &cache, &opts)
+                .map_err(|e| format!("{}: eigenpairs: {}", shapes[k].path.display(), crate::pipeline::error::error_chain(e.as_ref())))?;
+            Ok((mesh, e, computed, t0.elapsed().as_secs_f64()))
+        };
+        let t_eigen = Instant::now();
+        let prepared: Vec<Option<Result<(Mesh, LaplaceEigen, bool, f64), String>>> =
+            (0..shapes.len()).into_par_iter().map(|k| need[k].then(|| prepare(k))).collect();
+        let eigen_wall_s = t_eigen.elapsed().as_secs_f64();
+        let computed = prepared.iter().flatten().flatten().filter(|p| p.2).count();
+        let eigen_cpu_s: f64 = prepared.iter().flatten().flatten().filter(|p| p.2).map(|p| p.3).sum();
+
+        let zoom_s = Mutex::new(0.0f64);
+        let summary = for_each_item(&ctx.item_run(), &items, |i, item| -> Result<ItemOutput, BoxError> {
+            let (si, ti) = pairs[i];
+            // A pair found recorded above whose output then turned out damaged: prepare its own.
+            let own_s;
+            let own_t;
+            let s = match &prepared[si] {
+                Some(r) => r.as_ref().map_err(|e| BoxError::from(e.clone()))?,
+                None => {
+                    own_s = prepare(si)?;
+                    &own_s
+                }
+            };
+            let t = match &prepared[ti] {
+                Some(r) => r.as_ref().map_err(|e| BoxError::from(e.clone()))?,
+                None => {
+                    own_t = prepare(ti)?;
+                    &own_t
+                }
+            };
+            let (src, tgt) = (&shapes[si], &shapes[ti]);
+            let init = match self.init_path(ctx, &src.name, &tgt.name) {
+                Some(path) => {
+                    let base = match &spec.init {
+                        InitSpec::Maps(m) if m.one_based => IndexBase::One,
+                        _ => IndexBase::Zero,
+                    };
+                    PointMap::read(&path, base, s.0.n_vertices(), t.0.n_vertices())?
+                }
+                None => nearest_neighbour_map(&s.0, &t.0)?,
+            };
+            // Shape 1 = target X, shape 2 = source Y: the map sends source vertices to the target.
+            let (refined, stats) = zoomout(&t.1, &s.1, init.as_slice(), &spec.zoomout)
+                .map_err(|e| format!("{} → {}: {e}", src.name, tgt.name))?;
+            if let Ok(mut z) = zoom_s.lock() {
+                *z += stats.seconds;
+            }
+            let rel = PathBuf::from(&item.id);
+            PointMap::new(refined, t.0.n_vertices())?.write(&ctx.path(&rel))?;
+            let info = PairInfo {
+                source: src.name.clone(),
+                target: tgt.name.clone(),
+                map: item.id.clone(),
+                init: init_label.into(),
+                changed: stats.changed,
+                zoomout_s: stats.seconds,
+                gflop: stats.flops / 1e9,
+            };
+            Ok(ItemOutput { files: vec![rel], data: serde_json::to_value(&info)? })
+        })?;
+
+        if ctx.shard.is_none() {
+            let keep: BTreeSet<PathBuf> =
+                summary.records.iter().flat_map(|r| r.outputs.iter().map(|f| ctx.path(Path::new(&f.path)))).collect();
+            remove_stale(&ctx.path(&spec.out), &keep)?;
+            // Eigenpairs of shapes no longer listed go too.
+            let names: BTreeSet<String> = shapes.iter().map(|s| format!("{}.safetensors", s.name)).collect();
+            if let Ok(rd) = std::fs::read_dir(&eigen_dir) {
+                for e in rd.flatten() {
+                    if !names.contains(&e.file_name().to_string_lossy().to_string()) && e.path().is_file() {
+                        std::fs::remove_file(e.path()).map_err(|err| PipelineError::io(&e.path(), err))?;
+                    }
+                }
+            }
+        }
+        if summary.counts.selected > 0 && summary.failures.len() == summary.counts.selected {
+            return Err(PipelineError::stage(
+                &self.name,
+                format!("every pair failed; first: {}", summary.failures[0].error),
+            ));
+        }
+        let c = &summary.counts;
+        let zoomout_s = zoom_s.lock().map(|z| *z).unwrap_or(0.0);
+        tracing::info!(
+            "{}: {} pairs refined ({} reused); eigenpairs of {computed} shapes in {eigen_wall_s:.1} s, ZoomOut {zoomout_s:.1} s",
+            self.name,
+            c.done,
+            c.reused
+        );
+        Ok(StageReport {
+            items: Some(c.clone()),
+            failures: summary.failures.clone(),
+            partial_shard: ctx.shard.is_some_and(|s| s.count > 1),
+            summary: serde_json::json!({
+                "shapes": shapes.len(), "pairs": c.selected, "done": c.done, "reused": c.reused, "failed": c.failed,
+                "k_final": spec.zoomout.k_final,
+                "eigen_shapes_computed": computed,
+                "eigen_wall_s": eigen_wall_s,
+                "eigen_cpu_s": eigen_cpu_s,
+                "zoomout_s": zoomout_s,
+            }),
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn spec_defaults_and_validation() {
+        let s: RefineSpec = toml::from_str("").unwrap();
+        assert_eq!(s.init, InitSpec::default());
+        assert_eq!(s.zoomout, ZoomOutSchedule { k_init: 20, k_final: 100, step: 5 });
+        assert_eq!(s.out, Path::new("refined"));
+        let nn: RefineSpec = toml::from_str("init = \"nearest_neighbour\"\nzoomout = { k_final = 60 }").unwrap();
+        assert_eq!(nn.init, InitSpec::Baseline(InitBaseline::NearestNeighbour));
+        assert_eq!(nn.zoomout.k_final, 60);
+        let m: RefineSpec = toml::from_str("init = { maps = \"m\", pattern = \"{source}-{target}\" }").unwrap();
+        assert!(matches!(&m.init, InitSpec::Maps(i) if i.maps == Path::new("m") && i.pattern == "{source}-{target}"));
+        assert!(toml::from_str::<RefineSpec>("bogus = 1").is_err());
+        assert!(toml::from_str::<RefineSpec>("zoomout = { k = 3 }").is_err());
+        assert!(toml::from_str::<RefineSpec>("init = \"random\"").is_err());
+        assert!(s.clone().build().is_ok());
+        assert!(RefineSpec { out: "..".into(), ..s.clone() }.build().is_err());
+        assert!(RefineSpec { pattern: "{source}".into(), ..s.clone() }.build().is_err());
+        let bad = ZoomOutSchedule { k_init: 20, k_final: 101, step: 5 };
+        assert!(RefineSpec { zoomout: bad, ..s }.build().is_err());
+    }
+}
