@@ -232,9 +232,10 @@ fn demo_pipeline_ends_in_a_report_and_a_second_run_is_cached() {
         assert!(html.contains(&format!("id=\"{id}\"")), "section {id} missing");
     }
     assert!(html.matches("<svg").count() >= 3, "plots missing");
-    for m in ["identity", "nearest_neighbour", "random", "neuromorph"] {
+    for m in ["identity", "nearest_neighbour", "random", "neuromorph", "neuromorph+zoomout", "nearest_neighbour+zoomout"] {
         assert!(html.contains(m), "{m} missing from the report");
     }
+    assert!(html.contains("<h2>Training</h2>") && html.contains("Test error against CPU time"), "training section");
     let ev = json(&out.join("evaluation.json"));
     assert_eq!(method(&ev, "identity")["pairs"].as_array().unwrap().len(), 28);
     assert_eq!(method(&ev, "identity")["summary"]["mean_error"].as_f64(), Some(0.0));
@@ -242,10 +243,22 @@ fn demo_pipeline_ends_in_a_report_and_a_second_run_is_cached() {
     assert_eq!(ev["config"]["shapes_dir"], "shapes");
     assert!(ev["inputs"].as_array().unwrap().iter().all(|i| {
         let p = i["path"].as_str().unwrap();
-        p.starts_with("shapes/") || p.starts_with("maps/") || p.starts_with("train/frames/")
+        ["shapes/", "maps/", "refined/", "refined_nn/", "train/frames/"].iter().any(|d| p.starts_with(d))
     }));
     assert_eq!(ev["sequences"].as_array().unwrap().len(), 2, "the train stage's two frame sequences");
     assert_eq!(method(&ev, "neuromorph")["pairs"].as_array().unwrap().len(), 28);
+    // What the demo shows a newcomer, held as a test: the network ahead of the trivial baseline,
+    // and ZoomOut from the network's maps ahead of ZoomOut from the baseline's.
+    let mean = |m: &str| method(&ev, m)["summary"]["mean_error"].as_f64().unwrap();
+    assert!(mean("neuromorph") < mean("nearest_neighbour"), "model {} vs NN {}", mean("neuromorph"), mean("nearest_neighbour"));
+    assert!(
+        mean("neuromorph+zoomout") < 0.8 * mean("nearest_neighbour+zoomout"),
+        "model+zoomout {} vs NN+zoomout {}",
+        mean("neuromorph+zoomout"),
+        mean("nearest_neighbour+zoomout")
+    );
+    let log = neuromorph::train::log::TrainLog::read(&out.join("train/train_log.csv")).unwrap();
+    assert!(log.iter().filter(|r| r.kind == "val").all(|r| r.val_error.is_some()), "test error logged");
     // The augment stage: 8 shapes × their 2 nearest × 3 times, model and linear rows.
     let poses = neuromorph::augment::read_poses_csv(&out.join("augment/poses.csv")).unwrap();
     assert_eq!(poses.len(), 8 * 2 * 3 * 2);
@@ -255,11 +268,14 @@ fn demo_pipeline_ends_in_a_report_and_a_second_run_is_cached() {
     let stage = |name: &str| m["stages"].as_array().unwrap().iter().find(|s| s["name"] == name).unwrap().clone();
     let inputs: Vec<String> =
         stage("evaluate")["inputs"].as_array().unwrap().iter().map(|i| i["path"].as_str().unwrap().into()).collect();
-    // The eight shapes, the 28 maps of the match stage's folder and 2 sequences × 5 frame files.
-    assert_eq!(inputs.len(), 8 + 28 + 10, "{inputs:?}");
+    // The eight shapes, the 28 maps of the match stage's folder and of both refine stages', and
+    // 2 sequences × 5 frame files.
+    assert_eq!(inputs.len(), 8 + 3 * 28 + 10, "{inputs:?}");
     assert!(
         inputs.iter().all(|p| p.starts_with("shapes/humanoid_")
             || p.starts_with("maps/humanoid_")
+            || p.starts_with("refined/humanoid_")
+            || p.starts_with("refined_nn/humanoid_")
             || p.starts_with("train/frames/humanoid_")),
         "{inputs:?}"
     );
@@ -269,7 +285,7 @@ fn demo_pipeline_ends_in_a_report_and_a_second_run_is_cached() {
     let report_inputs = stage("report")["inputs"].as_array().unwrap().clone();
     assert_eq!(report_inputs[0], stage("evaluate")["outputs"][0]);
     let rest: Vec<&str> = report_inputs[1..].iter().map(|i| i["path"].as_str().unwrap()).collect();
-    assert_eq!(rest, ["augment/poses.csv", "augment/failures.csv"]);
+    assert_eq!(rest, ["augment/poses.csv", "augment/failures.csv", "train/train_log.csv"]);
     let cache = out.join(".neuromorph/geodesic-cache");
     assert!(std::fs::read_dir(&cache).unwrap().count() >= 7, "geodesic cache not written");
 
