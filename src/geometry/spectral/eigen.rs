@@ -172,7 +172,7 @@ pub fn laplace_eigen_of(op: &LaplaceOperator, opts: &EigenOptions) -> Result<Lap
 
     // Start block: hashed pseudo-random columns, M-orthonormalised.
     {
-        let w = Mat::<f64>::from_fn(n, block.min(cap), |i, j| hash_unit(i, j));
+        let w = Mat::<f64>::from_fn(n, block.min(cap), hash_unit);
         let size = append_orthonormal(&mut q, &mut filled, w, &m, &mut fresh, 0);
         blocks.push((0, size));
     }
@@ -317,7 +317,8 @@ fn append_orthonormal(q: &mut Mat<f64>, filled: &mut usize, w: Mat<f64>, m: &[f6
             orthogonalise(q, &mut v, 0, *filled);
             norm = m_dot(m, &v, &v).sqrt();
         }
-        if !(norm > 1e-12 * norm0) {
+        // NaN (a zero start column) counts as a breakdown too.
+        if norm.partial_cmp(&(1e-12 * norm0)) != Some(std::cmp::Ordering::Greater) {
             // Breakdown: a fresh deterministic direction, orthogonal to everything so far.
             let mut ok = false;
             for _ in 0..4 {

@@ -26,7 +26,7 @@ impl SymmetricCsr {
     /// Builds the matrix from (i, j, v) entries, summing duplicates. Each entry is taken as given:
     /// the caller supplies both (i, j) and (j, i).
     fn from_entries(n: usize, mut entries: Vec<(usize, usize, f64)>) -> Self {
-        entries.sort_unstable_by(|a, b| (a.0, a.1).cmp(&(b.0, b.1)));
+        entries.sort_unstable_by_key(|e| (e.0, e.1));
         let mut ptr = vec![0usize; n + 1];
         let mut idx = Vec::with_capacity(entries.len());
         let mut val: Vec<f64> = Vec::with_capacity(entries.len());
@@ -139,7 +139,7 @@ pub fn cotangent_laplacian(mesh: &Mesh) -> LaplaceOperator {
         let twice_area = e[1].cross(&e[2]).norm();
         let scale: f64 = e.iter().map(|v| v.norm_squared()).sum();
         if corners[0] == corners[1] || corners[1] == corners[2] || corners[0] == corners[2]
-            || !(twice_area > DEGENERATE_REL * scale)
+            || twice_area.partial_cmp(&(DEGENERATE_REL * scale)) != Some(std::cmp::Ordering::Greater)
         {
             degenerate += 1;
             continue;

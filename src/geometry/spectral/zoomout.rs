@@ -62,7 +62,7 @@ impl ZoomOutSchedule {
         if self.step == 0 {
             return bad("step must be at least 1".into());
         }
-        if (self.k_final - self.k_init) % self.step != 0 {
+        if !(self.k_final - self.k_init).is_multiple_of(self.step) {
             return bad(format!(
                 "k_final - k_init ({}) is not a multiple of step ({})",
                 self.k_final - self.k_init,
@@ -142,6 +142,9 @@ pub fn zoomout(
 
 /// For each row of `queries` (n_q, k), the index of the nearest row of `points` (n_p, k);
 /// smallest index on ties.
+///
+/// In f64: f32 products run about 1.8× faster but flip enough near-ties for the flips to grow
+/// over the iterations (98.6 % agreement with the f64 numpy reference on FAUST_r 082 → 085).
 pub fn nearest_rows(points: MatRef<'_, f64>, queries: MatRef<'_, f64>) -> Vec<u32> {
     let (np, nq) = (points.nrows(), queries.nrows());
     let sq: Vec<f64> = (0..np).map(|x| (0..points.ncols()).map(|b| points[(x, b)].powi(2)).sum()).collect();
@@ -158,15 +161,21 @@ pub fn nearest_rows(points: MatRef<'_, f64>, queries: MatRef<'_, f64>) -> Vec<u3
             for p0 in (0..np).step_by(BLOCK_POINTS) {
                 let len = BLOCK_POINTS.min(np - p0);
                 matmul(g.as_mut().subrows_mut(0, len), Accum::Replace, points.subrows(p0, len), qt, 1.0, Par::Seq);
+                let sqb = &sq[p0..p0 + len];
                 for (j, b) in best.iter_mut().enumerate() {
                     let col = &g.col_as_slice(j)[..len];
-                    for (x, (&dot, &s2)) in col.iter().zip(&sq[p0..p0 + len]).enumerate() {
+                    // The block's minimum first (a branch-free loop the compiler vectorises),
+                    // then its first position only when it beats the best so far: blocks are
+                    // scanned in increasing order and only a strictly smaller distance
+                    // replaces, so ties keep the smallest index.
+                    let mut low = f64::INFINITY;
+                    for (&dot, &s2) in col.iter().zip(sqb) {
                         let d = s2 - 2.0 * dot;
-                        // Points are scanned in increasing order and only a strictly smaller
-                        // distance replaces: ties keep the smallest index.
-                        if d < b.0 {
-                            *b = (d, p0 + x);
-                        }
+                        low = if d < low { d } else { low };
+                    }
+                    if low < b.0 {
+                        let at = col.iter().zip(sqb).position(|(&dot, &s2)| s2 - 2.0 * dot == low).unwrap_or(0);
+                        *b = (low, p0 + at);
                     }
                 }
             }

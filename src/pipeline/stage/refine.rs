@@ -164,6 +164,10 @@ pub struct RefineStage {
     spec: RefineSpec,
 }
 
+/// A shape ready for its pairs: mesh, eigenpairs, whether they were computed (not cached), and
+/// the seconds that took.
+type Prepared = (Mesh, LaplaceEigen, bool, f64);
+
 /// Per-pair facts kept in the ledger.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 struct PairInfo {
@@ -320,7 +324,7 @@ impl Stage for RefineStage {
         let read = |k: usize| -> Result<Mesh, String> {
             crate::mesh::io::read_mesh(&shapes[k].path).map_err(|e| e.to_string())
         };
-        let prepare = |k: usize| -> Result<(Mesh, LaplaceEigen, bool, f64), String> {
+        let prepare = |k: usize| -> Result<Prepared, String> {
             let mesh = read(k)?;
             let t0 = Instant::now();
             let cache = eigen_dir.join(format!("{}.safetensors", shapes[k].name));
@@ -329,11 +333,11 @@ impl Stage for RefineStage {
             Ok((mesh, e, computed, t0.elapsed().as_secs_f64()))
         };
         let t_eigen = Instant::now();
-        let prepared: Vec<Option<Result<(Mesh, LaplaceEigen, bool, f64), String>>> =
+        let prepared: Vec<Option<Result<Prepared, String>>> =
             (0..shapes.len()).into_par_iter().map(|k| need[k].then(|| prepare(k))).collect();
         let eigen_wall_s = t_eigen.elapsed().as_secs_f64();
         let computed = prepared.iter().flatten().flatten().filter(|p| p.2).count();
-        let eigen_cpu_s: f64 = prepared.iter().flatten().flatten().filter(|p| p.2).map(|p| p.3).sum();
+        let eigen_cpu_s: f64 = prepared.iter().flatten().flatten().filter(|p| p.2).map(|p| p.3).sum::<f64>() + 0.0;
 
         let zoom_s = Mutex::new(0.0f64);
         let summary = for_each_item(&ctx.item_run(), &items, |i, item| -> Result<ItemOutput, BoxError> {
@@ -395,7 +399,7 @@ impl Stage for RefineStage {
             if let Ok(rd) = std::fs::read_dir(&eigen_dir) {
                 for e in rd.flatten() {
                     if !names.contains(&e.file_name().to_string_lossy().to_string()) && e.path().is_file() {
-                        std::fs::remove_file(e.path()).map_err(|err| PipelineError::io(&e.path(), err))?;
+                        std::fs::remove_file(e.path()).map_err(|err| PipelineError::io(e.path(), err))?;
                     }
                 }
             }
