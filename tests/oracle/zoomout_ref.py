@@ -5,7 +5,7 @@ Shape 1 = target X, shape 2 = source Y; the map p2p_21[y] = x (line y of the map
 sigma=-1e-8) on the cotangent Laplacian and lumped mass built here (spectral_oracle.py). For each
 k in k_init, k_init+step, ..., k_final:
     C = Phi2[:, :k].T @ diag(M2) @ Phi1[p2p_21, :k]
-    p2p_21[y] = argmin_x || (Phi2[:, :k] @ C)[y] - Phi1[x, :k] ||   (ties: smallest x)
+    p2p_21[y] = argmin_x || Phi2[y, :k] - (Phi1[:, :k] @ C.T)[x] ||   (ties: smallest x)
 
 usage: zoomout_ref.py TARGET.off SOURCE.off INIT_MAP K_INIT K_FINAL STEP OUT_MAP
 """
@@ -38,7 +38,7 @@ def main():
     assert p2p.shape[0] == V2.shape[0], "map length differs from the source's vertex count"
     for k in range(k0, k1 + 1, step):
         C = phi2[:, :k].T @ (m2[:, None] * phi1[p2p, :k])
-        p2p = nearest(phi1[:, :k], phi2[:, :k] @ C)
+        p2p = nearest(phi1[:, :k] @ C.T, phi2[:, :k])
     np.savetxt(out, p2p, fmt="%d")
 
 

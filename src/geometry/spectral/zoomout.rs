@@ -4,8 +4,8 @@
 //! Conventions (as pyFM): shape 1 is the target X, shape 2 the source Y; the map is
 //! `p2p_21[y] = x` (one target vertex per source vertex, the map-file direction). For each k of
 //! the schedule: `C = Φ₂[:, :k]ᵀ M₂ Φ₁[p2p_21, :k]` (k × k, maps X-coefficients to
-//! Y-coefficients), then `p2p_21[y] = argmin_x ‖(Φ₂[:, :k] C)[y] − Φ₁[x, :k]‖₂`. With the ideal
-//! C, row y of Φ₂C is row p(y) of Φ₁, hence the nearest-neighbour step.
+//! Y-coefficients), then `p2p_21[y] = argmin_x ‖Φ₂[y, :k] − (Φ₁[:, :k] Cᵀ)[x]‖₂`: the target's
+//! rows carried into the source's basis by C, the paper's nearest-neighbour step.
 //!
 //! The nearest neighbours are brute force, as ‖b‖² − 2a·b (‖a‖² is the same for every candidate)
 //! from GEMMs over blocks of source rows in parallel: a k-d tree is no help in 20–100
@@ -131,9 +131,13 @@ pub fn zoomout(
         let pulled = Mat::<f64>::from_fn(n2, k, |y, b| source.mass[y] * phi1[(p2p[y] as usize, b)]);
         let mut c = Mat::<f64>::zeros(k, k);
         matmul(c.as_mut(), Accum::Replace, phi2.transpose(), pulled.as_ref(), 1.0, Par::Seq);
-        let mut emb = Mat::<f64>::zeros(n2, k);
-        matmul(emb.as_mut(), Accum::Replace, phi2, c.as_ref(), 1.0, Par::Seq);
-        p2p = nearest_rows(phi1, emb.as_ref());
+        // Target rows mapped into the source's basis, Φ₁C^T, against the source rows Φ₂ (the
+        // paper's and pyFM's default). The other way round, Φ₂C against Φ₁, is the same for an
+        // orthogonal C but far worse from a rough start, where C is not: on 12 FAUST_r pairs from
+        // nearest neighbours, 17.03 against 13.99 (×100).
+        let mut emb = Mat::<f64>::zeros(n1, k);
+        matmul(emb.as_mut(), Accum::Replace, phi1, c.transpose(), 1.0, Par::Seq);
+        p2p = nearest_rows(emb.as_ref(), phi2);
         flops += 4.0 * (n2 * k * k) as f64 + 2.0 * (n1 * n2 * k) as f64;
     }
     let changed = p2p.iter().zip(init).filter(|(a, b)| a != b).count();
