@@ -90,7 +90,10 @@ fn refine_stage_runs_caches_and_redoes_on_a_new_schedule() {
     )
     .unwrap();
     assert!(map.len() > 100 && map.iter().all(|&v| (v as usize) < n));
-    assert!(run_dir.join("refined_nn/.eigen/humanoid_000.safetensors").is_file());
+    // One eigenpair file per shape and setting (k_final 30 and 20), in the run's shared cache.
+    let cached = std::fs::read_dir(run_dir.join(".neuromorph/eigen-cache")).unwrap().count();
+    let n_shapes = std::fs::read_dir(run_dir.join("shapes")).unwrap().count();
+    assert_eq!(cached, 2 * n_shapes);
 
     // The evaluation scores the refined folders; shared topology makes the truth the identity.
     let eval: serde_json::Value =
@@ -122,7 +125,11 @@ fn refine_stage_runs_caches_and_redoes_on_a_new_schedule() {
 fn bad_meshes_and_maps_fail_their_pairs_only() {
     let d = tempfile::tempdir().unwrap();
     let shapes = d.path().join("gen");
-    neuromorph().args(["-q", "generate", "--kind", "humanoid", "--count", "2", "--out"]).arg(&shapes).assert().success();
+    neuromorph()
+        .args(["-q", "generate", "--kind", "humanoid", "--count", "2", "--out"])
+        .arg(&shapes)
+        .assert()
+        .success();
     std::fs::write(shapes.join("humanoid_009.off"), "OFF\n3 1 0\n0 0 0\n1 0\n").unwrap();
     let maps = d.path().join("maps");
     std::fs::create_dir_all(&maps).unwrap();
@@ -163,7 +170,13 @@ out = "from_maps"
     );
     std::fs::write(&file, text).unwrap();
     let o = neuromorph().args(["-q", "run"]).arg(&file).output().unwrap();
-    assert_eq!(o.status.code(), Some(1), "{}\n{}", String::from_utf8_lossy(&o.stdout), String::from_utf8_lossy(&o.stderr));
+    assert_eq!(
+        o.status.code(),
+        Some(1),
+        "{}\n{}",
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    );
     let manifest: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(d.path().join("run/manifest.json")).unwrap()).unwrap();
     let stage = |n: &str| manifest["stages"].as_array().unwrap().iter().find(|s| s["name"] == n).unwrap().clone();

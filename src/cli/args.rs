@@ -3,16 +3,16 @@
 use clap::{Args, Parser, Subcommand};
 
 use crate::cli::commands::{
-    augment::AugmentArgs,
-    evaluate::EvaluateArgs, generate::GenerateArgs, interpolate::InterpolateArgs, match_pair::MatchArgs,
-    preprocess::PreprocessArgs, refine::RefineArgs, report::ReportArgs, run::RunArgs, scan::ScanArgs, train::TrainArgs,
+    augment::AugmentArgs, compare::CompareArgs, evaluate::EvaluateArgs, generate::GenerateArgs,
+    interpolate::InterpolateArgs, match_pair::MatchArgs, preprocess::PreprocessArgs, refine::RefineArgs,
+    report::ReportArgs, run::RunArgs, scan::ScanArgs, train::TrainArgs,
 };
 
 /// NeuroMorph shape correspondence and interpolation as a batch pipeline: generate or scan mesh
 /// collections and run TOML-defined pipelines with per-stage caching.
 ///
 /// Exit status: 0 success, 1 some items failed (or nothing could be read), 2 fatal or
-/// configuration error.
+/// configuration error, 3 a benchmark regressed (`run` and `compare` with --fail-on-regression).
 #[derive(Debug, Parser)]
 #[command(name = "neuromorph", version, about, long_about, propagate_version = true)]
 pub struct Cli {
@@ -54,6 +54,9 @@ pub enum Command {
     Evaluate(EvaluateArgs),
     /// Re-render the report of a saved evaluation (`DIR/evaluation.json`).
     Report(ReportArgs),
+    /// Compare the evaluations of two run folders: metrics, regressions, the pairs that moved
+    /// most, and an HTML page with both runs' curves.
+    Compare(CompareArgs),
     /// Train NeuroMorph on a folder of shapes (or a pipeline's train stage); Ctrl-C stops after
     /// writing a checkpoint, and the same command resumes it.
     Train(TrainArgs),

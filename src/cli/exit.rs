@@ -9,6 +9,9 @@ pub enum ExitStatus {
     Failure,
     /// Fatal or configuration error (exit 2).
     Error,
+    /// The run finished and a benchmark metric regressed (`run --fail-on-regression`,
+    /// `compare --fail-on-regression`; exit 3).
+    Regressed,
 }
 
 impl ExitStatus {
@@ -18,6 +21,7 @@ impl ExitStatus {
             Self::Success => 0,
             Self::Failure => 1,
             Self::Error => 2,
+            Self::Regressed => 3,
         }
     }
 }

@@ -20,6 +20,7 @@ pub fn run(cli: Cli) -> anyhow::Result<ExitStatus> {
         Command::Preprocess(a) => commands::preprocess::run(a, &cli.global),
         Command::Evaluate(a) => commands::evaluate::run(a, &cli.global),
         Command::Report(a) => commands::report::run(a, &cli.global),
+        Command::Compare(a) => commands::compare::run(a, &cli.global),
         Command::Train(a) => commands::train::run(a, &cli.global),
         Command::Match(a) => commands::match_pair::run(a, &cli.global),
         Command::Refine(a) => commands::refine::run(a, &cli.global),

@@ -3,6 +3,8 @@
 use std::io::Read;
 use std::path::{Component, Path, PathBuf};
 
+use crate::pipeline::paths::PathBase;
+
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
@@ -41,27 +43,9 @@ pub fn slash_path(p: &Path) -> String {
     p.components().map(|c| c.as_os_str().to_string_lossy()).collect::<Vec<_>>().join("/")
 }
 
-/// Resolves a declared path: relative ones are taken from the run folder, with `..` folded into
-/// it lexically (`out/a` + `../b/c` → `out/b/c`), so that an input beside a run folder that does
-/// not exist yet (a dry run's) still resolves.
+/// Resolves a path relative to `run_dir` lexically (see [`crate::pipeline::paths::join_lexically`]).
 pub fn resolve(run_dir: &Path, declared: &Path) -> PathBuf {
-    if declared.is_absolute() {
-        return declared.to_path_buf();
-    }
-    let mut out = PathBuf::new();
-    for c in run_dir.join(declared).components() {
-        match c {
-            Component::ParentDir if matches!(out.components().next_back(), Some(Component::Normal(_))) => {
-                out.pop();
-            }
-            Component::CurDir => {}
-            other => out.push(other.as_os_str()),
-        }
-    }
-    if out.as_os_str().is_empty() {
-        out.push(".");
-    }
-    out
+    crate::pipeline::paths::join_lexically(run_dir, declared)
 }
 
 /// True when `p` is relative, non-empty and stays inside its base (no `..`, no root).
@@ -70,9 +54,10 @@ pub fn is_inside_relative(p: &Path) -> bool {
 }
 
 /// Every file of a declared path (a file, or a folder walked recursively in sorted order, hidden
-/// names — starting with `.` — skipped), hashed. `None` when the path does not exist.
-pub fn collect_files(run_dir: &Path, declared: &Path) -> Result<Option<Vec<FileRecord>>, PipelineError> {
-    let full = resolve(run_dir, declared);
+/// names — starting with `.` — skipped), hashed; `declared` resolved by `base`, and recorded as
+/// declared. `None` when the path does not exist.
+pub fn collect_files(base: &PathBase, declared: &Path) -> Result<Option<Vec<FileRecord>>, PipelineError> {
+    let full = base.resolve(declared);
     let meta = match std::fs::metadata(&full) {
         Ok(m) => m,
         Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(None),
@@ -151,14 +136,15 @@ mod tests {
         std::fs::write(d.path().join("x/a.txt"), b"a").unwrap();
         std::fs::write(d.path().join("x/sub/c.txt"), b"c").unwrap();
         std::fs::write(d.path().join("x/.hidden.tmp"), b"zz").unwrap();
-        let r = collect_files(d.path(), Path::new("x")).unwrap().unwrap();
+        let base = PathBase::run_folder_only(d.path());
+        let r = collect_files(&base, Path::new("x")).unwrap().unwrap();
         let paths: Vec<_> = r.iter().map(|f| f.path.as_str()).collect();
         assert_eq!(paths, ["x/a.txt", "x/b.txt", "x/sub/c.txt"]);
         assert_eq!(r[1].size, 2);
         assert_eq!(r[0].blake3, blake3::hash(b"a").to_hex().to_string());
-        let one = collect_files(d.path(), Path::new("x/a.txt")).unwrap().unwrap();
+        let one = collect_files(&base, Path::new("x/a.txt")).unwrap().unwrap();
         assert_eq!(one[0].path, "x/a.txt");
-        assert!(collect_files(d.path(), Path::new("nope")).unwrap().is_none());
+        assert!(collect_files(&base, Path::new("nope")).unwrap().is_none());
     }
 
     #[test]

@@ -13,6 +13,10 @@ use crate::pipeline::PipelineError;
 
 /// The tool and version recorded with every stage (cache keys include it).
 pub const TOOL_VERSION: &str = concat!("neuromorph ", env!("CARGO_PKG_VERSION"));
+/// The git commit the binary was built from (`unknown` outside a checkout; see `build.rs`).
+pub const GIT_COMMIT: &str = env!("NEUROMORPH_GIT_COMMIT");
+/// Whether the checkout had uncommitted changes to tracked files: `true`, `false` or `unknown`.
+pub const GIT_DIRTY: &str = env!("NEUROMORPH_GIT_DIRTY");
 
 /// Where a stage stands.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]

@@ -9,6 +9,8 @@ pub mod hash;
 pub mod item;
 pub mod lock;
 pub mod manifest;
+pub mod overrides;
+pub mod paths;
 pub mod plan;
 pub mod runner;
 pub mod scan;

@@ -20,8 +20,10 @@ pub struct Plan {
     pub name: String,
     /// The pipeline seed.
     pub seed: u64,
-    /// Default run folder from the file, if any.
+    /// Default run folder from the file, if any, resolved against the file's folder.
     pub out: Option<PathBuf>,
+    /// The folder of the pipeline file: relative data paths are resolved against it.
+    pub file_dir: PathBuf,
     /// Stages in run order.
     pub stages: Vec<Box<dyn Stage>>,
 }
@@ -29,8 +31,13 @@ pub struct Plan {
 impl Plan {
     /// Reads, parses and validates a pipeline file.
     pub fn load(path: &Path) -> Result<Self, PipelineError> {
+        Self::load_with(path, &[])
+    }
+
+    /// Reads a pipeline file with `--set` overrides applied, parses and validates it.
+    pub fn load_with(path: &Path, overrides: &[crate::pipeline::overrides::Override]) -> Result<Self, PipelineError> {
         let text = std::fs::read_to_string(path).map_err(|e| PipelineError::io(path, e))?;
-        Self::from_file(PipelineFile::parse(&text, path)?, path)
+        Self::from_file(PipelineFile::parse_with(&text, path, overrides)?, path)
     }
 
     /// Validates a parsed pipeline file.
@@ -83,13 +90,21 @@ impl Plan {
                 }
             }
         }
+        let file_dir = crate::pipeline::paths::file_dir(path);
         Ok(Self {
             path: path.to_path_buf(),
             name: file.pipeline.name,
             seed: file.pipeline.seed,
-            out: file.pipeline.out,
+            out: file.pipeline.out.map(|o| crate::pipeline::paths::join_lexically(&file_dir, &o)),
+            file_dir,
             stages,
         })
+    }
+
+    /// How the paths of a run of this plan in `run_dir` resolve.
+    pub fn path_base(&self, run_dir: &Path) -> crate::pipeline::paths::PathBase {
+        let outputs = self.stages.iter().flat_map(|s| s.outputs()).collect();
+        crate::pipeline::paths::PathBase::new(run_dir, &self.file_dir, outputs)
     }
 
     /// The stage named `name`.

@@ -25,6 +25,9 @@ pub struct RunOptions {
     pub dry_run: bool,
     /// Run only the stage with this name (its inputs must already exist).
     pub only: Option<String>,
+    /// Do not run these stages (their outputs, when later stages read them, must already exist
+    /// or the later stages' inputs must point elsewhere, e.g. with `--set`).
+    pub skip: Vec<String>,
     /// Per-item shard.
     pub shard: Option<Shard>,
     /// Progress bars on stderr for per-item stages.
@@ -88,8 +91,8 @@ impl RunSummary {
 /// manifest); failed items do not.
 pub fn run(plan: &Plan, opts: &RunOptions) -> Result<RunSummary, PipelineError> {
     let run_dir = &opts.run_dir;
-    if let Some(only) = &opts.only {
-        plan.stage(only)?;
+    for name in opts.only.iter().chain(&opts.skip) {
+        plan.stage(name)?;
     }
     // One writer per run folder (shards of one run side by side): held until the run returns.
     let _lock = if opts.dry_run {
@@ -98,6 +101,7 @@ pub fn run(plan: &Plan, opts: &RunOptions) -> Result<RunSummary, PipelineError> 
         std::fs::create_dir_all(run_dir).map_err(|e| PipelineError::io(run_dir, e))?;
         Some(crate::pipeline::lock::RunLock::acquire(run_dir, opts.shard)?)
     };
+    let paths = plan.path_base(run_dir);
     let manifest_path = run_dir.join(Manifest::file_name(opts.shard));
     let previous = Manifest::load(&run_dir.join(Manifest::file_name(None)));
     let mut manifest = Manifest {
@@ -117,7 +121,7 @@ pub fn run(plan: &Plan, opts: &RunOptions) -> Result<RunSummary, PipelineError> 
     for (i, stage) in plan.stages.iter().enumerate() {
         let name = stage.name().to_string();
         let outcome = |action| StageOutcome { name: name.clone(), kind: stage.kind().to_string(), action };
-        if opts.only.as_ref().is_some_and(|o| o != &name) {
+        if opts.only.as_ref().is_some_and(|o| o != &name) || opts.skip.contains(&name) {
             outcomes.push(outcome(StageAction::NotSelected));
             continue;
         }
@@ -135,7 +139,7 @@ pub fn run(plan: &Plan, opts: &RunOptions) -> Result<RunSummary, PipelineError> 
         let mut inputs = Vec::new();
         let mut missing = None;
         for decl in stage.inputs() {
-            match collect_files(run_dir, &decl)? {
+            match collect_files(&paths, &decl)? {
                 Some(files) => inputs.extend(files),
                 None => missing = missing.or(Some(decl)),
             }
@@ -158,12 +162,15 @@ pub fn run(plan: &Plan, opts: &RunOptions) -> Result<RunSummary, PipelineError> 
         }));
         let reason = if opts.force {
             Some("forced".to_string())
+        } else if stage.always_run() {
+            Some("runs every time".to_string())
         } else {
-            stale_reason(records[i].as_ref(), &key, &params, seed, &inputs, run_dir, stage.as_ref())?
+            stale_reason(records[i].as_ref(), &key, &params, seed, &inputs, &paths, stage.as_ref())?
         };
 
         let ctx = StageContext {
             run_dir: run_dir.clone(),
+            paths: paths.clone(),
             stage: name.clone(),
             seed,
             shard: opts.shard,
@@ -225,7 +232,7 @@ pub fn run(plan: &Plan, opts: &RunOptions) -> Result<RunSummary, PipelineError> 
         let result = stage.run(&ctx).and_then(|report| {
             let mut outputs = Vec::new();
             for decl in stage.outputs() {
-                match collect_files(run_dir, &decl)? {
+                match collect_files(&paths, &decl)? {
                     Some(files) => outputs.extend(files),
                     None => return Err(PipelineError::MissingOutput { stage: name.clone(), path: decl }),
                 }
@@ -282,7 +289,7 @@ fn stale_reason(
     params: &serde_json::Value,
     seed: u64,
     inputs: &[FileRecord],
-    run_dir: &Path,
+    paths: &crate::pipeline::paths::PathBase,
     stage: &dyn Stage,
 ) -> Result<Option<String>, PipelineError> {
     let Some(prev) = prev else { return Ok(Some("never run".into())) };
@@ -303,7 +310,7 @@ fn stale_reason(
     }
     let mut outputs = Vec::new();
     for decl in stage.outputs() {
-        match collect_files(run_dir, &decl)? {
+        match collect_files(&paths, &decl)? {
             Some(files) => outputs.extend(files),
             None => return Ok(Some(format!("output {} missing", decl.display()))),
         }
@@ -386,6 +393,7 @@ mod tests {
             name: "t".into(),
             seed: 1,
             out: None,
+            file_dir: ".".into(),
             stages: vec![Box::new(FlakyStage(flaky.clone()))],
         }
     }

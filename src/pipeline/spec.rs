@@ -17,9 +17,11 @@ use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
+use crate::pipeline::overrides::Override;
 use crate::pipeline::stage::augment::AugmentSpec;
 use crate::pipeline::stage::evaluate::EvaluateSpec;
 use crate::pipeline::stage::generate::GenerateSpec;
+use crate::pipeline::stage::history::HistorySpec;
 use crate::pipeline::stage::match_pairs::MatchSpec;
 use crate::pipeline::stage::preprocess::PreprocessSpec;
 use crate::pipeline::stage::refine::RefineSpec;
@@ -48,7 +50,7 @@ pub struct PipelineHeader {
     pub name: String,
     /// The one seed: every stage's seed is derived from it and the stage name.
     pub seed: u64,
-    /// Default run folder (relative to the current directory); `run --out` overrides it.
+    /// Default run folder (relative to the pipeline file's folder); `run --out` overrides it.
     #[serde(default)]
     pub out: Option<PathBuf>,
 }
@@ -75,6 +77,9 @@ pub enum StageSpec {
     Augment(AugmentSpec),
     /// ZoomOut refinement of maps of shape pairs ([`crate::pipeline::stage::refine`]).
     Refine(RefineSpec),
+    /// One benchmark record per run, compared with the earlier ones
+    /// ([`crate::pipeline::stage::history`]).
+    History(HistorySpec),
 }
 
 impl StageSpec {
@@ -90,6 +95,7 @@ impl StageSpec {
             Self::Match(s) => Box::new(s.build()?),
             Self::Augment(s) => Box::new(s.build()?),
             Self::Refine(s) => Box::new(s.build()?),
+            Self::History(s) => Box::new(s.build()?),
         })
     }
 }
@@ -108,6 +114,22 @@ impl PipelineFile {
                 message: e.message().trim().replace('\n', " "),
             }
         })
+    }
+}
+
+impl PipelineFile {
+    /// Parses pipeline TOML with `--set` overrides applied ([`crate::pipeline::overrides`]).
+    pub fn parse_with(text: &str, path: &Path, overrides: &[Override]) -> Result<Self, PipelineError> {
+        let parsed = Self::parse(text, path)?;
+        if overrides.is_empty() {
+            return Ok(parsed);
+        }
+        let toml_error =
+            |message: String| PipelineError::Toml { path: path.to_path_buf(), line: 0, column: 0, message };
+        let mut doc: toml::Table = toml::from_str(text).map_err(|e| toml_error(e.message().to_string()))?;
+        crate::pipeline::overrides::apply(&mut doc, overrides).map_err(toml_error)?;
+        Self::deserialize(toml::Value::Table(doc))
+            .map_err(|e| toml_error(format!("after --set: {}", e.message().trim().replace('\n', " "))))
     }
 }
 

@@ -63,6 +63,16 @@ pub fn with_sections(mut page: String, sections: &[String]) -> String {
     page
 }
 
+/// `page` with `sections` inserted right after its title (`</h1>`).
+pub fn with_lead_sections(mut page: String, sections: &[String]) -> String {
+    if let Some(at) = page.find("</h1>") {
+        page.insert_str(at + "</h1>".len(), &sections.concat());
+    } else {
+        page = with_sections(page, sections);
+    }
+    page
+}
+
 /// A page holding only `sections` (an augment-only report).
 pub fn sections_page(title: &str, sections: &[String]) -> String {
     format!(

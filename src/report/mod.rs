@@ -5,6 +5,7 @@
 pub mod augment;
 pub mod colormap;
 pub mod error;
+pub mod history;
 pub mod html;
 pub mod mesh_svg;
 pub mod plots;
@@ -63,6 +64,16 @@ pub fn write_report_with(
     sections: &[String],
     out_dir: &Path,
 ) -> Result<ReportFiles, ReportError> {
+    write_report_sections(result, &[], sections, out_dir)
+}
+
+/// As [`write_report_with`], with `lead` sections (the benchmark trend) right under the title.
+pub fn write_report_sections(
+    result: Option<&EvaluationResult>,
+    lead: &[String],
+    sections: &[String],
+    out_dir: &Path,
+) -> Result<ReportFiles, ReportError> {
     std::fs::create_dir_all(out_dir).map_err(|e| ReportError::io(out_dir, e))?;
     let files = ReportFiles {
         pairs_csv: out_dir.join(PAIRS_CSV),
@@ -80,6 +91,7 @@ pub fn write_report_with(
         }
         None => html::sections_page("NeuroMorph report", sections),
     };
+    let page = html::with_lead_sections(page, lead);
     write(&files.html, page.as_bytes())?;
     Ok(files)
 }

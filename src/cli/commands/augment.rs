@@ -163,6 +163,7 @@ pub fn run(args: AugmentArgs, global: &GlobalArgs) -> anyhow::Result<ExitStatus>
         force: args.force,
         dry_run: args.dry_run,
         only: None,
+        skip: Vec::new(),
         shard: args.shard,
         progress: global.quiet == 0 && std::io::IsTerminal::is_terminal(&std::io::stderr()),
     };

@@ -94,6 +94,7 @@ pub fn run(args: PreprocessArgs, global: &GlobalArgs) -> anyhow::Result<ExitStat
     }));
     let ctx = StageContext {
         run_dir: args.out.clone(),
+        paths: crate::pipeline::paths::PathBase::run_folder_only(&args.out),
         stage: stage.name().to_string(),
         seed: args.seed,
         shard: None,

@@ -6,6 +6,7 @@ use std::path::PathBuf;
 use anyhow::Context;
 
 use crate::cli::{ExitStatus, GlobalArgs};
+use crate::pipeline::overrides::Override;
 use crate::pipeline::{Plan, RunOptions, Shard, StageAction};
 
 /// Arguments of `run`.
@@ -14,7 +15,7 @@ pub struct RunArgs {
     /// Pipeline file (TOML): a `[pipeline]` table (name, seed, out) and `[[stage]]` tables.
     pub pipeline: PathBuf,
     /// Run folder holding every stage output and `manifest.json` (default: the pipeline's
-    /// `out`, relative to the current directory).
+    /// `out`, relative to the pipeline file's folder).
     #[arg(long, value_name = "DIR")]
     pub out: Option<PathBuf>,
     /// Re-run the stages even when up to date, and redo their finished items.
@@ -31,11 +32,24 @@ pub struct RunArgs {
     /// finds every item done.
     #[arg(long, value_name = "K/N")]
     pub shard: Option<Shard>,
+    /// Do not run this stage (repeatable); a later stage that reads its outputs needs them from
+    /// an earlier run, or pointed elsewhere with --set.
+    #[arg(long, value_name = "STAGE")]
+    pub skip: Vec<String>,
+    /// Change a key of the pipeline file for this run, as if written in the file (repeatable):
+    /// `STAGE.KEY=VALUE` (the stage's name), or `pipeline.KEY=VALUE`. VALUE is a TOML value or
+    /// else a string; a relative path in it is relative to the pipeline file, like the file's own.
+    #[arg(long = "set", value_name = "STAGE.KEY=VALUE")]
+    pub set: Vec<Override>,
+    /// Exit with status 3 when a `history` stage flags a regression (the run itself completes
+    /// and records the night first).
+    #[arg(long)]
+    pub fail_on_regression: bool,
 }
 
 /// Runs the pipeline and prints one line per stage on stdout.
 pub fn run(args: RunArgs, global: &GlobalArgs) -> anyhow::Result<ExitStatus> {
-    let plan = Plan::load(&args.pipeline)?;
+    let plan = Plan::load_with(&args.pipeline, &args.set)?;
     let run_dir = args.out.clone().or_else(|| plan.out.clone()).with_context(|| {
         format!("{}: no run folder: give --out DIR or set `out` in [pipeline]", args.pipeline.display())
     })?;
@@ -44,6 +58,7 @@ pub fn run(args: RunArgs, global: &GlobalArgs) -> anyhow::Result<ExitStatus> {
         force: args.force,
         dry_run: args.dry_run,
         only: args.only.clone(),
+        skip: args.skip.clone(),
         shard: args.shard,
         progress: global.quiet == 0 && std::io::IsTerminal::is_terminal(&std::io::stderr()),
     };
@@ -52,7 +67,25 @@ pub fn run(args: RunArgs, global: &GlobalArgs) -> anyhow::Result<ExitStatus> {
     if !opts.dry_run {
         tracing::info!("manifest: {}", summary.manifest.display());
     }
+    if !opts.dry_run && regressed(&summary, &plan) {
+        if args.fail_on_regression {
+            return Ok(ExitStatus::Regressed);
+        }
+        tracing::warn!("a benchmark metric regressed (see the history stage's comparison.json)");
+    }
     Ok(if summary.has_failed_items() { ExitStatus::Failure } else { ExitStatus::Success })
+}
+
+/// True when a `history` stage that ran in this run flagged a regression.
+fn regressed(summary: &crate::pipeline::RunSummary, plan: &Plan) -> bool {
+    let Some(m) = crate::pipeline::Manifest::load(&summary.manifest) else { return false };
+    summary
+        .stages
+        .iter()
+        .filter(|s| s.kind == "history" && matches!(s.action, StageAction::Ran { .. }))
+        .filter_map(|s| m.stage(&s.name))
+        .any(|r| r.summary.get("regressed").and_then(serde_json::Value::as_bool) == Some(true))
+        && plan.stages.iter().any(|s| s.kind() == "history")
 }
 
 /// One line per stage on stdout: name, kind, and what happened.

@@ -151,6 +151,7 @@ fn run_pipeline(path: &Path, stage: Option<&str>, out: Option<PathBuf>, progress
             force: false,
             dry_run: false,
             only: Some(name.clone()),
+            skip: Vec::new(),
             shard: None,
             progress,
         };

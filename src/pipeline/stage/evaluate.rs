@@ -15,7 +15,7 @@ use serde::{Deserialize, Serialize};
 use crate::eval::config::{GroundTruthConfig, MethodConfig};
 use crate::eval::correspondence::expand_pair_pattern;
 use crate::eval::EvaluationConfig;
-use crate::pipeline::hash::{is_inside_relative, resolve, slash_path};
+use crate::pipeline::hash::{is_inside_relative, slash_path};
 use crate::pipeline::item::{ItemCounts, ItemFailure};
 use crate::pipeline::stage::{Stage, StageContext, StageReport};
 use crate::pipeline::PipelineError;
@@ -130,7 +130,7 @@ pub fn evaluation_inputs(config: &EvaluationConfig) -> Vec<PathBuf> {
 }
 
 /// `config` with every path passed through `f` (resolution against a base folder).
-pub fn map_config_paths(config: &EvaluationConfig, f: impl Fn(&Path) -> PathBuf) -> EvaluationConfig {
+pub fn map_config_paths(config: &EvaluationConfig, mut f: impl FnMut(&Path) -> PathBuf) -> EvaluationConfig {
     let mut c = config.clone();
     c.shapes_dir = f(&c.shapes_dir);
     match &mut c.ground_truth {
@@ -177,13 +177,25 @@ impl Stage for EvaluateStage {
     }
 
     fn run(&self, ctx: &StageContext) -> Result<StageReport, PipelineError> {
-        let resolved = map_config_paths(&self.spec.config, |p| resolve(&ctx.run_dir, p));
+        let resolved = map_config_paths(&self.spec.config, |p| ctx.path(p));
         let mut result = crate::eval::run_evaluation(&resolved).map_err(|e| PipelineError::stage(&self.name, e))?;
-        // Record paths as declared, so the result does not depend on where the run folder lives.
+        // Record paths as declared, so the result depends neither on where the run folder lives
+        // nor on the working directory.
         result.config = self.spec.config.clone();
         result.config_hash = blake3::hash(&serde_json::to_vec(&result.config).unwrap_or_default()).to_hex().to_string();
+        let mut declared: Vec<(PathBuf, PathBuf)> = Vec::new();
+        map_config_paths(&self.spec.config, |p| {
+            declared.push((ctx.path(p), p.to_path_buf()));
+            p.to_path_buf()
+        });
+        // Longest resolved prefix first: a map folder inside the run folder before the run folder.
+        declared.sort_by_key(|(r, _)| std::cmp::Reverse(r.components().count()));
         for i in &mut result.inputs {
-            if let Ok(rel) = Path::new(&i.path).strip_prefix(&ctx.run_dir) {
+            let found =
+                declared.iter().find_map(|(r, d)| Path::new(&i.path).strip_prefix(r).ok().map(|rest| d.join(rest)));
+            if let Some(p) = found {
+                i.path = slash_path(&p);
+            } else if let Ok(rel) = Path::new(&i.path).strip_prefix(&ctx.run_dir) {
                 i.path = slash_path(rel);
             }
         }
@@ -297,7 +309,7 @@ methods = [{ kind = "nearest_neighbour" }, { kind = "map_files", dir = "maps" }]
     #[test]
     fn relative_paths_resolve_against_the_run_folder() {
         let s = spec(FILE).unwrap().build().unwrap();
-        let r = map_config_paths(&s.spec.config, |p| resolve(Path::new("/run"), p));
+        let r = map_config_paths(&s.spec.config, |p| crate::pipeline::hash::resolve(Path::new("/run"), p));
         assert_eq!(r.shapes_dir, Path::new("/run/shapes"));
         assert!(matches!(&r.ground_truth, GroundTruthConfig::Template { dir, .. } if dir == Path::new("/data/gt")));
         assert!(matches!(&r.methods[1], MethodConfig::MapFiles { dir, .. } if dir == Path::new("/run/maps")));

@@ -5,6 +5,7 @@
 pub mod augment;
 pub mod evaluate;
 pub mod generate;
+pub mod history;
 pub mod match_pairs;
 pub mod preprocess;
 pub mod refine;
@@ -17,14 +18,17 @@ use std::path::{Path, PathBuf};
 
 use crate::pipeline::hash::hash_json;
 use crate::pipeline::item::{ItemCounts, ItemFailure, ItemRun, Shard};
+use crate::pipeline::paths::PathBase;
 use crate::pipeline::PipelineError;
 
 /// What a stage sees while it runs. Everything a stage may depend on is here or in its
 /// parameters; stages read only their declared inputs and write only their declared outputs.
 #[derive(Debug, Clone)]
 pub struct StageContext {
-    /// The run folder; declared paths are relative to it.
+    /// The run folder: stage outputs, ledgers and caches live in it.
     pub run_dir: PathBuf,
+    /// How declared paths resolve (stage outputs in the run folder, data beside the pipeline file).
+    pub paths: PathBase,
     /// Stage name (unique within the pipeline).
     pub stage: String,
     /// This stage's seed, derived from the pipeline seed and the stage name
@@ -41,9 +45,9 @@ pub struct StageContext {
 }
 
 impl StageContext {
-    /// A declared path resolved against the run folder.
+    /// The file or folder a declared path names ([`crate::pipeline::paths`]).
     pub fn path(&self, declared: &Path) -> PathBuf {
-        crate::pipeline::hash::resolve(&self.run_dir, declared)
+        self.paths.resolve(declared)
     }
     /// What [`crate::pipeline::item::for_each_item`] needs of this context.
     pub fn item_run(&self) -> ItemRun {
@@ -84,7 +88,8 @@ pub trait Stage: Send + Sync + std::fmt::Debug {
     fn kind(&self) -> &'static str;
     /// The stage's parameters as recorded in the manifest and hashed into its cache key.
     fn params(&self) -> serde_json::Value;
-    /// Files or folders read, relative to the run folder (absolute for outside data).
+    /// Files or folders read: an earlier stage's output (relative to the run folder), data
+    /// relative to the pipeline file's folder, or absolute ([`crate::pipeline::paths`]).
     fn inputs(&self) -> Vec<PathBuf>;
     /// Files or folders written, relative to the run folder; each is rewritten in full.
     fn outputs(&self) -> Vec<PathBuf>;
@@ -92,6 +97,11 @@ pub trait Stage: Send + Sync + std::fmt::Debug {
     /// tell from its inputs without running; `None` by default.
     fn dry_run_note(&self, _ctx: &StageContext) -> Option<String> {
         None
+    }
+    /// True for a stage that runs on every run, even when its inputs and parameters are
+    /// unchanged (the benchmark history records every night).
+    fn always_run(&self) -> bool {
+        false
     }
     /// Runs the stage.
     fn run(&self, ctx: &StageContext) -> Result<StageReport, PipelineError>;

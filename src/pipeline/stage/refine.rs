@@ -5,8 +5,10 @@
 //!
 //! The initial maps are an earlier stage's map folder (`init = { maps = "maps" }`, default) or
 //! the 3-D nearest-neighbour baseline (`init = "nearest_neighbour"`). Each shape's first
-//! `k_final` Laplace–Beltrami eigenpairs are computed once per run, in parallel over shapes, and
-//! cached in `<out>/.eigen/<name>.safetensors` under a hash of the mesh and the solver settings.
+//! `k_final` Laplace–Beltrami eigenpairs are computed once, in parallel over shapes, and cached in
+//! the run folder's `.neuromorph/eigen-cache/<key>.safetensors`, the key a hash of the mesh and
+//! the solver settings: every refine stage of the run (the model's maps, the baseline's) and every
+//! later night share them, as the evaluate stage shares its geodesic rows.
 //! Pairs are ledger items keyed by both meshes, the initial map and the parameters: a re-run
 //! redoes only what changed. A broken mesh or a wrong-length map fails its pairs with a one-line
 //! error naming the file; the other pairs go on.
@@ -42,8 +44,9 @@ fn default_maps_dir() -> PathBuf {
     PathBuf::from("maps")
 }
 
-/// Folder of the eigenpair cache inside `out` (hidden: not a map file, kept by the stale sweep).
-pub const EIGEN_DIR: &str = ".eigen";
+/// Folder of the eigenpair cache, inside the run folder's state folder (never hashed as an
+/// output, shared by the refine stages of a run).
+pub const EIGEN_CACHE_DIR: &str = ".neuromorph/eigen-cache";
 
 /// Where the initial maps come from.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
@@ -183,7 +186,12 @@ struct PairInfo {
 
 impl RefineStage {
     fn list_shapes(&self, ctx: &StageContext) -> Result<Vec<ShapeFile>, PipelineError> {
-        list_shapes(&self.name, &ctx.path(&self.spec.shapes_dir), self.spec.shapes.as_deref(), &self.spec.shape_extension)
+        list_shapes(
+            &self.name,
+            &ctx.path(&self.spec.shapes_dir),
+            self.spec.shapes.as_deref(),
+            &self.spec.shape_extension,
+        )
     }
 
     /// (source, target) indices into `shapes`.
@@ -222,8 +230,10 @@ impl RefineStage {
 
 /// The eigenpairs of one shape, from the cache when its key matches, else computed and cached.
 /// Returns them and whether they were computed.
-fn shape_eigen(mesh: &Mesh, cache: &Path, opts: &EigenOptions) -> Result<(LaplaceEigen, bool), BoxError> {
+fn shape_eigen(mesh: &Mesh, cache_dir: &Path, opts: &EigenOptions) -> Result<(LaplaceEigen, bool), BoxError> {
     let key = eigen_cache_key(mesh, opts);
+    let cache = cache_dir.join(format!("{key}.safetensors"));
+    let cache = cache.as_path();
     // An unreadable cache file is recomputed over, not an error: it is only a cache.
     if let Ok(Some(e)) = load_eigen(cache, &key, mesh.n_vertices()) {
         return Ok((e, false));
@@ -287,8 +297,7 @@ impl Stage for RefineStage {
         if pairs.is_empty() {
             return Err(PipelineError::stage(&self.name, format!("no pairs among {} shapes", shapes.len())));
         }
-        let digests: Vec<Option<String>> =
-            shapes.par_iter().map(|s| hash_file(&s.path).ok().map(|(_, d)| d)).collect();
+        let digests: Vec<Option<String>> = shapes.par_iter().map(|s| hash_file(&s.path).ok().map(|(_, d)| d)).collect();
         let init_label = match &spec.init {
             InitSpec::Baseline(InitBaseline::NearestNeighbour) => "nearest_neighbour",
             InitSpec::Maps(_) => "maps",
@@ -296,10 +305,10 @@ impl Stage for RefineStage {
         let items: Vec<Item> = pairs
             .iter()
             .map(|&(s, t)| {
-                let id = slash_path(&self.out_rel(expand_pair_pattern(&spec.pattern, &shapes[s].name, &shapes[t].name)));
-                let init = self
-                    .init_path(ctx, &shapes[s].name, &shapes[t].name)
-                    .map(|p| hash_file(&p).ok().map(|(_, d)| d));
+                let id =
+                    slash_path(&self.out_rel(expand_pair_pattern(&spec.pattern, &shapes[s].name, &shapes[t].name)));
+                let init =
+                    self.init_path(ctx, &shapes[s].name, &shapes[t].name).map(|p| hash_file(&p).ok().map(|(_, d)| d));
                 let inputs = serde_json::json!({
                     "source": digests[s], "target": digests[t], "init": init_label, "init_map": init,
                 });
@@ -313,13 +322,14 @@ impl Stage for RefineStage {
         let ledger = ItemLedger::new(&ctx.run_dir, &ctx.stage);
         let mut need = vec![false; shapes.len()];
         for (i, (it, &(s, t))) in items.iter().zip(&pairs).enumerate() {
-            let pending = ctx.shard.is_none_or(|sh| sh.contains(i)) && (ctx.force || !ledger.has_record(&it.id, &it.key));
+            let pending =
+                ctx.shard.is_none_or(|sh| sh.contains(i)) && (ctx.force || !ledger.has_record(&it.id, &it.key));
             if pending {
                 need[s] = true;
                 need[t] = true;
             }
         }
-        let eigen_dir = ctx.path(&self.out_rel(EIGEN_DIR));
+        let eigen_dir = ctx.run_dir.join(EIGEN_CACHE_DIR);
         let opts = self.eigen_options();
         let read = |k: usize| -> Result<Mesh, String> {
             crate::mesh::io::read_mesh(&shapes[k].path).map_err(|e| e.to_string())
@@ -327,9 +337,9 @@ impl Stage for RefineStage {
         let prepare = |k: usize| -> Result<Prepared, String> {
             let mesh = read(k)?;
             let t0 = Instant::now();
-            let cache = eigen_dir.join(format!("{}.safetensors", shapes[k].name));
-            let (e, computed) = shape_eigen(&mesh, &cache, &opts)
-                .map_err(|e| format!("{}: eigenpairs: {}", shapes[k].path.display(), crate::pipeline::error::error_chain(e.as_ref())))?;
+            let (e, computed) = shape_eigen(&mesh, &eigen_dir, &opts).map_err(|e| {
+                format!("{}: eigenpairs: {}", shapes[k].path.display(), crate::pipeline::error::error_chain(e.as_ref()))
+            })?;
             Ok((mesh, e, computed, t0.elapsed().as_secs_f64()))
         };
         let t_eigen = Instant::now();
@@ -394,15 +404,6 @@ impl Stage for RefineStage {
             let keep: BTreeSet<PathBuf> =
                 summary.records.iter().flat_map(|r| r.outputs.iter().map(|f| ctx.path(Path::new(&f.path)))).collect();
             remove_stale(&ctx.path(&spec.out), &keep)?;
-            // Eigenpairs of shapes no longer listed go too.
-            let names: BTreeSet<String> = shapes.iter().map(|s| format!("{}.safetensors", s.name)).collect();
-            if let Ok(rd) = std::fs::read_dir(&eigen_dir) {
-                for e in rd.flatten() {
-                    if !names.contains(&e.file_name().to_string_lossy().to_string()) && e.path().is_file() {
-                        std::fs::remove_file(e.path()).map_err(|err| PipelineError::io(e.path(), err))?;
-                    }
-                }
-            }
         }
         if summary.counts.selected > 0 && summary.failures.len() == summary.counts.selected {
             return Err(PipelineError::stage(

@@ -5,11 +5,12 @@ use std::path::PathBuf;
 
 use serde::{Deserialize, Serialize};
 
+use crate::augment::table::{FAILURES_CSV, POSES_CSV};
 use crate::eval::EvaluationResult;
 use crate::pipeline::hash::{is_inside_relative, slash_path};
+use crate::pipeline::stage::history::{COMPARISON_JSON, HISTORY_JSONL};
 use crate::pipeline::stage::{Stage, StageContext, StageReport};
 use crate::pipeline::PipelineError;
-use crate::augment::table::{FAILURES_CSV, POSES_CSV};
 use crate::report::{PAIRS_CSV, REPORT_HTML, SUMMARY_JSON};
 
 fn default_input() -> PathBuf {
@@ -43,6 +44,10 @@ pub struct ReportSpec {
     /// test error and validation loss against training CPU minutes, one line per run.
     #[serde(default)]
     pub training: Vec<PathBuf>,
+    /// Output folder of a `history` stage: a trend section (each metric over the recorded runs,
+    /// the last run against the previous one and the best, the regressions) under the title.
+    #[serde(default)]
+    pub history: Option<PathBuf>,
     /// Output folder, relative to the run folder (default `report`).
     #[serde(default = "default_out")]
     pub out: PathBuf,
@@ -69,6 +74,20 @@ pub struct ReportStage {
     spec: ReportSpec,
 }
 
+impl ReportStage {
+    /// The trend section from a history stage's output folder.
+    fn trend(&self, dir: &std::path::Path) -> Result<String, PipelineError> {
+        let fail = |e: String| PipelineError::stage(&self.name, e);
+        let records =
+            crate::report::history::read_history(&dir.join(HISTORY_JSONL)).map_err(|e| fail(e.to_string()))?;
+        let p = dir.join(COMPARISON_JSON);
+        let text = std::fs::read_to_string(&p).map_err(|e| PipelineError::io(&p, e))?;
+        let comparison = serde_json::from_str(&text).map_err(|e| fail(format!("{}: {e}", p.display())))?;
+        let trend = crate::report::history::Trend { records, comparison };
+        crate::report::history::trend_section(&trend).map_err(|e| fail(e.to_string()))
+    }
+}
+
 impl Stage for ReportStage {
     fn name(&self) -> &str {
         &self.name
@@ -88,6 +107,9 @@ impl Stage for ReportStage {
         if !self.spec.training.is_empty() {
             p["training"] = self.spec.training.iter().map(|a| slash_path(a)).collect::<Vec<_>>().into();
         }
+        if let Some(h) = &self.spec.history {
+            p["history"] = slash_path(h).into();
+        }
         p
     }
     fn inputs(&self) -> Vec<PathBuf> {
@@ -96,16 +118,21 @@ impl Stage for ReportStage {
         // report would cost more than drawing it.
         v.extend(self.spec.augment.iter().flat_map(|a| [a.join(POSES_CSV), a.join(FAILURES_CSV)]));
         v.extend(self.spec.training.iter().map(|t| t.join(crate::train::LOG_FILE)));
+        v.extend(self.spec.history.iter().flat_map(|h| [h.join(HISTORY_JSONL), h.join(COMPARISON_JSON)]));
         v
     }
     fn outputs(&self) -> Vec<PathBuf> {
-        let files: &[&str] = if self.spec.evaluation { &[PAIRS_CSV, SUMMARY_JSON, REPORT_HTML] } else { &[REPORT_HTML] };
+        let files: &[&str] =
+            if self.spec.evaluation { &[PAIRS_CSV, SUMMARY_JSON, REPORT_HTML] } else { &[REPORT_HTML] };
         files.iter().map(|f| self.spec.out.join(f)).collect()
     }
 
     fn run(&self, ctx: &StageContext) -> Result<StageReport, PipelineError> {
         let result = if self.spec.evaluation {
-            Some(EvaluationResult::read_json(&ctx.path(&self.spec.input)).map_err(|e| PipelineError::stage(&self.name, e))?)
+            Some(
+                EvaluationResult::read_json(&ctx.path(&self.spec.input))
+                    .map_err(|e| PipelineError::stage(&self.name, e))?,
+            )
         } else {
             None
         };
@@ -123,8 +150,13 @@ impl Stage for ReportStage {
             .map(|t| crate::report::training::read_training(&ctx.path(t), &slash_path(t)))
             .collect::<Result<Vec<_>, _>>()
             .map_err(|e| PipelineError::stage(&self.name, e))?;
-        let sections = crate::report::extra_sections(&training, &augments).map_err(|e| PipelineError::stage(&self.name, e))?;
-        let files = crate::report::write_report_with(result.as_ref(), &sections, &ctx.path(&self.spec.out))
+        let sections =
+            crate::report::extra_sections(&training, &augments).map_err(|e| PipelineError::stage(&self.name, e))?;
+        let lead = match &self.spec.history {
+            Some(h) => vec![self.trend(&ctx.path(h))?],
+            None => Vec::new(),
+        };
+        let files = crate::report::write_report_sections(result.as_ref(), &lead, &sections, &ctx.path(&self.spec.out))
             .map_err(|e| PipelineError::stage(&self.name, e))?;
         tracing::info!("report: {}", files.html.display());
         Ok(StageReport {
