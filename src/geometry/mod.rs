@@ -4,6 +4,7 @@
 //! Depends on `mesh` only; never on the network or the pipeline.
 
 pub mod decimate;
+pub mod farthest;
 pub mod geodesic;
 pub mod measures;
 pub mod normalize;

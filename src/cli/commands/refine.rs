@@ -7,7 +7,8 @@ use anyhow::Context;
 use crate::cli::{ExitStatus, GlobalArgs};
 use crate::eval::baselines::nearest_neighbour_map;
 use crate::eval::correspondence::PointMap;
-use crate::geometry::spectral::{laplace_eigen, zoomout, EigenOptions, ZoomOutSchedule};
+use crate::geometry::farthest::farthest_vertices;
+use crate::geometry::spectral::{laplace_eigen, zoomout, zoomout_sampled, EigenOptions, ZoomOutSchedule};
 use crate::mesh::io::{read_mesh, IndexBase};
 
 /// Arguments of `refine`.
@@ -33,11 +34,16 @@ pub struct RefineArgs {
     /// Size increment.
     #[arg(long, default_value_t = 5)]
     pub step: usize,
+    /// Fast ZoomOut: run the steps on this many farthest-point samples per shape, only the last
+    /// at full resolution (docs/refine.md).
+    #[arg(long, value_name = "N")]
+    pub subsample: Option<usize>,
 }
 
 /// Writes the refined map; prints its path.
 pub fn run(args: RefineArgs, _global: &GlobalArgs) -> anyhow::Result<ExitStatus> {
-    let schedule = ZoomOutSchedule { k_init: args.k_init, k_final: args.k_final, step: args.step };
+    let schedule =
+        ZoomOutSchedule { k_init: args.k_init, k_final: args.k_final, step: args.step, subsample: args.subsample };
     schedule.validate()?;
     let x = read_mesh(&args.x).with_context(|| format!("reading {}", args.x.display()))?;
     let y = read_mesh(&args.y).with_context(|| format!("reading {}", args.y.display()))?;
@@ -51,7 +57,13 @@ pub fn run(args: RefineArgs, _global: &GlobalArgs) -> anyhow::Result<ExitStatus>
     let ex = ex.with_context(|| format!("eigenpairs of {}", args.x.display()))?;
     let ey = ey.with_context(|| format!("eigenpairs of {}", args.y.display()))?;
     let eigen_s = t0.elapsed().as_secs_f64();
-    let (refined, stats) = zoomout(&ex, &ey, init.as_slice(), &schedule)?;
+    let (refined, stats) = match args.subsample {
+        Some(m) => {
+            let (sx, sy) = (farthest_vertices(&x, m), farthest_vertices(&y, m));
+            zoomout_sampled(&ex, &ey, init.as_slice(), &schedule, &sx, &sy)?
+        }
+        None => zoomout(&ex, &ey, init.as_slice(), &schedule)?,
+    };
     PointMap::new(refined, x.n_vertices())?.write(&args.out)?;
     println!("{}", args.out.display());
     tracing::info!(

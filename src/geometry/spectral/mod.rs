@@ -12,7 +12,7 @@ pub mod zoomout;
 pub use cache::{eigen_cache_key, load_eigen, save_eigen};
 pub use eigen::{laplace_eigen, EigenOptions, LaplaceEigen};
 pub use laplacian::{cotangent_laplacian, LaplaceOperator, SymmetricCsr};
-pub use zoomout::{zoomout, ZoomOutSchedule, ZoomOutStats};
+pub use zoomout::{zoomout, zoomout_sampled, ZoomOutSchedule, ZoomOutStats};
 
 use std::path::PathBuf;
 

@@ -44,11 +44,17 @@ pub struct ZoomOutSchedule {
     /// Increment (default 5).
     #[serde(default = "default_step")]
     pub step: usize,
+    /// Fast ZoomOut (the paper's §4.3 speed-up, pyFM's `subsample`): run the steps on this many
+    /// farthest-point samples of each shape, the functional map fitted by least squares on the
+    /// samples, and only the last step's nearest neighbours at full resolution. `None` (default):
+    /// every step on every vertex.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub subsample: Option<usize>,
 }
 
 impl Default for ZoomOutSchedule {
     fn default() -> Self {
-        Self { k_init: default_k_init(), k_final: default_k_final(), step: default_step() }
+        Self { k_init: default_k_init(), k_final: default_k_final(), step: default_step(), subsample: None }
     }
 }
 
@@ -61,6 +67,11 @@ impl ZoomOutSchedule {
         }
         if self.step == 0 {
             return bad("step must be at least 1".into());
+        }
+        if let Some(m) = self.subsample {
+            if m < self.k_final {
+                return bad(format!("subsample ({m}) must be at least k_final ({})", self.k_final));
+            }
         }
         if !(self.k_final - self.k_init).is_multiple_of(self.step) {
             return bad(format!(
@@ -107,17 +118,29 @@ pub fn zoomout(
     schedule.validate()?;
     let (n1, n2) = (target.n, source.n);
     if init.len() != n2 {
-        return Err(SpectralError::Size { what: "initial map (source vertices)".into(), expected: n2, got: init.len() });
+        return Err(SpectralError::Size {
+            what: "initial map (source vertices)".into(),
+            expected: n2,
+            got: init.len(),
+        });
     }
     if let Some(&bad) = init.iter().find(|&&x| x as usize >= n1) {
-        return Err(SpectralError::Size { what: "initial map entry (target vertices)".into(), expected: n1, got: bad as usize });
+        return Err(SpectralError::Size {
+            what: "initial map entry (target vertices)".into(),
+            expected: n1,
+            got: bad as usize,
+        });
     }
     for (e, what) in [(target, "target eigenpairs"), (source, "source eigenpairs")] {
         if e.k() < schedule.k_final {
             return Err(SpectralError::Size { what: what.into(), expected: schedule.k_final, got: e.k() });
         }
         if e.vectors.len() != e.n * e.k() || e.mass.len() != e.n {
-            return Err(SpectralError::Size { what: format!("{what} (n·k)"), expected: e.n * e.k(), got: e.vectors.len() });
+            return Err(SpectralError::Size {
+                what: format!("{what} (n·k)"),
+                expected: e.n * e.k(),
+                got: e.vectors.len(),
+            });
         }
     }
     let start = Instant::now();
@@ -142,6 +165,99 @@ pub fn zoomout(
     }
     let changed = p2p.iter().zip(init).filter(|(a, b)| a != b).count();
     Ok((p2p, ZoomOutStats { iterations: dims.len(), flops, seconds: start.elapsed().as_secs_f64(), changed }))
+}
+
+/// Fast ZoomOut: the steps on the samples `target_samples` of X and `source_samples` of Y
+/// (vertex indices, e.g. [`crate::geometry::farthest::farthest_vertices`]), the last step's
+/// nearest neighbours on every vertex. At each size k, `C = argmin ‖Φ₂[S₂] C − Φ₁[p2p(S₂)]‖`
+/// (least squares on the samples, as pyFM), then each source sample's target among the target
+/// samples. With m samples a step costs ≈ 2·m²·k flops instead of 2·n_X·n_Y·k.
+pub fn zoomout_sampled(
+    target: &LaplaceEigen,
+    source: &LaplaceEigen,
+    init: &[u32],
+    schedule: &ZoomOutSchedule,
+    target_samples: &[u32],
+    source_samples: &[u32],
+) -> Result<(Vec<u32>, ZoomOutStats), SpectralError> {
+    schedule.validate()?;
+    let (n1, n2) = (target.n, source.n);
+    if init.len() != n2 {
+        return Err(SpectralError::Size {
+            what: "initial map (source vertices)".into(),
+            expected: n2,
+            got: init.len(),
+        });
+    }
+    for (samples, n, what) in [(target_samples, n1, "target samples"), (source_samples, n2, "source samples")] {
+        if samples.len() < schedule.k_final || samples.iter().any(|&i| i as usize >= n) {
+            return Err(SpectralError::Size {
+                what: what.into(),
+                expected: schedule.k_final.max(1),
+                got: samples.len(),
+            });
+        }
+    }
+    if let Some(&bad) = init.iter().find(|&&x| x as usize >= n1) {
+        return Err(SpectralError::Size {
+            what: "initial map entry (target vertices)".into(),
+            expected: n1,
+            got: bad as usize,
+        });
+    }
+    for (e, what) in [(target, "target eigenpairs"), (source, "source eigenpairs")] {
+        if e.k() < schedule.k_final || e.vectors.len() != e.n * e.k() {
+            return Err(SpectralError::Size { what: what.into(), expected: schedule.k_final, got: e.k() });
+        }
+    }
+    let start = Instant::now();
+    let (m1, m2) = (target_samples.len(), source_samples.len());
+    // Target vertex of each source sample.
+    let mut sub: Vec<u32> = source_samples.iter().map(|&y| init[y as usize]).collect();
+    let mut flops = 0.0;
+    let dims = schedule.dims();
+    let mut out = Vec::new();
+    for (step, &k) in dims.iter().enumerate() {
+        let phi1 = MatRef::from_column_major_slice(&target.vectors[..n1 * k], n1, k);
+        let phi2 = MatRef::from_column_major_slice(&source.vectors[..n2 * k], n2, k);
+        let a = Mat::<f64>::from_fn(m2, k, |i, b| phi2[(source_samples[i] as usize, b)]);
+        let rhs = Mat::<f64>::from_fn(m2, k, |i, b| phi1[(sub[i] as usize, b)]);
+        let c = least_squares(a.as_ref(), rhs.as_ref())?;
+        flops += 4.0 * (m2 * k * k) as f64 + (k * k * k) as f64;
+        if step + 1 < dims.len() {
+            let t = Mat::<f64>::from_fn(m1, k, |j, b| phi1[(target_samples[j] as usize, b)]);
+            let mut emb = Mat::<f64>::zeros(m1, k);
+            matmul(emb.as_mut(), Accum::Replace, t.as_ref(), c.transpose(), 1.0, Par::Seq);
+            sub = nearest_rows(emb.as_ref(), a.as_ref()).into_iter().map(|j| target_samples[j as usize]).collect();
+            flops += 2.0 * (m1 * k * k) as f64 + 2.0 * (m1 * m2 * k) as f64;
+        } else {
+            let mut emb = Mat::<f64>::zeros(n1, k);
+            matmul(emb.as_mut(), Accum::Replace, phi1, c.transpose(), 1.0, Par::Seq);
+            out = nearest_rows(emb.as_ref(), phi2);
+            flops += 2.0 * (n1 * k * k) as f64 + 2.0 * (n1 * n2 * k) as f64;
+        }
+    }
+    let changed = out.iter().zip(init).filter(|(a, b)| a != b).count();
+    Ok((out, ZoomOutStats { iterations: dims.len(), flops, seconds: start.elapsed().as_secs_f64(), changed }))
+}
+
+/// `argmin_C ‖A C − B‖_F` through the normal equations `(AᵀA) C = AᵀB` (A: m × k with m ≫ k
+/// well-spread samples of orthogonal eigenvectors, so AᵀA is well conditioned), by Cholesky.
+fn least_squares(a: MatRef<'_, f64>, b: MatRef<'_, f64>) -> Result<Mat<f64>, SpectralError> {
+    let k = a.ncols();
+    let mut g = Mat::<f64>::zeros(k, k);
+    matmul(g.as_mut(), Accum::Replace, a.transpose(), a, 1.0, Par::Seq);
+    let mut r = Mat::<f64>::zeros(k, b.ncols());
+    matmul(r.as_mut(), Accum::Replace, a.transpose(), b, 1.0, Par::Seq);
+    let g = nalgebra::DMatrix::from_fn(k, k, |i, j| g[(i, j)]);
+    let r = nalgebra::DMatrix::from_fn(k, b.ncols(), |i, j| r[(i, j)]);
+    let chol = g.cholesky().ok_or_else(|| {
+        SpectralError::Schedule(
+            "the samples do not determine the functional map (singular normal equations): use more samples".into(),
+        )
+    })?;
+    let c = chol.solve(&r);
+    Ok(Mat::from_fn(k, b.ncols(), |i, j| c[(i, j)]))
 }
 
 /// For each row of `queries` (n_q, k), the index of the nearest row of `points` (n_p, k);
@@ -202,7 +318,11 @@ mod tests {
         for j in 0..=m {
             for i in 0..=m {
                 let (x, y) = (i as f64 / m as f64, j as f64 / m as f64);
-                v.push(Vec3::new(x + 0.2 * y * y, y, 0.3 * (3.0 * x + 1.0).sin() * (2.0 * y * y + x).cos() + 0.1 * x * y));
+                v.push(Vec3::new(
+                    x + 0.2 * y * y,
+                    y,
+                    0.3 * (3.0 * x + 1.0).sin() * (2.0 * y * y + x).cos() + 0.1 * x * y,
+                ));
             }
         }
         let id = |i: usize, j: usize| (j * (m + 1) + i) as u32;
@@ -221,10 +341,30 @@ mod tests {
         let mesh = bumpy(20);
         let e = laplace_eigen(&mesh, &EigenOptions::with_k(30)).unwrap();
         let id: Vec<u32> = (0..mesh.n_vertices() as u32).collect();
-        let sched = ZoomOutSchedule { k_init: 10, k_final: 30, step: 5 };
+        let sched = ZoomOutSchedule { k_init: 10, k_final: 30, step: 5, subsample: None };
         let (out, stats) = zoomout(&e, &e, &id, &sched).unwrap();
         assert_eq!(out, id);
         assert_eq!((stats.iterations, stats.changed), (5, 0));
+    }
+
+    #[test]
+    fn sampled_identity_stays_identity_and_a_shifted_start_is_repaired() {
+        let mesh = bumpy(20);
+        let e = laplace_eigen(&mesh, &EigenOptions::with_k(30)).unwrap();
+        let id: Vec<u32> = (0..mesh.n_vertices() as u32).collect();
+        let samples = crate::geometry::farthest::farthest_vertices(&mesh, 120);
+        let sched = ZoomOutSchedule { k_init: 10, k_final: 30, step: 5, subsample: Some(120) };
+        let (out, stats) = zoomout_sampled(&e, &e, &id, &sched, &samples, &samples).unwrap();
+        assert_eq!(out, id);
+        assert_eq!((stats.iterations, stats.changed), (5, 0));
+        // A start off by one grid column almost everywhere ends far closer to the identity.
+        let shifted: Vec<u32> = id.iter().map(|&i| if i % 21 < 20 { i + 1 } else { i }).collect();
+        let (out, _) = zoomout_sampled(&e, &e, &shifted, &sched, &samples, &samples).unwrap();
+        let right = out.iter().zip(&id).filter(|(a, b)| a == b).count();
+        let before = shifted.iter().zip(&id).filter(|(a, b)| a == b).count();
+        assert!(right > 3 * before, "{right} vs {before}");
+        assert!(zoomout_sampled(&e, &e, &id, &sched, &samples[..20], &samples).is_err());
+        assert!(ZoomOutSchedule { subsample: Some(20), ..sched }.validate().is_err());
     }
 
     #[test]
@@ -232,13 +372,13 @@ mod tests {
         let mesh = bumpy(6);
         let e = laplace_eigen(&mesh, &EigenOptions::with_k(10)).unwrap();
         let id: Vec<u32> = (0..mesh.n_vertices() as u32).collect();
-        let s = ZoomOutSchedule { k_init: 4, k_final: 10, step: 2 };
+        let s = ZoomOutSchedule { k_init: 4, k_final: 10, step: 2, subsample: None };
         assert!(zoomout(&e, &e, &id[1..], &s).is_err());
         let mut bad = id.clone();
         bad[0] = 10_000;
         assert!(zoomout(&e, &e, &bad, &s).is_err());
         assert!(zoomout(&e, &e, &id, &ZoomOutSchedule { k_final: 12, ..s }).is_err());
-        assert!(ZoomOutSchedule { k_init: 4, k_final: 11, step: 2 }.validate().is_err());
+        assert!(ZoomOutSchedule { k_init: 4, k_final: 11, step: 2, subsample: None }.validate().is_err());
         assert!(ZoomOutSchedule { k_init: 0, ..s }.validate().is_err());
         assert_eq!(s.dims(), vec![4, 6, 8, 10]);
     }

@@ -24,7 +24,8 @@ use serde::{Deserialize, Serialize};
 use crate::eval::baselines::nearest_neighbour_map;
 use crate::eval::config::PairSelection;
 use crate::eval::correspondence::{expand_pair_pattern, PointMap};
-use crate::geometry::spectral::{eigen_cache_key, laplace_eigen, load_eigen, save_eigen, zoomout};
+use crate::geometry::farthest::farthest_vertices;
+use crate::geometry::spectral::{eigen_cache_key, laplace_eigen, load_eigen, save_eigen, zoomout, zoomout_sampled};
 use crate::geometry::spectral::{EigenOptions, LaplaceEigen, ZoomOutSchedule};
 use crate::mesh::io::IndexBase;
 use crate::mesh::Mesh;
@@ -169,7 +170,8 @@ pub struct RefineStage {
 
 /// A shape ready for its pairs: mesh, eigenpairs, whether they were computed (not cached), and
 /// the seconds that took.
-type Prepared = (Mesh, LaplaceEigen, bool, f64);
+/// Mesh, eigenpairs, whether they were computed, seconds, farthest-point samples (fast ZoomOut).
+type Prepared = (Mesh, LaplaceEigen, bool, f64, Vec<u32>);
 
 /// Per-pair facts kept in the ledger.
 #[derive(Debug, Clone, Serialize, Deserialize)]
@@ -331,6 +333,7 @@ impl Stage for RefineStage {
         }
         let eigen_dir = ctx.run_dir.join(EIGEN_CACHE_DIR);
         let opts = self.eigen_options();
+        let opts_subsample = self.spec.zoomout.subsample;
         let read = |k: usize| -> Result<Mesh, String> {
             crate::mesh::io::read_mesh(&shapes[k].path).map_err(|e| e.to_string())
         };
@@ -340,7 +343,8 @@ impl Stage for RefineStage {
             let (e, computed) = shape_eigen(&mesh, &eigen_dir, &opts).map_err(|e| {
                 format!("{}: eigenpairs: {}", shapes[k].path.display(), crate::pipeline::error::error_chain(e.as_ref()))
             })?;
-            Ok((mesh, e, computed, t0.elapsed().as_secs_f64()))
+            let samples = opts_subsample.map(|m| farthest_vertices(&mesh, m)).unwrap_or_default();
+            Ok((mesh, e, computed, t0.elapsed().as_secs_f64(), samples))
         };
         let t_eigen = Instant::now();
         let prepared: Vec<Option<Result<Prepared, String>>> =
@@ -381,8 +385,11 @@ impl Stage for RefineStage {
                 None => nearest_neighbour_map(&s.0, &t.0)?,
             };
             // Shape 1 = target X, shape 2 = source Y: the map sends source vertices to the target.
-            let (refined, stats) = zoomout(&t.1, &s.1, init.as_slice(), &spec.zoomout)
-                .map_err(|e| format!("{} → {}: {e}", src.name, tgt.name))?;
+            let (refined, stats) = match spec.zoomout.subsample {
+                Some(_) => zoomout_sampled(&t.1, &s.1, init.as_slice(), &spec.zoomout, &t.4, &s.4),
+                None => zoomout(&t.1, &s.1, init.as_slice(), &spec.zoomout),
+            }
+            .map_err(|e| format!("{} → {}: {e}", src.name, tgt.name))?;
             if let Ok(mut z) = zoom_s.lock() {
                 *z += stats.seconds;
             }
@@ -443,7 +450,7 @@ mod tests {
     fn spec_defaults_and_validation() {
         let s: RefineSpec = toml::from_str("").unwrap();
         assert_eq!(s.init, InitSpec::default());
-        assert_eq!(s.zoomout, ZoomOutSchedule { k_init: 20, k_final: 100, step: 5 });
+        assert_eq!(s.zoomout, ZoomOutSchedule { k_init: 20, k_final: 100, step: 5, subsample: None });
         assert_eq!(s.out, Path::new("refined"));
         let nn: RefineSpec = toml::from_str("init = \"nearest_neighbour\"\nzoomout = { k_final = 60 }").unwrap();
         assert_eq!(nn.init, InitSpec::Baseline(InitBaseline::NearestNeighbour));
@@ -456,7 +463,7 @@ mod tests {
         assert!(s.clone().build().is_ok());
         assert!(RefineSpec { out: "..".into(), ..s.clone() }.build().is_err());
         assert!(RefineSpec { pattern: "{source}".into(), ..s.clone() }.build().is_err());
-        let bad = ZoomOutSchedule { k_init: 20, k_final: 101, step: 5 };
+        let bad = ZoomOutSchedule { k_init: 20, k_final: 101, step: 5, subsample: None };
         assert!(RefineSpec { zoomout: bad, ..s }.build().is_err());
     }
 }
