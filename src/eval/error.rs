@@ -52,6 +52,12 @@ pub enum EvalError {
     /// The configuration is inconsistent (named field, why).
     #[error("evaluation config: {field}: {message}")]
     Config { field: &'static str, message: String },
+    /// More keypoints asked for than there are template points.
+    #[error("{requested} keypoints asked for, the template has {available} points")]
+    KeypointCount { requested: usize, available: usize },
+    /// A template file whose length differs from the other shapes'.
+    #[error("{}: {got} template points, the other shapes have {expected}", path.display())]
+    TemplatePointCount { path: PathBuf, expected: usize, got: usize },
     /// A pair with no ground-truth point to evaluate.
     #[error("pair {source_shape} → {target_shape} has no ground-truth point in common")]
     NoCommonPoints { source_shape: String, target_shape: String },

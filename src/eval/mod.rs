@@ -12,6 +12,7 @@ pub mod keypoints;
 pub mod run;
 pub mod sequence;
 pub mod summary;
+pub mod template_keypoints;
 
 pub use baselines::{InMemoryMaps, MapProvider, PairContext};
 pub use config::{EvaluationConfig, GroundTruthConfig, MethodConfig, PairSelection, ShapeList};

@@ -20,6 +20,7 @@ use serde::{Deserialize, Serialize};
 use crate::pipeline::stage::augment::AugmentSpec;
 use crate::pipeline::stage::evaluate::EvaluateSpec;
 use crate::pipeline::stage::generate::GenerateSpec;
+use crate::pipeline::stage::keypoints::KeypointsSpec;
 use crate::pipeline::stage::match_pairs::MatchSpec;
 use crate::pipeline::stage::preprocess::PreprocessSpec;
 use crate::pipeline::stage::refine::RefineSpec;
@@ -75,6 +76,8 @@ pub enum StageSpec {
     Augment(AugmentSpec),
     /// ZoomOut refinement of maps of shape pairs ([`crate::pipeline::stage::refine`]).
     Refine(RefineSpec),
+    /// Keypoint files derived from template correspondences ([`crate::pipeline::stage::keypoints`]).
+    Keypoints(KeypointsSpec),
 }
 
 impl StageSpec {
@@ -90,6 +93,7 @@ impl StageSpec {
             Self::Match(s) => Box::new(s.build()?),
             Self::Augment(s) => Box::new(s.build()?),
             Self::Refine(s) => Box::new(s.build()?),
+            Self::Keypoints(s) => Box::new(s.build()?),
         })
     }
 }

@@ -1,7 +1,8 @@
 //! The self-contained HTML page: tables plus four inline SVG figures (no external file, no script).
 //!
 //! Section ids (stable, for tests and links): `summary`, `cumulative-curves`, `heat-map`,
-//! `conformal-distortion`, `interpolation-strip`, `failures`, `inputs`, `config`.
+//! `conformal-distortion`, `interpolation-strip`, `failures`, `inputs`, `config`, and with
+//! keypoint ground truth `keypoint-pairs`.
 
 use std::fmt::Write;
 
@@ -153,6 +154,10 @@ pub fn report_html(r: &EvaluationResult) -> Result<String, ReportError> {
         line_plot_svg(&spec, &lines)?
     );
 
+    if matches!(c.ground_truth, crate::eval::GroundTruthConfig::Keypoints { .. }) {
+        h.push_str(&keypoint_pairs_section(r));
+    }
+
     // 2. Heat map.
     h.push_str("<h2 id=\"heat-map\">Per-vertex mean geodesic error</h2>");
     match &r.heat_map {
@@ -209,6 +214,60 @@ pub fn report_html(r: &EvaluationResult) -> Result<String, ReportError> {
         escape(&cfg)
     );
     Ok(h)
+}
+
+/// The threshold of the keypoint benchmark's measure (SHREC'20: "fraction within 0.25").
+pub const KEYPOINT_THRESHOLD: f64 = 0.25;
+
+/// Keypoint evaluations: per pair, the shared keypoints and each method's fraction within
+/// [`KEYPOINT_THRESHOLD`] (or the largest reported threshold when 0.25 is not reported).
+fn keypoint_pairs_section(r: &EvaluationResult) -> String {
+    let reported = &r.config.curve.report_thresholds;
+    let Some(at) = reported
+        .iter()
+        .position(|&t| (t - KEYPOINT_THRESHOLD).abs() < 1e-12)
+        .or_else(|| (0..reported.len()).max_by(|&a, &b| reported[a].total_cmp(&reported[b])))
+    else {
+        return String::new();
+    };
+    let names = r.config.shapes.names();
+    let mut h = format!(
+        "<h2 id=\"keypoint-pairs\">Keypoints within {} per pair</h2><p class=\"note\">Fraction of the keypoints \
+         both shapes have whose error is at most {0} (÷ √area); – where the method failed on the pair. Also in \
+         <code>pairs.csv</code> (<code>under_{0}</code>).</p><table><tr><th class=\"l\">pair</th><th>keypoints</th>",
+        reported[at]
+    );
+    for m in &r.methods {
+        let _ = write!(h, "<th>{}</th>", escape(&m.label));
+    }
+    h.push_str("</tr>");
+    for (s, t) in r.config.pair_indices() {
+        let (src, tgt) = (&names[s], &names[t]);
+        let found: Vec<Option<&crate::eval::summary::PairStats>> = r
+            .methods
+            .iter()
+            .map(|m| m.pairs.iter().find(|p| &p.source == src && &p.target == tgt).map(|p| &p.stats))
+            .collect();
+        let n = found.iter().flatten().map(|st| st.n_points).next();
+        let _ = write!(
+            h,
+            "<tr><td class=\"l\">{} → {}</td><td>{}</td>",
+            escape(src),
+            escape(tgt),
+            n.map_or("–".into(), |n| n.to_string())
+        );
+        for st in &found {
+            match st.and_then(|st| st.under.get(at)) {
+                Some(u) => {
+                    let _ = write!(h, "<td>{:.1}%</td>", 100.0 * u.fraction);
+                }
+                None => h.push_str("<td>–</td>"),
+            }
+        }
+        h.push_str("</tr>");
+    }
+    h.push_str("</table>");
+    h
 }
 
 fn colorbar_svg(lo: f64, hi: f64) -> String {

@@ -5,6 +5,7 @@
 pub mod augment;
 pub mod evaluate;
 pub mod generate;
+pub mod keypoints;
 pub mod match_pairs;
 pub mod preprocess;
 pub mod refine;
