@@ -22,6 +22,7 @@ use crate::pipeline::stage::augment::AugmentSpec;
 use crate::pipeline::stage::evaluate::EvaluateSpec;
 use crate::pipeline::stage::generate::GenerateSpec;
 use crate::pipeline::stage::history::HistorySpec;
+use crate::pipeline::stage::keypoints::KeypointsSpec;
 use crate::pipeline::stage::match_pairs::MatchSpec;
 use crate::pipeline::stage::preprocess::PreprocessSpec;
 use crate::pipeline::stage::refine::RefineSpec;
@@ -80,6 +81,8 @@ pub enum StageSpec {
     /// One benchmark record per run, compared with the earlier ones
     /// ([`crate::pipeline::stage::history`]).
     History(HistorySpec),
+    /// Keypoint files derived from template correspondences ([`crate::pipeline::stage::keypoints`]).
+    Keypoints(KeypointsSpec),
 }
 
 impl StageSpec {
@@ -96,6 +99,7 @@ impl StageSpec {
             Self::Augment(s) => Box::new(s.build()?),
             Self::Refine(s) => Box::new(s.build()?),
             Self::History(s) => Box::new(s.build()?),
+            Self::Keypoints(s) => Box::new(s.build()?),
         })
     }
 }
