@@ -16,6 +16,8 @@ pub struct Override {
     pub keys: Vec<String>,
     /// The new value.
     pub value: toml::Value,
+    /// The argument as given.
+    pub raw: String,
 }
 
 impl FromStr for Override {
@@ -36,7 +38,7 @@ impl FromStr for Override {
             .ok()
             .and_then(|mut t| t.remove("v"))
             .unwrap_or_else(|| toml::Value::String(value.to_string()));
-        Ok(Self { table, keys, value })
+        Ok(Self { table, keys, value, raw: s.trim().to_string() })
     }
 }
 

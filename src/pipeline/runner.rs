@@ -56,6 +56,8 @@ pub enum StageAction {
     UpToDate,
     /// Not selected by `--only`.
     NotSelected,
+    /// Left out by `--skip`.
+    Skipped,
     /// Not run: an earlier stage only processed one shard.
     Blocked(String),
 }
@@ -121,7 +123,11 @@ pub fn run(plan: &Plan, opts: &RunOptions) -> Result<RunSummary, PipelineError> 
     for (i, stage) in plan.stages.iter().enumerate() {
         let name = stage.name().to_string();
         let outcome = |action| StageOutcome { name: name.clone(), kind: stage.kind().to_string(), action };
-        if opts.only.as_ref().is_some_and(|o| o != &name) || opts.skip.contains(&name) {
+        if opts.skip.contains(&name) {
+            outcomes.push(outcome(StageAction::Skipped));
+            continue;
+        }
+        if opts.only.as_ref().is_some_and(|o| o != &name) {
             outcomes.push(outcome(StageAction::NotSelected));
             continue;
         }

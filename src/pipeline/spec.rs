@@ -133,7 +133,10 @@ impl PipelineFile {
         let mut doc: toml::Table = toml::from_str(text).map_err(|e| toml_error(e.message().to_string()))?;
         crate::pipeline::overrides::apply(&mut doc, overrides).map_err(toml_error)?;
         Self::deserialize(toml::Value::Table(doc))
-            .map_err(|e| toml_error(format!("after --set: {}", e.message().trim().replace('\n', " "))))
+            .map_err(|e| {
+            let given: Vec<&str> = overrides.iter().map(|o| o.raw.as_str()).collect();
+            toml_error(format!("after --set {}: {}", given.join(", --set "), e.message().trim().replace('\n', " ")))
+        })
     }
 }
 

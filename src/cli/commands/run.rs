@@ -103,6 +103,7 @@ pub(crate) fn print_stages(summary: &crate::pipeline::RunSummary) -> std::io::Re
             StageAction::WouldRun(reason) => format!("would run ({reason})"),
             StageAction::UpToDate => "up to date".into(),
             StageAction::NotSelected => "not selected".into(),
+            StageAction::Skipped => "skipped (--skip)".into(),
             StageAction::Blocked(why) => format!("waiting ({why})"),
         };
         writeln!(stdout, "{:<width$}  {:<10}  {what}", s.name, s.kind)?;
