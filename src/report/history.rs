@@ -316,6 +316,7 @@ impl Comparison {
 
     /// One line per regression, naming the metric, the change and the worst pairs.
     pub fn regression_lines(&self) -> Vec<String> {
+        let mut named = std::collections::BTreeSet::new();
         self.regressions()
             .map(|m| {
                 let mut l = format!(
@@ -331,7 +332,9 @@ impl Comparison {
                         let _ = write!(l, " ({:+.1} %)", 100.0 * (a - b) / b);
                     }
                 }
-                if let Some(w) = self.worst_pairs.get(&method_key(&m.evaluation, &m.method)) {
+                // The worst pairs once per method, on its first regression.
+                let key = method_key(&m.evaluation, &m.method);
+                if let Some(w) = self.worst_pairs.get(&key).filter(|_| named.insert(key.clone())) {
                     let pairs: Vec<String> =
                         w.iter().map(|p| format!("{} {:+.4}", p.pair, p.after - p.before)).collect();
                     if !pairs.is_empty() {
@@ -863,6 +866,7 @@ mod tests {
         let names: Vec<&str> = worse.regressions().map(|m| m.metric.as_str()).collect();
         assert!(names.contains(&"mean_error") && names.contains(&"under_0.05") && names.contains(&"auc"), "{names:?}");
         assert!(worse.regression_lines()[0].contains("+100.0 %"), "{:?}", worse.regression_lines());
+        assert!(!worse.regression_lines()[1].contains("worst pairs"), "{:?}", worse.regression_lines());
         // Better is never a regression.
         assert!(!compare(&record("5", 0.05, &[("a→b", 0.05)]), &[a.clone()], &Thresholds::default()).regressed);
     }
