@@ -182,3 +182,39 @@ fn set_and_skip_are_checked() {
     assert_eq!(o.status.code(), Some(2));
     assert!(out_str(&o).contains("max_points"), "{}", out_str(&o));
 }
+
+/// The repository's own pipelines resolve their data against their folder: a dry run of the
+/// FAUST_r pipelines from a foreign working directory with a foreign `--out` finds every input.
+#[test]
+fn repository_pipelines_run_from_anywhere() {
+    let repo = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR"));
+    if !repo.join("../shared/data/faust_r/shapes").is_dir() {
+        assert!(std::env::var("CI").map_or(true, |v| v != "true"), "../shared/data is required under CI=true");
+        eprintln!("skipped: ../shared/data/faust_r is absent");
+        return;
+    }
+    let elsewhere = tempfile::tempdir().unwrap();
+    for (file, extra) in [
+        ("pipelines/faust_cpu.toml", &[][..]),
+        ("pipelines/nightly_faust.toml", &["--skip", "train", "--set", "match.checkpoint=/nonexistent/ckpt.safetensors"][..]),
+    ] {
+        let o = neuromorph(elsewhere.path())
+            .arg("run")
+            .arg(repo.join(file))
+            .arg("--dry-run")
+            .arg("--out")
+            .arg(elsewhere.path().join("run"))
+            .args(extra)
+            .output()
+            .unwrap();
+        let text = out_str(&o);
+        if file.contains("faust_cpu") {
+            assert_eq!(o.status.code(), Some(0), "{file}: {text}");
+            assert!(text.contains("would run") && !text.contains("does not exist"), "{file}: {text}");
+        } else {
+            // The data resolves; the one missing input is the checkpoint, named as given.
+            assert_eq!(o.status.code(), Some(2), "{file}: {text}");
+            assert!(text.contains("stage `match`: input /nonexistent/ckpt.safetensors does not exist"), "{file}: {text}");
+        }
+    }
+}
