@@ -103,12 +103,12 @@ fn nightly_runs_are_recorded_compared_and_regressions_exit_3() {
     assert_eq!(methods[1]["pairs"].as_object().unwrap().len(), 6);
     assert!(record["inputs"].as_object().unwrap().keys().any(|k| k.ends_with("data")), "{record}");
     assert!(!record["inputs"].as_object().unwrap().keys().any(|k| k.contains("refined_nn")), "{record}");
-    // The trend: two methods × two plots, a marker per night.
+    // The trend: two methods × five plots (mean, three thresholds, AUC), a marker per night.
     let html = std::fs::read_to_string(run.join("report/report.html")).unwrap();
     let trend = &html[html.find("id=\"trend\"").expect("trend section")..];
     let trend = &trend[..trend.find("</section>").unwrap()];
     assert!(trend.contains("No regression"), "{trend:.400}");
-    assert_eq!(trend.matches("<circle").count(), 2 * 2 * 2, "{trend:.2000}");
+    assert_eq!(trend.matches("<circle").count(), 2 * 5 * 2, "{trend:.2000}");
 
     // Night 3, in another run folder: random maps as the "model".
     let bad = root.join("runs/bad");

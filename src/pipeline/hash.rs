@@ -13,7 +13,7 @@ use crate::pipeline::PipelineError;
 /// One file with its size and content hash, as recorded in the manifest and the item ledger.
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
 pub struct FileRecord {
-    /// Path relative to the run folder, `/`-separated (absolute for inputs outside it).
+    /// Path as declared in the pipeline file (outputs: relative to the run folder), `/`-separated.
     pub path: String,
     /// Size in bytes.
     pub size: u64,

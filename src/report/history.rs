@@ -575,16 +575,16 @@ pub fn trend_section(t: &Trend) -> Result<String, ReportError> {
     };
     for ev in &last.evaluations {
         let _ = write!(h, "<h3>{}</h3><div class=\"row\">", escape(&ev.file));
-        let second = if ev.ground_truth == "keypoints" {
-            Some((Metric::KeypointScore, format!("keypoints within {KEYPOINT_THRESHOLD} (%)")))
-        } else {
-            ev.methods
-                .first()
-                .and_then(|m| m.under.first())
-                .map(|u| (Metric::Under(u.threshold), format!("points within {} (%)", u.threshold)))
-        };
+        // Every recorded metric: the mean error, the fraction under each report threshold, the
+        // AUC and, for keypoints, the keypoint score.
         let mut plots = vec![(Metric::MeanError, "mean geodesic error ×100".to_string())];
-        plots.extend(second);
+        if let Some(m) = ev.methods.first() {
+            plots.extend(m.under.iter().map(|u| (Metric::Under(u.threshold), format!("points within {} (%)", u.threshold))));
+        }
+        plots.push((Metric::Auc, "AUC of the cumulative curve (%)".to_string()));
+        if ev.ground_truth == "keypoints" {
+            plots.push((Metric::KeypointScore, format!("keypoints within {KEYPOINT_THRESHOLD} (%)")));
+        }
         for (metric, y_label) in plots {
             let lines: Vec<Line> = ev
                 .methods
@@ -608,12 +608,18 @@ pub fn trend_section(t: &Trend) -> Result<String, ReportError> {
             }
             let y1 = lines.iter().flat_map(|l| l.points.iter().map(|p| p.1)).fold(0.0f64, f64::max);
             let spec = PlotSpec {
-                title: format!("{} over runs", if metric == Metric::MeanError { "Mean error" } else { "Accuracy" }),
+                title: match &metric {
+                    Metric::MeanError => "Mean error over runs".to_string(),
+                    Metric::Under(t) => format!("Within {t} over runs"),
+                    Metric::Auc => "AUC over runs".to_string(),
+                    Metric::KeypointScore => "Keypoint score over runs".to_string(),
+                    Metric::FailedPairs => "Failed pairs over runs".to_string(),
+                },
                 x_label: "run (oldest first)".into(),
                 y_label,
                 x_range: (0.5, n as f64 + 0.5),
                 y_range: (0.0, if metric == Metric::MeanError { y1 * 1.1 } else { 100.0 }),
-                size: (560, 360),
+                size: (420, 300),
                 markers: true,
             };
             let _ = write!(h, "<figure>{}</figure>", line_plot_svg(&spec, &lines)?);

@@ -92,7 +92,7 @@ impl CorrespondenceSpec {
 #[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct MapFilesSpec {
-    /// Folder of the map files (relative to the run folder, or absolute).
+    /// Folder of the map files (an earlier stage's output, data beside the pipeline file, or absolute).
     pub dir: PathBuf,
     /// File name with `{source}` and `{target}` (default `{source}_to_{target}`); line i holds the
     /// target vertex of source vertex i.

@@ -2,7 +2,7 @@
 //! as `evaluation.json` for the `report` stage.
 //!
 //! The stage table holds the keys of an `[evaluate]` table ([`EvaluationConfig`]) next to `name`
-//! and `out`. Its paths are relative to the run folder (an earlier stage's output) or absolute.
+//! and `out`. Its paths name earlier stages' outputs (run folder), data beside the pipeline file, or absolute files.
 //! The declared inputs are the shape files, the ground-truth files and the folders of map files,
 //! so a changed prediction re-runs the stage. The geodesic rows are cached outside the stage
 //! outputs (default `.neuromorph/geodesic-cache` in the run folder): they depend on the meshes
@@ -33,7 +33,7 @@ pub struct EvaluateSpec {
     pub name: Option<String>,
     /// Result file, relative to the run folder (default `evaluation.json`).
     pub out: PathBuf,
-    /// The evaluation; paths relative to the run folder or absolute.
+    /// The evaluation; paths as in [`crate::pipeline::paths`] (stage outputs in the run folder, data beside the pipeline file, or absolute).
     pub config: EvaluationConfig,
 }
 

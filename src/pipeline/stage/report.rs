@@ -30,7 +30,7 @@ pub struct ReportSpec {
     /// Stage name (default `report`).
     #[serde(default)]
     pub name: Option<String>,
-    /// The evaluation result, relative to the run folder or absolute (default `evaluation.json`).
+    /// The evaluation result, an earlier stage's output or absolute (default `evaluation.json`).
     #[serde(default = "default_input")]
     pub input: PathBuf,
     /// Render the evaluation in `input` (default true; false for an augment-only report).

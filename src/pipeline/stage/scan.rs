@@ -25,7 +25,7 @@ pub struct ScanSpec {
     /// Stage name (default `scan`).
     #[serde(default)]
     pub name: Option<String>,
-    /// Folder to scan, relative to the run folder, or absolute (default `shapes`).
+    /// Folder to scan: an earlier stage's output, data beside the pipeline file, or absolute (default `shapes`).
     #[serde(default = "default_dir")]
     pub dir: PathBuf,
     /// Globs on the path relative to `dir`; empty: `.off`, `.obj`, `.ply` files.
