@@ -87,30 +87,19 @@ pub fn farthest_point_sample(points: &[Vec3], count: usize) -> Result<Vec<usize>
         return Ok(Vec::new());
     }
     let mean = points.iter().fold(Vec3::zeros(), |a, p| a + p) / points.len() as f64;
-    let argmax = |d: &[f64]| {
-        let mut best = 0;
-        for (i, &x) in d.iter().enumerate() {
-            if x > d[best] {
-                best = i;
+    let start = points
+        .iter()
+        .enumerate()
+        .fold((0, f64::NEG_INFINITY), |best, (i, p)| {
+            let d = (p - mean).norm_squared();
+            if d > best.1 {
+                (i, d)
+            } else {
+                best
             }
-        }
-        best
-    };
-    let from_mean: Vec<f64> = points.iter().map(|p| (p - mean).norm_squared()).collect();
-    let mut chosen = vec![argmax(&from_mean)];
-    let mut nearest: Vec<f64> = points.iter().map(|p| (p - points[chosen[0]]).norm_squared()).collect();
-    for c in &chosen {
-        nearest[*c] = f64::NEG_INFINITY;
-    }
-    while chosen.len() < count {
-        let next = argmax(&nearest);
-        chosen.push(next);
-        let q = points[next];
-        for (d, p) in nearest.iter_mut().zip(points) {
-            *d = d.min((p - q).norm_squared());
-        }
-        nearest[next] = f64::NEG_INFINITY;
-    }
+        })
+        .0;
+    let chosen = crate::geometry::farthest::farthest_points(points, count, start);
     Ok(chosen)
 }
 

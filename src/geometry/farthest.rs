@@ -1,30 +1,28 @@
-//! Farthest-point sampling of mesh vertices: a well-spread subset, deterministic (it starts at
-//! vertex 0, ties go to the smallest index). Euclidean in 3-D: O(n · count).
+//! Farthest-point sampling: a well-spread subset of points, deterministic (ties go to the
+//! smallest index, no index is taken twice). Euclidean in 3-D: O(n · count).
 
+use crate::math::Vec3;
 use crate::mesh::Mesh;
 
-/// `count` vertex indices (all of them when `count ≥ n`), each the vertex farthest from those
-/// chosen before it; the first is vertex 0.
-pub fn farthest_vertices(mesh: &Mesh, count: usize) -> Vec<u32> {
-    let v = mesh.vertices();
-    let n = v.len();
-    if count >= n {
-        return (0..n as u32).collect();
+/// `min(count, n)` indices into `points`: `first`, then each time the point farthest from those
+/// chosen so far.
+pub fn farthest_points(points: &[Vec3], count: usize, first: usize) -> Vec<usize> {
+    let n = points.len();
+    if n == 0 || count == 0 {
+        return Vec::new();
     }
-    let mut chosen = Vec::with_capacity(count);
-    let mut dist = vec![f64::INFINITY; n];
-    let mut next = 0usize;
-    for _ in 0..count {
-        chosen.push(next as u32);
-        let p = v[next];
-        let mut far = (f64::NEG_INFINITY, 0usize);
-        for (i, q) in v.iter().enumerate() {
-            let d = (*q - p).norm_squared();
-            if d < dist[i] {
-                dist[i] = d;
-            }
-            if dist[i] > far.0 {
-                far = (dist[i], i);
+    let mut chosen = Vec::with_capacity(count.min(n));
+    let mut nearest = vec![f64::INFINITY; n];
+    let mut next = first.min(n - 1);
+    while chosen.len() < count.min(n) {
+        chosen.push(next);
+        let q = points[next];
+        nearest[next] = f64::NEG_INFINITY;
+        let mut far = (f64::NEG_INFINITY, next);
+        for (i, (d, p)) in nearest.iter_mut().zip(points).enumerate() {
+            *d = d.min((p - q).norm_squared());
+            if *d > far.0 {
+                far = (*d, i);
             }
         }
         next = far.1;
@@ -32,17 +30,27 @@ pub fn farthest_vertices(mesh: &Mesh, count: usize) -> Vec<u32> {
     chosen
 }
 
+/// `count` vertex indices of `mesh` (all of them when `count ≥ n`) by farthest-point sampling
+/// from vertex 0.
+pub fn farthest_vertices(mesh: &Mesh, count: usize) -> Vec<u32> {
+    farthest_points(mesh.vertices(), count, 0).into_iter().map(|i| i as u32).collect()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::math::Vec3;
 
     #[test]
-    fn spreads_over_a_line_and_is_deterministic() {
+    fn spreads_over_a_line_and_never_repeats() {
         let v: Vec<Vec3> = (0..11).map(|i| Vec3::new(i as f64, 0.0, 0.0)).collect();
-        let f = vec![[0u32, 1, 2]];
-        let m = Mesh::new(v, f).unwrap();
+        let m = Mesh::new(v.clone(), vec![[0u32, 1, 2]]).unwrap();
         assert_eq!(farthest_vertices(&m, 3), vec![0, 10, 5]);
         assert_eq!(farthest_vertices(&m, 20).len(), 11);
+        assert_eq!(farthest_points(&v, 3, 5), vec![5, 0, 10]);
+        // Duplicates: every index once, however many points coincide.
+        let dup = vec![Vec3::zeros(); 4];
+        let mut s = farthest_points(&dup, 4, 0);
+        s.sort();
+        assert_eq!(s, vec![0, 1, 2, 3]);
     }
 }
