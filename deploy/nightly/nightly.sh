@@ -11,6 +11,10 @@
 #                   eigenpair caches (default: out/ of this checkout)
 #   FAUST_CKPT      checkpoint for FAUST_r (default: out/faust_cpu/train/ckpt_last.safetensors)
 #   SMAL_CKPT       checkpoint for SMAL_r (default: out/smal_cpu/train/ckpt_last.safetensors)
+#   FORCE           1 (default): recompute every stage but train, so tonight's binary is what gets
+#                   measured (stage cache keys hold the tool version, not the git commit); the
+#                   geodesic and eigenpair caches are keyed by mesh content and stay warm. 0: reuse
+#                   stages whose inputs and parameters are unchanged.
 # Exit: 0 all fine, 3 some benchmark regressed, anything else: a benchmark failed to run.
 set -u
 repo="$(cd "$(dirname "${BASH_SOURCE[0]}")/../.." && pwd)"
@@ -18,6 +22,8 @@ bin="${NEUROMORPH:-$repo/target/release/neuromorph}"
 runs="${RUNS:-$repo/out}"
 faust_ckpt="${FAUST_CKPT:-$repo/out/faust_cpu/train/ckpt_last.safetensors}"
 smal_ckpt="${SMAL_CKPT:-$repo/out/smal_cpu/train/ckpt_last.safetensors}"
+force=()
+[ "${FORCE:-1}" = 1 ] && force=(--force)
 [ $# -gt 0 ] || set -- faust smal keypoints
 
 status=0
@@ -28,7 +34,7 @@ for b in "$@"; do
     *) echo "unknown benchmark $b (faust, smal, keypoints)" >&2; exit 2 ;;
   esac
   "$bin" run "$repo/pipelines/nightly_$b.toml" --out "$runs/nightly_$b" \
-    --skip train --set "match.checkpoint=$ckpt" --fail-on-regression
+    --skip train --set "match.checkpoint=$ckpt" --fail-on-regression "${force[@]}"
   rc=$?
   echo "nightly_$b: exit $rc" >&2
   if [ $rc -eq 3 ] && [ $status -eq 0 ]; then status=3; fi
