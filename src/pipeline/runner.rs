@@ -316,7 +316,7 @@ fn stale_reason(
     }
     let mut outputs = Vec::new();
     for decl in stage.outputs() {
-        match collect_files(&paths, &decl)? {
+        match collect_files(paths, &decl)? {
             Some(files) => outputs.extend(files),
             None => return Ok(Some(format!("output {} missing", decl.display()))),
         }
