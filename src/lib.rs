@@ -20,4 +20,5 @@ pub mod render;
 pub mod runtime;
 pub mod report;
 pub mod shapes;
+pub mod tensor_file;
 pub mod train;

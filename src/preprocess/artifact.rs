@@ -11,13 +11,14 @@
 use std::collections::{BTreeMap, HashMap};
 use std::path::Path;
 
-use safetensors::tensor::{Dtype, SafeTensors, TensorView, View};
+use safetensors::tensor::{Dtype, SafeTensors, TensorView};
 
 use super::error::{ArtifactError, ArtifactErrorKind as Kind};
 use crate::geometry::geodesic::DistanceMatrix;
 use crate::geometry::NormalizeParams;
 use crate::math::Vec3;
 use crate::mesh::Mesh;
+use crate::tensor_file::{safetensors_bytes, TensorBytes};
 
 /// Value of the `format` metadata key.
 pub const ARTIFACT_FORMAT: &str = "neuromorph.shape_artifact";
@@ -51,26 +52,7 @@ pub struct ShapeArtifact {
 }
 
 /// A tensor owned for serialisation.
-struct Owned {
-    dtype: Dtype,
-    shape: Vec<usize>,
-    bytes: Vec<u8>,
-}
-
-impl View for &Owned {
-    fn dtype(&self) -> Dtype {
-        self.dtype
-    }
-    fn shape(&self) -> &[usize] {
-        &self.shape
-    }
-    fn data(&self) -> std::borrow::Cow<'_, [u8]> {
-        std::borrow::Cow::Borrowed(&self.bytes)
-    }
-    fn data_len(&self) -> usize {
-        self.bytes.len()
-    }
-}
+type Owned = TensorBytes;
 
 fn indices_i64(values: impl Iterator<Item = u32>) -> Vec<u8> {
     values.flat_map(|v| (v as i64).to_le_bytes()).collect()
@@ -78,37 +60,6 @@ fn indices_i64(values: impl Iterator<Item = u32>) -> Vec<u8> {
 
 fn faces_tensor(faces: &[[u32; 3]]) -> Owned {
     Owned { dtype: Dtype::I64, shape: vec![faces.len(), 3], bytes: indices_i64(faces.iter().flatten().copied()) }
-}
-
-/// Writes a safetensors container with a deterministic header: `safetensors::serialize` takes
-/// the metadata as a `HashMap`, whose random order would make identical artifacts differ byte
-/// for byte (and defeat content hashing). Tensors are laid out in the given order; the crate's
-/// reader validates the result like any other file.
-fn serialize_sorted(tensors: &[(String, Owned)], meta: &BTreeMap<String, String>) -> Vec<u8> {
-    let mut header = serde_json::Map::new();
-    header.insert("__metadata__".into(), serde_json::to_value(meta).unwrap_or_default());
-    let mut offset = 0usize;
-    for (name, t) in tensors {
-        let dtype = match t.dtype {
-            Dtype::F64 => "F64",
-            Dtype::F32 => "F32",
-            _ => "I64",
-        };
-        let end = offset + t.bytes.len();
-        header
-            .insert(name.clone(), serde_json::json!({"dtype": dtype, "shape": t.shape, "data_offsets": [offset, end]}));
-        offset = end;
-    }
-    let mut head = serde_json::Value::Object(header).to_string().into_bytes();
-    // The format pads the header with spaces to a multiple of 8 bytes.
-    head.resize(head.len().next_multiple_of(8), b' ');
-    let mut out = Vec::with_capacity(8 + head.len() + offset);
-    out.extend((head.len() as u64).to_le_bytes());
-    out.extend(head);
-    for (_, t) in tensors {
-        out.extend(&t.bytes);
-    }
-    out
 }
 
 impl ShapeArtifact {
@@ -179,7 +130,7 @@ impl ShapeArtifact {
         .into_iter()
         .map(|(k, v)| (k.to_string(), v))
         .collect();
-        Ok(serialize_sorted(&tensors, &meta))
+        Ok(safetensors_bytes(&tensors, &meta))
     }
 
     /// Writes the artifact to `path` atomically (temporary file + rename).

@@ -4,7 +4,7 @@
 //! in the header (`__metadata__["neuromorph.checkpoint"]`). Written atomically, so a kill never
 //! leaves a half checkpoint; one file, so weights and optimiser state can never disagree.
 
-use std::collections::HashMap;
+use std::collections::BTreeMap;
 use std::path::Path;
 
 use candle_core::{DType, Device, Tensor};
@@ -12,6 +12,7 @@ use candle_nn::VarMap;
 use serde::{Deserialize, Serialize};
 
 use crate::model::{NeuroMorph, NeuroMorphConfig};
+use crate::tensor_file::{safetensors_bytes, sort_for_alignment, TensorBytes};
 
 use super::error::{Result, TrainError};
 
@@ -108,10 +109,10 @@ impl Checkpoint {
         if [self.weights.len(), self.exp_avg.len(), self.exp_avg_sq.len(), self.accum.len()].iter().any(|&l| l != n) {
             return Err(TrainError::ckpt(path, "tensor lists do not match the parameter list"));
         }
-        let mut owned: Vec<(String, safetensors::Dtype, Vec<usize>, Vec<u8>)> = Vec::with_capacity(4 * n);
+        let mut owned: Vec<(String, TensorBytes)> = Vec::with_capacity(4 * n);
         let mut push = |name: String, t: &Tensor| -> Result<()> {
-            let dt = st_dtype(t).ok_or_else(|| TrainError::ckpt(path, format!("{name}: dtype {:?}", t.dtype())))?;
-            owned.push((name, dt, t.dims().to_vec(), tensor_bytes(t)?));
+            let dtype = st_dtype(t).ok_or_else(|| TrainError::ckpt(path, format!("{name}: dtype {:?}", t.dtype())))?;
+            owned.push((name, TensorBytes { dtype, shape: t.dims().to_vec(), bytes: tensor_bytes(t)? }));
             Ok(())
         };
         for (k, name) in self.meta.params.iter().enumerate() {
@@ -122,21 +123,16 @@ impl Checkpoint {
                 push(format!("accum.{name}"), a)?;
             }
         }
-        let views = owned
-            .iter()
-            .map(|(name, dt, shape, bytes)| {
-                safetensors::tensor::TensorView::new(*dt, shape.clone(), bytes)
-                    .map(|v| (name.clone(), v))
-                    .map_err(|e| TrainError::ckpt(path, e.to_string()))
-            })
-            .collect::<Result<Vec<_>>>()?;
+        // The layout safetensors itself would choose, with the metadata in sorted order: the same
+        // checkpoint is the same bytes.
+        sort_for_alignment(&mut owned);
         let meta_json = serde_json::to_string(&self.meta).map_err(|e| TrainError::ckpt(path, e.to_string()))?;
-        let header = HashMap::from([
+        let header = BTreeMap::from([
             ("format".to_string(), CHECKPOINT_FORMAT.to_string()),
             ("format_version".to_string(), CHECKPOINT_VERSION.to_string()),
             (META_KEY.to_string(), meta_json),
         ]);
-        let bytes = safetensors::serialize(views, Some(header)).map_err(|e| TrainError::ckpt(path, e.to_string()))?;
+        let bytes = safetensors_bytes(&owned, &header);
         crate::atomic::write_atomic(path, &bytes).map_err(|e| TrainError::io(path, e))
     }
 
