@@ -112,15 +112,16 @@ fn nightly_runs_are_recorded_compared_and_regressions_exit_3() {
 
     // Night 3, in another run folder: random maps as the "model".
     let bad = root.join("runs/bad");
-    let o = neuromorph(&cwd)
-        .args(["run", "../pipes/nightly.toml", "--fail-on-regression", "--out"])
-        .arg(&bad)
-        .args([
-            "--set",
-            r#"evaluate.methods=[{ kind = "nearest_neighbour" }, { kind = "random", seed = 1, label = "model" }]"#,
-        ])
-        .output()
-        .unwrap();
+    let random_night = |flags: &[&str]| {
+        neuromorph(&cwd)
+            .args(["run", "../pipes/nightly.toml", "--out"])
+            .arg(&bad)
+            .args(["--set", r#"evaluate.methods=[{ kind = "nearest_neighbour" }, { kind = "random", seed = 1, label = "model" }]"#])
+            .args(flags)
+            .output()
+            .unwrap()
+    };
+    let o = random_night(&["--fail-on-regression"]);
     let text = out_str(&o);
     assert_eq!(o.status.code(), Some(3), "{text}");
     assert!(
@@ -133,15 +134,7 @@ fn nightly_runs_are_recorded_compared_and_regressions_exit_3() {
     assert_eq!(cmp["worst_pairs"]["evaluation.json/model"].as_array().unwrap().len(), 5, "{cmp}");
     assert!(std::fs::read_to_string(bad.join("report/report.html")).unwrap().contains("Regressed"));
     // Without the flag, the same night exits 0 (a warning only).
-    let o = neuromorph(&cwd)
-        .args(["-q", "run", "../pipes/nightly.toml", "--out"])
-        .arg(&bad)
-        .args([
-            "--set",
-            r#"evaluate.methods=[{ kind = "nearest_neighbour" }, { kind = "random", seed = 1, label = "model" }]"#,
-        ])
-        .output()
-        .unwrap();
+    let o = random_night(&["-q"]);
     assert_eq!(o.status.code(), Some(0), "{}", out_str(&o));
 
     // compare: the same verdict between the two folders, as text and as a page with both curves.

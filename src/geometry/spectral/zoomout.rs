@@ -107,14 +107,14 @@ const BLOCK_ROWS: usize = 128;
 /// Target rows per GEMM block: 256 × 128 f64 products (256 KiB) stay in L2 while scanned.
 const BLOCK_POINTS: usize = 256;
 
-/// Refines `init` (`p2p_21`: source Y vertex → target X vertex) with ZoomOut. `target` holds
-/// the eigenpairs of X (shape 1), `source` those of Y (shape 2), each with at least `k_final`.
-pub fn zoomout(
+/// The checks both ZoomOut variants make: a valid schedule, one initial target vertex per source
+/// vertex (each in range), and at least `k_final` well-formed eigenpairs on each shape.
+fn check_inputs(
     target: &LaplaceEigen,
     source: &LaplaceEigen,
     init: &[u32],
     schedule: &ZoomOutSchedule,
-) -> Result<(Vec<u32>, ZoomOutStats), SpectralError> {
+) -> Result<(), SpectralError> {
     schedule.validate()?;
     let (n1, n2) = (target.n, source.n);
     if init.len() != n2 {
@@ -143,6 +143,19 @@ pub fn zoomout(
             });
         }
     }
+    Ok(())
+}
+
+/// Refines `init` (`p2p_21`: source Y vertex → target X vertex) with ZoomOut. `target` holds
+/// the eigenpairs of X (shape 1), `source` those of Y (shape 2), each with at least `k_final`.
+pub fn zoomout(
+    target: &LaplaceEigen,
+    source: &LaplaceEigen,
+    init: &[u32],
+    schedule: &ZoomOutSchedule,
+) -> Result<(Vec<u32>, ZoomOutStats), SpectralError> {
+    check_inputs(target, source, init, schedule)?;
+    let (n1, n2) = (target.n, source.n);
     let start = Instant::now();
     let mut p2p: Vec<u32> = init.to_vec();
     let mut flops = 0.0;
@@ -180,15 +193,8 @@ pub fn zoomout_sampled(
     target_samples: &[u32],
     source_samples: &[u32],
 ) -> Result<(Vec<u32>, ZoomOutStats), SpectralError> {
-    schedule.validate()?;
+    check_inputs(target, source, init, schedule)?;
     let (n1, n2) = (target.n, source.n);
-    if init.len() != n2 {
-        return Err(SpectralError::Size {
-            what: "initial map (source vertices)".into(),
-            expected: n2,
-            got: init.len(),
-        });
-    }
     for (samples, n, what) in [(target_samples, n1, "target samples"), (source_samples, n2, "source samples")] {
         if samples.len() < schedule.k_final || samples.iter().any(|&i| i as usize >= n) {
             return Err(SpectralError::Size {
@@ -196,18 +202,6 @@ pub fn zoomout_sampled(
                 expected: schedule.k_final.max(1),
                 got: samples.len(),
             });
-        }
-    }
-    if let Some(&bad) = init.iter().find(|&&x| x as usize >= n1) {
-        return Err(SpectralError::Size {
-            what: "initial map entry (target vertices)".into(),
-            expected: n1,
-            got: bad as usize,
-        });
-    }
-    for (e, what) in [(target, "target eigenpairs"), (source, "source eigenpairs")] {
-        if e.k() < schedule.k_final || e.vectors.len() != e.n * e.k() {
-            return Err(SpectralError::Size { what: what.into(), expected: schedule.k_final, got: e.k() });
         }
     }
     let start = Instant::now();

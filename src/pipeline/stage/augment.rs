@@ -30,7 +30,7 @@ use crate::mesh::io::{IndexBase, MeshFormat, WriteOptions};
 use crate::pipeline::error::BoxError;
 use crate::pipeline::hash::{derive_seed, hash_file, is_inside_relative, slash_path};
 use crate::pipeline::item::{for_each_item, Item, ItemLedger, ItemOutput, ItemRecord};
-use crate::pipeline::stage::shape_files::{
+use crate::pipeline::stage::shape_files::{check_shape_names, 
     default_checkpoint, default_extension, default_pair_pattern, default_shapes_dir, list_shapes, remove_stale,
     ShapeFile,
 };
@@ -217,12 +217,7 @@ impl AugmentSpec {
                 return Err(invalid(format!("maps.pattern {:?} must hold {{source}} and {{target}}", m.pattern)));
             }
         }
-        if let Some(names) = &self.shapes {
-            let mut seen = BTreeSet::new();
-            if let Some(dup) = names.iter().find(|n| !seen.insert(n.as_str())) {
-                return Err(invalid(format!("shape {dup:?} is listed twice")));
-            }
-        }
+        check_shape_names(self.shapes.as_deref(), None).map_err(invalid)?;
         Ok(AugmentStage { name, spec: self })
     }
 

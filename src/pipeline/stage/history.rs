@@ -28,7 +28,7 @@ use crate::pipeline::manifest::{Manifest, GIT_COMMIT, GIT_DIRTY, TOOL_VERSION};
 use crate::pipeline::stage::{Stage, StageContext, StageReport};
 use crate::pipeline::PipelineError;
 use crate::report::history::{
-    compare, evaluation_record, read_history, Comparison, DataHash, Machine, RunRecord, StageTime, Thresholds,
+    compare, evaluation_record, Comparison, DataHash, Machine, RunRecord, StageTime, Thresholds,
     RECORD_FORMAT,
 };
 
@@ -204,10 +204,7 @@ fn append_locked(file: &Path, record: &RunRecord, t: &Thresholds) -> Result<(Com
     let mut f =
         std::fs::OpenOptions::new().create(true).read(true).append(true).open(file).map_err(|e| e.to_string())?;
     f.lock().map_err(|e| format!("locking: {e}"))?;
-    let earlier: Vec<RunRecord> = match read_history(file) {
-        Ok(all) => all,
-        Err(_) => read_tolerant(file)?,
-    };
+    let earlier = read_tolerant(file)?;
     let earlier: Vec<RunRecord> = earlier.into_iter().filter(|r| r.benchmark == record.benchmark).collect();
     let comparison = compare(record, &earlier, t);
     let mut line = serde_json::to_vec(record).map_err(|e| e.to_string())?;

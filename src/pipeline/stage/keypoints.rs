@@ -21,9 +21,11 @@ use crate::eval::template_keypoints::{common_length, derive_keypoints, TemplateS
 use crate::eval::EvalError;
 use crate::mesh::io::IndexBase;
 use crate::pipeline::error::BoxError;
-use crate::pipeline::hash::{hash_file, is_inside_relative, slash_path};
+use crate::pipeline::hash::{hash_file, slash_path};
 use crate::pipeline::item::{for_each_item, Item, ItemOutput};
-use crate::pipeline::stage::shape_files::{default_extension, default_shapes_dir, list_shapes, remove_stale};
+use crate::pipeline::stage::shape_files::{
+    check_out_folder, check_shape_names, default_extension, default_shapes_dir, list_shapes, remove_stale,
+};
 use crate::pipeline::stage::{Stage, StageContext, StageReport};
 use crate::pipeline::PipelineError;
 
@@ -84,22 +86,14 @@ impl KeypointsSpec {
     pub fn build(self) -> Result<KeypointsStage, PipelineError> {
         let name = self.name.clone().unwrap_or_else(|| "keypoints".into());
         let invalid = |message: String| PipelineError::InvalidStage { stage: name.clone(), message };
-        let below = is_inside_relative(&self.out) && self.out.components().any(|c| matches!(c, Component::Normal(_)));
-        if !below {
-            return Err(invalid(format!("out {:?} must be a folder inside the run folder", self.out)));
-        }
+        check_out_folder(&self.out).map_err(invalid)?;
         if self.count < MIN_SHARED {
             return Err(invalid(format!("count {} must be at least {MIN_SHARED}", self.count)));
         }
         if !(0.0..1.0).contains(&self.missing) {
             return Err(invalid(format!("missing {} must be in [0, 1)", self.missing)));
         }
-        if let Some(names) = &self.shapes {
-            let mut seen = BTreeSet::new();
-            if let Some(dup) = names.iter().find(|n| !seen.insert(n.as_str())) {
-                return Err(invalid(format!("shape {dup:?} is listed twice")));
-            }
-        }
+        check_shape_names(self.shapes.as_deref(), None).map_err(invalid)?;
         Ok(KeypointsStage { name, spec: self })
     }
 }

@@ -25,7 +25,8 @@ use crate::pipeline::error::BoxError;
 use crate::pipeline::hash::{hash_file, is_inside_relative, slash_path};
 use crate::pipeline::item::{for_each_item, Item, ItemOutput};
 use crate::pipeline::stage::shape_files::{
-    default_checkpoint, default_extension, default_pair_pattern, default_shapes_dir, list_shapes, remove_stale, ShapeFile,
+    check_out_folder, check_shape_names, default_checkpoint, default_extension, default_pair_pattern,
+    default_shapes_dir, list_shapes, remove_stale, ShapeFile,
 };
 use crate::pipeline::stage::{Stage, StageContext, StageReport};
 use crate::pipeline::PipelineError;
@@ -80,10 +81,7 @@ impl MatchSpec {
     pub fn build(self) -> Result<MatchStage, PipelineError> {
         let name = self.name.clone().unwrap_or_else(|| "match".into());
         let invalid = |message: String| PipelineError::InvalidStage { stage: name.clone(), message };
-        let below = is_inside_relative(&self.out) && self.out.components().any(|c| matches!(c, Component::Normal(_)));
-        if !below {
-            return Err(invalid(format!("out {:?} must be a folder inside the run folder", self.out)));
-        }
+        check_out_folder(&self.out).map_err(invalid)?;
         if !self.pattern.contains("{source") || !self.pattern.contains("{target") {
             return Err(invalid(format!("pattern {:?} must hold {{source}} and {{target}}", self.pattern)));
         }
@@ -96,17 +94,7 @@ impl MatchSpec {
         if self.resolution == Some(0) {
             return Err(invalid("resolution must be positive".into()));
         }
-        if let Some(names) = &self.shapes {
-            let mut seen = BTreeSet::new();
-            if let Some(dup) = names.iter().find(|n| !seen.insert(n.as_str())) {
-                return Err(invalid(format!("shape {dup:?} is listed twice")));
-            }
-            if let PairSelection::List(l) = &self.pairs {
-                if let Some(bad) = l.iter().flatten().find(|n| !seen.contains(n.as_str())) {
-                    return Err(invalid(format!("pair shape {bad:?} is not in `shapes`")));
-                }
-            }
-        }
+        check_shape_names(self.shapes.as_deref(), Some(&self.pairs)).map_err(invalid)?;
         Ok(MatchStage { name, spec: self })
     }
 }
@@ -121,7 +109,12 @@ pub struct MatchStage {
 impl MatchStage {
     /// The shapes, in pair order.
     fn list_shapes(&self, ctx: &StageContext) -> Result<Vec<ShapeFile>, PipelineError> {
-        list_shapes(&self.name, &ctx.path(&self.spec.shapes_dir), self.spec.shapes.as_deref(), &self.spec.shape_extension)
+        list_shapes(
+            &self.name,
+            &ctx.path(&self.spec.shapes_dir),
+            self.spec.shapes.as_deref(),
+            &self.spec.shape_extension,
+        )
     }
 
     /// (source, target) indices into `shapes`.
@@ -246,7 +239,8 @@ impl Stage for MatchStage {
         };
         let samples: Vec<OnceLock<Result<ShapeSample, String>>> = shapes.iter().map(|_| OnceLock::new()).collect();
         let sample = |k: usize, p: &PreparedShape| -> Result<&ShapeSample, BoxError> {
-            let r = samples[k].get_or_init(|| adapt_sample(p).map_err(|e| format!("{}: {e}", shapes[k].path.display())));
+            let r =
+                samples[k].get_or_init(|| adapt_sample(p).map_err(|e| format!("{}: {e}", shapes[k].path.display())));
             r.as_ref().map_err(|e| e.clone().into())
         };
 

@@ -33,7 +33,8 @@ use crate::pipeline::error::BoxError;
 use crate::pipeline::hash::{hash_file, is_inside_relative, slash_path};
 use crate::pipeline::item::{for_each_item, Item, ItemLedger, ItemOutput};
 use crate::pipeline::stage::shape_files::{
-    default_extension, default_pair_pattern, default_shapes_dir, list_shapes, remove_stale, ShapeFile,
+    check_out_folder, check_shape_names, default_extension, default_pair_pattern, default_shapes_dir, list_shapes,
+    remove_stale, ShapeFile,
 };
 use crate::pipeline::stage::{Stage, StageContext, StageReport};
 use crate::pipeline::PipelineError;
@@ -127,10 +128,7 @@ impl RefineSpec {
     pub fn build(self) -> Result<RefineStage, PipelineError> {
         let name = self.name.clone().unwrap_or_else(|| "refine".into());
         let invalid = |message: String| PipelineError::InvalidStage { stage: name.clone(), message };
-        let below = is_inside_relative(&self.out) && self.out.components().any(|c| matches!(c, Component::Normal(_)));
-        if !below {
-            return Err(invalid(format!("out {:?} must be a folder inside the run folder", self.out)));
-        }
+        check_out_folder(&self.out).map_err(invalid)?;
         let patterns = std::iter::once(("pattern", &self.pattern))
             .chain(match &self.init {
                 InitSpec::Maps(m) => Some(("init.pattern", &m.pattern)),
@@ -146,17 +144,7 @@ impl RefineSpec {
             return Err(invalid(format!("pattern {:?} must name a file inside `out`", self.pattern)));
         }
         self.zoomout.validate().map_err(|e| invalid(format!("zoomout: {e}")))?;
-        if let Some(names) = &self.shapes {
-            let mut seen = BTreeSet::new();
-            if let Some(dup) = names.iter().find(|n| !seen.insert(n.as_str())) {
-                return Err(invalid(format!("shape {dup:?} is listed twice")));
-            }
-            if let PairSelection::List(l) = &self.pairs {
-                if let Some(bad) = l.iter().flatten().find(|n| !seen.contains(n.as_str())) {
-                    return Err(invalid(format!("pair shape {bad:?} is not in `shapes`")));
-                }
-            }
-        }
+        check_shape_names(self.shapes.as_deref(), Some(&self.pairs)).map_err(invalid)?;
         Ok(RefineStage { name, spec: self })
     }
 }

@@ -1,10 +1,39 @@
-//! The mesh files a per-pair stage works on (`match`, `augment`): named shapes of a folder, or
-//! every mesh file of it sorted by name.
+//! The mesh files a per-shape or per-pair stage works on (`match`, `refine`, `augment`,
+//! `keypoints`): named shapes of a folder, or every mesh file of it sorted by name; and the checks
+//! of those stages' `shapes`, `pairs` and `out` keys.
 
-use std::path::{Path, PathBuf};
+use std::collections::BTreeSet;
+use std::path::{Component, Path, PathBuf};
 
+use crate::eval::config::PairSelection;
+use crate::pipeline::hash::is_inside_relative;
 use crate::pipeline::scan::MESH_EXTENSIONS;
 use crate::pipeline::PipelineError;
+
+/// `out` must name a folder below the run folder (not the run folder itself).
+pub fn check_out_folder(out: &Path) -> Result<(), String> {
+    let below = is_inside_relative(out) && out.components().any(|c| matches!(c, Component::Normal(_)));
+    if below {
+        Ok(())
+    } else {
+        Err(format!("out {out:?} must be a folder inside the run folder"))
+    }
+}
+
+/// Each listed shape once; with an explicit pair list, every shape of it among the listed ones.
+pub fn check_shape_names(names: Option<&[String]>, pairs: Option<&PairSelection>) -> Result<(), String> {
+    let Some(names) = names else { return Ok(()) };
+    let mut seen = BTreeSet::new();
+    if let Some(dup) = names.iter().find(|n| !seen.insert(n.as_str())) {
+        return Err(format!("shape {dup:?} is listed twice"));
+    }
+    if let Some(PairSelection::List(l)) = pairs {
+        if let Some(bad) = l.iter().flatten().find(|n| !seen.contains(n.as_str())) {
+            return Err(format!("pair shape {bad:?} is not in `shapes`"));
+        }
+    }
+    Ok(())
+}
 
 /// Default checkpoint of the per-pair stages: the train stage's last one.
 pub fn default_checkpoint() -> PathBuf {
