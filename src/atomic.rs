@@ -40,9 +40,57 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
     write_atomic_with(path, |w| w.write_all(bytes))
 }
 
+/// True for the name of a temporary file [`write_atomic_with`] creates: `.<name>.<6 random
+/// alphanumerics>.tmp`.
+pub fn is_atomic_temp_name(name: &str) -> bool {
+    let Some(rest) = name.strip_prefix('.').and_then(|r| r.strip_suffix(".tmp")) else { return false };
+    let Some((stem, random)) = rest.rsplit_once('.') else { return false };
+    !stem.is_empty() && random.len() == 6 && random.bytes().all(|b| b.is_ascii_alphanumeric())
+}
+
+/// Deletes the temporary files that writes killed before their rename left under `dir`
+/// (recursively; symbolic links are not followed). Only for a caller that knows no other process
+/// writes there now, e.g. one holding a run folder's exclusive lock. Returns how many it deleted.
+pub fn remove_stale_temp_files(dir: &Path) -> std::io::Result<usize> {
+    let mut removed = 0;
+    for entry in walkdir::WalkDir::new(dir).follow_links(false) {
+        let entry = match entry {
+            Ok(e) => e,
+            // A folder that vanished or cannot be read holds nothing this run wrote.
+            Err(_) => continue,
+        };
+        if entry.file_type().is_file() && is_atomic_temp_name(&entry.file_name().to_string_lossy()) {
+            match std::fs::remove_file(entry.path()) {
+                Ok(()) => removed += 1,
+                Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
+                Err(e) => return Err(e),
+            }
+        }
+    }
+    Ok(removed)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn stale_temp_files_are_found_by_name_and_removed() {
+        let dir = tempfile::tempdir().unwrap();
+        // A real temporary name, kept as a kill would keep it.
+        let kept = tempfile::Builder::new().prefix(".a.csv.").suffix(".tmp").tempfile_in(dir.path()).unwrap();
+        let (_, tmp_path) = kept.keep().unwrap();
+        assert!(is_atomic_temp_name(&tmp_path.file_name().unwrap().to_string_lossy()));
+        std::fs::create_dir(dir.path().join("sub")).unwrap();
+        std::fs::write(dir.path().join("sub/.b.ply.Ab3dE9.tmp"), b"x").unwrap();
+        for keep in ["a.tmp", ".a.tmp", ".x.toolong1.tmp", ".train_log.timing.csv", "b.Ab3dE9.tmp"] {
+            assert!(!is_atomic_temp_name(keep), "{keep}");
+            std::fs::write(dir.path().join(keep), b"y").unwrap();
+        }
+        assert_eq!(remove_stale_temp_files(dir.path()).unwrap(), 2);
+        assert!(!tmp_path.exists() && !dir.path().join("sub/.b.ply.Ab3dE9.tmp").exists());
+        assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 6);
+    }
 
     #[test]
     fn writes_and_leaves_no_temp_on_error() {

@@ -7,10 +7,12 @@
 
 pub mod atomic;
 pub mod augment;
+pub mod build_info;
 pub mod cli;
 pub mod eval;
 pub mod geometry;
 pub mod infer;
+pub mod interrupt;
 pub mod math;
 pub mod mesh;
 pub mod model;

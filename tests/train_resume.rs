@@ -113,7 +113,17 @@ fn resumed_training_is_bit_identical() {
             (&rb.kind, rb.step, rb.epoch, rb.total, rb.val_loss)
         );
     }
-    println!("resume: {} parameters bit-identical, {} log rows equal", wa.len(), la.len());
+    // Times live in hidden sidecars: the log and the checkpoint are the same bytes.
+    let bytes = |d: &tempfile::TempDir, f: &str| std::fs::read(d.path().join(f)).unwrap();
+    assert!(bytes(&a_dir, LOG_FILE) == bytes(&b_dir, LOG_FILE), "the logs differ");
+    let ck = neuromorph::train::LAST_CHECKPOINT;
+    assert!(bytes(&a_dir, ck) == bytes(&b_dir, ck), "the checkpoints differ");
+    assert!(la.iter().zip(&lb).all(|(a, b)| a.wall_s > 0.0 && b.wall_s > 0.0), "times are read back from the sidecar");
+    println!(
+        "resume: {} parameters bit-identical, {} log rows equal, log and checkpoint bytes equal",
+        wa.len(),
+        la.len()
+    );
 
     // A resumed trainer restores everything; a fresh one on the finished run's folder with a
     // different seed starts over instead.

@@ -11,10 +11,9 @@
 #                   eigenpair caches (default: out/ of this checkout)
 #   FAUST_CKPT      checkpoint for FAUST_r (default: out/faust_cpu/train/ckpt_last.safetensors)
 #   SMAL_CKPT       checkpoint for SMAL_r (default: out/smal_cpu/train/ckpt_last.safetensors)
-#   FORCE           1 (default): recompute every stage but train, so tonight's binary is what gets
-#                   measured (stage cache keys hold the tool version, not the git commit); the
-#                   geodesic and eigenpair caches are keyed by mesh content and stay warm. 0: reuse
-#                   stages whose inputs and parameters are unchanged.
+#   FORCE           0 (default): reuse what tonight's binary already computed (stage cache keys,
+#                   and the geodesic and eigenpair caches, hold the binary's code identity: a
+#                   rebuilt binary recomputes everything but train by itself). 1: pass --force.
 # Exit: 0 all fine, 3 some benchmark regressed, anything else: a benchmark failed to run.
 set -u
 repo="$(cd "$(dirname "${BASH_SOURCE[0]}")/../.." && pwd)"
@@ -23,7 +22,7 @@ runs="${RUNS:-$repo/out}"
 faust_ckpt="${FAUST_CKPT:-$repo/out/faust_cpu/train/ckpt_last.safetensors}"
 smal_ckpt="${SMAL_CKPT:-$repo/out/smal_cpu/train/ckpt_last.safetensors}"
 force=()
-[ "${FORCE:-1}" = 1 ] && force=(--force)
+[ "${FORCE:-0}" = 1 ] && force=(--force)
 [ $# -gt 0 ] || set -- faust smal keypoints
 
 status=0

@@ -12,9 +12,24 @@ use crate::cli::commands::{
 /// collections and run TOML-defined pipelines with per-stage caching.
 ///
 /// Exit status: 0 success, 1 some items failed (or nothing could be read), 2 fatal or
-/// configuration error, 3 a benchmark regressed (`run` and `compare` with --fail-on-regression).
+/// configuration error, 3 a benchmark regressed (`run` and `compare` with --fail-on-regression),
+/// 130 stopped by Ctrl-C (`run`, `train`, `augment` save their finished work first; the same
+/// command continues).
+/// `--version`: the version, the commit and the code identity the run folders' cache keys hold.
+const LONG_VERSION: &str = concat!(
+    env!("CARGO_PKG_VERSION"),
+    "\ncommit: ",
+    env!("NEUROMORPH_GIT_COMMIT"),
+    " (uncommitted changes: ",
+    env!("NEUROMORPH_GIT_DIRTY"),
+    ")\nsource hash: ",
+    env!("NEUROMORPH_SOURCE_HASH"),
+    "\ncode id: ",
+    env!("NEUROMORPH_CODE_ID"),
+);
+
 #[derive(Debug, Parser)]
-#[command(name = "neuromorph", version, about, long_about, propagate_version = true)]
+#[command(name = "neuromorph", version, long_version = LONG_VERSION, about, long_about, propagate_version = true)]
 pub struct Cli {
     /// Options shared by every subcommand.
     #[command(flatten)]

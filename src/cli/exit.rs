@@ -12,6 +12,8 @@ pub enum ExitStatus {
     /// The run finished and a benchmark metric regressed (`run --fail-on-regression`,
     /// `compare --fail-on-regression`; exit 3).
     Regressed,
+    /// Ctrl-C stopped the command after saving its finished work (exit 130, as for SIGINT).
+    Interrupted,
 }
 
 impl ExitStatus {
@@ -22,6 +24,7 @@ impl ExitStatus {
             Self::Failure => 1,
             Self::Error => 2,
             Self::Regressed => 3,
+            Self::Interrupted => crate::interrupt::INTERRUPTED_EXIT,
         }
     }
 }

@@ -53,6 +53,22 @@ pub fn init_logging(global: &GlobalArgs) {
         .try_init();
 }
 
+/// True when Ctrl-C stopped the command (a `PipelineError::Interrupted` among the causes).
+pub fn is_interrupted(err: &anyhow::Error) -> bool {
+    err.chain().any(|e| {
+        matches!(
+            e.downcast_ref::<crate::pipeline::PipelineError>(),
+            Some(crate::pipeline::PipelineError::Interrupted { .. })
+        )
+    })
+}
+
+/// True for the commands that stop cleanly on Ctrl-C (checkpoint, item ledger): the binary
+/// installs the handler for them only, so that for the others Ctrl-C still ends the process.
+pub fn honours_interrupt(command: &Command) -> bool {
+    matches!(command, Command::Run(_) | Command::Train(_) | Command::Augment(_))
+}
+
 /// An error and all its causes on one line (`a: b: c`).
 pub fn one_line(err: &anyhow::Error) -> String {
     crate::pipeline::error_chain(err.as_ref())

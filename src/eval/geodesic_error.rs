@@ -155,11 +155,12 @@ impl ShapeGeodesics {
 
 const CACHE_MAGIC: &[u8; 8] = b"NMGEOD01";
 
-/// The cache key of a shape's rows: blake3 of the mesh (positions and faces), the method and
-/// the source set.
+/// The cache key of a shape's rows: blake3 of the mesh (positions and faces), the method, the
+/// source set and the code identity (a rebuilt binary never trusts another build's rows).
 pub fn cache_key(mesh: &Mesh, method: GeodesicMethod, sources: &[VertexId]) -> [u8; 32] {
     let mut h = blake3::Hasher::new();
     h.update(b"neuromorph geodesic rows v1");
+    h.update(crate::build_info::CODE_ID.as_bytes());
     for v in mesh.vertices() {
         for c in v.iter() {
             h.update(&c.to_le_bytes());

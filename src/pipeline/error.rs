@@ -100,6 +100,23 @@ pub enum PipelineError {
         /// The holders' pid, host, shard and start time, `; `-separated.
         holders: String,
     },
+    /// The run folder cannot be written (read-only file system, no permission): found before
+    /// any stage runs.
+    #[error("run folder {} is not writable", run_dir.display())]
+    NotWritable {
+        /// The run folder.
+        run_dir: PathBuf,
+        /// Why.
+        #[source]
+        source: std::io::Error,
+    },
+    /// Ctrl-C stopped the run: the stage in progress kept what it finished (a checkpoint, its
+    /// item ledger), and the same command continues from there.
+    #[error("interrupted during stage `{stage}`: finished work is kept; run the same command again to continue")]
+    Interrupted {
+        /// The stage that was running.
+        stage: String,
+    },
     /// The scan could not start.
     #[error(transparent)]
     Scan(#[from] crate::pipeline::scan::ScanError),

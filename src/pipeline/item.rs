@@ -228,10 +228,31 @@ pub struct ItemRun {
     pub progress: bool,
 }
 
+/// True when an IO error among the causes says the file system is full (or over quota) or
+/// read-only.
+pub fn is_storage_error(err: &(dyn std::error::Error + 'static)) -> bool {
+    let mut cur = Some(err);
+    while let Some(e) = cur {
+        if let Some(io) = e.downcast_ref::<std::io::Error>() {
+            if matches!(
+                io.kind(),
+                std::io::ErrorKind::StorageFull
+                    | std::io::ErrorKind::QuotaExceeded
+                    | std::io::ErrorKind::ReadOnlyFilesystem
+            ) {
+                return true;
+            }
+        }
+        cur = e.source();
+    }
+    false
+}
+
 /// Runs `work(index, item)` for every item of the context's shard, in parallel, skipping items
 /// the ledger holds as finished under the same key (unless `ctx.force`). Each success is hashed
 /// and recorded at once; a failure (error or panic) is collected and the other items go on.
-/// Only a ledger write failure is fatal.
+/// Only a ledger write failure or a full or read-only file system is fatal, and Ctrl-C ([`crate::interrupt`]): no new item starts,
+/// and the call returns `PipelineError::Interrupted` once the items in flight are recorded.
 pub fn for_each_item<F>(ctx: &ItemRun, items: &[Item], work: F) -> Result<ItemSummary, PipelineError>
 where
     F: Fn(usize, &Item) -> Result<ItemOutput, BoxError> + Sync,
@@ -253,6 +274,10 @@ where
         .par_iter()
         .map(|&(i, item)| -> Result<Outcome, PipelineError> {
             let _tick = Tick(&bar);
+            // Ctrl-C: start nothing new (the items in flight finish and are recorded).
+            if crate::interrupt::stop_requested() {
+                return Err(PipelineError::Interrupted { stage: ctx.stage.clone() });
+            }
             if !ctx.force {
                 if let Some(rec) = ledger.lookup(&item.id, &item.key) {
                     return Ok(Outcome::Reused(rec));
@@ -269,6 +294,11 @@ where
             });
             let out = match result {
                 Ok(out) => out,
+                // Out of space (or a file system gone read-only) is the run's problem, not the
+                // item's: every later item would fail the same way.
+                Err(e) if is_storage_error(e.as_ref()) => {
+                    return Err(PipelineError::Item { stage: ctx.stage.clone(), item: item.id.clone(), source: e });
+                }
                 Err(e) => {
                     let error = error_chain(e.as_ref());
                     tracing::warn!(stage = %ctx.stage, item = %item.id, "item failed: {error}");

@@ -11,12 +11,9 @@ use crate::pipeline::hash::FileRecord;
 use crate::pipeline::item::{ItemCounts, ItemFailure, Shard};
 use crate::pipeline::PipelineError;
 
-/// The tool and version recorded with every stage (cache keys include it).
+/// The tool and version recorded with every stage.
 pub const TOOL_VERSION: &str = concat!("neuromorph ", env!("CARGO_PKG_VERSION"));
-/// The git commit the binary was built from (`unknown` outside a checkout; see `build.rs`).
-pub const GIT_COMMIT: &str = env!("NEUROMORPH_GIT_COMMIT");
-/// Whether the checkout had uncommitted changes to tracked files: `true`, `false` or `unknown`.
-pub const GIT_DIRTY: &str = env!("NEUROMORPH_GIT_DIRTY");
+pub use crate::build_info::{CODE_ID, GIT_COMMIT, GIT_DIRTY, SOURCE_HASH};
 
 /// Where a stage stands.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -44,12 +41,16 @@ pub struct StageRecord {
     pub status: StageStatus,
     /// True when the last run found the stage up to date and did not run it.
     pub cached: bool,
-    /// blake3 cache key over tool version, kind, parameters, seed and input hashes.
+    /// blake3 cache key over the code identity, kind, parameters, seed and input hashes.
     pub key: String,
     /// The stage seed (derived from the pipeline seed and the stage name).
     pub seed: u64,
     /// Tool and version that produced the outputs.
     pub tool_version: String,
+    /// Code identity ([`CODE_ID`]) of the binary that produced the outputs (empty in manifests
+    /// written before it was recorded: such stages run again).
+    #[serde(default)]
+    pub code: String,
     /// Parameters.
     pub params: serde_json::Value,
     /// Input files.

@@ -1,5 +1,5 @@
 //! Runs a plan in order with per-stage caching by content hash: a stage is skipped when its
-//! recorded key (tool version, kind, parameters, seed, input hashes) matches and its outputs
+//! recorded key (code identity, kind, parameters, seed, input hashes) matches and its outputs
 //! exist with the recorded hashes. `--force` re-runs, `--dry-run` only says what would run,
 //! `--only` selects one stage, `--shard K/N` restricts per-item work to one shard.
 
@@ -9,7 +9,7 @@ use std::time::Instant;
 use crate::pipeline::error::error_chain;
 use crate::pipeline::hash::{collect_files, derive_seed, hash_json, FileRecord};
 use crate::pipeline::item::Shard;
-use crate::pipeline::manifest::{Manifest, StageRecord, StageStatus, TOOL_VERSION};
+use crate::pipeline::manifest::{Manifest, StageRecord, StageStatus, CODE_ID, TOOL_VERSION};
 use crate::pipeline::plan::{overlaps, Plan};
 use crate::pipeline::stage::{Stage, StageContext};
 use crate::pipeline::PipelineError;
@@ -101,7 +101,20 @@ pub fn run(plan: &Plan, opts: &RunOptions) -> Result<RunSummary, PipelineError> 
         None
     } else {
         std::fs::create_dir_all(run_dir).map_err(|e| PipelineError::io(run_dir, e))?;
-        Some(crate::pipeline::lock::RunLock::acquire(run_dir, opts.shard)?)
+        // A read-only folder fails here, not after the first stage's work.
+        tempfile::tempfile_in(run_dir)
+            .map_err(|source| PipelineError::NotWritable { run_dir: run_dir.clone(), source })?;
+        let lock = crate::pipeline::lock::RunLock::acquire(run_dir, opts.shard)?;
+        // The only writer now: what a killed run's atomic writes left is garbage. (Shards run side
+        // by side, so a shard leaves the sweep to the next whole run.)
+        if opts.shard.is_none() {
+            match crate::atomic::remove_stale_temp_files(run_dir) {
+                Ok(0) => {}
+                Ok(n) => tracing::info!("removed {n} temporary files an interrupted run left"),
+                Err(e) => return Err(PipelineError::io(run_dir, e)),
+            }
+        }
+        Some(lock)
     };
     let paths = plan.path_base(run_dir);
     let manifest_path = run_dir.join(Manifest::file_name(opts.shard));
@@ -139,7 +152,7 @@ pub fn run(plan: &Plan, opts: &RunOptions) -> Result<RunSummary, PipelineError> 
         let seed = derive_seed(plan.seed, &name);
         let params = stage.params();
         let params_key = hash_json(&serde_json::json!({
-            "tool_version": TOOL_VERSION, "kind": stage.kind(), "params": params, "seed": seed,
+            "code": CODE_ID, "kind": stage.kind(), "params": params, "seed": seed,
         }));
 
         let mut inputs = Vec::new();
@@ -222,6 +235,7 @@ pub fn run(plan: &Plan, opts: &RunOptions) -> Result<RunSummary, PipelineError> 
             key,
             seed,
             tool_version: TOOL_VERSION.into(),
+            code: CODE_ID.into(),
             params,
             inputs,
             outputs: Vec::new(),
@@ -249,6 +263,8 @@ pub fn run(plan: &Plan, opts: &RunOptions) -> Result<RunSummary, PipelineError> 
         match result {
             Err(e) => {
                 let e = match e {
+                    // However a stage passed it on, Ctrl-C is what stopped it.
+                    _ if crate::interrupt::stop_requested() => PipelineError::Interrupted { stage: name.clone() },
                     e @ (PipelineError::Stage { .. }
                     | PipelineError::MissingOutput { .. }
                     | PipelineError::Item { .. }) => e,
@@ -279,6 +295,11 @@ pub fn run(plan: &Plan, opts: &RunOptions) -> Result<RunSummary, PipelineError> 
                 outcomes.push(outcome(StageAction::Ran { status, reason, wall_s, failed_items }));
             }
         }
+        // Ctrl-C during a stage that stops cleanly by itself (training writes a checkpoint and
+        // returns): the run ends here rather than feeding later stages a half-trained model.
+        if crate::interrupt::stop_requested() {
+            return Err(PipelineError::Interrupted { stage: name });
+        }
     }
     Ok(RunSummary { stages: outcomes, manifest: manifest_path })
 }
@@ -304,15 +325,18 @@ fn stale_reason(
     }
     if prev.key != key {
         let why = if &prev.params != params {
-            "parameters changed"
+            "parameters changed".to_string()
         } else if prev.inputs != inputs {
-            "inputs changed"
+            "inputs changed".to_string()
         } else if prev.seed != seed {
-            "seed changed"
+            "seed changed".to_string()
+        } else if prev.code != CODE_ID {
+            let short = crate::build_info::short;
+            format!("code changed (outputs of build {}, this is {})", short(&prev.code), short(CODE_ID))
         } else {
-            "tool version changed"
+            "cache key changed".to_string()
         };
-        return Ok(Some(why.into()));
+        return Ok(Some(why));
     }
     let mut outputs = Vec::new();
     for decl in stage.outputs() {

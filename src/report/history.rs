@@ -44,6 +44,10 @@ pub struct RunRecord {
     pub git_commit: String,
     /// Whether that checkout had uncommitted changes (`true`, `false` or `unknown`).
     pub git_dirty: String,
+    /// The binary's code identity (blake3 over its sources, compiler and CPU features; empty in
+    /// records made before it was kept).
+    #[serde(default)]
+    pub code: String,
     /// blake3 over every stage's kind, parameters and seed: same value, same configuration.
     pub config_hash: String,
     /// Data read from outside the run folder: folder → number of files and a blake3 over their
@@ -579,7 +583,9 @@ pub fn trend_section(t: &Trend) -> Result<String, ReportError> {
         // AUC and, for keypoints, the keypoint score.
         let mut plots = vec![(Metric::MeanError, "mean geodesic error ×100".to_string())];
         if let Some(m) = ev.methods.first() {
-            plots.extend(m.under.iter().map(|u| (Metric::Under(u.threshold), format!("points within {} (%)", u.threshold))));
+            plots.extend(
+                m.under.iter().map(|u| (Metric::Under(u.threshold), format!("points within {} (%)", u.threshold))),
+            );
         }
         plots.push((Metric::Auc, "AUC of the cumulative curve (%)".to_string()));
         if ev.ground_truth == "keypoints" {
@@ -691,6 +697,7 @@ impl RunRecord {
             run_id: run_id.into(),
             date: String::new(),
             tool_version: String::new(),
+            code: String::new(),
             git_commit: String::new(),
             git_dirty: String::new(),
             config_hash: String::new(),
@@ -826,6 +833,7 @@ mod tests {
             run_id: id.into(),
             date: format!("2026-12-0{id}T00:00:00Z"),
             tool_version: "t".into(),
+            code: String::new(),
             git_commit: "c".into(),
             git_dirty: "false".into(),
             config_hash: "h".into(),

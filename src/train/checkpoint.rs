@@ -3,6 +3,10 @@
 //! the partial gradient sum of an unfinished step (`accum.<name>`), and a JSON [`CheckpointMeta`]
 //! in the header (`__metadata__["neuromorph.checkpoint"]`). Written atomically, so a kill never
 //! leaves a half checkpoint; one file, so weights and optimiser state can never disagree.
+//!
+//! The same training gives the same checkpoint bytes: the time it took is not in the file but in
+//! a hidden sidecar beside it (`.<file>.timing.json`, see [`timing_path`]), which the pipeline does
+//! not hash and which a lost sidecar only costs the time totals of.
 
 use std::collections::BTreeMap;
 use std::path::Path;
@@ -58,10 +62,12 @@ pub struct CheckpointMeta {
     pub num_timesteps: usize,
     /// λ_geo in force at `epoch`.
     pub lambda_geo: f64,
-    /// Training wall time so far (all sessions), seconds.
+    /// Training wall time so far (all sessions), seconds. Kept in the timing sidecar, not in the
+    /// file (read from the file's metadata for checkpoints written before the sidecar existed).
+    #[serde(default, skip_serializing)]
     pub wall_s: f64,
-    /// Process CPU time of training so far (all sessions), seconds.
-    #[serde(default)]
+    /// Process CPU time of training so far (all sessions), seconds; in the sidecar as `wall_s`.
+    #[serde(default, skip_serializing)]
     pub cpu_s: f64,
     /// Latest validation loss, if any.
     pub last_val_loss: Option<f64>,
@@ -69,6 +75,10 @@ pub struct CheckpointMeta {
     pub finished: bool,
     /// Sub-mesh resolution the shapes were preprocessed at (inference preprocesses to it).
     pub resolution: Option<usize>,
+    /// Code identity of the binary that wrote it ([`crate::build_info::CODE_ID`]; empty in older
+    /// checkpoints). The pipeline's train stage resumes only its own build's checkpoints.
+    #[serde(default)]
+    pub code: String,
 }
 
 /// A checkpoint in memory.
@@ -133,13 +143,21 @@ impl Checkpoint {
             (META_KEY.to_string(), meta_json),
         ]);
         let bytes = safetensors_bytes(&owned, &header);
-        crate::atomic::write_atomic(path, &bytes).map_err(|e| TrainError::io(path, e))
+        crate::atomic::write_atomic(path, &bytes).map_err(|e| TrainError::io(path, e))?;
+        // After the checkpoint: a kill in between leaves the previous totals, an undercount.
+        let timing = CheckpointTiming { step: self.meta.step, wall_s: self.meta.wall_s, cpu_s: self.meta.cpu_s };
+        let tpath = timing_path(path);
+        let json = serde_json::to_vec_pretty(&timing).map_err(|e| TrainError::ckpt(&tpath, e.to_string()))?;
+        crate::atomic::write_atomic(&tpath, &json).map_err(|e| TrainError::io(&tpath, e))
     }
 
     /// Reads a checkpoint (weights, optimiser state, metadata) onto `device`.
     pub fn load(path: &Path, device: &Device) -> Result<Self> {
         let bytes = std::fs::read(path).map_err(|e| TrainError::io(path, e))?;
-        let meta = read_meta(&bytes, path)?;
+        let mut meta = read_meta(&bytes, path)?;
+        if let Some(t) = read_timing(path) {
+            (meta.wall_s, meta.cpu_s) = (t.wall_s, t.cpu_s);
+        }
         let st = safetensors::SafeTensors::deserialize(&bytes).map_err(|e| TrainError::ckpt(path, e.to_string()))?;
         let get = |name: &str| -> Result<Option<Tensor>> {
             match st.tensor(name) {
@@ -188,6 +206,31 @@ impl Checkpoint {
     }
 }
 
+/// Time totals of the training behind a checkpoint, in its sidecar.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct CheckpointTiming {
+    /// Adam steps of the checkpoint the totals were written with.
+    pub step: u64,
+    /// Training wall time so far (all sessions), seconds.
+    pub wall_s: f64,
+    /// Process CPU time of training so far (all sessions), seconds.
+    pub cpu_s: f64,
+}
+
+/// The timing sidecar of a checkpoint: `.<file name>.timing.json` in its folder (hidden, so the
+/// pipeline's output hashes leave it out).
+pub fn timing_path(checkpoint: &Path) -> std::path::PathBuf {
+    let name = checkpoint.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
+    checkpoint.with_file_name(format!(".{name}.timing.json"))
+}
+
+/// The sidecar's totals; `None` when it is missing or unreadable (the totals then start from the
+/// checkpoint's own metadata, zero for current files).
+pub fn read_timing(checkpoint: &Path) -> Option<CheckpointTiming> {
+    let bytes = std::fs::read(timing_path(checkpoint)).ok()?;
+    serde_json::from_slice(&bytes).ok()
+}
+
 /// Reads only the metadata of a checkpoint file's bytes.
 fn read_meta(bytes: &[u8], path: &Path) -> Result<CheckpointMeta> {
     let (_, md) = safetensors::SafeTensors::read_metadata(bytes).map_err(|e| TrainError::ckpt(path, e.to_string()))?;
@@ -212,7 +255,11 @@ fn read_meta(bytes: &[u8], path: &Path) -> Result<CheckpointMeta> {
 /// Reads the metadata of a checkpoint file without loading its tensors' values.
 pub fn read_checkpoint_meta(path: &Path) -> Result<CheckpointMeta> {
     let bytes = std::fs::read(path).map_err(|e| TrainError::io(path, e))?;
-    read_meta(&bytes, path)
+    let mut meta = read_meta(&bytes, path)?;
+    if let Some(t) = read_timing(path) {
+        (meta.wall_s, meta.cpu_s) = (t.wall_s, t.cpu_s);
+    }
+    Ok(meta)
 }
 
 /// A trained model ready for inference.

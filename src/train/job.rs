@@ -3,8 +3,6 @@
 //! after training. Resolved against a seed into a [`PreprocessConfig`] and a [`TrainConfig`].
 
 use std::path::{Path, PathBuf};
-use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::OnceLock;
 use std::time::Duration;
 
 use candle_core::Device;
@@ -18,8 +16,8 @@ use super::dataset::{DatasetConfig, PairDataset, TrainShape};
 use super::error::{Result, TrainError};
 use super::preset::Preset;
 use super::schedule::{LrSchedule, Schedule};
-use super::val_error::{as_prepared, ShapeTruth, ValErrorSet, ValTruthSpec};
 use super::trainer::{ResumePolicy, RunControl, TrainConfig, TrainOutcome, Trainer};
+use super::val_error::{as_prepared, ShapeTruth, ValErrorSet, ValTruthSpec};
 
 fn default_out() -> PathBuf {
     PathBuf::from("train")
@@ -256,29 +254,6 @@ impl TrainJobSpec {
     }
 }
 
-/// The process-wide stop flag that Ctrl-C sets (see [`install_ctrlc_handler`]).
-pub fn stop_flag() -> &'static AtomicBool {
-    static FLAG: AtomicBool = AtomicBool::new(false);
-    &FLAG
-}
-
-/// Makes Ctrl-C set [`stop_flag`] (the trainer then checkpoints and returns); a second Ctrl-C
-/// exits at once. Idempotent; if another handler is installed already, it is kept.
-pub fn install_ctrlc_handler() {
-    static ONCE: OnceLock<()> = OnceLock::new();
-    ONCE.get_or_init(|| {
-        let r = ctrlc::set_handler(|| {
-            if stop_flag().swap(true, Ordering::SeqCst) {
-                std::process::exit(130);
-            }
-            eprintln!("\ninterrupt: stopping after the current pair and writing a checkpoint (Ctrl-C again to abort)");
-        });
-        if let Err(e) = r {
-            tracing::debug!("Ctrl-C handler not installed: {e}");
-        }
-    });
-}
-
 /// What a finished (or stopped) job reports.
 #[derive(Debug, Clone, Serialize)]
 pub struct JobReport {
@@ -331,7 +306,7 @@ pub fn run_job(
         trainer.set_val_error(ValErrorSet::new(val, truths, pairs, points)?);
     }
     let ctl = RunControl {
-        stop: stop_flag(),
+        stop: crate::interrupt::stop_flag(),
         max_pairs: None,
         max_duration: spec.max_minutes.map(|m| Duration::from_secs_f64(m * 60.0)),
         progress,

@@ -378,6 +378,7 @@ impl Trainer {
             last_val_loss: self.at.last_val,
             finished: self.at.epoch >= self.cfg.epochs,
             resolution: self.resolution,
+            code: crate::build_info::CODE_ID.into(),
         }
     }
 

@@ -110,4 +110,3 @@ pub fn icosphere(levels: usize) -> Mesh {
     }
     Mesh::new(v, f).unwrap()
 }
-

@@ -8,7 +8,7 @@ use anyhow::{bail, Context};
 
 use crate::cli::{ExitStatus, GlobalArgs};
 use crate::pipeline::{Plan, RunOptions, StageAction};
-use crate::train::job::{install_ctrlc_handler, run_job, TrainJobSpec};
+use crate::train::job::{run_job, TrainJobSpec};
 use crate::train::{Preset, ValTruthSpec};
 
 /// Arguments of `train`.
@@ -101,7 +101,6 @@ pub fn run(args: TrainArgs, global: &GlobalArgs) -> anyhow::Result<ExitStatus> {
     if let Some(pipeline) = &args.pipeline {
         return run_pipeline(pipeline, args.stage.as_deref(), args.out.clone(), progress);
     }
-    install_ctrlc_handler();
     let data = args.data.clone().context("--data is required")?;
     let mut spec = TrainJobSpec::new(data.clone(), args.preset);
     spec.range = args.range;
@@ -127,7 +126,11 @@ pub fn run(args: TrainArgs, global: &GlobalArgs) -> anyhow::Result<ExitStatus> {
     let device = crate::infer::device_from_name(&args.device)?;
     let report = run_job(&spec, args.seed, &data, args.val_data.as_deref(), &out, &device, progress, args.fresh)?;
     writeln!(std::io::stdout().lock(), "{}", serde_json::to_string(&report)?)?;
-    Ok(if report.outcome.stopped.is_some() { ExitStatus::Failure } else { ExitStatus::Success })
+    Ok(match report.outcome.stopped {
+        None => ExitStatus::Success,
+        Some(crate::train::StopReason::Interrupted) => ExitStatus::Interrupted,
+        Some(_) => ExitStatus::Failure,
+    })
 }
 
 fn run_pipeline(path: &Path, stage: Option<&str>, out: Option<PathBuf>, progress: bool) -> anyhow::Result<ExitStatus> {

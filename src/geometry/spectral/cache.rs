@@ -2,24 +2,25 @@
 //! eigenvector j —, `mass` (n), all f64), with the key it was computed for in its metadata. A
 //! file whose key differs (another mesh, k or solver version) is not used.
 
-use std::collections::HashMap;
+use std::collections::BTreeMap;
 use std::path::Path;
 
-use safetensors::tensor::TensorView;
 use safetensors::{Dtype, SafeTensors};
 
 use super::eigen::{EigenOptions, EigenStats, LaplaceEigen};
 use super::SpectralError;
 use crate::mesh::Mesh;
+use crate::tensor_file::{safetensors_bytes, sort_for_alignment, TensorBytes};
 
 /// Bumped whenever the Laplacian or the solver changes what it returns.
 const SOLVER_VERSION: &str = "cotan-lumped/shift-invert-block-lanczos/1";
 
-/// blake3 of the mesh (vertex coordinates and faces, little-endian), k, the tolerance and the
-/// solver version.
+/// blake3 of the mesh (vertex coordinates and faces, little-endian), k, the tolerance, the
+/// solver version and the code identity (a rebuilt binary never trusts another build's pairs).
 pub fn eigen_cache_key(mesh: &Mesh, opts: &EigenOptions) -> String {
     let mut h = blake3::Hasher::new();
     h.update(SOLVER_VERSION.as_bytes());
+    h.update(crate::build_info::CODE_ID.as_bytes());
     h.update(&(mesh.n_vertices() as u64).to_le_bytes());
     for v in mesh.vertices() {
         for c in v.iter() {
@@ -49,15 +50,16 @@ pub fn save_eigen(path: &Path, eigen: &LaplaceEigen, key: &str) -> Result<(), Sp
     let bad = |message: String| SpectralError::BadCache { path: path.to_path_buf(), message };
     let data = [bytes_of(&eigen.values), bytes_of(&eigen.vectors), bytes_of(&eigen.mass)];
     let shapes = [vec![k], vec![k, n], vec![n]];
-    let views: Vec<(&str, TensorView<'_>)> = ["values", "vectors", "mass"]
+    let mut tensors: Vec<(String, TensorBytes)> = ["values", "vectors", "mass"]
         .iter()
-        .zip(data.iter().zip(shapes))
-        .map(|(name, (d, s))| TensorView::new(Dtype::F64, s, d).map(|v| (*name, v)))
-        .collect::<Result<_, _>>()
-        .map_err(|e| bad(e.to_string()))?;
+        .zip(data.into_iter().zip(shapes))
+        .map(|(name, (bytes, shape))| (name.to_string(), TensorBytes { dtype: Dtype::F64, shape, bytes }))
+        .collect();
+    // Sorted metadata and safetensors' own layout: the same pairs are the same bytes.
+    sort_for_alignment(&mut tensors);
     let stats = serde_json::to_string(&eigen.stats).map_err(|e| bad(e.to_string()))?;
-    let header = HashMap::from([("key".to_string(), key.to_string()), ("stats".to_string(), stats)]);
-    let bytes = safetensors::serialize(views, Some(header)).map_err(|e| bad(e.to_string()))?;
+    let header = BTreeMap::from([("key".to_string(), key.to_string()), ("stats".to_string(), stats)]);
+    let bytes = safetensors_bytes(&tensors, &header);
     crate::atomic::write_atomic(path, &bytes).map_err(io)
 }
 
@@ -75,8 +77,7 @@ pub fn load_eigen(path: &Path, key: &str, n: usize) -> Result<Option<LaplaceEige
     if header.get("key").map(String::as_str) != Some(key) {
         return Ok(None);
     }
-    let stats: EigenStats =
-        header.get("stats").and_then(|s| serde_json::from_str(s).ok()).unwrap_or_default();
+    let stats: EigenStats = header.get("stats").and_then(|s| serde_json::from_str(s).ok()).unwrap_or_default();
     let st = SafeTensors::deserialize(&bytes).map_err(|e| bad(e.to_string()))?;
     let read = |name: &str| -> Result<(Vec<usize>, Vec<f64>), SpectralError> {
         let t = st.tensor(name).map_err(|e| bad(format!("{name}: {e}")))?;

@@ -24,12 +24,11 @@ use serde::{Deserialize, Serialize};
 
 use crate::eval::EvaluationResult;
 use crate::pipeline::hash::{is_inside_relative, slash_path};
-use crate::pipeline::manifest::{Manifest, GIT_COMMIT, GIT_DIRTY, TOOL_VERSION};
+use crate::pipeline::manifest::{Manifest, CODE_ID, GIT_COMMIT, GIT_DIRTY, TOOL_VERSION};
 use crate::pipeline::stage::{Stage, StageContext, StageReport};
 use crate::pipeline::PipelineError;
 use crate::report::history::{
-    compare, evaluation_record, Comparison, DataHash, Machine, RunRecord, StageTime, Thresholds,
-    RECORD_FORMAT,
+    compare, evaluation_record, Comparison, DataHash, Machine, RunRecord, StageTime, Thresholds, RECORD_FORMAT,
 };
 
 /// This run's record, in the stage's `out` folder.
@@ -140,6 +139,7 @@ impl Stage for HistoryStage {
             tool_version: TOOL_VERSION.into(),
             git_commit: GIT_COMMIT.into(),
             git_dirty: GIT_DIRTY.into(),
+            code: CODE_ID.into(),
             config_hash: config_hash(&manifest, &self.name),
             inputs: data_hashes(&manifest, ctx),
             machine: machine(),

@@ -161,6 +161,43 @@ pub struct RefineStage {
 /// Mesh, eigenpairs, whether they were computed, seconds, farthest-point samples (fast ZoomOut).
 type Prepared = (Mesh, LaplaceEigen, bool, f64, Vec<u32>);
 
+/// Why a shape could not be prepared: shared by every pair of the shape, so kept as text, with
+/// whether the file system was the cause (full, read-only), which fails the stage rather than
+/// the pairs.
+#[derive(Debug, Clone)]
+struct PrepareError {
+    message: String,
+    storage: Option<std::io::ErrorKind>,
+}
+
+impl From<String> for PrepareError {
+    fn from(message: String) -> Self {
+        Self { message, storage: None }
+    }
+}
+
+impl From<PrepareError> for BoxError {
+    fn from(e: PrepareError) -> Self {
+        match e.storage {
+            Some(kind) => Box::new(std::io::Error::new(kind, e.message)),
+            None => e.message.into(),
+        }
+    }
+}
+
+/// The kind of the first IO error among the causes when it says the file system is full or
+/// read-only.
+fn storage_kind(err: &(dyn std::error::Error + 'static)) -> Option<std::io::ErrorKind> {
+    let mut cur = Some(err);
+    while let Some(e) = cur {
+        if let Some(io) = e.downcast_ref::<std::io::Error>() {
+            return crate::pipeline::item::is_storage_error(io).then(|| io.kind());
+        }
+        cur = e.source();
+    }
+    None
+}
+
 /// Per-pair facts kept in the ledger.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 struct PairInfo {
@@ -325,17 +362,22 @@ impl Stage for RefineStage {
         let read = |k: usize| -> Result<Mesh, String> {
             crate::mesh::io::read_mesh(&shapes[k].path).map_err(|e| e.to_string())
         };
-        let prepare = |k: usize| -> Result<Prepared, String> {
+        let prepare = |k: usize| -> Result<Prepared, PrepareError> {
             let mesh = read(k)?;
             let t0 = Instant::now();
-            let (e, computed) = shape_eigen(&mesh, &eigen_dir, &opts).map_err(|e| {
-                format!("{}: eigenpairs: {}", shapes[k].path.display(), crate::pipeline::error::error_chain(e.as_ref()))
+            let (e, computed) = shape_eigen(&mesh, &eigen_dir, &opts).map_err(|e| PrepareError {
+                message: format!(
+                    "{}: eigenpairs: {}",
+                    shapes[k].path.display(),
+                    crate::pipeline::error::error_chain(e.as_ref())
+                ),
+                storage: storage_kind(e.as_ref()),
             })?;
             let samples = opts_subsample.map(|m| farthest_vertices(&mesh, m)).unwrap_or_default();
             Ok((mesh, e, computed, t0.elapsed().as_secs_f64(), samples))
         };
         let t_eigen = Instant::now();
-        let prepared: Vec<Option<Result<Prepared, String>>> =
+        let prepared: Vec<Option<Result<Prepared, PrepareError>>> =
             (0..shapes.len()).into_par_iter().map(|k| need[k].then(|| prepare(k))).collect();
         let eigen_wall_s = t_eigen.elapsed().as_secs_f64();
         let computed = prepared.iter().flatten().flatten().filter(|p| p.2).count();

@@ -41,9 +41,13 @@ pub struct ReportSpec {
     #[serde(default)]
     pub augment: Vec<PathBuf>,
     /// Output folders of train stages (holding `train_log.csv`) to add as a training section:
-    /// test error and validation loss against training CPU minutes, one line per run.
+    /// test error and validation loss against training pairs, one line per run.
     #[serde(default)]
     pub training: Vec<PathBuf>,
+    /// Add the training runs' wall and CPU times (the table's minutes, test error against CPU
+    /// minutes). Off by default: times differ between identical runs, and with them the report.
+    #[serde(default)]
+    pub timings: bool,
     /// Output folder of a `history` stage: a trend section (each metric over the recorded runs,
     /// the last run against the previous one and the best, the regressions) under the title.
     #[serde(default)]
@@ -110,6 +114,9 @@ impl Stage for ReportStage {
         if let Some(h) = &self.spec.history {
             p["history"] = slash_path(h).into();
         }
+        if self.spec.timings {
+            p["timings"] = true.into();
+        }
         p
     }
     fn inputs(&self) -> Vec<PathBuf> {
@@ -147,7 +154,7 @@ impl Stage for ReportStage {
             .spec
             .training
             .iter()
-            .map(|t| crate::report::training::read_training(&ctx.path(t), &slash_path(t)))
+            .map(|t| crate::report::training::read_training(&ctx.path(t), &slash_path(t), self.spec.timings))
             .collect::<Result<Vec<_>, _>>()
             .map_err(|e| PipelineError::stage(&self.name, e))?;
         let sections =

@@ -11,7 +11,7 @@ use crate::pipeline::hash::{is_inside_relative, slash_path};
 use crate::pipeline::item::ItemFailure;
 use crate::pipeline::stage::{Stage, StageContext, StageReport};
 use crate::pipeline::PipelineError;
-use crate::train::job::{install_ctrlc_handler, run_job, TrainJobSpec};
+use crate::train::job::{run_job, TrainJobSpec};
 
 /// Parameters of a `train` stage: a [`TrainJobSpec`].
 pub type TrainSpec = TrainJobSpec;
@@ -68,13 +68,28 @@ impl Stage for TrainStage {
     }
 
     fn run(&self, ctx: &StageContext) -> Result<StageReport, PipelineError> {
-        install_ctrlc_handler();
         let data = ctx.path(&self.spec.data);
         let val = self.spec.val_data.as_ref().map(|d| ctx.path(d));
         let out = ctx.path(&self.spec.out);
         let spec = self.spec.with_resolved_truth(|p| ctx.path(p));
-        let report = run_job(&spec, ctx.seed, &data, val.as_deref(), &out, &Device::Cpu, ctx.progress, ctx.force)
-            .map_err(|e| PipelineError::stage(&self.name, e))?;
+        // Resume only what this build wrote: a checkpoint of other code would carry its
+        // behaviour into outputs keyed as this build's (the stage's cache key holds the code).
+        let last = out.join(crate::train::LAST_CHECKPOINT);
+        let foreign = match crate::train::read_checkpoint_meta(&last) {
+            Ok(meta) if meta.code != crate::build_info::CODE_ID => {
+                tracing::info!(
+                    "{} was written by build {} (this is {}): training from scratch",
+                    last.display(),
+                    crate::build_info::short(&meta.code),
+                    crate::build_info::short(crate::build_info::CODE_ID)
+                );
+                true
+            }
+            _ => false,
+        };
+        let report =
+            run_job(&spec, ctx.seed, &data, val.as_deref(), &out, &Device::Cpu, ctx.progress, ctx.force || foreign)
+                .map_err(|e| PipelineError::stage(&self.name, e))?;
         let o = &report.outcome;
         let failures = match o.stopped {
             Some(reason) => vec![ItemFailure {

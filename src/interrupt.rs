@@ -1,0 +1,44 @@
+//! Ctrl-C as a request to stop cleanly: the binary installs the handler ([`install_handler`], for
+//! the commands that honour it), and the layers below only read [`stop_requested`]. The trainer
+//! then writes a checkpoint and returns, per-item stages start no new item (finished ones are in
+//! their ledger), and the pipeline runner stops after the stage in progress; a second Ctrl-C
+//! exits at once with status 130.
+
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::OnceLock;
+
+/// The exit status of a process stopped by Ctrl-C (128 + SIGINT), as shells report it.
+pub const INTERRUPTED_EXIT: u8 = 130;
+
+/// The process-wide stop flag that Ctrl-C sets.
+pub fn stop_flag() -> &'static AtomicBool {
+    static FLAG: AtomicBool = AtomicBool::new(false);
+    &FLAG
+}
+
+/// True once Ctrl-C was pressed (or [`request_stop`] called).
+pub fn stop_requested() -> bool {
+    stop_flag().load(Ordering::SeqCst)
+}
+
+/// Asks the work in progress to stop, as Ctrl-C does.
+pub fn request_stop() {
+    stop_flag().store(true, Ordering::SeqCst);
+}
+
+/// Makes Ctrl-C set [`stop_flag`] and say so on stderr; a second Ctrl-C exits at once (130).
+/// Idempotent; if another handler is installed already, it is kept.
+pub fn install_handler() {
+    static ONCE: OnceLock<()> = OnceLock::new();
+    ONCE.get_or_init(|| {
+        let r = ctrlc::set_handler(|| {
+            if stop_flag().swap(true, Ordering::SeqCst) {
+                std::process::exit(i32::from(INTERRUPTED_EXIT));
+            }
+            eprintln!("\ninterrupt: finishing the work in progress and saving it (Ctrl-C again to abort)");
+        });
+        if let Err(e) = r {
+            tracing::debug!("Ctrl-C handler not installed: {e}");
+        }
+    });
+}
