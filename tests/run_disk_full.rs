@@ -171,7 +171,8 @@ fn out_of_space_fails_cleanly_and_completes_after_space_is_freed() {
             .map(|s| format!("{} {}: {}", s["name"], s["status"], s["error"]))
             .collect();
         assert_eq!(unfinished.len(), 1, "one stage failed, and the run stopped there: {unfinished:?}");
-        assert!(unfinished[0].contains("failed"), "{unfinished:?}");
+        // `failed`, or still `running` when the disk was too full to record the stage's end.
+        assert!(unfinished[0].contains("failed") || unfinished[0].contains("running"), "{unfinished:?}");
 
         // Space again: the same command completes, reusing what was finished.
         std::fs::remove_file(&filler).unwrap();

@@ -245,7 +245,7 @@ fn wait_for_stage(
                 return Some(s);
             }
         }
-        std::thread::sleep(Duration::from_millis(2));
+        std::thread::sleep(Duration::from_millis(1));
     }
 }
 
@@ -321,7 +321,11 @@ fn sigkill_anywhere_then_rerun_equals_an_uninterrupted_run() {
         *budget.get_mut(&stage).unwrap() -= 1;
         // A moment inside the stage: within the first 60 % of the time the uninterrupted run
         // spent in it (a resumed stage has less left to do).
-        std::thread::sleep(Duration::from_secs_f64(rng.gen_range(0.0..0.6 * wall[&stage].max(0.001))));
+        // Stages of a few milliseconds are killed as soon as they show.
+        let w = wall[&stage];
+        if w > 0.2 {
+            std::thread::sleep(Duration::from_secs_f64(rng.gen_range(0.0..0.6 * w)));
+        }
         let at = running_stage(out);
         signal(&child, libc::SIGKILL);
         let (status, err) = stderr_of(child);
@@ -336,6 +340,8 @@ fn sigkill_anywhere_then_rerun_equals_an_uninterrupted_run() {
     let err = run_to_end(out);
     assert!(!err.contains("panicked"), "{err}");
     assert!(kills >= 20, "only {kills} kills landed");
+    let hit_stages = hits.keys().filter(|k| plan.iter().any(|p| &p.0 == *k)).count();
+    assert!(hit_stages + 2 >= plan.len(), "kills landed in only {hit_stages} of {} stages: {hits:?}", plan.len());
     let long: Vec<&String> = plan.iter().filter(|p| p.1 > 0.5).map(|p| &p.0).collect();
     for s in long {
         assert!(hits.contains_key(s), "no kill landed in stage {s}: {hits:?}");

@@ -287,7 +287,12 @@ pub fn run(plan: &Plan, opts: &RunOptions) -> Result<RunSummary, PipelineError> 
                 let status = record.status;
                 let wall_s = record.wall_s;
                 records[i] = Some(record);
-                save(&mut manifest, &records, &manifest_path)?;
+                // Its outputs are written; a manifest that cannot say so (a full disk) leaves the
+                // stage `running`, and the next run redoes it.
+                save(&mut manifest, &records, &manifest_path).map_err(|e| PipelineError::Stage {
+                    stage: name.clone(),
+                    source: format!("recording its end: {}", error_chain(&e)).into(),
+                })?;
                 if report.partial_shard {
                     blocked_by = Some(name.clone());
                 }
