@@ -232,10 +232,17 @@ fn demo_pipeline_ends_in_a_report_and_a_second_run_is_cached() {
         assert!(html.contains(&format!("id=\"{id}\"")), "section {id} missing");
     }
     assert!(html.matches("<svg").count() >= 3, "plots missing");
-    for m in ["identity", "nearest_neighbour", "random", "neuromorph", "neuromorph+zoomout", "nearest_neighbour+zoomout"] {
+    for m in
+        ["identity", "nearest_neighbour", "random", "neuromorph", "neuromorph+zoomout", "nearest_neighbour+zoomout"]
+    {
         assert!(html.contains(m), "{m} missing from the report");
     }
-    assert!(html.contains("<h2>Training</h2>") && html.contains("Test error against CPU time"), "training section");
+    assert!(
+        html.contains("<h2>Training</h2>") && html.contains("Test error against training pairs"),
+        "training section"
+    );
+    // No times in the demo's report (`timings` is off): identical runs, identical bytes.
+    assert!(!html.contains("Test error against CPU time") && !html.contains("CPU min"), "times in the report");
     let ev = json(&out.join("evaluation.json"));
     assert_eq!(method(&ev, "identity")["pairs"].as_array().unwrap().len(), 28);
     assert_eq!(method(&ev, "identity")["summary"]["mean_error"].as_f64(), Some(0.0));
@@ -250,7 +257,12 @@ fn demo_pipeline_ends_in_a_report_and_a_second_run_is_cached() {
     // What the demo shows a newcomer, held as a test: the network ahead of the trivial baseline,
     // and ZoomOut from the network's maps ahead of ZoomOut from the baseline's.
     let mean = |m: &str| method(&ev, m)["summary"]["mean_error"].as_f64().unwrap();
-    assert!(mean("neuromorph") < mean("nearest_neighbour"), "model {} vs NN {}", mean("neuromorph"), mean("nearest_neighbour"));
+    assert!(
+        mean("neuromorph") < mean("nearest_neighbour"),
+        "model {} vs NN {}",
+        mean("neuromorph"),
+        mean("nearest_neighbour")
+    );
     assert!(
         mean("neuromorph+zoomout") < mean("nearest_neighbour+zoomout"),
         "model+zoomout {} vs NN+zoomout {}",

@@ -308,6 +308,7 @@ fn sigkill_anywhere_then_rerun_equals_an_uninterrupted_run() {
     let wall: BTreeMap<String, f64> = plan.iter().map(|p| (p.0.clone(), p.1)).collect();
     let mut kills = 0;
     let mut hits: BTreeMap<String, usize> = BTreeMap::new();
+    let mut taken: BTreeMap<String, i32> = BTreeMap::new();
     loop {
         assert!(Instant::now() < deadline, "chaos test over its time budget after {kills} kills");
         let stale = manifest_stamp(out);
@@ -319,12 +320,14 @@ fn sigkill_anywhere_then_rerun_equals_an_uninterrupted_run() {
             break;
         };
         *budget.get_mut(&stage).unwrap() -= 1;
-        // A moment inside the stage: within the first 60 % of the time the uninterrupted run
-        // spent in it (a resumed stage has less left to do).
-        // Stages of a few milliseconds are killed as soon as they show.
-        let w = wall[&stage];
+        // A moment inside the stage: within the first 30 % of the time the reference run spent
+        // in it (which ran beside the other tests' runs, so slower), shrunk by 0.7 with every kill the
+        // stage took already (a resumed stage has less left to do, caches fill). Stages of a few
+        // milliseconds are killed as soon as they show.
+        let w = wall[&stage] * 0.7f64.powi(taken.get(&stage).copied().unwrap_or(0));
+        *taken.entry(stage.clone()).or_default() += 1;
         if w > 0.2 {
-            std::thread::sleep(Duration::from_secs_f64(rng.gen_range(0.0..0.6 * w)));
+            std::thread::sleep(Duration::from_secs_f64(rng.gen_range(0.0..0.3 * w)));
         }
         let at = running_stage(out);
         signal(&child, libc::SIGKILL);
