@@ -75,8 +75,7 @@ pub fn load_eigen(path: &Path, key: &str, n: usize) -> Result<Option<LaplaceEige
     if header.get("key").map(String::as_str) != Some(key) {
         return Ok(None);
     }
-    let stats: EigenStats =
-        header.get("stats").and_then(|s| serde_json::from_str(s).ok()).unwrap_or_default();
+    let stats: EigenStats = header.get("stats").and_then(|s| serde_json::from_str(s).ok()).unwrap_or_default();
     let st = SafeTensors::deserialize(&bytes).map_err(|e| bad(e.to_string()))?;
     let read = |name: &str| -> Result<(Vec<usize>, Vec<f64>), SpectralError> {
         let t = st.tensor(name).map_err(|e| bad(format!("{name}: {e}")))?;

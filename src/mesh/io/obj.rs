@@ -51,7 +51,12 @@ fn parse(bytes: &[u8]) -> Result<Mesh, MeshIoErrorKind> {
             Some(b"v") => {
                 let mut c = [0.0f64; 3];
                 for (k, slot) in c.iter_mut().enumerate() {
-                    let t = toks.next().ok_or_else(|| MeshIoErrorKind::TooFewValues { line, element: "vertex", expected: 3, found: k })?;
+                    let t = toks.next().ok_or_else(|| MeshIoErrorKind::TooFewValues {
+                        line,
+                        element: "vertex",
+                        expected: 3,
+                        found: k,
+                    })?;
                     *slot = parse_f64(t, line)?;
                 }
                 if c.iter().any(|x| !x.is_finite()) {
@@ -82,7 +87,12 @@ fn parse(bytes: &[u8]) -> Result<Mesh, MeshIoErrorKind> {
             // 1-based; negative counts back from the last vertex defined before the face.
             let zero_based = if c.index > 0 { c.index - 1 } else { c.defined as i64 + c.index };
             if c.index == 0 || zero_based < 0 || zero_based as u64 >= n as u64 {
-                return Err(MeshIoErrorKind::FaceIndexOutOfRange { face: f, index: c.index, n_vertices: n, line: Some(line) });
+                return Err(MeshIoErrorKind::FaceIndexOutOfRange {
+                    face: f,
+                    index: c.index,
+                    n_vertices: n,
+                    line: Some(line),
+                });
             }
             idx.push(zero_based as u32);
         }

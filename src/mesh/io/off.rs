@@ -69,7 +69,10 @@ fn parse(bytes: &[u8]) -> Result<Mesh, MeshIoErrorKind> {
             break;
         }
         let Some((n, l)) = lines.next_content() else {
-            return Err(MeshIoErrorKind::Header { line: Some(lines.line()), message: "file ends before the vertex/face counts".into() });
+            return Err(MeshIoErrorKind::Header {
+                line: Some(lines.line()),
+                message: "file ends before the vertex/face counts".into(),
+            });
         };
         count_line = n;
         rest_on_header = tokens(l).collect();
@@ -85,12 +88,22 @@ fn parse(bytes: &[u8]) -> Result<Mesh, MeshIoErrorKind> {
     let mut vertices = Vec::with_capacity(capped_capacity(nv, lines.remaining(), 6));
     for i in 0..nv as usize {
         let Some((line, l)) = lines.next_content() else {
-            return Err(MeshIoErrorKind::Truncated { element: "vertex".into(), expected: nv, found: i as u64, line: Some(lines.line()) });
+            return Err(MeshIoErrorKind::Truncated {
+                element: "vertex".into(),
+                expected: nv,
+                found: i as u64,
+                line: Some(lines.line()),
+            });
         };
         let mut it = tokens(l);
         let mut c = [0.0f64; 3];
         for (k, slot) in c.iter_mut().enumerate() {
-            let t = it.next().ok_or_else(|| MeshIoErrorKind::TooFewValues { line, element: "vertex", expected: 3, found: k })?;
+            let t = it.next().ok_or_else(|| MeshIoErrorKind::TooFewValues {
+                line,
+                element: "vertex",
+                expected: 3,
+                found: k,
+            })?;
             *slot = parse_f64(t, line)?;
         }
         if c.iter().any(|x| !x.is_finite()) {
@@ -103,7 +116,12 @@ fn parse(bytes: &[u8]) -> Result<Mesh, MeshIoErrorKind> {
     let mut corners: Vec<u32> = Vec::with_capacity(8);
     for f in 0..nf as usize {
         let Some((line, l)) = lines.next_content() else {
-            return Err(MeshIoErrorKind::Truncated { element: "face".into(), expected: nf, found: f as u64, line: Some(lines.line()) });
+            return Err(MeshIoErrorKind::Truncated {
+                element: "face".into(),
+                expected: nf,
+                found: f as u64,
+                line: Some(lines.line()),
+            });
         };
         let mut it = tokens(l);
         let k_tok = it.next().unwrap_or_default();
@@ -125,7 +143,12 @@ fn parse(bytes: &[u8]) -> Result<Mesh, MeshIoErrorKind> {
                 return Err(MeshIoErrorKind::NegativeIndex { index: idx, face: Some(f), line: Some(line) });
             }
             if idx as u64 >= nv {
-                return Err(MeshIoErrorKind::FaceIndexOutOfRange { face: f, index: idx, n_vertices: nv as usize, line: Some(line) });
+                return Err(MeshIoErrorKind::FaceIndexOutOfRange {
+                    face: f,
+                    index: idx,
+                    n_vertices: nv as usize,
+                    line: Some(line),
+                });
             }
             corners.push(idx as u32);
         }
@@ -160,12 +183,19 @@ mod tests {
 
     #[test]
     fn variants_and_polygons() {
-        let m = p("# c\nCOFF 4 1 0\n0 0 0 1 1 1 1\n1 0 0 1 1 1 1\n\n1 1 0 1 1 1 1\n0 1 0 1 1 1 1\n4 0 1 2 3 255 0 0\n").unwrap();
+        let m = p("# c\nCOFF 4 1 0\n0 0 0 1 1 1 1\n1 0 0 1 1 1 1\n\n1 1 0 1 1 1 1\n0 1 0 1 1 1 1\n4 0 1 2 3 255 0 0\n")
+            .unwrap();
         assert_eq!(m.faces(), &[[0, 1, 2], [0, 2, 3]]);
         let m = p("OFF\n3 1\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n").unwrap();
         assert_eq!(m.n_faces(), 1);
-        assert!(matches!(p("OFF\n3 1 0\n0 0 0\n1 0 0\n"), Err(MeshIoErrorKind::Truncated { expected: 3, found: 2, .. })));
-        assert!(matches!(p("OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1\n"), Err(MeshIoErrorKind::TooFewValues { line: 6, .. })));
+        assert!(matches!(
+            p("OFF\n3 1 0\n0 0 0\n1 0 0\n"),
+            Err(MeshIoErrorKind::Truncated { expected: 3, found: 2, .. })
+        ));
+        assert!(matches!(
+            p("OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1\n"),
+            Err(MeshIoErrorKind::TooFewValues { line: 6, .. })
+        ));
         assert!(matches!(p("OFF 3 1 0 0\n"), Err(MeshIoErrorKind::Header { .. })));
     }
 }

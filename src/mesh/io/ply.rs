@@ -14,7 +14,9 @@ use std::io::Write;
 use std::path::Path;
 
 use ply_rs_bw::parser::{Parser, Reader};
-use ply_rs_bw::ply::{ElementDef, Encoding, Header, Property, PropertyAccess, PropertyAccessResult, PropertyType, ScalarType};
+use ply_rs_bw::ply::{
+    ElementDef, Encoding, Header, Property, PropertyAccess, PropertyAccessResult, PropertyType, ScalarType,
+};
 
 use super::error::{one_line, token_text};
 use super::lex::{capped_capacity, parse_count, parse_f64, parse_int, strip_comment, tokens, Lines};
@@ -173,7 +175,8 @@ fn check_header(h: &Header, scan: &HeaderScan) -> Result<(), MeshIoErrorKind> {
     if h.elements.len() != scan.elements || n_props != scan.properties {
         return Err(MeshIoErrorKind::Header { line: None, message: "duplicate element or property name".into() });
     }
-    let vertex = h.elements.get("vertex").ok_or_else(|| MeshIoErrorKind::MissingElement { element: "vertex".into() })?;
+    let vertex =
+        h.elements.get("vertex").ok_or_else(|| MeshIoErrorKind::MissingElement { element: "vertex".into() })?;
     for axis in ["x", "y", "z"] {
         match vertex.properties.get(axis).map(|p| &p.data_type) {
             Some(PropertyType::Scalar(_)) => {}
@@ -227,10 +230,9 @@ fn parse(bytes: &[u8]) -> Result<Mesh, MeshIoErrorKind> {
     let scan = scan_header(bytes)?;
     let parser = Parser::<Item>::new();
     let mut reader = Reader::new(&bytes[..scan.len]);
-    let header = parser.read_header(&mut reader).map_err(|e| MeshIoErrorKind::Header {
-        line: e.line(),
-        message: one_line(&e.to_string()),
-    })?;
+    let header = parser
+        .read_header(&mut reader)
+        .map_err(|e| MeshIoErrorKind::Header { line: e.line(), message: one_line(&e.to_string()) })?;
     check_header(&header, &scan)?;
     let payload = &bytes[scan.len..];
 
@@ -274,7 +276,12 @@ fn reserve_for(out: &mut Collected, def: &ElementDef, remaining: usize, min_byte
     }
 }
 
-fn read_binary(parser: &Parser<Item>, payload: &[u8], header: &Header, out: &mut Collected) -> Result<(), MeshIoErrorKind> {
+fn read_binary(
+    parser: &Parser<Item>,
+    payload: &[u8],
+    header: &Header,
+    out: &mut Collected,
+) -> Result<(), MeshIoErrorKind> {
     let mut rest = payload;
     let big = header.encoding == Encoding::BinaryBigEndian;
     for (name, def) in &header.elements {
@@ -285,7 +292,12 @@ fn read_binary(parser: &Parser<Item>, payload: &[u8], header: &Header, out: &mut
         let fit = (rest.len() / min) as u64;
         if def.count as u64 > fit {
             // Cheap pre-check: fewer bytes remain than even the smallest elements need.
-            return Err(MeshIoErrorKind::Truncated { element: name.clone(), expected: def.count as u64, found: fit, line: None });
+            return Err(MeshIoErrorKind::Truncated {
+                element: name.clone(),
+                expected: def.count as u64,
+                found: fit,
+                line: None,
+            });
         }
         reserve_for(out, def, rest.len(), min);
         for i in 0..def.count {
@@ -296,9 +308,17 @@ fn read_binary(parser: &Parser<Item>, payload: &[u8], header: &Header, out: &mut
             };
             let item = r.map_err(|e| {
                 if e.kind() == std::io::ErrorKind::UnexpectedEof {
-                    MeshIoErrorKind::Truncated { element: name.clone(), expected: def.count as u64, found: i as u64, line: None }
+                    MeshIoErrorKind::Truncated {
+                        element: name.clone(),
+                        expected: def.count as u64,
+                        found: i as u64,
+                        line: None,
+                    }
                 } else {
-                    MeshIoErrorKind::Header { line: None, message: format!("element '{name}' {i}: {}", one_line(&e.to_string())) }
+                    MeshIoErrorKind::Header {
+                        line: None,
+                        message: format!("element '{name}' {i}: {}", one_line(&e.to_string())),
+                    }
                 }
             })?;
             out.take(name, item, None)?;
@@ -327,7 +347,12 @@ fn ascii_scalar(t: &ScalarType, tok: &[u8], line: usize) -> Result<f64, MeshIoEr
     }
 }
 
-fn read_ascii(payload: &[u8], header_lines: usize, header: &Header, out: &mut Collected) -> Result<(), MeshIoErrorKind> {
+fn read_ascii(
+    payload: &[u8],
+    header_lines: usize,
+    header: &Header,
+    out: &mut Collected,
+) -> Result<(), MeshIoErrorKind> {
     let mut lines = Lines::new(payload);
     for (name, def) in &header.elements {
         if def.properties.is_empty() {
@@ -348,7 +373,12 @@ fn read_ascii(payload: &[u8], header_lines: usize, header: &Header, out: &mut Co
             let mut toks = tokens(l);
             let mut found = 0usize;
             let mut next = |need: usize| {
-                let t = toks.next().ok_or_else(|| MeshIoErrorKind::TooFewValues { line, element: label, expected: need, found });
+                let t = toks.next().ok_or_else(|| MeshIoErrorKind::TooFewValues {
+                    line,
+                    element: label,
+                    expected: need,
+                    found,
+                });
                 found += 1;
                 t
             };
@@ -393,7 +423,12 @@ fn next_data_line<'a>(lines: &mut Lines<'a>) -> Option<(usize, &'a [u8])> {
 }
 
 /// Writes a PLY file: `float` (or `double`) x y z and a `uchar`/`int` `vertex_indices` list.
-pub fn write_ply_to<W: Write>(w: &mut W, mesh: &Mesh, precision: Precision, encoding: PlyEncoding) -> std::io::Result<()> {
+pub fn write_ply_to<W: Write>(
+    w: &mut W,
+    mesh: &Mesh,
+    precision: Precision,
+    encoding: PlyEncoding,
+) -> std::io::Result<()> {
     let format = match encoding {
         PlyEncoding::Ascii => "ascii",
         PlyEncoding::BinaryLittleEndian => "binary_little_endian",
