@@ -50,6 +50,7 @@ fn read_index_file(path: &Path, base: IndexBase) -> Result<Vec<u32>, MeshIoError
 
 /// Parses one-integer-a-line bytes (blank lines skipped) into 0-based indices.
 pub fn parse_index_file(bytes: &[u8], base: IndexBase) -> Result<Vec<u32>, MeshIoErrorKind> {
+    let bytes = super::lex::text(bytes)?;
     let mut lines = Lines::new(bytes);
     let mut out = Vec::with_capacity(bytes.len() / 4);
     while let Some((line, l)) = lines.next_line() {

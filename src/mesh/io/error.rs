@@ -68,6 +68,9 @@ pub enum MeshIoErrorKind {
     /// Text that is not UTF-8 where text is expected.
     #[error("line {line}: invalid UTF-8")]
     InvalidUtf8 { line: usize },
+    /// Text in an encoding the readers do not take (UTF-16, UTF-32).
+    #[error("text encoded as {encoding}: only ASCII or UTF-8 is read (convert it, e.g. with iconv)")]
+    Encoding { encoding: &'static str },
     /// A required element is not declared (PLY).
     #[error("no '{element}' element")]
     MissingElement { element: String },

@@ -31,14 +31,16 @@ impl<'a> Lines<'a> {
             return None;
         }
         self.line += 1;
-        let (mut l, rest) = match memchr_nl(self.rest) {
-            Some(i) => (&self.rest[..i], &self.rest[i + 1..]),
+        // A line ends at `\n`, `\r\n` or a lone `\r` (classic Mac OS): a file with bare CRs is
+        // read line by line, not as one long line whose extra values would be ignored.
+        let (l, rest) = match memchr::memchr2(b'\n', b'\r', self.rest) {
+            Some(i) => {
+                let skip = if self.rest[i] == b'\r' && self.rest.get(i + 1) == Some(&b'\n') { 2 } else { 1 };
+                (&self.rest[..i], &self.rest[i + skip..])
+            }
             None => (self.rest, &self.rest[self.rest.len()..]),
         };
         self.rest = rest;
-        if let [head @ .., b'\r'] = l {
-            l = head;
-        }
         Some((self.line, l))
     }
 
@@ -54,8 +56,63 @@ impl<'a> Lines<'a> {
     }
 }
 
-fn memchr_nl(s: &[u8]) -> Option<usize> {
-    memchr::memchr(b'\n', s)
+/// The text of a mesh or index file, ready for [`Lines`]: a UTF-8 byte-order mark is skipped;
+/// UTF-16 and UTF-32 text (a byte-order mark, or ASCII characters alternating with NUL bytes) is
+/// refused naming the encoding, instead of failing as a bad header or, in OBJ, reading as nothing.
+pub(crate) fn text(bytes: &[u8]) -> Result<&[u8], MeshIoErrorKind> {
+    if let Some(rest) = bytes.strip_prefix(b"\xEF\xBB\xBF") {
+        return Ok(rest);
+    }
+    let encoding = match bytes {
+        [0, 0, 0xFE, 0xFF, ..] => Some("UTF-32 (big-endian byte-order mark)"),
+        [0xFF, 0xFE, 0, 0, ..] => Some("UTF-32 (little-endian byte-order mark)"),
+        [0xFF, 0xFE, ..] => Some("UTF-16 (little-endian byte-order mark)"),
+        [0xFE, 0xFF, ..] => Some("UTF-16 (big-endian byte-order mark)"),
+        _ => utf16_without_mark(bytes),
+    };
+    match encoding {
+        Some(encoding) => Err(MeshIoErrorKind::Encoding { encoding }),
+        None => Ok(bytes),
+    }
+}
+
+/// UTF-16 text without a byte-order mark: its first characters are ASCII bytes each next to a NUL.
+fn utf16_without_mark(bytes: &[u8]) -> Option<&'static str> {
+    let head = &bytes[..bytes.len().min(16) & !1];
+    if head.len() < 4 {
+        return None;
+    }
+    let ascii = |b: u8| b != 0 && b.is_ascii();
+    if head.chunks_exact(2).all(|p| ascii(p[0]) && p[1] == 0) {
+        Some("UTF-16 (little-endian, no byte-order mark)")
+    } else if head.chunks_exact(2).all(|p| p[0] == 0 && ascii(p[1])) {
+        Some("UTF-16 (big-endian, no byte-order mark)")
+    } else {
+        None
+    }
+}
+
+/// The mesh format the content looks like, from its first token (for error messages about a
+/// file whose extension names another format).
+pub(crate) fn looks_like(bytes: &[u8]) -> Option<&'static str> {
+    let (_, l) = Lines::new(bytes).next_content()?;
+    let first = tokens(l).next()?;
+    let off = first.strip_prefix(b"ST").unwrap_or(first);
+    match first {
+        b"ply" => Some("PLY"),
+        b"v" | b"vn" | b"vt" | b"f" | b"o" | b"g" | b"mtllib" | b"usemtl" => Some("OBJ"),
+        _ if off.ends_with(b"OFF") && off.len() <= 5 => Some("OFF"),
+        _ => None,
+    }
+}
+
+/// ` (the content looks like PLY: wrong extension?)` when the content is another format than
+/// `expected`, else nothing.
+pub(crate) fn format_hint(bytes: &[u8], expected: &str) -> String {
+    match looks_like(bytes) {
+        Some(f) if f != expected => format!(" (the content looks like {f}: wrong file extension?)"),
+        _ => String::new(),
+    }
 }
 
 /// The part of a line before a `#`.
@@ -153,6 +210,31 @@ mod tests {
         assert_eq!(l.next_content(), Some((4, &b" b "[..])));
         assert_eq!(l.next_content(), Some((5, &b"last"[..])));
         assert_eq!(l.next_content(), None);
+        // Lone CRs end lines too; CRLF is one line end, not two.
+        let mut l = Lines::new(b"a\rb\r\nc\n\rd");
+        let all: Vec<_> = std::iter::from_fn(|| l.next_line()).collect();
+        assert_eq!(all, [(1, &b"a"[..]), (2, b"b"), (3, b"c"), (4, b""), (5, b"d")]);
+    }
+
+    #[test]
+    fn encodings_and_formats() {
+        assert_eq!(text(b"\xEF\xBB\xBFOFF").unwrap(), b"OFF");
+        assert_eq!(text(b"OFF\n").unwrap(), b"OFF\n");
+        assert!(
+            matches!(text(b"\xFF\xFEO\0F\0F\0"), Err(MeshIoErrorKind::Encoding { encoding }) if encoding.starts_with("UTF-16"))
+        );
+        assert!(matches!(text(b"\xFE\xFF\0O"), Err(MeshIoErrorKind::Encoding { .. })));
+        assert!(
+            matches!(text(b"v\0 \x001\0"), Err(MeshIoErrorKind::Encoding { encoding }) if encoding.contains("no byte-order"))
+        );
+        assert!(matches!(text(b"\0v\0 "), Err(MeshIoErrorKind::Encoding { .. })));
+        assert!(text(b"ply\n\0\0\0\0").is_ok());
+        assert_eq!(looks_like(b"# c\nply\nformat"), Some("PLY"));
+        assert_eq!(looks_like(b"COFF 3 1 0"), Some("OFF"));
+        assert_eq!(looks_like(b"v 0 0 0"), Some("OBJ"));
+        assert_eq!(looks_like(b"\x01\x02"), None);
+        assert_eq!(format_hint(b"ply\n", "PLY"), "");
+        assert!(format_hint(b"ply\n", "OFF").contains("looks like PLY"));
     }
 
     #[test]

@@ -29,7 +29,7 @@ pub fn read_obj(path: &Path) -> Result<Mesh, MeshIoError> {
 
 /// Parses OBJ bytes; `origin` names the source in errors.
 pub fn parse_obj(bytes: &[u8], origin: &Path) -> Result<Mesh, MeshIoError> {
-    parse(bytes).map_err(|k| MeshIoError::new(origin, k))
+    super::lex::text(bytes).and_then(parse).map_err(|k| MeshIoError::new(origin, k))
 }
 
 /// A face corner as written: the position index (1-based, or negative = relative) and its line.
@@ -40,6 +40,14 @@ struct Corner {
 }
 
 fn parse(bytes: &[u8]) -> Result<Mesh, MeshIoErrorKind> {
+    // OBJ readers skip unknown statements, so binary data would otherwise read as an empty mesh.
+    if let Some(at) = memchr::memchr(0, bytes) {
+        let line = 1 + memchr::memchr_iter(b'\n', &bytes[..at]).count();
+        return Err(MeshIoErrorKind::Header {
+            line: Some(line),
+            message: "NUL byte: binary data, not OBJ text".into(),
+        });
+    }
     let mut lines = Lines::new(bytes);
     let mut vertices: Vec<Vec3> = Vec::new();
     // Per face: (first corner, corner count, line).
@@ -76,6 +84,11 @@ fn parse(bytes: &[u8]) -> Result<Mesh, MeshIoErrorKind> {
         }
     }
     let n = vertices.len();
+    if n == 0 {
+        let message =
+            format!("no vertex ('v') lines: empty, or not an OBJ file{}", super::lex::format_hint(bytes, "OBJ"));
+        return Err(MeshIoErrorKind::Header { line: None, message });
+    }
     let mut tris = Vec::with_capacity(faces.len());
     let mut idx: Vec<u32> = Vec::new();
     for (f, &(start, k, line)) in faces.iter().enumerate() {

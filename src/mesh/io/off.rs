@@ -24,7 +24,7 @@ pub fn read_off(path: &Path) -> Result<Mesh, MeshIoError> {
 
 /// Parses OFF bytes; `origin` names the source in errors.
 pub fn parse_off(bytes: &[u8], origin: &Path) -> Result<Mesh, MeshIoError> {
-    parse(bytes).map_err(|k| MeshIoError::new(origin, k))
+    super::lex::text(bytes).and_then(parse).map_err(|k| MeshIoError::new(origin, k))
 }
 
 const MAX_COUNT: u64 = u32::MAX as u64;
@@ -49,7 +49,7 @@ fn parse(bytes: &[u8]) -> Result<Mesh, MeshIoErrorKind> {
     };
     let mut htoks = tokens(hcontent);
     let first = htoks.next().unwrap_or_default();
-    header_kind(first).map_err(|m| header_err(Some(hline), m))?;
+    header_kind(first).map_err(|m| header_err(Some(hline), m + &super::lex::format_hint(bytes, "OFF")))?;
 
     // Counts: on the header line, or on the following content line(s).
     let mut counts: Vec<(u64, usize)> = Vec::with_capacity(3);

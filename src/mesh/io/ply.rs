@@ -33,7 +33,7 @@ pub fn read_ply(path: &Path) -> Result<Mesh, MeshIoError> {
 
 /// Parses PLY bytes; `origin` names the source in errors.
 pub fn parse_ply(bytes: &[u8], origin: &Path) -> Result<Mesh, MeshIoError> {
-    parse(bytes).map_err(|k| MeshIoError::new(origin, k))
+    super::lex::text(bytes).and_then(parse).map_err(|k| MeshIoError::new(origin, k))
 }
 
 const MAX_COUNT: u64 = u32::MAX as u64;
@@ -152,7 +152,8 @@ fn scan_header(bytes: &[u8]) -> Result<HeaderScan, MeshIoErrorKind> {
         let s = std::str::from_utf8(l).map_err(|_| MeshIoErrorKind::InvalidUtf8 { line: n })?;
         let s = s.trim();
         if n == 1 && s != "ply" {
-            return Err(MeshIoErrorKind::Header { line: Some(1), message: "first line must be 'ply'".into() });
+            let message = format!("first line must be 'ply'{}", super::lex::format_hint(bytes, "PLY"));
+            return Err(MeshIoErrorKind::Header { line: Some(1), message });
         }
         let word = s.split_ascii_whitespace().next().unwrap_or("");
         match word {
