@@ -31,6 +31,17 @@ pub struct PreparedShape {
 /// Normalises `mesh` and decimates it to `resolution` vertices (a mesh at or below it is kept,
 /// minus unreferenced vertices). `seed` only matters for randomised decimation (unused: greedy).
 pub fn prepare_mesh(name: &str, mesh: &Mesh, resolution: usize) -> Result<PreparedShape> {
+    // The smallest shape preprocessing accepts (`PreprocessError::TooSmall`): a triangle or a
+    // point cloud is no surface to match.
+    let mut used = vec![false; mesh.n_vertices()];
+    mesh.faces().iter().flatten().for_each(|&v| used[v as usize] = true);
+    let n_used = used.iter().filter(|&&u| u).count();
+    if n_used < 4 || mesh.n_faces() < 2 {
+        return Err(InferError::Input(format!(
+            "{name}: mesh too small: {n_used} vertices and {} faces used (need at least 4 vertices and 2 faces)",
+            mesh.n_faces()
+        )));
+    }
     let (full, norm) = normalize_official(mesh, OFFICIAL_TOTAL_AREA)
         .map_err(|source| InferError::Mesh { name: name.into(), source })?;
     let opts = DecimateOptions { target_vertices: resolution, ..DecimateOptions::default() };

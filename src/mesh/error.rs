@@ -12,4 +12,15 @@ pub enum MeshError {
     /// Too many vertices for 32-bit indices.
     #[error("{n_vertices} vertices exceed the 32-bit index range")]
     TooManyVertices { n_vertices: usize },
+    /// The surface has no usable area (no faces, all degenerate) or is too large for f64.
+    #[error("degenerate mesh: total area {area:e} (bounding-box diagonal {diagonal:e}){}", no_area_hint(*area, *diagonal))]
+    NoArea { area: f64, diagonal: f64 },
+}
+
+fn no_area_hint(area: f64, diagonal: f64) -> &'static str {
+    if area.is_finite() && diagonal.is_finite() {
+        ": no face with a usable area"
+    } else {
+        ": coordinates too large, the area overflows"
+    }
 }

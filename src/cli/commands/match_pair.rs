@@ -37,7 +37,12 @@ pub struct MatchArgs {
 pub(crate) fn read_prepared(path: &Path, resolution: usize) -> anyhow::Result<PreparedShape> {
     let mesh = crate::mesh::io::read_mesh(path)?;
     let name = path.file_stem().and_then(|s| s.to_str()).unwrap_or("shape").to_string();
-    Ok(prepare_mesh(&name, &mesh, resolution)?)
+    // Named by the file, as the read errors are (the message starts with the shape name).
+    prepare_mesh(&name, &mesh, resolution).map_err(|e| {
+        let msg = e.to_string();
+        let cause = msg.strip_prefix(&format!("{name}: ")).unwrap_or(&msg);
+        anyhow::anyhow!("{}: {cause}", path.display())
+    })
 }
 
 /// Writes the map and its JSON; prints the map's path.

@@ -45,8 +45,9 @@ pub fn run(args: RefineArgs, _global: &GlobalArgs) -> anyhow::Result<ExitStatus>
     let schedule =
         ZoomOutSchedule { k_init: args.k_init, k_final: args.k_final, step: args.step, subsample: args.subsample };
     schedule.validate()?;
-    let x = read_mesh(&args.x).with_context(|| format!("reading {}", args.x.display()))?;
-    let y = read_mesh(&args.y).with_context(|| format!("reading {}", args.y.display()))?;
+    // The read errors name the file.
+    let x = read_mesh(&args.x)?;
+    let y = read_mesh(&args.y)?;
     let init = match &args.map {
         Some(p) => PointMap::read(p, IndexBase::Zero, y.n_vertices(), x.n_vertices())?,
         None => nearest_neighbour_map(&y, &x)?,
