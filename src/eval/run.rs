@@ -188,27 +188,42 @@ pub fn run_evaluation_with(
     let names = config.shapes.names();
     let mut inputs = Vec::new();
 
-    let loaded: Vec<(Mesh, InputHash)> = names
+    // A shape that cannot be read (or whose ground truth cannot) fails the pairs it is in, for
+    // every method; the other pairs are scored. So does a pair whose ground truth does not fit.
+    let loaded: Vec<Result<(Mesh, InputHash), EvalError>> = names
         .par_iter()
         .map(|n| read_mesh_hashed(&config.shapes_dir.join(format!("{n}.{}", config.shape_extension))))
-        .collect::<Result<_, _>>()?;
+        .collect();
+    let mut broken: Vec<Option<String>> = vec![None; names.len()];
     let shapes: Vec<Shape> = names
         .iter()
         .zip(loaded)
-        .map(|(n, (mesh, h))| {
-            inputs.push(h);
-            Shape { name: n.clone(), mesh }
+        .enumerate()
+        .map(|(i, (n, r))| match r {
+            Ok((mesh, h)) => {
+                inputs.push(h);
+                Shape { name: n.clone(), mesh }
+            }
+            Err(e) => {
+                broken[i] = Some(e.to_string());
+                Shape { name: n.clone(), mesh: Mesh::default() }
+            }
         })
         .collect();
-    let per_shape_gt = load_shape_ground_truth(config, &shapes, &mut inputs)?;
+    let per_shape_gt = load_shape_ground_truth(config, &shapes, &mut broken, &mut inputs)?;
     let pairs = config.pair_indices();
     if pairs.is_empty() {
         return Err(EvalError::Config { field: "pairs", message: "no pair to evaluate".into() });
     }
-    let gt: Vec<GtPoints> = pairs
+    let gt: Vec<Result<GtPoints, String>> = pairs
         .iter()
-        .map(|&(s, t)| pair_ground_truth(config, &shapes, &per_shape_gt, s, t, &mut inputs))
-        .collect::<Result<_, _>>()?;
+        .map(|&(s, t)| match (&broken[s], &broken[t]) {
+            (Some(e), _) | (None, Some(e)) => Err(e.clone()),
+            (None, None) => {
+                pair_ground_truth(config, &shapes, &per_shape_gt, s, t, &mut inputs).map_err(|e| e.to_string())
+            }
+        })
+        .collect();
     timing.load_s = t0.elapsed().as_secs_f64();
 
     let mut methods: Vec<(String, Method)> =
@@ -229,20 +244,46 @@ pub fn run_evaluation_with(
     for (p, &(_, t)) in pairs.iter().enumerate() {
         by_target.entry(t).or_default().push(p);
     }
+    let fail_all = |e: &str| -> Vec<Scored> { methods.iter().map(|_| Err(e.to_string())).collect() };
     for (&t, members) in &by_target {
+        for &p in members {
+            if let Err(e) = &gt[p] {
+                scored[p] = fail_all(e);
+            }
+        }
+        let members: Vec<usize> = members.iter().copied().filter(|&p| gt[p].is_ok()).collect();
+        if members.is_empty() {
+            continue;
+        }
+        let truth = |p: usize| gt[p].as_ref().map(|g| g.truth.as_slice()).unwrap_or_default();
         let needed: Vec<VertexId> =
-            sorted_unique(&members.iter().flat_map(|&p| gt[p].truth.iter().copied()).collect::<Vec<_>>());
+            sorted_unique(&members.iter().flat_map(|&p| truth(p).iter().copied()).collect::<Vec<_>>());
         let tg = Instant::now();
-        let (rows, origin) = store.rows(&shapes[t].name, &shapes[t].mesh, &needed)?;
+        // A target whose rows cannot be had (no area, a geodesic failure) fails its pairs only.
+        let rows = store.rows(&shapes[t].name, &shapes[t].mesh, &needed).and_then(|(rows, origin)| {
+            if rows.sqrt_area() <= 0.0 {
+                return Err(EvalError::ZeroArea { shape: shapes[t].name.clone() });
+            }
+            Ok((rows, origin))
+        });
         timing.geodesics_s += tg.elapsed().as_secs_f64();
-        match origin {
-            RowsOrigin::Computed => timing.rows_computed += 1,
-            RowsOrigin::Disk => timing.rows_from_disk += 1,
-            RowsOrigin::Memory => timing.rows_from_memory += 1,
-        }
-        if rows.sqrt_area() <= 0.0 {
-            return Err(EvalError::ZeroArea { shape: shapes[t].name.clone() });
-        }
+        let rows = match rows {
+            Ok((rows, origin)) => {
+                match origin {
+                    RowsOrigin::Computed => timing.rows_computed += 1,
+                    RowsOrigin::Disk => timing.rows_from_disk += 1,
+                    RowsOrigin::Memory => timing.rows_from_memory += 1,
+                }
+                rows
+            }
+            Err(e) => {
+                let e = format!("{}: {e}", shapes[t].name);
+                for &p in &members {
+                    scored[p] = fail_all(&e);
+                }
+                continue;
+            }
+        };
         let te = Instant::now();
         let results: Vec<(usize, Vec<Scored>)> = members
             .par_iter()
@@ -254,7 +295,7 @@ pub fn run_evaluation_with(
                     source_mesh: &shapes[s].mesh,
                     target_mesh: &shapes[t].mesh,
                 };
-                let g = &gt[p];
+                let Ok(g) = &gt[p] else { return (p, fail_all("no ground truth")) };
                 let per_method = methods
                     .iter()
                     .map(|(_, m)| {
@@ -294,12 +335,14 @@ pub fn run_evaluation_with(
                     pooled.extend_from_slice(errors);
                     // A point's error is shown where it lies on the heat-map shape: at the source
                     // vertex when the shape is the source, at the true vertex when it is the target.
-                    if s == heat_idx {
-                        heat_src.extend_from_slice(&gt[p].source);
-                        heat_err.extend_from_slice(errors);
-                    } else if t == heat_idx {
-                        heat_src.extend_from_slice(&gt[p].truth);
-                        heat_err.extend_from_slice(errors);
+                    if let Ok(g) = &gt[p] {
+                        if s == heat_idx {
+                            heat_src.extend_from_slice(&g.source);
+                            heat_err.extend_from_slice(errors);
+                        } else if t == heat_idx {
+                            heat_src.extend_from_slice(&g.truth);
+                            heat_err.extend_from_slice(errors);
+                        }
                     }
                     pair_results.push(PairResult {
                         source: names[s].clone(),
@@ -426,31 +469,60 @@ enum ShapeGt {
     Keypoints(Vec<Keypoints>),
 }
 
+/// The ground truth of every shape; a shape already broken gets none, and one whose file cannot
+/// be read or does not fit its mesh is marked broken.
 fn load_shape_ground_truth(
     config: &EvaluationConfig,
     shapes: &[Shape],
+    broken: &mut [Option<String>],
     inputs: &mut Vec<InputHash>,
 ) -> Result<ShapeGt, EvalError> {
     match &config.ground_truth {
         GroundTruthConfig::Template { dir, extension, one_based } => {
             let base = if *one_based { IndexBase::One } else { IndexBase::Zero };
             let mut all = Vec::new();
-            for s in shapes {
+            for (s, b) in shapes.iter().zip(broken.iter_mut()) {
                 let p = dir.join(format!("{}.{extension}", s.name));
-                let v = read_vts_checked(&p, base, s.mesh.n_vertices()).map_err(|e| EvalError::io(&p, e.kind))?;
-                inputs.push(hash_file(&p)?);
-                all.push(v);
+                let v = match b {
+                    Some(_) => Ok(Vec::new()),
+                    None => read_vts_checked(&p, base, s.mesh.n_vertices())
+                        .map_err(|e| EvalError::io(&p, e.kind))
+                        .and_then(|v| Ok((v, hash_file(&p)?)))
+                        .map(|(v, h)| {
+                            inputs.push(h);
+                            v
+                        }),
+                };
+                all.push(v.unwrap_or_else(|e| {
+                    *b = Some(e.to_string());
+                    Vec::new()
+                }));
             }
             Ok(ShapeGt::Template(all))
         }
         GroundTruthConfig::Keypoints { dir, extension } => {
             let mut all = Vec::new();
-            for s in shapes {
+            for (s, b) in shapes.iter().zip(broken.iter_mut()) {
                 let p = dir.join(format!("{}.{extension}", s.name));
-                let k = Keypoints::read(&p)?;
-                let vs: Vec<VertexId> = k.iter().map(|(_, v)| v).collect();
-                check_range(&p.display().to_string(), &vs, s.mesh.n_vertices())?;
-                inputs.push(hash_file(&p)?);
+                let read = || -> Result<(Keypoints, InputHash), EvalError> {
+                    let k = Keypoints::read(&p)?;
+                    let vs: Vec<VertexId> = k.iter().map(|(_, v)| v).collect();
+                    check_range(&p.display().to_string(), &vs, s.mesh.n_vertices())?;
+                    Ok((k, hash_file(&p)?))
+                };
+                let k = match b {
+                    Some(_) => Keypoints::default(),
+                    None => match read() {
+                        Ok((k, h)) => {
+                            inputs.push(h);
+                            k
+                        }
+                        Err(e) => {
+                            *b = Some(e.to_string());
+                            Keypoints::default()
+                        }
+                    },
+                };
                 all.push(k);
             }
             Ok(ShapeGt::Keypoints(all))

@@ -12,8 +12,9 @@ pub type VertexId = u32;
 /// Index of a face.
 pub type FaceId = u32;
 
-/// A triangle mesh (positions in f64, faces as counter-clockwise vertex triples).
-#[derive(Debug, Clone, PartialEq)]
+/// A triangle mesh (positions in f64, faces as counter-clockwise vertex triples); the default
+/// is the empty mesh.
+#[derive(Debug, Clone, PartialEq, Default)]
 pub struct Mesh {
     vertices: Vec<Vec3>,
     faces: Vec<[VertexId; 3]>,
