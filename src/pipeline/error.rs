@@ -129,5 +129,5 @@ pub fn error_chain(err: &(dyn std::error::Error + 'static)) -> String {
         }
         cur = e.source();
     }
-    out.replace('\n', " ")
+    out.replace(['\n', '\r'], " ")
 }

@@ -53,9 +53,37 @@ pub fn is_inside_relative(p: &Path) -> bool {
     !p.as_os_str().is_empty() && p.components().all(|c| matches!(c, Component::Normal(_) | Component::CurDir))
 }
 
+/// What an entry of a folder walk (links not followed) is to the pipeline.
+#[derive(Debug)]
+pub enum WalkedKind {
+    /// A regular file, or a symbolic link to one (read through the link).
+    File,
+    /// A symbolic link that leads nowhere (dangling, or a loop): reported, never silently dropped.
+    BrokenLink(std::io::Error),
+    /// A folder, a link to a folder (not walked: no loops), or a device, socket or pipe.
+    Other,
+}
+
+/// Classifies a walk entry: links to files count as files, links to folders are not walked.
+pub fn walked_kind(entry: &walkdir::DirEntry) -> WalkedKind {
+    let t = entry.file_type();
+    if t.is_file() {
+        return WalkedKind::File;
+    }
+    if !t.is_symlink() {
+        return WalkedKind::Other;
+    }
+    match std::fs::metadata(entry.path()) {
+        Ok(m) if m.is_file() => WalkedKind::File,
+        Ok(_) => WalkedKind::Other,
+        Err(e) => WalkedKind::BrokenLink(e),
+    }
+}
+
 /// Every file of a declared path (a file, or a folder walked recursively in sorted order, hidden
-/// names — starting with `.` — skipped), hashed; `declared` resolved by `base`, and recorded as
-/// declared. `None` when the path does not exist.
+/// names — starting with `.` — skipped, links to files followed, links to folders and broken
+/// links not), hashed; `declared` resolved by `base`, and recorded as declared. `None` when the
+/// path does not exist.
 pub fn collect_files(base: &PathBase, declared: &Path) -> Result<Option<Vec<FileRecord>>, PipelineError> {
     let full = base.resolve(declared);
     let meta = match std::fs::metadata(&full) {
@@ -84,7 +112,7 @@ pub fn collect_files(base: &PathBase, declared: &Path) -> Result<Option<Vec<File
                 let p = e.path().map(Path::to_path_buf).unwrap_or_else(|| full.clone());
                 PipelineError::io(p, e.into())
             })?;
-            if entry.file_type().is_file() {
+            if matches!(walked_kind(&entry), WalkedKind::File) {
                 let rel = entry.path().strip_prefix(&full).unwrap_or(entry.path());
                 files.push((shown(rel), entry.path().to_path_buf()));
             }
@@ -142,6 +170,20 @@ mod tests {
         assert_eq!(paths, ["x/a.txt", "x/b.txt", "x/sub/c.txt"]);
         assert_eq!(r[1].size, 2);
         assert_eq!(r[0].blake3, blake3::hash(b"a").to_hex().to_string());
+        // A link to a file is hashed through it; a broken link and a link to a folder are not.
+        #[cfg(unix)]
+        {
+            std::os::unix::fs::symlink("a.txt", d.path().join("x/link.txt")).unwrap();
+            std::os::unix::fs::symlink("gone.txt", d.path().join("x/dangling.txt")).unwrap();
+            std::os::unix::fs::symlink("sub", d.path().join("x/subdir")).unwrap();
+            let r = collect_files(&base, Path::new("x")).unwrap().unwrap();
+            let paths: Vec<_> = r.iter().map(|f| f.path.as_str()).collect();
+            assert_eq!(paths, ["x/a.txt", "x/b.txt", "x/link.txt", "x/sub/c.txt"]);
+            assert_eq!(r[2].blake3, r[0].blake3);
+            for l in ["link.txt", "dangling.txt", "subdir"] {
+                std::fs::remove_file(d.path().join("x").join(l)).unwrap();
+            }
+        }
         let one = collect_files(&base, Path::new("x/a.txt")).unwrap().unwrap();
         assert_eq!(one[0].path, "x/a.txt");
         assert!(collect_files(&base, Path::new("nope")).unwrap().is_none());

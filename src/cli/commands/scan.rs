@@ -12,7 +12,8 @@ use crate::pipeline::scan::{scan, write_report, write_table, ReportFormat, ScanO
 /// Arguments of `scan`.
 #[derive(Debug, clap::Args)]
 pub struct ScanArgs {
-    /// Folder to scan recursively (links are not followed), or a single mesh file.
+    /// Folder to scan recursively (links to files are read through, links to folders are not
+    /// walked, a broken link is a failed row), or a single mesh file.
     pub dir: PathBuf,
     /// Glob selecting files by their path relative to DIR, e.g. `*.off` or `shapes_test/*`
     /// (repeatable: a file is scanned when any glob matches). Default: every `.off`, `.obj`
@@ -59,7 +60,7 @@ pub fn run(args: ScanArgs, global: &GlobalArgs) -> anyhow::Result<ExitStatus> {
         )?;
     }
     for (path, error) in report.failures() {
-        writeln!(stderr, "failed: {path}: {error}")?;
+        writeln!(stderr, "failed: {}: {error}", crate::pipeline::scan::shown_path(path))?;
     }
     Ok(if n_ok == 0 { ExitStatus::Failure } else { ExitStatus::Success })
 }

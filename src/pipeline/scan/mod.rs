@@ -90,7 +90,8 @@ impl ScanReport {
     }
 }
 
-/// Scans `root` (a folder, walked recursively without following links, or a single file).
+/// Scans `root` (a folder, walked recursively, or a single file). Links to files are read
+/// through; links to folders are not walked; a broken link is a failed row.
 pub fn scan(root: &Path, opts: &ScanOptions) -> Result<ScanReport, ScanError> {
     if !root.exists() {
         return Err(ScanError::MissingRoot { path: root.to_path_buf() });
@@ -116,7 +117,8 @@ pub fn scan(root: &Path, opts: &ScanOptions) -> Result<ScanReport, ScanError> {
                 continue;
             }
         };
-        if !entry.file_type().is_file() {
+        let kind = crate::pipeline::hash::walked_kind(&entry);
+        if matches!(kind, crate::pipeline::hash::WalkedKind::Other) {
             continue;
         }
         let rel = relative(root, entry.path(), root_is_file);
@@ -124,8 +126,13 @@ pub fn scan(root: &Path, opts: &ScanOptions) -> Result<ScanReport, ScanError> {
             Some(m) => m.is_match(&rel),
             None => MESH_EXTENSIONS.contains(&extension(entry.path()).as_str()),
         };
-        if wanted {
-            files.push((rel, entry.path().to_path_buf()));
+        match kind {
+            _ if !wanted => {}
+            crate::pipeline::hash::WalkedKind::BrokenLink(e) => {
+                let result = Err(format!("broken symbolic link: {e}"));
+                walk_errors.push(ScanRow { format: extension(entry.path()), path: rel, result });
+            }
+            _ => files.push((rel, entry.path().to_path_buf())),
         }
     }
     let mut rows: Vec<ScanRow> = files
@@ -151,6 +158,16 @@ pub fn scan_file(path: &Path) -> Result<MeshStats, String> {
                 .unwrap_or_else(|| "unknown panic".into());
             Err(format!("reader panicked: {msg}"))
         }
+    }
+}
+
+/// A path for a line of text output: control characters (a newline in a file name) escaped, so
+/// each file stays on one line.
+pub fn shown_path(path: &str) -> std::borrow::Cow<'_, str> {
+    if path.chars().any(char::is_control) {
+        path.chars().map(|c| if c.is_control() { c.escape_default().to_string() } else { c.to_string() }).collect()
+    } else {
+        path.into()
     }
 }
 
@@ -185,6 +202,22 @@ mod tests {
         std::fs::write(d.path().join("a.off"), "garbage").unwrap();
         std::fs::write(d.path().join("sub/c.off"), TET).unwrap();
         std::fs::write(d.path().join("notes.txt"), "x").unwrap();
+        #[cfg(unix)]
+        {
+            std::os::unix::fs::symlink("b.OFF", d.path().join("link.off")).unwrap();
+            std::os::unix::fs::symlink("nowhere.off", d.path().join("dangling.off")).unwrap();
+            std::os::unix::fs::symlink("sub", d.path().join("subdir.off")).unwrap();
+            let r = scan(d.path(), &ScanOptions::default()).unwrap();
+            let rows: Vec<_> = r.rows.iter().map(|r| (r.path.as_str(), r.result.is_ok())).collect();
+            assert_eq!(
+                rows,
+                [("a.off", false), ("b.OFF", true), ("dangling.off", false), ("link.off", true), ("sub/c.off", true)]
+            );
+            assert!(r.rows[2].result.as_ref().unwrap_err().starts_with("broken symbolic link"));
+            for l in ["link.off", "dangling.off", "subdir.off"] {
+                std::fs::remove_file(d.path().join(l)).unwrap();
+            }
+        }
         let r = scan(d.path(), &ScanOptions::default()).unwrap();
         let paths: Vec<_> = r.rows.iter().map(|r| r.path.as_str()).collect();
         assert_eq!(paths, ["a.off", "b.OFF", "sub/c.off"]);

@@ -126,7 +126,7 @@ pub fn write_table(w: &mut dyn Write, report: &ScanReport) -> std::io::Result<()
         let s = r.result.as_ref().ok();
         let n = |f: fn(&super::MeshStats) -> usize| opt(s.map(|s| f(s).to_string()));
         cells.push(vec![
-            r.path.clone(),
+            super::shown_path(&r.path).into_owned(),
             r.format.clone(),
             n(|s| s.vertices),
             n(|s| s.faces),

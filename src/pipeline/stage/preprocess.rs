@@ -173,7 +173,8 @@ impl PreprocessStage {
     }
 
     /// Matching mesh files under `dir`, sorted by relative path; hidden names are skipped (as
-    /// in the input hashes of the runner), links are not followed.
+    /// in the input hashes of the runner), links to files are read through, links to folders are
+    /// not walked, and a broken link is an input (it fails as a shape, named).
     fn list_inputs(&self, dir: &Path) -> Result<Vec<Input>, PipelineError> {
         let mut out = Vec::new();
         let walker = walkdir::WalkDir::new(dir)
@@ -185,7 +186,7 @@ impl PreprocessStage {
                 let p = e.path().map(Path::to_path_buf).unwrap_or_else(|| dir.to_path_buf());
                 PipelineError::io(p, e.into())
             })?;
-            if !entry.file_type().is_file() {
+            if matches!(crate::pipeline::hash::walked_kind(&entry), crate::pipeline::hash::WalkedKind::Other) {
                 continue;
             }
             let rel = slash_path(entry.path().strip_prefix(dir).unwrap_or(entry.path()));
@@ -290,22 +291,46 @@ impl Stage for PreprocessStage {
         std::fs::create_dir_all(&out_dir).map_err(|e| PipelineError::io(&out_dir, e))?;
 
         // Hash the inputs in parallel: the item key holds the file content, so an edited mesh
-        // is redone and an unchanged one is not.
-        let items: Vec<Item> = {
+        // is redone and an unchanged one is not. A file that cannot be read (permissions, a
+        // broken link) fails as its shape, below, not the stage.
+        let sources: Vec<Result<String, String>> = {
             use rayon::prelude::*;
             inputs
                 .par_iter()
-                .map(|i| {
-                    let (_, digest) = hash_file(&i.path)?;
-                    Ok(Item { id: i.rel.clone(), key: ctx.item_key(&i.rel, &serde_json::json!({ "source": digest })) })
+                .map(|i| match hash_file(&i.path) {
+                    Ok((_, digest)) => Ok(digest),
+                    Err(PipelineError::Io { source, .. }) => {
+                        let link = i.path.symlink_metadata().is_ok_and(|m| m.is_symlink());
+                        Err(if link && !i.path.exists() {
+                            format!("broken symbolic link: {source}")
+                        } else {
+                            source.to_string()
+                        })
+                    }
+                    Err(e) => Err(crate::pipeline::error_chain(&e)),
                 })
-                .collect::<Result<_, PipelineError>>()?
+                .collect()
         };
+        let items: Vec<Item> = inputs
+            .iter()
+            .zip(&sources)
+            .map(|(i, source)| {
+                let source = match source {
+                    Ok(digest) => serde_json::json!(digest),
+                    Err(e) => serde_json::json!({ "unreadable": e }),
+                };
+                Item { id: i.rel.clone(), key: ctx.item_key(&i.rel, &serde_json::json!({ "source": source })) }
+            })
+            .collect();
         let base = self.spec.config();
         let summary = for_each_item(&ctx.item_run(), &items, |k, _| -> Result<ItemOutput, BoxError> {
             let input = &inputs[k];
             let rel = self.artifact_rel(&input.stem);
             let path = ctx.path(&rel);
+            if let Err(e) = &sources[k] {
+                let _ = std::fs::remove_file(&path);
+                return Err(format!("{}: {e}", input.path.display()).into());
+            }
             let t0 = Instant::now();
             let cfg = PreprocessConfig { seed: shape_seed(ctx.seed, &input.stem), ..base.clone() };
             let result = preprocess_file(&input.path, &cfg).map_err(BoxError::from).and_then(|a| {
@@ -320,7 +345,9 @@ impl Stage for PreprocessStage {
                     let _ = std::fs::remove_file(&path);
                     let msg = crate::pipeline::error_chain(e.as_ref());
                     let shown = input.path.display().to_string();
-                    let msg = msg.strip_prefix(&format!("{shown}: ")).unwrap_or(&msg).to_string();
+                    // The chain is one line (a newline in the file name became a space).
+                    let named = format!("{}: ", shown.replace(['\n', '\r'], " "));
+                    let msg = msg.strip_prefix(&named).unwrap_or(&msg).to_string();
                     return Err(format!("{shown}: {msg}").into());
                 }
             };
