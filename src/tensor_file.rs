@@ -3,10 +3,71 @@
 //! defeats content hashing of stage outputs); here the metadata is a `BTreeMap` and the header is
 //! written with sorted keys. Tensors are laid out in the order given; the crate's reader validates
 //! the result like any other file.
+//!
+//! The format has no checksum, and a flipped bit in tensor data passes its validation, so every
+//! file written here carries one in its metadata ([`CHECKSUM_KEY`]: blake3 of the other
+//! metadata, the tensor table and the data), which [`verify_checksum`] checks on load.
 
 use std::collections::BTreeMap;
 
 use safetensors::tensor::Dtype;
+
+/// Metadata key of the content checksum (lowercase hex blake3, see [`content_digest`]).
+pub const CHECKSUM_KEY: &str = "neuromorph.blake3";
+
+/// blake3 of a file's content as the checksum covers it: the metadata entries except
+/// [`CHECKSUM_KEY`] and the tensor entries (name, dtype, shape, offsets), each sorted by name,
+/// then the data section. Independent of how the JSON header is spelled.
+fn content_digest<'a>(
+    meta: impl Iterator<Item = (&'a String, &'a String)>,
+    tensors: impl Iterator<Item = (&'a str, Dtype, &'a [usize], (usize, usize))>,
+    data: &[u8],
+) -> String {
+    let mut h = blake3::Hasher::new();
+    h.update(b"neuromorph safetensors content v1\0");
+    let mut field = |b: &[u8]| {
+        h.update(&(b.len() as u64).to_le_bytes());
+        h.update(b);
+    };
+    let mut meta: Vec<_> = meta.filter(|(k, _)| k.as_str() != CHECKSUM_KEY).collect();
+    meta.sort();
+    for (k, v) in meta {
+        field(k.as_bytes());
+        field(v.as_bytes());
+    }
+    let mut tensors: Vec<_> = tensors.collect();
+    tensors.sort_by(|a, b| a.0.cmp(b.0));
+    for (name, dtype, shape, (start, end)) in tensors {
+        field(name.as_bytes());
+        field(format!("{dtype:?}").as_bytes());
+        let dims: Vec<u8> = shape.iter().flat_map(|&d| (d as u64).to_le_bytes()).collect();
+        field(&dims);
+        field(&[(start as u64).to_le_bytes(), (end as u64).to_le_bytes()].concat());
+    }
+    h.update(data);
+    h.finalize().to_hex().to_string()
+}
+
+/// Checks the content checksum of safetensors bytes written by [`safetensors_bytes`]. A file
+/// without one (written before checksums, or by another tool) passes: there is nothing to check.
+/// The error says what was expected and found; the caller names the file.
+pub fn verify_checksum(bytes: &[u8]) -> Result<(), String> {
+    let (n, header) = safetensors::SafeTensors::read_metadata(bytes).map_err(|e| e.to_string())?;
+    let empty = std::collections::HashMap::new();
+    let meta = header.metadata().as_ref().unwrap_or(&empty);
+    let Some(expected) = meta.get(CHECKSUM_KEY) else { return Ok(()) };
+    let tensors = header.tensors();
+    let table = tensors.iter().map(|(name, t)| (name.as_str(), t.dtype, t.shape.as_slice(), t.data_offsets));
+    let found = content_digest(meta.iter(), table, &bytes[8 + n..]);
+    if &found != expected {
+        return Err(format!(
+            "content checksum mismatch (recorded {}…, computed {}…): the file is damaged",
+            &expected[..expected.len().min(12)],
+            &found[..12]
+        ));
+    }
+    Ok(())
+}
 
 /// A tensor's bytes, ready to be written.
 #[derive(Debug, Clone, PartialEq)]
@@ -34,10 +95,25 @@ impl safetensors::tensor::View for &TensorBytes {
     }
 }
 
-/// The bytes of a safetensors file holding `tensors` (in this order) and `meta`.
+/// The bytes of a safetensors file holding `tensors` (in this order) and `meta`, plus the
+/// content checksum under [`CHECKSUM_KEY`].
 pub fn safetensors_bytes(tensors: &[(String, TensorBytes)], meta: &BTreeMap<String, String>) -> Vec<u8> {
+    let mut offsets = Vec::with_capacity(tensors.len());
+    let mut offset = 0usize;
+    for (_, t) in tensors {
+        offsets.push((offset, offset + t.bytes.len()));
+        offset += t.bytes.len();
+    }
+    let mut data = Vec::with_capacity(offset);
+    for (_, t) in tensors {
+        data.extend(&t.bytes);
+    }
+    let table = tensors.iter().zip(&offsets).map(|((name, t), &o)| (name.as_str(), t.dtype, t.shape.as_slice(), o));
+    let mut meta = meta.clone();
+    let digest = content_digest(meta.iter(), table, &data);
+    meta.insert(CHECKSUM_KEY.to_string(), digest);
     let mut header = serde_json::Map::new();
-    header.insert("__metadata__".into(), serde_json::to_value(meta).unwrap_or_default());
+    header.insert("__metadata__".into(), serde_json::to_value(&meta).unwrap_or_default());
     let mut offset = 0usize;
     for (name, t) in tensors {
         let end = offset + t.bytes.len();
@@ -52,9 +128,7 @@ pub fn safetensors_bytes(tensors: &[(String, TensorBytes)], meta: &BTreeMap<Stri
     let mut out = Vec::with_capacity(8 + head.len() + offset);
     out.extend((head.len() as u64).to_le_bytes());
     out.extend(head);
-    for (_, t) in tensors {
-        out.extend(&t.bytes);
-    }
+    out.extend(data);
     out
 }
 
@@ -81,5 +155,24 @@ mod tests {
         assert_eq!(st.tensor("b").unwrap().shape(), &[3]);
         let (_, m) = safetensors::SafeTensors::read_metadata(&one).unwrap();
         assert_eq!(m.metadata().as_ref().unwrap().get("k7").map(String::as_str), Some("{\"v\": 7}"));
+
+        // The checksum holds, and catches a flipped bit in the data or a changed metadata value.
+        verify_checksum(&one).unwrap();
+        let mut flipped = one.clone();
+        let last = flipped.len() - 1;
+        flipped[last] ^= 0x10;
+        assert!(verify_checksum(&flipped).unwrap_err().contains("checksum mismatch"));
+        let edited = String::from_utf8_lossy(&one).replace("\"v\\\": 7", "\"v\\\": 8").into_bytes();
+        assert_eq!(edited.len(), one.len());
+        assert_ne!(edited, one);
+        assert!(verify_checksum(&edited).is_err());
+        // A file without a checksum (another writer) has nothing to check.
+        let plain = safetensors::serialize(
+            [("a", safetensors::tensor::TensorView::new(Dtype::F32, vec![1], &[0u8; 4]).unwrap())],
+            None,
+        )
+        .unwrap();
+        verify_checksum(&plain).unwrap();
+        assert!(verify_checksum(b"garbage").is_err());
     }
 }

@@ -96,21 +96,26 @@ impl ShapeGeodesics {
     }
 
     /// Writes the rows atomically (little-endian: magic, n_vertices u64, n_sources u64, √area f64,
-    /// 32-byte key, sources u32, rows f32).
+    /// 32-byte key, sources u32, rows f32, then the blake3 of all that, 32 bytes).
     pub fn save(&self, path: &Path, key: &[u8; 32]) -> Result<(), EvalError> {
         crate::atomic::write_atomic_with(path, |w| {
-            w.write_all(CACHE_MAGIC)?;
-            w.write_all(&(self.n_vertices as u64).to_le_bytes())?;
-            w.write_all(&(self.sources.len() as u64).to_le_bytes())?;
-            w.write_all(&self.sqrt_area.to_le_bytes())?;
-            w.write_all(key)?;
+            let mut h = blake3::Hasher::new();
+            let mut put = |b: &[u8]| -> std::io::Result<()> {
+                h.update(b);
+                w.write_all(b)
+            };
+            put(CACHE_MAGIC)?;
+            put(&(self.n_vertices as u64).to_le_bytes())?;
+            put(&(self.sources.len() as u64).to_le_bytes())?;
+            put(&self.sqrt_area.to_le_bytes())?;
+            put(key)?;
             for s in &self.sources {
-                w.write_all(&s.to_le_bytes())?;
+                put(&s.to_le_bytes())?;
             }
             for d in &self.data {
-                w.write_all(&d.to_le_bytes())?;
+                put(&d.to_le_bytes())?;
             }
-            Ok(())
+            w.write_all(h.finalize().as_bytes())
         })
         .map_err(|e| EvalError::io(path, e))
     }
@@ -121,8 +126,12 @@ impl ShapeGeodesics {
         let bytes = std::fs::read(path).map_err(|e| EvalError::io(path, e))?;
         let bad = |message: &str| EvalError::Parse { path: path.to_path_buf(), line: 0, message: message.to_string() };
         let header = CACHE_MAGIC.len() + 8 + 8 + 8 + 32;
-        if bytes.len() < header || &bytes[..CACHE_MAGIC.len()] != CACHE_MAGIC {
-            return Err(bad("not a geodesic cache file"));
+        if bytes.len() < header + 32 || &bytes[..CACHE_MAGIC.len()] != CACHE_MAGIC {
+            return Err(bad("not a geodesic cache file (or an older version of one)"));
+        }
+        let (bytes, digest) = bytes.split_at(bytes.len() - 32);
+        if blake3::hash(bytes).as_bytes() != digest {
+            return Err(bad("checksum mismatch: the file is damaged"));
         }
         let mut at = CACHE_MAGIC.len();
         let mut take = |k: usize| {
@@ -153,7 +162,8 @@ impl ShapeGeodesics {
     }
 }
 
-const CACHE_MAGIC: &[u8; 8] = b"NMGEOD01";
+/// Version 02 added the trailing checksum; version 01 files are recomputed.
+const CACHE_MAGIC: &[u8; 8] = b"NMGEOD02";
 
 /// The cache key of a shape's rows: blake3 of the mesh (positions and faces), the method and
 /// the source set.
@@ -396,6 +406,17 @@ mod tests {
         assert_eq!(*a, *b);
         let file = std::fs::read_dir(dir.path()).unwrap().next().unwrap().unwrap().path();
         assert!(ShapeGeodesics::load(&file, &[0u8; 32]).unwrap().is_none());
+        // A flipped bit in a row is caught, and the rows are recomputed (and the file rewritten).
+        let good = std::fs::read(&file).unwrap();
+        let mut flipped = good.clone();
+        let at = good.len() - 40;
+        flipped[at] ^= 0x20;
+        std::fs::write(&file, &flipped).unwrap();
+        let key = cache_key(&m, GeodesicMethod::FastMarching, &[1, 3]);
+        assert!(ShapeGeodesics::load(&file, &key).unwrap_err().to_string().contains("checksum"));
+        let (d, o) = fresh.rows("s/trip", &m, &[1, 3]).unwrap();
+        assert_eq!((o, *d == *a), (RowsOrigin::Computed, true));
+        assert_eq!(std::fs::read(&file).unwrap(), good);
         std::fs::write(&file, b"NMGEOD01 short").unwrap();
         assert!(ShapeGeodesics::load(&file, &cache_key(&m, GeodesicMethod::FastMarching, &[1, 3])).is_err());
         // A corrupt file is recomputed.

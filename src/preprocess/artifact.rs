@@ -152,6 +152,7 @@ impl ShapeArtifact {
         let err = |kind| ArtifactError::new(path, kind);
         let st_err = |e: safetensors::SafeTensorError| err(Kind::Safetensors(e.to_string()));
         let (_, header) = SafeTensors::read_metadata(bytes).map_err(st_err)?;
+        crate::tensor_file::verify_checksum(bytes).map_err(|e| err(Kind::Checksum(e)))?;
         let st = SafeTensors::deserialize(bytes).map_err(st_err)?;
         let empty = HashMap::new();
         let meta = header.metadata().as_ref().unwrap_or(&empty);
@@ -442,11 +443,23 @@ mod tests {
         };
         check(&good[..good.len() - 3], "not a valid safetensors file");
         check(b"", "not a valid safetensors file");
+        // One flipped bit in the geodesics (the last tensor): valid safetensors, caught by the checksum.
+        let mut flipped = good.clone();
+        let at = flipped.len() - 5;
+        flipped[at] ^= 0x04;
+        check(&flipped, "checksum mismatch");
 
         // Rebuild the file tensor by tensor with one thing broken each time.
         let st = SafeTensors::deserialize(&good).unwrap();
         let (_, header) = SafeTensors::read_metadata(&good).unwrap();
-        let meta: Vec<(String, String)> = header.metadata().clone().unwrap().into_iter().collect();
+        // Rebuilt without the checksum (as another writer would), so each broken part is what fails.
+        let meta: Vec<(String, String)> = header
+            .metadata()
+            .clone()
+            .unwrap()
+            .into_iter()
+            .filter(|(k, _)| k != crate::tensor_file::CHECKSUM_KEY)
+            .collect();
         let owned = |name: &str| {
             let t = st.tensor(name).unwrap();
             Owned { dtype: t.dtype(), shape: t.shape().to_vec(), bytes: t.data().to_vec() }

@@ -92,4 +92,7 @@ pub enum ArtifactErrorKind {
     /// The file holds tensors this format does not define.
     #[error("unexpected tensor {name:?}")]
     UnexpectedTensor { name: String },
+    /// The content does not match its recorded checksum (a damaged file).
+    #[error("{0}")]
+    Checksum(String),
 }

@@ -140,6 +140,7 @@ impl Checkpoint {
     pub fn load(path: &Path, device: &Device) -> Result<Self> {
         let bytes = std::fs::read(path).map_err(|e| TrainError::io(path, e))?;
         let meta = read_meta(&bytes, path)?;
+        crate::tensor_file::verify_checksum(&bytes).map_err(|e| TrainError::ckpt(path, e))?;
         let st = safetensors::SafeTensors::deserialize(&bytes).map_err(|e| TrainError::ckpt(path, e.to_string()))?;
         let get = |name: &str| -> Result<Option<Tensor>> {
             match st.tensor(name) {

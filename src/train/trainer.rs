@@ -275,7 +275,16 @@ impl Trainer {
         match resume {
             ResumePolicy::Never => {}
             ResumePolicy::Auto | ResumePolicy::Require if last.exists() => {
-                let ck = Checkpoint::load(&last, device)?;
+                let ck = match Checkpoint::load(&last, device) {
+                    Ok(ck) => ck,
+                    // A damaged checkpoint (truncated, corrupt, foreign) cannot be resumed: an
+                    // automatic resume starts over, a required one fails.
+                    Err(e @ TrainError::Checkpoint { .. }) if resume == ResumePolicy::Auto => {
+                        tracing::warn!("{e}; starting over");
+                        return Ok(t);
+                    }
+                    Err(e) => return Err(e),
+                };
                 if ck.meta.config_hash == t.config_hash {
                     t.restore(ck, &last)?;
                 } else if resume == ResumePolicy::Require {

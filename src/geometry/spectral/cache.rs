@@ -1,12 +1,14 @@
 //! Eigenpairs on disk: one safetensors file per shape (`values` (k), `vectors` (k, n) — row j is
-//! eigenvector j —, `mass` (n), all f64), with the key it was computed for in its metadata. A
-//! file whose key differs (another mesh, k or solver version) is not used.
+//! eigenvector j —, `mass` (n), all f64), with the key it was computed for and a content checksum
+//! in its metadata. A file whose key differs (another mesh, k or solver version) is not used; one
+//! that is damaged (checksum, shapes) is an error, which the callers answer by recomputing.
 
-use std::collections::HashMap;
+use std::collections::BTreeMap;
 use std::path::Path;
 
-use safetensors::tensor::TensorView;
 use safetensors::{Dtype, SafeTensors};
+
+use crate::tensor_file::{safetensors_bytes, verify_checksum, TensorBytes};
 
 use super::eigen::{EigenOptions, EigenStats, LaplaceEigen};
 use super::SpectralError;
@@ -47,18 +49,23 @@ pub fn save_eigen(path: &Path, eigen: &LaplaceEigen, key: &str) -> Result<(), Sp
     let (n, k) = (eigen.n, eigen.k());
     let io = |source| SpectralError::Io { path: path.to_path_buf(), source };
     let bad = |message: String| SpectralError::BadCache { path: path.to_path_buf(), message };
+    if eigen.values.len() != k || eigen.vectors.len() != k * n || eigen.mass.len() != n {
+        return Err(bad(format!(
+            "{k} values, {} vector entries, {} masses on {n} vertices",
+            eigen.vectors.len(),
+            eigen.mass.len()
+        )));
+    }
     let data = [bytes_of(&eigen.values), bytes_of(&eigen.vectors), bytes_of(&eigen.mass)];
     let shapes = [vec![k], vec![k, n], vec![n]];
-    let views: Vec<(&str, TensorView<'_>)> = ["values", "vectors", "mass"]
+    let tensors: Vec<(String, TensorBytes)> = ["values", "vectors", "mass"]
         .iter()
-        .zip(data.iter().zip(shapes))
-        .map(|(name, (d, s))| TensorView::new(Dtype::F64, s, d).map(|v| (*name, v)))
-        .collect::<Result<_, _>>()
-        .map_err(|e| bad(e.to_string()))?;
+        .zip(data.into_iter().zip(shapes))
+        .map(|(name, (bytes, shape))| (name.to_string(), TensorBytes { dtype: Dtype::F64, shape, bytes }))
+        .collect();
     let stats = serde_json::to_string(&eigen.stats).map_err(|e| bad(e.to_string()))?;
-    let header = HashMap::from([("key".to_string(), key.to_string()), ("stats".to_string(), stats)]);
-    let bytes = safetensors::serialize(views, Some(header)).map_err(|e| bad(e.to_string()))?;
-    crate::atomic::write_atomic(path, &bytes).map_err(io)
+    let header = BTreeMap::from([("key".to_string(), key.to_string()), ("stats".to_string(), stats)]);
+    crate::atomic::write_atomic(path, &safetensors_bytes(&tensors, &header)).map_err(io)
 }
 
 /// Reads the eigenpairs at `path` when they were saved with `key` and have `n` vertices;
@@ -75,6 +82,7 @@ pub fn load_eigen(path: &Path, key: &str, n: usize) -> Result<Option<LaplaceEige
     if header.get("key").map(String::as_str) != Some(key) {
         return Ok(None);
     }
+    verify_checksum(&bytes).map_err(bad)?;
     let stats: EigenStats = header.get("stats").and_then(|s| serde_json::from_str(s).ok()).unwrap_or_default();
     let st = SafeTensors::deserialize(&bytes).map_err(|e| bad(e.to_string()))?;
     let read = |name: &str| -> Result<(Vec<usize>, Vec<f64>), SpectralError> {
@@ -117,5 +125,12 @@ mod tests {
         assert!(load_eigen(&p, "k1", 4).is_err());
         std::fs::write(&p, b"garbage").unwrap();
         assert!(load_eigen(&p, "k1", 3).is_err());
+        // A flipped bit in the vectors is caught, not loaded.
+        save_eigen(&p, &e, "k1").unwrap();
+        let mut b = std::fs::read(&p).unwrap();
+        let at = b.len() - 30;
+        b[at] ^= 1;
+        std::fs::write(&p, &b).unwrap();
+        assert!(load_eigen(&p, "k1", 3).unwrap_err().to_string().contains("checksum"));
     }
 }

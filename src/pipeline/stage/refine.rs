@@ -224,9 +224,11 @@ fn shape_eigen(mesh: &Mesh, cache_dir: &Path, opts: &EigenOptions) -> Result<(La
     let key = eigen_cache_key(mesh, opts);
     let cache = cache_dir.join(format!("{key}.safetensors"));
     let cache = cache.as_path();
-    // An unreadable cache file is recomputed over, not an error: it is only a cache.
-    if let Ok(Some(e)) = load_eigen(cache, &key, mesh.n_vertices()) {
-        return Ok((e, false));
+    // An unreadable or damaged cache file is recomputed over, not an error: it is only a cache.
+    match load_eigen(cache, &key, mesh.n_vertices()) {
+        Ok(Some(e)) => return Ok((e, false)),
+        Ok(None) => {}
+        Err(e) => tracing::warn!("recomputing eigenpairs: {e}"),
     }
     let e = laplace_eigen(mesh, opts)?;
     save_eigen(cache, &e, &key)?;
