@@ -5,8 +5,10 @@
 //! the result like any other file.
 //!
 //! The format has no checksum, and a flipped bit in tensor data passes its validation, so every
-//! file written here carries one in its metadata ([`CHECKSUM_KEY`]: blake3 of the other
-//! metadata, the tensor table and the data), which [`verify_checksum`] checks on load.
+//! file written here carries one in its metadata ([`CHECKSUM_KEY`]: blake3 of the tensor table
+//! and the data), which [`verify_checksum`] checks on load. The metadata is left out: its values
+//! are parsed and checked by the readers, and a volatile entry (a checkpoint's wall time) must not
+//! make two otherwise identical files differ in more than that entry.
 
 use std::collections::BTreeMap;
 
@@ -15,11 +17,10 @@ use safetensors::tensor::Dtype;
 /// Metadata key of the content checksum (lowercase hex blake3, see [`content_digest`]).
 pub const CHECKSUM_KEY: &str = "neuromorph.blake3";
 
-/// blake3 of a file's content as the checksum covers it: the metadata entries except
-/// [`CHECKSUM_KEY`] and the tensor entries (name, dtype, shape, offsets), each sorted by name,
-/// then the data section. Independent of how the JSON header is spelled.
+/// blake3 of a file's content as the checksum covers it: the tensor entries (name, dtype,
+/// shape, offsets) sorted by name, then the data section. Independent of how the JSON header is
+/// spelled.
 fn content_digest<'a>(
-    meta: impl Iterator<Item = (&'a String, &'a String)>,
     tensors: impl Iterator<Item = (&'a str, Dtype, &'a [usize], (usize, usize))>,
     data: &[u8],
 ) -> String {
@@ -29,12 +30,6 @@ fn content_digest<'a>(
         h.update(&(b.len() as u64).to_le_bytes());
         h.update(b);
     };
-    let mut meta: Vec<_> = meta.filter(|(k, _)| k.as_str() != CHECKSUM_KEY).collect();
-    meta.sort();
-    for (k, v) in meta {
-        field(k.as_bytes());
-        field(v.as_bytes());
-    }
     let mut tensors: Vec<_> = tensors.collect();
     tensors.sort_by(|a, b| a.0.cmp(b.0));
     for (name, dtype, shape, (start, end)) in tensors {
@@ -58,11 +53,11 @@ pub fn verify_checksum(bytes: &[u8]) -> Result<(), String> {
     let Some(expected) = meta.get(CHECKSUM_KEY) else { return Ok(()) };
     let tensors = header.tensors();
     let table = tensors.iter().map(|(name, t)| (name.as_str(), t.dtype, t.shape.as_slice(), t.data_offsets));
-    let found = content_digest(meta.iter(), table, &bytes[8 + n..]);
+    let found = content_digest(table, &bytes[8 + n..]);
     if &found != expected {
         return Err(format!(
             "content checksum mismatch (recorded {}…, computed {}…): the file is damaged",
-            &expected[..expected.len().min(12)],
+            expected.chars().take(12).collect::<String>(),
             &found[..12]
         ));
     }
@@ -110,7 +105,7 @@ pub fn safetensors_bytes(tensors: &[(String, TensorBytes)], meta: &BTreeMap<Stri
     }
     let table = tensors.iter().zip(&offsets).map(|((name, t), &o)| (name.as_str(), t.dtype, t.shape.as_slice(), o));
     let mut meta = meta.clone();
-    let digest = content_digest(meta.iter(), table, &data);
+    let digest = content_digest(table, &data);
     meta.insert(CHECKSUM_KEY.to_string(), digest);
     let mut header = serde_json::Map::new();
     header.insert("__metadata__".into(), serde_json::to_value(&meta).unwrap_or_default());
@@ -156,16 +151,15 @@ mod tests {
         let (_, m) = safetensors::SafeTensors::read_metadata(&one).unwrap();
         assert_eq!(m.metadata().as_ref().unwrap().get("k7").map(String::as_str), Some("{\"v\": 7}"));
 
-        // The checksum holds, and catches a flipped bit in the data or a changed metadata value.
+        // The checksum holds, and catches a flipped bit in the data; other metadata does not enter it.
         verify_checksum(&one).unwrap();
         let mut flipped = one.clone();
         let last = flipped.len() - 1;
         flipped[last] ^= 0x10;
         assert!(verify_checksum(&flipped).unwrap_err().contains("checksum mismatch"));
-        let edited = String::from_utf8_lossy(&one).replace("\"v\\\": 7", "\"v\\\": 8").into_bytes();
-        assert_eq!(edited.len(), one.len());
-        assert_ne!(edited, one);
-        assert!(verify_checksum(&edited).is_err());
+        let other_meta = safetensors_bytes(&tensors, &BTreeMap::from([("k".to_string(), "v".to_string())]));
+        let (_, m2) = safetensors::SafeTensors::read_metadata(&other_meta).unwrap();
+        assert_eq!(m2.metadata().as_ref().unwrap()[CHECKSUM_KEY], m.metadata().as_ref().unwrap()[CHECKSUM_KEY]);
         // A file without a checksum (another writer) has nothing to check.
         let plain = safetensors::serialize(
             [("a", safetensors::tensor::TensorView::new(Dtype::F32, vec![1], &[0u8; 4]).unwrap())],

@@ -120,7 +120,7 @@ mod tests {
         };
         assert!(load_eigen(&p, "k1", 3).unwrap().is_none());
         save_eigen(&p, &e, "k1").unwrap();
-        assert_eq!(load_eigen(&p, "k1", 3).unwrap(), Some(e));
+        assert_eq!(load_eigen(&p, "k1", 3).unwrap(), Some(e.clone()));
         assert!(load_eigen(&p, "k2", 3).unwrap().is_none());
         assert!(load_eigen(&p, "k1", 4).is_err());
         std::fs::write(&p, b"garbage").unwrap();
