@@ -118,9 +118,18 @@ pub fn collect_files(base: &PathBase, declared: &Path) -> Result<Option<Vec<File
             }
         }
     }
+    let walked = !meta.is_file();
     let records = files
         .into_par_iter()
-        .map(|(shown, p)| hash_file(&p).map(|(size, blake3)| FileRecord { path: shown, size, blake3 }))
+        .map(|(shown, p)| match hash_file(&p) {
+            Ok((size, blake3)) => Ok(FileRecord { path: shown, size, blake3 }),
+            // A file of a folder that cannot be read (permissions) is recorded as such: the stage
+            // reading it fails it as an item, the run does not stop here.
+            Err(PipelineError::Io { source, .. }) if walked => {
+                Ok(FileRecord { path: shown, size: 0, blake3: format!("unreadable: {source}") })
+            }
+            Err(e) => Err(e),
+        })
         .collect::<Result<Vec<_>, _>>()?;
     Ok(Some(records))
 }

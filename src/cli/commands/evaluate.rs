@@ -29,7 +29,7 @@ pub struct EvaluateArgs {
     /// Folder of the shapes: every `<name>.<ext>` file in it (sorted by name) is a shape.
     #[arg(long, value_name = "DIR", requires = "truth")]
     pub shapes: Option<PathBuf>,
-    /// Extension of the shape files.
+    /// Extension of the shape files (case-sensitive: the files are read as `<name>.<EXT>`).
     #[arg(long, value_name = "EXT", default_value = "off")]
     pub shape_ext: String,
     /// Template ground truth: `<DIR>/<name>.vts`, one vertex a line (FAUST_r, SMAL_r).
@@ -157,7 +157,11 @@ fn config_from_flags(args: &EvaluateArgs) -> anyhow::Result<EvaluationConfig> {
     let mut names = Vec::new();
     for entry in std::fs::read_dir(shapes_dir).with_context(|| format!("reading {}", shapes_dir.display()))? {
         let p = entry.with_context(|| format!("reading {}", shapes_dir.display()))?.path();
-        if p.is_file() && p.extension().is_some_and(|e| e.eq_ignore_ascii_case(ext)) {
+        // Exactly the extension: the shapes are read as `<name>.<ext>` (an `X.OFF` among `.off`
+        // files would be listed and then not found).
+        // A broken link is listed too: its pairs then fail naming it, rather than it vanishing.
+        let broken_link = p.symlink_metadata().is_ok_and(|m| m.is_symlink()) && !p.exists();
+        if (p.is_file() || broken_link) && p.extension().is_some_and(|e| e == ext) {
             if let Some(stem) = p.file_stem().and_then(|s| s.to_str()) {
                 names.push(stem.to_string());
             }

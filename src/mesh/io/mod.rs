@@ -63,8 +63,19 @@ fn format_of(path: &Path) -> Result<MeshFormat, MeshIoError> {
 /// Reads a mesh, choosing the reader by extension.
 pub fn read_mesh(path: &Path) -> Result<Mesh, MeshIoError> {
     let format = format_of(path)?;
-    let bytes = std::fs::read(path).map_err(|e| MeshIoError::new(path, e.into()))?;
+    let bytes = std::fs::read(path).map_err(|e| MeshIoError::new(path, explain_read_error(path, e).into()))?;
     parse_mesh(&bytes, format, path)
+}
+
+/// A read error of `path`, saying so when it is a broken symbolic link ("No such file" about a
+/// file that is listed is confusing).
+pub fn explain_read_error(path: &Path, e: std::io::Error) -> std::io::Error {
+    let link = std::fs::symlink_metadata(path).is_ok_and(|m| m.file_type().is_symlink());
+    if link && std::fs::metadata(path).is_err() {
+        std::io::Error::new(e.kind(), format!("broken symbolic link: {e}"))
+    } else {
+        e
+    }
 }
 
 /// Parses a mesh held in memory; `origin` names it in errors.
@@ -95,7 +106,12 @@ pub fn write_mesh_with(path: &Path, mesh: &Mesh, options: &WriteOptions) -> Resu
 }
 
 /// Encodes a mesh into any writer.
-pub fn encode_mesh_to<W: Write>(w: &mut W, mesh: &Mesh, format: MeshFormat, options: &WriteOptions) -> std::io::Result<()> {
+pub fn encode_mesh_to<W: Write>(
+    w: &mut W,
+    mesh: &Mesh,
+    format: MeshFormat,
+    options: &WriteOptions,
+) -> std::io::Result<()> {
     match format {
         MeshFormat::Off => off::write_off_to(w, mesh, options.precision),
         MeshFormat::Obj => obj::write_obj_to(w, mesh, options.precision),

@@ -94,6 +94,15 @@ impl ScanReport {
 /// through; links to folders are not walked; a broken link is a failed row.
 pub fn scan(root: &Path, opts: &ScanOptions) -> Result<ScanReport, ScanError> {
     if !root.exists() {
+        if let (Ok(_), Err(e)) = (root.symlink_metadata(), std::fs::metadata(root)) {
+            // A broken link given by name: its row, like in a folder.
+            let result = Err(format!("broken symbolic link: {e}"));
+            let path = relative(root, root, true);
+            return Ok(ScanReport {
+                root: root.to_path_buf(),
+                rows: vec![ScanRow { format: extension(root), path, result }],
+            });
+        }
         return Err(ScanError::MissingRoot { path: root.to_path_buf() });
     }
     let matcher = if opts.patterns.is_empty() {

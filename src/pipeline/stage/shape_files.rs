@@ -62,7 +62,9 @@ pub struct ShapeFile {
 }
 
 /// `<dir>/<name>.<extension>` for each of `names`, in their order; without names, every mesh
-/// file of `dir` (not hidden), sorted by name. Two files with one stem are an error of `stage`.
+/// file of `dir` (not hidden; links to files included, and broken links too, so that their pairs
+/// fail naming them instead of vanishing), sorted by name. Two files with one stem are an error
+/// of `stage`.
 pub fn list_shapes(
     stage: &str,
     dir: &Path,
@@ -82,7 +84,9 @@ pub fn list_shapes(
         let path = entry.path();
         let hidden = entry.file_name().to_string_lossy().starts_with('.');
         let ext = path.extension().map(|e| e.to_string_lossy().to_ascii_lowercase());
-        if hidden || !path.is_file() || !ext.is_some_and(|e| MESH_EXTENSIONS.contains(&e.as_str())) {
+        let broken_link = entry.file_type().is_ok_and(|t| t.is_symlink()) && std::fs::metadata(&path).is_err();
+        let file = path.is_file() || broken_link;
+        if hidden || !file || !ext.is_some_and(|e| MESH_EXTENSIONS.contains(&e.as_str())) {
             continue;
         }
         let name = path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
