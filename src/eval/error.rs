@@ -47,7 +47,7 @@ pub enum EvalError {
     #[error("geodesics on {shape}: {error}")]
     Geodesic { shape: String, error: GeodesicError },
     /// A shape without area cannot normalise a geodesic error.
-    #[error("shape {shape} has zero total area: the geodesic error (÷√area) is undefined")]
+    #[error("shape {shape} has zero (or overflowing) total area: the geodesic error (÷√area) is undefined")]
     ZeroArea { shape: String },
     /// The configuration is inconsistent (named field, why).
     #[error("evaluation config: {field}: {message}")]

@@ -79,6 +79,12 @@ impl ShapeGeodesics {
         self.sqrt_area
     }
 
+    /// True when √area can normalise errors: positive and finite (coordinates near the f64 range
+    /// overflow the area, and every error would read 0).
+    pub fn has_area(&self) -> bool {
+        self.sqrt_area > 0.0 && self.sqrt_area.is_finite()
+    }
+
     /// Whether every vertex of `needed` has a row.
     pub fn covers(&self, needed: &[VertexId]) -> bool {
         needed.iter().all(|&v| self.row_of.get(v as usize).is_some_and(|&r| r != NO_ROW))
@@ -299,7 +305,7 @@ pub fn geodesic_errors(
         });
     }
     super::correspondence::check_range("predicted points", predicted, geo.n_vertices)?;
-    if geo.sqrt_area <= 0.0 {
+    if !geo.has_area() {
         return Err(EvalError::ZeroArea { shape: "target".into() });
     }
     let mut n_unreachable = 0;

@@ -261,7 +261,7 @@ pub fn run_evaluation_with(
         let tg = Instant::now();
         // A target whose rows cannot be had (no area, a geodesic failure) fails its pairs only.
         let rows = store.rows(&shapes[t].name, &shapes[t].mesh, &needed).and_then(|(rows, origin)| {
-            if rows.sqrt_area() <= 0.0 {
+            if !rows.has_area() {
                 return Err(EvalError::ZeroArea { shape: shapes[t].name.clone() });
             }
             Ok((rows, origin))
@@ -354,7 +354,8 @@ pub fn run_evaluation_with(
                     method: label.clone(),
                     source: names[s].clone(),
                     target: names[t].clone(),
-                    error: e.clone(),
+                    // One line, whatever the file names hold.
+                    error: e.replace(['\n', '\r'], " "),
                 }),
             }
             if let Some(prov) = m.provider() {
@@ -457,7 +458,7 @@ fn hash_file(path: &Path) -> Result<InputHash, EvalError> {
 
 fn read_mesh_hashed(path: &Path) -> Result<(Mesh, InputHash), EvalError> {
     let format = MeshFormat::from_path(path).ok_or_else(|| EvalError::io(path, "unknown mesh format"))?;
-    let bytes = std::fs::read(path).map_err(|e| EvalError::io(path, e))?;
+    let bytes = std::fs::read(path).map_err(|e| EvalError::io(path, crate::mesh::io::explain_read_error(path, e)))?;
     let mesh = parse_mesh(&bytes, format, path).map_err(|e| EvalError::io(path, e.kind))?;
     Ok((mesh, hash_bytes(path, &bytes)))
 }
