@@ -350,6 +350,7 @@ fn augment_goes_on_past_the_bad_pairs() {
     );
     assert_eq!(o.code, 1, "{}{}", o.stdout, o.stderr);
     let bad = targets.iter().filter(|c| c.expect != Expect::Good).count();
+    println!("augment: {} pairs, {bad} failed", targets.len());
     assert!(o.stdout.contains("partial in") && o.stdout.contains(&format!("{bad} items failed")), "{}", o.stdout);
     let m = json(&out.join("manifest.json"));
     check_pair_failures(f, &m["stages"][0], &targets, "augment");
@@ -380,6 +381,7 @@ fn evaluate_scores_the_good_pairs_and_fails_the_others() {
     let shapes: Vec<&Case> = f.listed().into_iter().filter(|c| c.name.ends_with(".off")).collect();
     let k = shapes.iter().filter(|c| evaluable(f, c)).count();
     let n = shapes.len();
+    println!("evaluate: {n} shapes, {} pairs, {} of them scored", n * (n - 1) / 2, k * (k - 1) / 2);
     assert!(k >= 6, "{k} good shapes");
     let ev = json(&out.path().join("evaluation.json"));
     for m in ev["methods"].as_array().unwrap() {
@@ -486,6 +488,7 @@ out = "evaluation.json"
     };
     let o = go();
     assert_eq!(o.code, 1, "{}{}", o.stdout, o.stderr);
+    print!("run:\n{}", o.stdout);
     let m = json(&run_dir.join("manifest.json"));
     let stage = |name: &str| m["stages"].as_array().unwrap().iter().find(|s| s["name"] == name).unwrap().clone();
     assert_eq!(stage("scan")["status"], "complete");

@@ -47,6 +47,10 @@ fn ply_bin(header_body: &str, payload: &[u8]) -> Vec<u8> {
     v
 }
 
+fn utf16(t: &str) -> Vec<u8> {
+    t.encode_utf16().flat_map(|u| u.to_le_bytes()).collect()
+}
+
 fn f32s(v: &[f32]) -> Vec<u8> {
     v.iter().flat_map(|x| x.to_le_bytes()).collect()
 }
@@ -153,6 +157,21 @@ fn corpus() -> Vec<(&'static str, Vec<u8>, Check)> {
         ("short_vertex.obj", s("v 0 0\n"), |k| matches!(k, K::TooFewValues { line: 1, element: "vertex", found: 2, .. })),
         ("nan.obj", s("v 0 0 0\nv NaN 0 0\n"), |k| matches!(k, K::NonFinite { vertex: 1, line: Some(2) })),
         ("invalid_utf8.obj", b"v 0 0 0\nv 1 \xff 0\n".to_vec(), |k| matches!(k, K::InvalidUtf8 { line: 2 })),
+        // An OBJ reader skips unknown statements: these read as empty meshes before.
+        ("empty.obj", vec![], |k| matches!(k, K::Header { line: None, .. })),
+        ("comments_only.obj", s("# just a comment\ng group\n"), |k| matches!(k, K::Header { line: None, .. })),
+        ("binary.obj", cat(b"\x89PNG\r\n\x1a\n\0\0\0\rIHDR", &random), |k| matches!(k, K::Header { line: Some(3), .. })),
+        // ---- encodings, every format ----
+        ("utf16_bom.off", cat(b"\xff\xfe", &utf16(TRI_OFF)), |k| matches!(k, K::Encoding { encoding } if encoding.starts_with("UTF-16"))),
+        ("utf16_be_bom.obj", cat(b"\xfe\xff", &utf16(TRI_OFF).chunks(2).flat_map(|c| [c[1], c[0]]).collect::<Vec<u8>>()),
+            |k| matches!(k, K::Encoding { .. })),
+        ("utf16_no_bom.obj", utf16("v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n"), |k| matches!(k, K::Encoding { encoding } if encoding.contains("no byte-order"))),
+        ("utf32_bom.ply", cat(b"\xff\xfe\0\0", b"p\0\0\0"), |k| matches!(k, K::Encoding { encoding } if encoding.starts_with("UTF-32"))),
+        // ---- another format's content ----
+        ("ply_content.off", s(&format!("ply\nformat ascii 1.0\n{VXYZ}{FACE}end_header\n")),
+            |k| matches!(k, K::Header { message, .. } if message.contains("looks like PLY"))),
+        ("off_content.ply", s(TRI_OFF), |k| matches!(k, K::Header { message, .. } if message.contains("looks like OFF"))),
+        ("ply_content.obj", s("ply\nformat ascii 1.0\nend_header\n"), |k| matches!(k, K::Header { message, .. } if message.contains("looks like PLY"))),
     ]
 }
 
@@ -170,11 +189,12 @@ fn check_message(e: &MeshIoError, name: &str) {
 fn every_malformed_input_gives_the_expected_typed_error() {
     let dir = tempfile::tempdir().unwrap();
     let cases = corpus();
-    assert!(cases.len() >= 25);
+    assert!(cases.len() >= 65);
     for (name, bytes, expected) in cases {
         let path = dir.path().join(name);
         std::fs::write(&path, &bytes).unwrap();
-        let r = catch_unwind(AssertUnwindSafe(|| read_mesh(&path))).unwrap_or_else(|_| panic!("{name}: reader panicked"));
+        let r =
+            catch_unwind(AssertUnwindSafe(|| read_mesh(&path))).unwrap_or_else(|_| panic!("{name}: reader panicked"));
         let e = match r {
             Ok(m) => panic!("{name}: accepted ({} vertices, {} faces)", m.n_vertices(), m.n_faces()),
             Err(e) => e,
@@ -189,6 +209,43 @@ fn every_malformed_input_gives_the_expected_typed_error() {
     // The watch itself works.
     drop(std::hint::black_box(Vec::<u8>::with_capacity(HUGE)));
     assert!(HUGE_ALLOCS.load(Ordering::SeqCst) >= 1);
+}
+
+/// What a Windows or classic Mac OS tool writes reads as the plain file does: CRLF, lone CR and
+/// mixed line ends, a UTF-8 byte-order mark, a Latin-1 comment; the same goes for index files.
+#[test]
+fn line_ends_and_byte_order_marks_read_like_the_plain_file() {
+    let tri_obj = "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n";
+    let tri_ply = format!("ply\nformat ascii 1.0\n{VXYZ}{FACE}end_header\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n");
+    for (ext, plain) in [("off", format!("{TRI_OFF}3 0 1 2\n")), ("obj", tri_obj.to_string()), ("ply", tri_ply)] {
+        let format = format_of(&format!("x.{ext}"));
+        let want = parse_mesh(plain.as_bytes(), format, Path::new("plain")).unwrap();
+        let mixed: String = plain
+            .split_inclusive('\n')
+            .enumerate()
+            .map(|(i, l)| if i % 2 == 0 { l.replace('\n', "\r\n") } else { l.to_string() })
+            .collect();
+        let variants: [(&str, Vec<u8>); 5] = [
+            ("crlf", plain.replace('\n', "\r\n").into_bytes()),
+            ("cr", plain.replace('\n', "\r").into_bytes()),
+            ("mixed", mixed.into_bytes()),
+            ("bom", [b"\xEF\xBB\xBF".as_slice(), plain.as_bytes()].concat()),
+            ("latin1", [b"# caf\xe9\n".as_slice(), plain.as_bytes()].concat()),
+        ];
+        for (what, bytes) in variants {
+            if ext == "ply" && (what == "cr" || what == "latin1") {
+                continue; // the PLY header grammar takes LF or CRLF, and a header comment must be UTF-8
+            }
+            let got = parse_mesh(&bytes, format, Path::new(what)).unwrap_or_else(|e| panic!("{ext} {what}: {e}"));
+            assert_eq!(got, want, "{ext} {what}");
+        }
+    }
+    // Line numbers count a CRLF once.
+    let e =
+        parse_mesh(TRI_OFF.replace('\n', "\r\n").replace("0 1 0", "0 x 0").as_bytes(), MeshFormat::Off, Path::new("l"))
+            .unwrap_err();
+    assert!(matches!(e.kind, K::BadNumber { line: 5, .. }), "{e}");
+    assert_eq!(parse_index_file(b"\xEF\xBB\xBF3\r\n1\r2\n", IndexBase::Zero).unwrap(), vec![3, 1, 2]);
 }
 
 #[test]
@@ -206,7 +263,9 @@ fn ground_truth_files_reject_bad_lines() {
     let dir = tempfile::tempdir().unwrap();
     let cases: [(&str, &[u8], IndexBase, Check); 6] = [
         ("zero.vts", b"3\n1\n0\n", IndexBase::One, |k| matches!(k, K::ZeroInOneBased { line: 3 })),
-        ("negative.vts", b"3\n-1\n", IndexBase::Zero, |k| matches!(k, K::NegativeIndex { index: -1, line: Some(2), .. })),
+        ("negative.vts", b"3\n-1\n", IndexBase::Zero, |k| {
+            matches!(k, K::NegativeIndex { index: -1, line: Some(2), .. })
+        }),
         ("word.vts", b"3\nfour\n", IndexBase::Zero, |k| matches!(k, K::BadNumber { line: 2, .. })),
         ("two_values.map", b"3\n4 5\n", IndexBase::Zero, |k| matches!(k, K::ExtraValues { line: 2, found: 2, .. })),
         ("too_big.map", b"99999999999\n", IndexBase::Zero, |k| matches!(k, K::BadNumber { line: 1, .. })),
