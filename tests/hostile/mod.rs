@@ -206,7 +206,7 @@ pub fn write_corpus(dir: &Path) -> Vec<Case> {
     file(
         "truncated_face.off",
         "ends in the middle of the last face",
-        off[..cut].as_bytes().to_vec(),
+        off.as_bytes()[..cut].to_vec(),
         Unreadable("face needs 3 values"),
     );
     file(
@@ -382,7 +382,6 @@ pub fn write_corpus(dir: &Path) -> Vec<Case> {
         text(&scaled(a, 1e-300), MeshFormat::Off).into_bytes(),
         Unusable(&["degenerate", "zero"]),
     );
-    drop(file);
 
     // ---- not plain files ----
     #[cfg(unix)]
