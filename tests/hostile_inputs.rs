@@ -758,6 +758,14 @@ ground_truth = {{ kind = "shared_topology" }}
 max_points = 20
 methods = [{{ kind = "map_files", label = "refined", dir = "refined" }}]
 out = "evaluation.json"
+
+[[stage]]
+kind = "augment"
+checkpoint = {ckpt:?}
+shapes_dir = {shapes:?}
+pairs = "unordered"
+times = [0.5]
+out = "augment"
 "#,
         shapes = shapes.display().to_string(),
         ckpt = f.checkpoint.display().to_string(),
@@ -834,6 +842,19 @@ out = "evaluation.json"
     let _ = go(&["--force", "--only", "evaluate"]);
     assert_eq!(std::fs::read(&geo[0]).unwrap(), geo_bytes);
     assert_eq!(std::fs::read(run_dir.join("evaluation.json")).unwrap(), evaluation);
+
+    // Augment's outputs: a damaged pose and a damaged table are found by their hashes; the pose's
+    // pair alone is redone and the table rewritten, both to the same bytes.
+    let pose = run_dir.join("augment/poses/h0/h0_to_h2_t0.5000.ply");
+    let table = run_dir.join("augment/poses.csv");
+    let (pose_bytes, table_bytes) = (std::fs::read(&pose).unwrap(), std::fs::read(&table).unwrap());
+    truncate(&pose, 0.5);
+    std::fs::write(&table, b"source,target\n").unwrap();
+    let (o, m) = go(&[]);
+    assert!(action(&o, "augment").contains("outputs changed"), "{}", o.stdout);
+    let items = &stage(&m, "augment")["items"];
+    assert_eq!((items["done"].as_u64(), items["reused"].as_u64()), (Some(1), Some(2)), "{items}");
+    assert_eq!((std::fs::read(&pose).unwrap(), std::fs::read(&table).unwrap()), (pose_bytes, table_bytes));
 
     // A garbage ledger record of one pair, and another pair's map damaged (so the stage runs):
     // both are redone, the third reused.
