@@ -423,12 +423,16 @@ fn a_pipeline_on_the_corpus_goes_on_and_lists_every_failure() {
     let targets = pairs_from_good(f);
     let corpus = f.corpus.display().to_string();
     let ckpt = f.checkpoint.display().to_string();
-    // The evaluation names its shapes, and a named input must exist (a broken link is a
-    // configuration error there, exit 2, checked below).
+    // The evaluation names its shapes, and a named input must exist and be readable (a broken
+    // link, or a file without read permission when not run as root, is a configuration error
+    // there, exit 2, checked below).
     let evaluated: Vec<&Case> = targets
         .iter()
         .copied()
-        .filter(|c| c.name.ends_with(".off") && c.expect != Expect::Unreadable("broken symbolic link"))
+        .filter(|c| {
+            let named_input_error = ["broken symbolic link", "permission denied"].map(Expect::Unreadable);
+            c.name.ends_with(".off") && !named_input_error.contains(&c.expect)
+        })
         .collect();
     let names: Vec<String> =
         std::iter::once("\"good_a\"".to_string()).chain(evaluated.iter().map(|c| format!("{:?}", c.stem()))).collect();
