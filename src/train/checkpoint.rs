@@ -155,6 +155,7 @@ impl Checkpoint {
     pub fn load(path: &Path, device: &Device) -> Result<Self> {
         let bytes = std::fs::read(path).map_err(|e| TrainError::io(path, e))?;
         let mut meta = read_meta(&bytes, path)?;
+        crate::tensor_file::verify_checksum(&bytes).map_err(|e| TrainError::ckpt(path, e))?;
         if let Some(t) = read_timing(path) {
             (meta.wall_s, meta.cpu_s) = (t.wall_s, t.cpu_s);
         }
