@@ -221,7 +221,7 @@ pub fn run(plan: &Plan, opts: &RunOptions) -> Result<RunSummary, PipelineError> 
             if let Some(r) = records[i].as_mut() {
                 r.cached = true;
             }
-            save(&mut manifest, &records, &manifest_path)?;
+            save_for(&name, "recording it as up to date", &mut manifest, &records, &manifest_path)?;
             outcomes.push(outcome(StageAction::Cached));
             continue;
         };
@@ -246,7 +246,7 @@ pub fn run(plan: &Plan, opts: &RunOptions) -> Result<RunSummary, PipelineError> 
             error: None,
         };
         records[i] = Some(record.clone());
-        save(&mut manifest, &records, &manifest_path)?;
+        save_for(&name, "recording its start", &mut manifest, &records, &manifest_path)?;
 
         let t0 = Instant::now();
         let result = stage.run(&ctx).and_then(|report| {
@@ -273,7 +273,11 @@ pub fn run(plan: &Plan, opts: &RunOptions) -> Result<RunSummary, PipelineError> 
                 record.status = StageStatus::Failed;
                 record.error = Some(error_chain(&e));
                 records[i] = Some(record);
-                save(&mut manifest, &records, &manifest_path)?;
+                // The stage's own error is the one to report, even when the disk that failed it
+                // cannot take the record either (the stage then stays `running`: rerun next time).
+                if let Err(se) = save(&mut manifest, &records, &manifest_path) {
+                    tracing::warn!("could not record the failure of stage `{name}`: {}", error_chain(&se));
+                }
                 return Err(e);
             }
             Ok((report, outputs)) => {
@@ -289,10 +293,7 @@ pub fn run(plan: &Plan, opts: &RunOptions) -> Result<RunSummary, PipelineError> 
                 records[i] = Some(record);
                 // Its outputs are written; a manifest that cannot say so (a full disk) leaves the
                 // stage `running`, and the next run redoes it.
-                save(&mut manifest, &records, &manifest_path).map_err(|e| PipelineError::Stage {
-                    stage: name.clone(),
-                    source: format!("recording its end: {}", error_chain(&e)).into(),
-                })?;
+                save_for(&name, "recording its end", &mut manifest, &records, &manifest_path)?;
                 if report.partial_shard {
                     blocked_by = Some(name.clone());
                 }
@@ -312,6 +313,21 @@ pub fn run(plan: &Plan, opts: &RunOptions) -> Result<RunSummary, PipelineError> 
 fn save(manifest: &mut Manifest, records: &[Option<StageRecord>], path: &Path) -> Result<(), PipelineError> {
     manifest.stages = records.iter().flatten().cloned().collect();
     manifest.save(path)
+}
+
+/// [`save`] on behalf of stage `stage`, whose name the error then carries (a full disk shows
+/// first as a manifest that cannot be written).
+fn save_for(
+    stage: &str,
+    what: &str,
+    manifest: &mut Manifest,
+    records: &[Option<StageRecord>],
+    path: &Path,
+) -> Result<(), PipelineError> {
+    save(manifest, records, path).map_err(|e| PipelineError::Stage {
+        stage: stage.to_string(),
+        source: format!("{what}: {}", error_chain(&e)).into(),
+    })
 }
 
 /// Why a stage must run, or `None` when its record is current and its outputs are intact.
