@@ -16,14 +16,9 @@ pub fn stop_flag() -> &'static AtomicBool {
     &FLAG
 }
 
-/// True once Ctrl-C was pressed (or [`request_stop`] called).
+/// True once Ctrl-C was pressed.
 pub fn stop_requested() -> bool {
     stop_flag().load(Ordering::SeqCst)
-}
-
-/// Asks the work in progress to stop, as Ctrl-C does.
-pub fn request_stop() {
-    stop_flag().store(true, Ordering::SeqCst);
 }
 
 /// Makes Ctrl-C set [`stop_flag`] and say so on stderr; a second Ctrl-C exits at once (130).

@@ -228,24 +228,25 @@ pub struct ItemRun {
     pub progress: bool,
 }
 
-/// True when an IO error among the causes says the file system is full (or over quota) or
-/// read-only.
-pub fn is_storage_error(err: &(dyn std::error::Error + 'static)) -> bool {
+/// The kind of the first IO error among the causes that says the file system is full (or over
+/// quota) or read-only.
+pub fn storage_error_kind(err: &(dyn std::error::Error + 'static)) -> Option<std::io::ErrorKind> {
     let mut cur = Some(err);
     while let Some(e) = cur {
         if let Some(io) = e.downcast_ref::<std::io::Error>() {
-            if matches!(
-                io.kind(),
-                std::io::ErrorKind::StorageFull
-                    | std::io::ErrorKind::QuotaExceeded
-                    | std::io::ErrorKind::ReadOnlyFilesystem
-            ) {
-                return true;
+            use std::io::ErrorKind as K;
+            if matches!(io.kind(), K::StorageFull | K::QuotaExceeded | K::ReadOnlyFilesystem) {
+                return Some(io.kind());
             }
         }
         cur = e.source();
     }
-    false
+    None
+}
+
+/// True when an IO error among the causes says the file system is full or read-only.
+pub fn is_storage_error(err: &(dyn std::error::Error + 'static)) -> bool {
+    storage_error_kind(err).is_some()
 }
 
 /// Runs `work(index, item)` for every item of the context's shard, in parallel, skipping items

@@ -154,11 +154,8 @@ impl Checkpoint {
     /// Reads a checkpoint (weights, optimiser state, metadata) onto `device`.
     pub fn load(path: &Path, device: &Device) -> Result<Self> {
         let bytes = std::fs::read(path).map_err(|e| TrainError::io(path, e))?;
-        let mut meta = read_meta(&bytes, path)?;
+        let meta = read_meta_and_timing(&bytes, path)?;
         crate::tensor_file::verify_checksum(&bytes).map_err(|e| TrainError::ckpt(path, e))?;
-        if let Some(t) = read_timing(path) {
-            (meta.wall_s, meta.cpu_s) = (t.wall_s, t.cpu_s);
-        }
         let st = safetensors::SafeTensors::deserialize(&bytes).map_err(|e| TrainError::ckpt(path, e.to_string()))?;
         let get = |name: &str| -> Result<Option<Tensor>> {
             match st.tensor(name) {
@@ -256,7 +253,12 @@ fn read_meta(bytes: &[u8], path: &Path) -> Result<CheckpointMeta> {
 /// Reads the metadata of a checkpoint file without loading its tensors' values.
 pub fn read_checkpoint_meta(path: &Path) -> Result<CheckpointMeta> {
     let bytes = std::fs::read(path).map_err(|e| TrainError::io(path, e))?;
-    let mut meta = read_meta(&bytes, path)?;
+    read_meta_and_timing(&bytes, path)
+}
+
+/// [`read_meta`], with the time totals of the sidecar where there is one.
+fn read_meta_and_timing(bytes: &[u8], path: &Path) -> Result<CheckpointMeta> {
+    let mut meta = read_meta(bytes, path)?;
     if let Some(t) = read_timing(path) {
         (meta.wall_s, meta.cpu_s) = (t.wall_s, t.cpu_s);
     }

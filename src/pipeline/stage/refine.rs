@@ -185,19 +185,6 @@ impl From<PrepareError> for BoxError {
     }
 }
 
-/// The kind of the first IO error among the causes when it says the file system is full or
-/// read-only.
-fn storage_kind(err: &(dyn std::error::Error + 'static)) -> Option<std::io::ErrorKind> {
-    let mut cur = Some(err);
-    while let Some(e) = cur {
-        if let Some(io) = e.downcast_ref::<std::io::Error>() {
-            return crate::pipeline::item::is_storage_error(io).then(|| io.kind());
-        }
-        cur = e.source();
-    }
-    None
-}
-
 /// Per-pair facts kept in the ledger.
 #[derive(Debug, Clone, Serialize, Deserialize)]
 struct PairInfo {
@@ -373,7 +360,7 @@ impl Stage for RefineStage {
                     shapes[k].path.display(),
                     crate::pipeline::error::error_chain(e.as_ref())
                 ),
-                storage: storage_kind(e.as_ref()),
+                storage: crate::pipeline::item::storage_error_kind(e.as_ref()),
             })?;
             let samples = opts_subsample.map(|m| farthest_vertices(&mesh, m)).unwrap_or_default();
             Ok((mesh, e, computed, t0.elapsed().as_secs_f64(), samples))
