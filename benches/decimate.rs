@@ -8,7 +8,7 @@ use std::path::PathBuf;
 
 use criterion::{black_box, criterion_group, criterion_main, Criterion};
 use neuromorph::geometry::decimate::{decimate, DecimateOptions};
-use neuromorph::geometry::remesh::{remeshing_seed, RemeshOptions};
+use neuromorph::geometry::random_remeshing::{remeshing_seed, RemeshOptions};
 
 fn shape_000() -> Option<neuromorph::mesh::Mesh> {
     let shared = std::env::var_os("NEUROMORPH_SHARED")

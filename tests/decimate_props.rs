@@ -7,7 +7,7 @@ use std::collections::BTreeSet;
 use std::path::PathBuf;
 
 use neuromorph::geometry::decimate::{decimate, DecimateError, DecimateOptions, Decimation};
-use neuromorph::geometry::remesh::{random_remeshings, RemeshOptions, Remeshing, ResolutionDraw};
+use neuromorph::geometry::random_remeshing::{random_remeshings, RemeshOptions, Remeshing, ResolutionDraw};
 use neuromorph::geometry::{vertex_normals, NormalWeighting};
 use neuromorph::math::Vec3;
 use common::icosphere;
@@ -382,11 +382,11 @@ fn remeshings_of_an_icosphere() {
 #[test]
 fn remesh_resolution_draws() {
     let o = RemeshOptions { count: 500, r_min: 200, r_max: Some(300), seed: 5, ..Default::default() };
-    let rs = neuromorph::geometry::remesh::draw_resolutions(2000, &o).unwrap();
+    let rs = neuromorph::geometry::random_remeshing::draw_resolutions(2000, &o).unwrap();
     assert!(rs.iter().all(|&r| (200..=300).contains(&r)));
     assert!(rs.contains(&200) && rs.contains(&300), "endpoints are drawn");
     let bad = RemeshOptions { r_min: 0, ..o };
-    assert!(neuromorph::geometry::remesh::draw_resolutions(2000, &bad).is_err());
+    assert!(neuromorph::geometry::random_remeshing::draw_resolutions(2000, &bad).is_err());
 }
 
 // ---------------------------------------------------------------------------------------------

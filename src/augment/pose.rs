@@ -5,7 +5,8 @@
 use candle_core::{DType, Tensor};
 use serde::{Deserialize, Serialize};
 
-use crate::eval::interpolation::{chamfer_symmetric, conformal_distortion, mips_energy, signed_volume};
+use crate::eval::interpolation::{chamfer_symmetric, conformal_distortion, mips_energy};
+use crate::geometry::measures::signed_volume;
 use crate::math::Vec3;
 use crate::mesh::Mesh;
 use crate::model::{matcher::normalize_rows, softmax::soft_map, NeuroMorph};

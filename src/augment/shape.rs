@@ -52,7 +52,7 @@ impl AugmentShape {
             .map_err(|source| AugmentError::Mesh { shape: name.into(), source })?;
         let binding = bind_to_surface(prepared.original.vertices(), &sub_original)
             .map_err(|e| AugmentError::Input(format!("{name}: sub-mesh: {e}")))?;
-        let volume = crate::eval::interpolation::signed_volume(prepared.full.vertices(), prepared.full.faces());
+        let volume = crate::geometry::measures::signed_volume(prepared.full.vertices(), prepared.full.faces());
         Ok(Self { prepared, input, features, binding, volume })
     }
 

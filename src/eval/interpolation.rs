@@ -15,10 +15,14 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 
+use crate::geometry::measures::triangle_cross;
 use crate::math::Vec3;
 use crate::mesh::Mesh;
 
 use super::error::EvalError;
+
+/// The enclosed volume of [`volume_change`] (defined with the other measures in `geometry`).
+pub use crate::geometry::measures::signed_volume;
 
 /// Per-triangle distortion values are clamped here, as the official code does.
 pub const DISTORTION_CLAMP: f64 = 10.0;
@@ -183,7 +187,7 @@ pub fn jacobian_singular_values(reference: &Mesh, deformed: &[Vec3]) -> Result<V
         .map(|(f, t)| {
             let [a, b, c] = t.map(|k| k as usize);
             let (e1, e2) = (x[b] - x[a], x[c] - x[a]);
-            let n = e1.cross(&e2);
+            let n = triangle_cross(&x[a], &x[b], &x[c]);
             let l1 = e1.norm();
             if n.norm() == 0.0 || l1 == 0.0 {
                 return Err(EvalError::DegenerateReferenceFace { face: f });
@@ -243,23 +247,6 @@ pub fn chamfer_one_sided(from: &[Vec3], to: &[Vec3]) -> Result<f64, EvalError> {
 /// directions, as open3d's `compute_point_cloud_distance` in both directions).
 pub fn chamfer_symmetric(a: &[Vec3], b: &[Vec3]) -> Result<f64, EvalError> {
     Ok(0.5 * (chamfer_one_sided(a, b)? + chamfer_one_sided(b, a)?))
-}
-
-/// Signed volume enclosed by the faces over `vertices` (divergence theorem: Σ tetrahedra to the
-/// vertex mean, as the official `compute_volume_shifted`); positive for outward-oriented closed meshes.
-pub fn signed_volume(vertices: &[Vec3], faces: &[[u32; 3]]) -> f64 {
-    if vertices.is_empty() {
-        return 0.0;
-    }
-    let m = vertices.iter().fold(Vec3::zeros(), |s, v| s + v) / vertices.len() as f64;
-    faces
-        .iter()
-        .map(|t| {
-            let [a, b, c] = t.map(|k| vertices[k as usize] - m);
-            a.dot(&b.cross(&c))
-        })
-        .sum::<f64>()
-        / 6.0
 }
 
 /// Official volume change of a frame: V/V₀ + V₀/V − 2 (0 when the volume is kept, symmetric in

@@ -7,6 +7,8 @@ use rand_chacha::ChaCha8Rng;
 use crate::math::Vec3;
 use crate::mesh::Mesh;
 
+use super::measures::face_cross;
+
 /// Points on a surface with the unit normals of the faces they lie on.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SurfaceSamples {
@@ -22,14 +24,7 @@ pub struct SurfaceSamples {
 /// al. 2002). `None` when the mesh has no area.
 pub fn sample_surface(mesh: &Mesh, n: usize, seed: u64) -> Option<SurfaceSamples> {
     let v = mesh.vertices();
-    let crosses: Vec<Vec3> = mesh
-        .faces()
-        .iter()
-        .map(|f| {
-            let [a, b, c] = f.map(|k| v[k as usize]);
-            (b - a).cross(&(c - a))
-        })
-        .collect();
+    let crosses: Vec<Vec3> = (0..mesh.n_faces()).map(|f| face_cross(mesh, f)).collect();
     let mut cumulative = Vec::with_capacity(crosses.len());
     let mut total = 0.0;
     for c in &crosses {

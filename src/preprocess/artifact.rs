@@ -25,8 +25,8 @@ pub const ARTIFACT_FORMAT: &str = "neuromorph.shape_artifact";
 /// Value of the `format_version` metadata key written by this build (and the only one it reads).
 pub const ARTIFACT_FORMAT_VERSION: u32 = 1;
 
-/// One remeshed shape `(V_sub[idx], faces)` (spec §1.3), as made by `geometry::remesh`.
-pub use crate::geometry::remesh::Remeshing;
+/// One remeshed shape `(V_sub[idx], faces)` (spec §1.3), as made by `geometry::random_remeshing`.
+pub use crate::geometry::random_remeshing::Remeshing;
 
 /// Everything training and evaluation need from one preprocessed shape.
 #[derive(Debug, Clone, PartialEq)]

@@ -4,7 +4,7 @@ use std::path::PathBuf;
 
 use crate::geometry::decimate::DecimateError;
 use crate::geometry::geodesic::GeodesicError;
-use crate::geometry::remesh::RemeshError;
+use crate::geometry::random_remeshing::RemeshError;
 use crate::mesh::io::MeshIoError;
 use crate::mesh::MeshError;
 

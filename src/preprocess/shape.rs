@@ -7,7 +7,7 @@ use super::config::{PreprocessConfig, MAX_MATRIX_VERTICES};
 use super::error::PreprocessError;
 use crate::geometry::decimate::{decimate, DecimateOptions};
 use crate::geometry::geodesic::distance_matrix;
-use crate::geometry::remesh::{random_remeshings, RemeshOptions};
+use crate::geometry::random_remeshing::{random_remeshings, RemeshOptions};
 use crate::geometry::{normalize_official, OFFICIAL_TOTAL_AREA};
 use crate::mesh::io::read_mesh;
 use crate::mesh::{Mesh, Topology};

@@ -5,20 +5,23 @@
 //! Construction: the rest-pose solid is a smooth union of rounded cones and ellipsoids on the
 //! bones ([`implicit`]); it is polygonised by marching tetrahedra on a fine grid ([`tetra`],
 //! watertight by construction), decimated to the target vertex count by shortest-edge collapses,
-//! improved by Delaunay flips and tangential relaxation projected back onto the surface
-//! ([`remesh`]), and checked to be closed, connected and of genus 0. Skinning weights come from
-//! the parts' signed distances ([`skeleton`]); poses draw joint angles uniformly from the ranges
-//! of [`figures`] with a ChaCha8 generator. Pose 0 is the rest pose.
+//! improved by Delaunay flips and tangential relaxation projected back onto the surface (the
+//! edge-collapse engine and edit mesh of `geometry`), and checked to be closed, connected and of
+//! genus 0. Skinning weights come from the parts' signed distances ([`skeleton`]); poses draw
+//! joint angles uniformly from the ranges of [`figures`] with a ChaCha8 generator. Pose 0 is the
+//! rest pose.
 
 pub mod figures;
 pub mod implicit;
-mod remesh;
 pub mod skeleton;
 mod tetra;
 
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
+use crate::geometry::edge_collapse::ShortestEdge;
+use crate::geometry::edit_mesh::{keep_largest_component, EditMesh};
+use crate::geometry::measures::{surface_area, triangle_min_angle};
 use crate::math::{Mat3, Vec3};
 use crate::mesh::{Mesh, Topology};
 
@@ -195,7 +198,7 @@ fn smallest_angle_deg(mesh: &Mesh) -> f64 {
     (0..mesh.n_faces())
         .map(|f| {
             let [a, b, c] = mesh.triangle(f);
-            remesh::min_angle(&a, &b, &c)
+            triangle_min_angle(&a, &b, &c)
         })
         .fold(f64::INFINITY, f64::min)
         .to_degrees()
@@ -210,34 +213,31 @@ fn remesh_at_step(
     target: usize,
 ) -> Result<Mesh, ShapeError> {
     let fine = tetra::polygonize(|p| body.value(p), lo, hi, step);
-    let (pos, faces) = remesh::keep_largest_component(fine.vertices, fine.faces);
-    let area: f64 = faces
-        .iter()
-        .map(|t| {
-            0.5 * (pos[t[1] as usize] - pos[t[0] as usize]).cross(&(pos[t[2] as usize] - pos[t[0] as usize])).norm()
-        })
-        .sum();
+    let (pos, faces) = keep_largest_component(fine.vertices, fine.faces);
+    let area = surface_area(&pos, &faces);
     // Edge length of an equilateral triangulation of that area with 2·target faces.
     let edge = (4.0 * area / (3f64.sqrt() * 2.0 * target as f64)).sqrt();
     let grad_step = step * 1e-2;
-    let mut em = remesh::EditMesh::new(pos, faces);
-    em.decimate(target, body, 2.0 * edge, grad_step);
+    let project = |p: &Vec3| body.project(p, grad_step);
+    let mut rule = ShortestEdge { project, max_edge: 2.0 * edge };
+    let mut em = EditMesh::new(pos, faces);
+    rule.decimate(&mut em, target);
     for _ in 0..8 {
         for _ in 0..4 {
             if em.flip_pass() == 0 {
                 break;
             }
         }
-        em.relax(body, 0.5, grad_step);
+        em.relax(0.5, project);
     }
     // Thin faces that decimation did not reach (it stops at the target): collapse, flip, relax.
     for _ in 0..4 {
-        let collapsed = em.collapse_thin(GOOD_MIN_ANGLE_DEG, body, 2.0 * edge, grad_step);
+        let collapsed = rule.collapse_thin(&mut em, GOOD_MIN_ANGLE_DEG);
         while em.flip_pass() > 0 {}
         if collapsed == 0 {
             break;
         }
-        em.relax(body, 0.5, grad_step);
+        em.relax(0.5, project);
     }
     let (pos, faces) = em.into_arrays();
     let mesh = Mesh::new(pos, faces)?;
@@ -315,4 +315,44 @@ pub fn generate_with(cfg: &GenerateConfig, opts: &GenerateOptions) -> Result<Vec
         out.push(GeneratedShape { name: format!("{name}_{i:03}"), mesh });
     }
     Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::shapes::implicit::{Part, Primitive};
+
+    #[test]
+    fn decimated_sphere_hits_the_target_stays_on_the_surface_and_is_well_shaped() {
+        let body = implicit::Body {
+            parts: vec![Part {
+                primitive: Primitive::Ellipsoid { center: Vec3::zeros(), radii: Vec3::repeat(1.0) },
+                joint: 0,
+            }],
+            blend: 0.0,
+        };
+        let fine = tetra::polygonize(|p| body.value(p), Vec3::repeat(-1.2), Vec3::repeat(1.2), 0.06);
+        let n_fine = fine.vertices.len();
+        assert!(n_fine > 3000, "{n_fine}");
+        let project = |p: &Vec3| body.project(p, 1e-5);
+        let mut em = EditMesh::new(fine.vertices, fine.faces);
+        ShortestEdge { project, max_edge: 0.5 }.decimate(&mut em, 600);
+        for _ in 0..5 {
+            em.flip_pass();
+            em.relax(0.5, project);
+        }
+        let (pos, faces) = em.into_arrays();
+        assert_eq!(pos.len(), 600);
+        let mesh = Mesh::new(pos, faces).unwrap();
+        let topo = Topology::of(&mesh);
+        assert!(topo.is_closed());
+        assert_eq!(topo.genus(mesh.n_faces()), Some(0));
+        assert!(mesh.vertices().iter().all(|p| (p.norm() - 1.0).abs() < 1e-6));
+        let worst = (0..mesh.n_faces()).map(|f| {
+            let [a, b, c] = mesh.triangle(f);
+            triangle_min_angle(&a, &b, &c)
+        });
+        let worst = worst.fold(f64::INFINITY, f64::min).to_degrees();
+        assert!(worst > 20.0, "smallest angle {worst}");
+    }
 }

@@ -7,6 +7,7 @@ use std::collections::HashMap;
 
 use rayon::prelude::*;
 
+use crate::geometry::measures::triangle_cross;
 use crate::math::Vec3;
 
 /// A triangle soup with shared vertices: positions and counter-clockwise faces (normals point
@@ -102,7 +103,7 @@ where
                     let dir = cout - cin;
                     for t in 1..polygon.len() - 1 {
                         let (a, b, c) = (polygon[0], polygon[t], polygon[t + 1]);
-                        let nrm = (b.1 - a.1).cross(&(c.1 - a.1));
+                        let nrm = triangle_cross(&a.1, &b.1, &c.1);
                         if nrm.dot(&dir) >= 0.0 {
                             faces.push([a.0, b.0, c.0]);
                         } else {
@@ -119,6 +120,7 @@ where
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::geometry::measures::signed_volume;
     use crate::mesh::{Mesh, Topology};
 
     #[test]
@@ -129,12 +131,7 @@ mod tests {
         assert!(topo.is_closed());
         assert_eq!(topo.n_components, 1);
         assert_eq!(topo.genus(mesh.n_faces()), Some(0));
-        let vol: f64 = (0..mesh.n_faces())
-            .map(|f| {
-                let [a, b, c] = mesh.triangle(f);
-                a.dot(&b.cross(&c)) / 6.0
-            })
-            .sum();
+        let vol = signed_volume(mesh.vertices(), mesh.faces());
         assert!((vol - 4.0 / 3.0 * std::f64::consts::PI).abs() < 0.1, "{vol}");
     }
 

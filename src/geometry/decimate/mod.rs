@@ -16,8 +16,8 @@
 //! multiplied by `exp(s · z)`, `z` uniform with unit variance and fixed by `(seed, edge)`, which
 //! yields a different — still quadric-guided — collapse order per seed.
 
-mod collapse;
 mod quadric;
+mod rule;
 
 use rand::RngCore;
 use rand::SeedableRng;
@@ -26,9 +26,12 @@ use rand_chacha::ChaCha8Rng;
 use crate::math::Vec3;
 use crate::mesh::{Mesh, MeshError, Topology};
 
+use super::edge_collapse::{collapse_to, WhenDry};
+use super::edit_mesh::EditMesh;
+use super::measures::{surface_area, triangle_cross};
 use super::normals::{vertex_normals, NormalWeighting};
-use collapse::{Collapser, Params};
 pub use quadric::Quadric;
+use rule::{Params, QuadricRule};
 
 /// Options of [`decimate`].
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -119,7 +122,7 @@ pub fn decimate(mesh: &Mesh, opts: &DecimateOptions) -> Result<Decimation, Decim
     for e in topo.edges.iter().filter(|e| e.faces == 1) {
         closed[topo.component_of[e.a as usize] as usize] = false;
     }
-    let total_area: f64 = mesh.faces().iter().map(|t| face_cross(&pos, t).norm() * 0.5).sum();
+    let total_area = surface_area(&pos, mesh.faces());
     let mean_area = total_area / mesh.n_faces() as f64;
     let params = Params {
         min_rotation_cos: opts.max_face_rotation_deg.to_radians().cos(),
@@ -128,20 +131,12 @@ pub fn decimate(mesh: &Mesh, opts: &DecimateOptions) -> Result<Decimation, Decim
         cost_floor: 1e-6 * mean_area * mean_area,
     };
     let ref_normal = vertex_normals(mesh, NormalWeighting::Area);
-    let mut engine = Collapser::new(
-        pos,
-        ref_normal,
-        mesh.faces().to_vec(),
-        alive,
-        quadric,
-        topo.component_of.clone(),
-        &closed,
-        params,
-    );
-    engine
-        .run(opts.target_vertices)
+    // Vertices no face uses start dead, as in `alive`.
+    let mut edit = EditMesh::new(pos, mesh.faces().to_vec());
+    let mut rule = QuadricRule::new(&edit, ref_normal, quadric, topo.component_of.clone(), &closed, params);
+    collapse_to(&mut edit, &mut rule, opts.target_vertices, WhenDry::Refill)
         .map_err(|e| DecimateError::Unreachable { target: opts.target_vertices, reached: e.reached })?;
-    let (samples, faces) = engine.into_result();
+    let (samples, faces) = (edit.live_vertices(), edit.live_faces());
     let mut new_index = vec![u32::MAX; n];
     for (k, &s) in samples.iter().enumerate() {
         new_index[s as usize] = k as u32;
@@ -248,17 +243,12 @@ fn root(parent: &mut [usize], mut i: usize) -> usize {
     i
 }
 
-fn face_cross(pos: &[Vec3], t: &[u32; 3]) -> Vec3 {
-    let (a, b, c) = (pos[t[0] as usize], pos[t[1] as usize], pos[t[2] as usize]);
-    (b - a).cross(&(c - a))
-}
-
 /// Per-vertex quadrics: area-weighted face planes plus perpendicular planes on boundary edges.
 fn vertex_quadrics(pos: &[Vec3], faces: &[[u32; 3]], topo: &Topology, boundary_weight: f64) -> Vec<Quadric> {
     let mut q = vec![Quadric::default(); pos.len()];
     let has_boundary = boundary_weight > 0.0 && topo.edges.iter().any(|e| e.faces == 1);
     for t in faces {
-        let c = face_cross(pos, t);
+        let c = triangle_cross(&pos[t[0] as usize], &pos[t[1] as usize], &pos[t[2] as usize]);
         let len = c.norm();
         if len == 0.0 {
             continue;

@@ -14,7 +14,6 @@
 
 mod dijkstra;
 mod fast_marching;
-mod heap;
 mod matrix;
 
 use rayon::prelude::*;
@@ -24,6 +23,8 @@ pub use fast_marching::{FastMarching, FastMarchingOptions, FastMarchingStats, Fr
 pub use matrix::{DistanceMatrix, LOADER_CLAMP_LIMIT, LOADER_CLAMP_VALUE};
 
 use crate::mesh::{Mesh, VertexId};
+
+use super::min_heap::MinEntry;
 
 /// How geodesic distances are computed.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default, serde::Serialize, serde::Deserialize)]
@@ -172,7 +173,7 @@ pub(crate) struct Workspace {
     pub(crate) frozen: Vec<bool>,
     /// Which source (position in the source list) each tentative distance comes from.
     pub(crate) origin: Vec<u32>,
-    pub(crate) heap: std::collections::BinaryHeap<heap::Entry>,
+    pub(crate) heap: std::collections::BinaryHeap<MinEntry<VertexId>>,
 }
 
 impl Workspace {
@@ -189,14 +190,14 @@ impl Workspace {
             if self.dist[s as usize] != 0.0 {
                 self.dist[s as usize] = 0.0;
                 self.origin[s as usize] = k as u32;
-                self.heap.push(heap::Entry { d: 0.0, v: s });
+                self.heap.push(MinEntry { key: 0.0, tie: s, data: () });
             }
         }
     }
 
     /// Pops the closest vertex not yet frozen (lazy deletion of stale entries) and freezes it.
     pub(crate) fn pop_next(&mut self) -> Option<(usize, f64)> {
-        while let Some(heap::Entry { d, v }) = self.heap.pop() {
+        while let Some(MinEntry { key: d, tie: v, .. }) = self.heap.pop() {
             let v = v as usize;
             if self.frozen[v] || d > self.dist[v] {
                 continue;
@@ -213,7 +214,7 @@ impl Workspace {
         if d < self.dist[v] {
             self.dist[v] = d;
             self.origin[v] = origin;
-            self.heap.push(heap::Entry { d, v: v as VertexId });
+            self.heap.push(MinEntry { key: d, tie: v as VertexId, data: () });
         }
     }
 }
