@@ -23,7 +23,7 @@ use super::config::{EvaluationConfig, GroundTruthConfig};
 use super::correspondence::check_range;
 use super::error::EvalError;
 use super::geodesic_error::{
-    curve_thresholds, geodesic_errors, per_vertex_mean, sorted_unique, GeodesicStore, RowsOrigin,
+    curve_thresholds, geodesic_errors, per_vertex_mean, sorted_unique, GeodesicStore, RowsOrigin, ShapeGeodesics,
 };
 use super::keypoints::Keypoints;
 use super::sequence::{evaluate_sequence, InterpolationSequence, MeshData, SequenceResult};
@@ -185,19 +185,65 @@ pub fn run_evaluation_with(
     let t0 = Instant::now();
     config.validate()?;
     let mut timing = Timing::default();
-    let names = config.shapes.names();
     let mut inputs = Vec::new();
+    let loaded = load(config, &mut inputs)?;
+    timing.load_s = t0.elapsed().as_secs_f64();
 
-    // A shape that cannot be read (or whose ground truth cannot) fails the pairs it is in, for
-    // every method; the other pairs are scored. So does a pair whose ground truth does not fit.
-    let loaded: Vec<Result<(Mesh, InputHash), EvalError>> = names
+    let methods = methods_of(config, extra.maps)?;
+    let thresholds = curve_thresholds(config.curve.max_threshold, config.curve.n_thresholds);
+    let curve = Curve { thresholds: &thresholds, reported: &config.curve.report_thresholds };
+    let scored = score_pairs(&loaded, &methods, store, curve, &mut timing);
+    let (method_results, failures, heat_map) = aggregate(config, &loaded, &methods, &scored, curve, &mut inputs);
+
+    let ts = Instant::now();
+    let sequences = measure_sequences(config, &extra.sequences, &mut inputs)?;
+    timing.sequences_s = ts.elapsed().as_secs_f64();
+
+    inputs.sort_by(|a, b| a.path.cmp(&b.path));
+    inputs.dedup();
+    let config_hash = blake3::hash(&serde_json::to_vec(config).unwrap_or_default()).to_hex().to_string();
+    timing.total_s = t0.elapsed().as_secs_f64();
+    tracing::info!(
+        pairs = loaded.pairs.len(),
+        methods = method_results.len(),
+        geodesics_s = timing.geodesics_s,
+        errors_s = timing.errors_s,
+        "evaluation done"
+    );
+    Ok(EvaluationResult {
+        config: config.clone(),
+        config_hash,
+        thresholds,
+        methods: method_results,
+        failures,
+        sequences,
+        heat_map,
+        inputs,
+        timing,
+    })
+}
+
+/// The shapes, pairs and per-pair ground truth of a run. A shape that cannot be read (or whose
+/// ground truth cannot) fails the pairs it is in, for every method; so does a pair whose ground
+/// truth does not fit. The other pairs are scored.
+struct Loaded {
+    names: Vec<String>,
+    shapes: Vec<Shape>,
+    pairs: Vec<(usize, usize)>,
+    gt: Vec<Result<GtPoints, String>>,
+}
+
+/// Reads the shapes and the ground truth, recording every file read in `inputs`.
+fn load(config: &EvaluationConfig, inputs: &mut Vec<InputHash>) -> Result<Loaded, EvalError> {
+    let names = config.shapes.names();
+    let read: Vec<Result<(Mesh, InputHash), EvalError>> = names
         .par_iter()
         .map(|n| read_mesh_hashed(&config.shapes_dir.join(format!("{n}.{}", config.shape_extension))))
         .collect();
     let mut broken: Vec<Option<String>> = vec![None; names.len()];
     let shapes: Vec<Shape> = names
         .iter()
-        .zip(loaded)
+        .zip(read)
         .enumerate()
         .map(|(i, (n, r))| match r {
             Ok((mesh, h)) => {
@@ -210,38 +256,60 @@ pub fn run_evaluation_with(
             }
         })
         .collect();
-    let per_shape_gt = load_shape_ground_truth(config, &shapes, &mut broken, &mut inputs)?;
+    let per_shape_gt = load_shape_ground_truth(config, &shapes, &mut broken, inputs)?;
     let pairs = config.pair_indices();
     if pairs.is_empty() {
         return Err(EvalError::Config { field: "pairs", message: "no pair to evaluate".into() });
     }
-    let gt: Vec<Result<GtPoints, String>> = pairs
+    let gt = pairs
         .iter()
         .map(|&(s, t)| match (&broken[s], &broken[t]) {
             (Some(e), _) | (None, Some(e)) => Err(e.clone()),
-            (None, None) => {
-                pair_ground_truth(config, &shapes, &per_shape_gt, s, t, &mut inputs).map_err(|e| e.to_string())
-            }
+            (None, None) => pair_ground_truth(config, &shapes, &per_shape_gt, s, t, inputs).map_err(|e| e.to_string()),
         })
         .collect();
-    timing.load_s = t0.elapsed().as_secs_f64();
+    Ok(Loaded { names, shapes, pairs, gt })
+}
 
+/// The config's methods, then the in-memory ones (labels must be unique).
+fn methods_of<'a>(
+    config: &EvaluationConfig,
+    extra: Vec<(String, &'a dyn MapProvider)>,
+) -> Result<Vec<(String, Method<'a>)>, EvalError> {
     let mut methods: Vec<(String, Method)> =
         config.methods.iter().map(|m| (m.label(), m.provider().map_or(Method::Truth, Method::Owned))).collect();
-    for (label, p) in extra.maps {
+    for (label, p) in extra {
         if methods.iter().any(|(l, _)| *l == label) {
             return Err(EvalError::Config { field: "methods", message: format!("label {label:?} used twice") });
         }
         methods.push((label, Method::Borrowed(p)));
     }
-    let thresholds = curve_thresholds(config.curve.max_threshold, config.curve.n_thresholds);
-    let reported = &config.curve.report_thresholds;
+    Ok(methods)
+}
 
-    // Per pair, per method: the statistics and the point errors (kept until aggregation).
-    type Scored = Result<(PairStats, Vec<f64>), String>;
-    let mut scored: Vec<Vec<Scored>> = (0..pairs.len()).map(|_| Vec::new()).collect();
+/// The error curve's thresholds and the ones reported on their own.
+#[derive(Clone, Copy)]
+struct Curve<'a> {
+    thresholds: &'a [f64],
+    reported: &'a [f64],
+}
+
+/// One method on one pair: the statistics and the point errors (kept until aggregation).
+type Scored = Result<(PairStats, Vec<f64>), String>;
+
+/// Scores every method on every pair, `[pair][method]`. Pairs are grouped by target: one target's
+/// geodesic rows serve all its pairs and methods and are dropped before the next target.
+fn score_pairs(
+    loaded: &Loaded,
+    methods: &[(String, Method)],
+    store: &GeodesicStore,
+    curve: Curve,
+    timing: &mut Timing,
+) -> Vec<Vec<Scored>> {
+    let gt = &loaded.gt;
+    let mut scored: Vec<Vec<Scored>> = (0..loaded.pairs.len()).map(|_| Vec::new()).collect();
     let mut by_target: BTreeMap<usize, Vec<usize>> = BTreeMap::new();
-    for (p, &(_, t)) in pairs.iter().enumerate() {
+    for (p, &(_, t)) in loaded.pairs.iter().enumerate() {
         by_target.entry(t).or_default().push(p);
     }
     let fail_all = |e: &str| -> Vec<Scored> { methods.iter().map(|_| Err(e.to_string())).collect() };
@@ -255,14 +323,15 @@ pub fn run_evaluation_with(
         if members.is_empty() {
             continue;
         }
+        let target = &loaded.shapes[t];
         let truth = |p: usize| gt[p].as_ref().map(|g| g.truth.as_slice()).unwrap_or_default();
         let needed: Vec<VertexId> =
             sorted_unique(&members.iter().flat_map(|&p| truth(p).iter().copied()).collect::<Vec<_>>());
         let tg = Instant::now();
         // A target whose rows cannot be had (no area, a geodesic failure) fails its pairs only.
-        let rows = store.rows(&shapes[t].name, &shapes[t].mesh, &needed).and_then(|(rows, origin)| {
+        let rows = store.rows(&target.name, &target.mesh, &needed).and_then(|(rows, origin)| {
             if !rows.has_area() {
-                return Err(EvalError::ZeroArea { shape: shapes[t].name.clone() });
+                return Err(EvalError::ZeroArea { shape: target.name.clone() });
             }
             Ok((rows, origin))
         });
@@ -277,7 +346,7 @@ pub fn run_evaluation_with(
                 rows
             }
             Err(e) => {
-                let e = format!("{}: {e}", shapes[t].name);
+                let e = format!("{}: {e}", target.name);
                 for &p in &members {
                     scored[p] = fail_all(&e);
                 }
@@ -285,40 +354,59 @@ pub fn run_evaluation_with(
             }
         };
         let te = Instant::now();
-        let results: Vec<(usize, Vec<Scored>)> = members
-            .par_iter()
-            .map(|&p| {
-                let (s, _) = pairs[p];
-                let ctx = PairContext {
-                    source: &shapes[s].name,
-                    target: &shapes[t].name,
-                    source_mesh: &shapes[s].mesh,
-                    target_mesh: &shapes[t].mesh,
-                };
-                let Ok(g) = &gt[p] else { return (p, fail_all("no ground truth")) };
-                let per_method = methods
-                    .iter()
-                    .map(|(_, m)| {
-                        let predicted = match m.provider() {
-                            None => g.truth.clone(),
-                            Some(prov) => {
-                                let map = prov.map(&ctx).map_err(|e| e.to_string())?;
-                                g.source.iter().map(|&v| map.as_slice()[v as usize]).collect()
-                            }
-                        };
-                        let e = geodesic_errors(&rows, &g.truth, &predicted).map_err(|e| e.to_string())?;
-                        Ok((PairStats::of(&e.errors, e.n_unreachable, &thresholds, reported), e.errors))
-                    })
-                    .collect();
-                (p, per_method)
-            })
-            .collect();
+        let results: Vec<(usize, Vec<Scored>)> =
+            members.par_iter().map(|&p| (p, score_pair(loaded, methods, &rows, curve, p))).collect();
         for (p, r) in results {
             scored[p] = r;
         }
         timing.errors_s += te.elapsed().as_secs_f64();
     }
+    scored
+}
 
+/// Every method on pair `p`, with the target's geodesic `rows`.
+fn score_pair(
+    loaded: &Loaded,
+    methods: &[(String, Method)],
+    rows: &ShapeGeodesics,
+    curve: Curve,
+    p: usize,
+) -> Vec<Scored> {
+    let (s, t) = loaded.pairs[p];
+    let ctx = PairContext {
+        source: &loaded.shapes[s].name,
+        target: &loaded.shapes[t].name,
+        source_mesh: &loaded.shapes[s].mesh,
+        target_mesh: &loaded.shapes[t].mesh,
+    };
+    let Ok(g) = &loaded.gt[p] else { return methods.iter().map(|_| Err("no ground truth".to_string())).collect() };
+    methods
+        .iter()
+        .map(|(_, m)| {
+            let predicted = match m.provider() {
+                None => g.truth.clone(),
+                Some(prov) => {
+                    let map = prov.map(&ctx).map_err(|e| e.to_string())?;
+                    g.source.iter().map(|&v| map.as_slice()[v as usize]).collect()
+                }
+            };
+            let e = geodesic_errors(rows, &g.truth, &predicted).map_err(|e| e.to_string())?;
+            Ok((PairStats::of(&e.errors, e.n_unreachable, curve.thresholds, curve.reported), e.errors))
+        })
+        .collect()
+}
+
+/// Per method: its pair results and summary, its failures, its heat-map column; the files the
+/// providers read are added to `inputs`.
+fn aggregate(
+    config: &EvaluationConfig,
+    loaded: &Loaded,
+    methods: &[(String, Method)],
+    scored: &[Vec<Scored>],
+    curve: Curve,
+    inputs: &mut Vec<InputHash>,
+) -> (Vec<MethodResult>, Vec<PairFailure>, Option<HeatMap>) {
+    let names = &loaded.names;
     let heat_shape = config.heat_map_shape.clone().unwrap_or_else(|| names[0].clone());
     let heat_idx = names.iter().position(|n| *n == heat_shape).unwrap_or(0);
     let mut failures = Vec::new();
@@ -329,13 +417,13 @@ pub fn run_evaluation_with(
         let mut pooled = Vec::new();
         let mut heat_src = Vec::new();
         let mut heat_err = Vec::new();
-        for (p, &(s, t)) in pairs.iter().enumerate() {
+        for (p, &(s, t)) in loaded.pairs.iter().enumerate() {
             match &scored[p][mi] {
                 Ok((stats, errors)) => {
                     pooled.extend_from_slice(errors);
                     // A point's error is shown where it lies on the heat-map shape: at the source
                     // vertex when the shape is the source, at the true vertex when it is the target.
-                    if let Ok(g) = &gt[p] {
+                    if let Ok(g) = &loaded.gt[p] {
                         if s == heat_idx {
                             heat_src.extend_from_slice(&g.source);
                             heat_err.extend_from_slice(errors);
@@ -359,34 +447,47 @@ pub fn run_evaluation_with(
                 }),
             }
             if let Some(prov) = m.provider() {
-                let ctx = PairContext {
-                    source: &names[s],
-                    target: &names[t],
-                    source_mesh: &shapes[s].mesh,
-                    target_mesh: &shapes[t].mesh,
-                };
-                for f in prov.input_files(&ctx) {
-                    if let Ok(h) = hash_file(&f) {
-                        inputs.push(h);
-                    }
-                }
+                hash_provider_inputs(prov, loaded, s, t, inputs);
             }
         }
         let stats: Vec<&PairStats> = pair_results.iter().map(|p| &p.stats).collect();
-        let summary = MethodSummary::of(&stats, &mut pooled, pairs.len() - pair_results.len(), &thresholds, reported);
+        let n_failed = loaded.pairs.len() - pair_results.len();
+        let summary = MethodSummary::of(&stats, &mut pooled, n_failed, curve.thresholds, curve.reported);
         if !heat_src.is_empty() {
-            let pv = per_vertex_mean(shapes[heat_idx].mesh.n_vertices(), &heat_src, &heat_err);
+            let pv = per_vertex_mean(loaded.shapes[heat_idx].mesh.n_vertices(), &heat_src, &heat_err);
             heat.push((label.clone(), pv.into_iter().map(|v| (!v.is_nan()).then_some(v)).collect()));
         }
         method_results.push(MethodResult { label: label.clone(), pairs: pair_results, summary });
     }
     let heat_map = (!heat.is_empty()).then(|| HeatMap {
         shape: names[heat_idx].clone(),
-        mesh: MeshData::of(&shapes[heat_idx].mesh),
+        mesh: MeshData::of(&loaded.shapes[heat_idx].mesh),
         per_vertex: heat,
     });
+    (method_results, failures, heat_map)
+}
 
-    let ts = Instant::now();
+/// Records the files a provider read for pair `(s, t)` (those that can be hashed).
+fn hash_provider_inputs(prov: &dyn MapProvider, loaded: &Loaded, s: usize, t: usize, inputs: &mut Vec<InputHash>) {
+    let ctx = PairContext {
+        source: &loaded.names[s],
+        target: &loaded.names[t],
+        source_mesh: &loaded.shapes[s].mesh,
+        target_mesh: &loaded.shapes[t].mesh,
+    };
+    for f in prov.input_files(&ctx) {
+        if let Ok(h) = hash_file(&f) {
+            inputs.push(h);
+        }
+    }
+}
+
+/// The config's interpolation sequences (their files recorded in `inputs`), then the in-memory ones.
+fn measure_sequences(
+    config: &EvaluationConfig,
+    extra: &[InterpolationSequence],
+    inputs: &mut Vec<InputHash>,
+) -> Result<Vec<SequenceResult>, EvalError> {
     let mut sequences = Vec::new();
     for c in &config.sequences {
         let s = InterpolationSequence::read(c)?;
@@ -395,33 +496,10 @@ pub fn run_evaluation_with(
         }
         sequences.push(evaluate_sequence(&s)?);
     }
-    for s in &extra.sequences {
+    for s in extra {
         sequences.push(evaluate_sequence(s)?);
     }
-    timing.sequences_s = ts.elapsed().as_secs_f64();
-
-    inputs.sort_by(|a, b| a.path.cmp(&b.path));
-    inputs.dedup();
-    let config_hash = blake3::hash(&serde_json::to_vec(config).unwrap_or_default()).to_hex().to_string();
-    timing.total_s = t0.elapsed().as_secs_f64();
-    tracing::info!(
-        pairs = pairs.len(),
-        methods = method_results.len(),
-        geodesics_s = timing.geodesics_s,
-        errors_s = timing.errors_s,
-        "evaluation done"
-    );
-    Ok(EvaluationResult {
-        config: config.clone(),
-        config_hash,
-        thresholds,
-        methods: method_results,
-        failures,
-        sequences,
-        heat_map,
-        inputs,
-        timing,
-    })
+    Ok(sequences)
 }
 
 impl EvaluationResult {
