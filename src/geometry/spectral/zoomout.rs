@@ -257,8 +257,8 @@ fn least_squares(a: MatRef<'_, f64>, b: MatRef<'_, f64>) -> Result<Mat<f64>, Spe
 /// For each row of `queries` (n_q, k), the index of the nearest row of `points` (n_p, k);
 /// smallest index on ties.
 ///
-/// In f64: f32 products run about 1.8× faster but flip enough near-ties for the flips to grow
-/// over the iterations (98.6 % agreement with the f64 numpy reference on FAUST_r 082 → 085).
+/// In f64: f32 products are faster (benches/README.md) but flip enough near-ties for the flips to
+/// grow over the iterations (98.6 % agreement with the f64 numpy reference on FAUST_r 082 → 085).
 pub fn nearest_rows(points: MatRef<'_, f64>, queries: MatRef<'_, f64>) -> Vec<u32> {
     let (np, nq) = (points.nrows(), queries.nrows());
     let sq: Vec<f64> = (0..np).map(|x| (0..points.ncols()).map(|b| points[(x, b)].powi(2)).sum()).collect();
