@@ -32,7 +32,7 @@ fn walk(dir: &Path, out: &mut Vec<PathBuf>) {
 }
 
 /// The files the code identity covers, sorted by their `/`-separated paths (the same list
-/// `tests/code_identity.rs` hashes).
+/// `tests/pipeline/code_identity.rs` hashes).
 fn identity_files() -> Vec<(String, PathBuf)> {
     let mut files = Vec::new();
     walk(Path::new("src"), &mut files);

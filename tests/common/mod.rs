@@ -110,3 +110,43 @@ pub fn icosphere(levels: usize) -> Mesh {
     }
     Mesh::new(v, f).unwrap()
 }
+
+/// One run of the demo pipeline as shipped (`pipelines/demo.toml`), made once per test binary and
+/// shared by the tests that check it (it is the slowest thing they do): a first run in a fresh
+/// folder, then a second run straight after, which must find every stage cached. Tests may read
+/// the folder; one that changes it must leave what the others read intact.
+pub struct DemoRun {
+    /// The run folder.
+    pub dir: PathBuf,
+    /// The first run's exit code, stdout and stderr.
+    pub code: i32,
+    pub stdout: String,
+    pub stderr: String,
+    /// The second run's exit code and stdout.
+    pub rerun_code: i32,
+    pub rerun_stdout: String,
+}
+
+/// The shared [`DemoRun`] (run on first use).
+pub fn demo_run() -> &'static DemoRun {
+    static RUN: std::sync::OnceLock<(tempfile::TempDir, DemoRun)> = std::sync::OnceLock::new();
+    &RUN.get_or_init(|| {
+        let tmp = tempfile::tempdir().unwrap();
+        let dir = tmp.path().join("demo");
+        let run = || {
+            let o = std::process::Command::new(env!("CARGO_BIN_EXE_neuromorph"))
+                .arg("run")
+                .arg(repo_root().join("pipelines/demo.toml"))
+                .arg("--out")
+                .arg(&dir)
+                .stdin(std::process::Stdio::null())
+                .output()
+                .unwrap();
+            (o.status.code().unwrap_or(-1), String::from_utf8(o.stdout).unwrap(), String::from_utf8(o.stderr).unwrap())
+        };
+        let (code, stdout, stderr) = run();
+        let (rerun_code, rerun_stdout, _) = run();
+        (tmp, DemoRun { dir: dir.clone(), code, stdout, stderr, rerun_code, rerun_stdout })
+    })
+    .1
+}

@@ -1,6 +1,6 @@
 //! The hostile-input corpus: 60 kinds of broken, strange or foreign mesh files (and things that
 //! only look like mesh files), each with what every command must make of it. Written into a
-//! folder by [`write_corpus`]; `tests/hostile_inputs.rs` runs every mesh-reading command on it.
+//! folder by [`write_corpus`]; `tests/pipeline/hostile_inputs.rs` runs every mesh-reading command on it.
 //!
 //! The good meshes and the variants that must read fine are encodings of small generated
 //! humanoids (500 vertices, one triangulation), so they are large enough for every command and

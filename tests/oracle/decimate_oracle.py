@@ -1,4 +1,4 @@
-"""Oracle for tests/decimate_oracle.rs: pymeshlab quadric edge collapse and Hausdorff-style distances.
+"""Oracle for tests/geometry/decimate_oracle.rs: pymeshlab quadric edge collapse and Hausdorff-style distances.
 
 Usage:
   decimate_oracle.py decimate OUT_DIR TARGET_VERTICES MESH.off [MESH.off ...]

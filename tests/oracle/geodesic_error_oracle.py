@@ -1,4 +1,4 @@
-"""Reference geodesic errors for tests/eval_geodesic_oracle.rs.
+"""Reference geodesic errors for tests/eval/geodesic_oracle.rs.
 
 For one target mesh (OFF) and a list of (true vertex, predicted vertex) pairs, computes the
 normalised geodesic error of every pair with exact polyhedral geodesics (pygeodesic

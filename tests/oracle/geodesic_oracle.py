@@ -1,4 +1,4 @@
-"""Reference geodesic distances for tests/geodesic_oracle.rs and the geodesic benchmarks.
+"""Reference geodesic distances for tests/geometry/geodesic_oracle.rs and the geodesic benchmarks.
 
 For one OFF mesh and a list of source vertices, writes a JSON object with, per source, the
 distances of every vertex from

@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Reference values for the interpolation metrics, for tests/eval_interp_oracle.rs.
+"""Reference values for the interpolation metrics, for tests/eval/interp_oracle.rs.
 
 Usage: interp_oracle.py INPUT.json  ->  JSON on stdout.
 Input:  {"chamfer": [{"a": [[x,y,z],...], "b": [...]}, ...],

@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Reference mesh measures from pymeshlab and open3d, for tests/oracle_mesh.rs.
+"""Reference mesh measures from pymeshlab and open3d, for tests/geometry/mesh_oracle.rs.
 
 Usage: mesh_oracle.py MESH...   (or a JSON list of paths on stdin when no argument is given)
 

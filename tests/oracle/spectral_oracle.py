@@ -1,4 +1,4 @@
-"""Reference Laplace-Beltrami spectrum for tests/spectral_oracle.rs.
+"""Reference Laplace-Beltrami spectrum for tests/geometry/spectral_oracle.rs.
 
 Builds the cotangent stiffness L (positive semi-definite: L_ij = -(cot a + cot b)/2, L_ii =
 -sum_j L_ij) and the barycentric lumped mass M (area/3 per incident face) from an OFF file with

@@ -1,4 +1,4 @@
-"""Reference ZoomOut (Melzi et al. 2019) for tests/zoomout_oracle.rs, plain numpy/scipy.
+"""Reference ZoomOut (Melzi et al. 2019) for tests/geometry/zoomout_oracle.rs, plain numpy/scipy.
 
 Shape 1 = target X, shape 2 = source Y; the map p2p_21[y] = x (line y of the map file is the
 0-based target vertex of source vertex y). Eigenpairs come from scipy (eigsh, shift-invert at
