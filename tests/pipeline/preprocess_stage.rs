@@ -3,7 +3,7 @@
 //! a changed parameter or input redoes them, and the artifacts depend neither on the order nor
 //! on the number of threads.
 
-use std::path::{Path, PathBuf};
+use std::path::Path;
 use std::process::Stdio;
 use std::time::{Duration, Instant};
 
