@@ -47,19 +47,6 @@ pub fn keep_freed_pages() -> bool {
     true
 }
 
-#[cfg(test)]
-mod tests {
-    #[test]
-    fn purge_delay_option_is_the_one_we_think() {
-        // Fails if a mimalloc upgrade moves the option: the default read back is no longer one of
-        // its known values.
-        assert!(super::keep_freed_pages());
-        // SAFETY: as above.
-        let v = unsafe { libmimalloc_sys::mi_option_get(super::MI_OPTION_PURGE_DELAY) };
-        assert!(v == -1 || std::env::var_os("MIMALLOC_PURGE_DELAY").is_some());
-    }
-}
-
 /// CPU time of this process so far (user + system, all threads), seconds; 0 where the OS does not
 /// say. Learning curves are drawn against it: unlike wall time it does not count the time other
 /// processes on a busy machine take.
@@ -71,4 +58,17 @@ pub fn process_cpu_seconds() -> f64 {
     }
     let t = |v: libc::timeval| v.tv_sec as f64 + v.tv_usec as f64 * 1e-6;
     t(u.ru_utime) + t(u.ru_stime)
+}
+
+#[cfg(test)]
+mod tests {
+    #[test]
+    fn purge_delay_option_is_the_one_we_think() {
+        // Fails if a mimalloc upgrade moves the option: the default read back is no longer one of
+        // its known values.
+        assert!(super::keep_freed_pages());
+        // SAFETY: as above.
+        let v = unsafe { libmimalloc_sys::mi_option_get(super::MI_OPTION_PURGE_DELAY) };
+        assert!(v == -1 || std::env::var_os("MIMALLOC_PURGE_DELAY").is_some());
+    }
 }

@@ -882,7 +882,9 @@ mod tests {
         assert!(worse.regression_lines()[0].contains("+100.0 %"), "{:?}", worse.regression_lines());
         assert!(!worse.regression_lines()[1].contains("worst pairs"), "{:?}", worse.regression_lines());
         // Better is never a regression.
-        assert!(!compare(&record("5", 0.05, &[("a→b", 0.05)]), &[a.clone()], &Thresholds::default()).regressed);
+        assert!(
+            !compare(&record("5", 0.05, &[("a→b", 0.05)]), std::slice::from_ref(&a), &Thresholds::default()).regressed
+        );
     }
 
     #[test]

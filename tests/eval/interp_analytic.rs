@@ -160,7 +160,7 @@ fn chamfer_matches_brute_force_and_identity_is_zero() {
     let a = cloud(700, 1.0);
     let mut b = cloud(450, 1.2);
     // Many exact duplicates and a coplanar block stress the tree's buckets.
-    b.extend(std::iter::repeat(Vec3::new(0.1, 0.2, 0.3)).take(200));
+    b.extend(std::iter::repeat_n(Vec3::new(0.1, 0.2, 0.3), 200));
     b.extend((0..300).map(|i| Vec3::new((i % 17) as f64 * 0.05, (i / 17) as f64 * 0.05, 0.0)));
     let ours = nearest_distances(&a, &b).unwrap();
     assert_eq!(ours, brute_nearest(&a, &b), "k-d tree nearest distances must equal brute force exactly");

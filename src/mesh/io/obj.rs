@@ -59,7 +59,7 @@ fn parse(bytes: &[u8]) -> Result<Mesh, MeshIoErrorKind> {
             Some(b"v") => {
                 let mut c = [0.0f64; 3];
                 for (k, slot) in c.iter_mut().enumerate() {
-                    let t = toks.next().ok_or_else(|| MeshIoErrorKind::TooFewValues {
+                    let t = toks.next().ok_or(MeshIoErrorKind::TooFewValues {
                         line,
                         element: "vertex",
                         expected: 3,

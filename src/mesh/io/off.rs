@@ -98,12 +98,8 @@ fn parse(bytes: &[u8]) -> Result<Mesh, MeshIoErrorKind> {
         let mut it = tokens(l);
         let mut c = [0.0f64; 3];
         for (k, slot) in c.iter_mut().enumerate() {
-            let t = it.next().ok_or_else(|| MeshIoErrorKind::TooFewValues {
-                line,
-                element: "vertex",
-                expected: 3,
-                found: k,
-            })?;
+            let t =
+                it.next().ok_or(MeshIoErrorKind::TooFewValues { line, element: "vertex", expected: 3, found: k })?;
             *slot = parse_f64(t, line)?;
         }
         if c.iter().any(|x| !x.is_finite()) {
@@ -132,7 +128,7 @@ fn parse(bytes: &[u8]) -> Result<Mesh, MeshIoErrorKind> {
         corners.clear();
         // Bounded by the tokens actually on the line, whatever `k` declares.
         for found in 0..k as u64 {
-            let t = it.next().ok_or_else(|| MeshIoErrorKind::TooFewValues {
+            let t = it.next().ok_or(MeshIoErrorKind::TooFewValues {
                 line,
                 element: "face",
                 expected: usize::try_from(k).unwrap_or(usize::MAX),

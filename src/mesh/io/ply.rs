@@ -374,12 +374,8 @@ fn read_ascii(
             let mut toks = tokens(l);
             let mut found = 0usize;
             let mut next = |need: usize| {
-                let t = toks.next().ok_or_else(|| MeshIoErrorKind::TooFewValues {
-                    line,
-                    element: label,
-                    expected: need,
-                    found,
-                });
+                let t =
+                    toks.next().ok_or(MeshIoErrorKind::TooFewValues { line, element: label, expected: need, found });
                 found += 1;
                 t
             };
