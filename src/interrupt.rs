@@ -1,8 +1,10 @@
 //! Ctrl-C as a request to stop cleanly: the binary installs the handler ([`install_handler`], for
-//! the commands that honour it), and the layers below only read [`stop_requested`]. The trainer
-//! then writes a checkpoint and returns, per-item stages start no new item (finished ones are in
-//! their ledger), and the pipeline runner stops after the stage in progress; a second Ctrl-C
-//! exits at once with status 130.
+//! the commands that honour it), and the commands hand [`stop_flag`] down to the code that stops
+//! cleanly (the pipeline runner's `RunOptions::stop`, a stage's `StageContext::stop`, a training
+//! job's `JobRun::stop`); nothing below the commands reads it by itself. The trainer then writes a
+//! checkpoint and returns, per-item stages start no new item (finished ones are in their ledger),
+//! and the pipeline runner stops after the stage in progress; a second Ctrl-C exits at once with
+//! status 130.
 
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::OnceLock;
@@ -14,11 +16,6 @@ pub const INTERRUPTED_EXIT: u8 = 130;
 pub fn stop_flag() -> &'static AtomicBool {
     static FLAG: AtomicBool = AtomicBool::new(false);
     &FLAG
-}
-
-/// True once Ctrl-C was pressed.
-pub fn stop_requested() -> bool {
-    stop_flag().load(Ordering::SeqCst)
 }
 
 /// Makes Ctrl-C set [`stop_flag`] and say so on stderr; a second Ctrl-C exits at once (130).

@@ -2,7 +2,7 @@
 //! and interpolation — as a batch augmentation and benchmark pipeline.
 //!
 //! Layers, lowest first; a layer only imports layers before it in this list:
-//! `math`, `atomic` → `mesh` → `geometry` → `render`, `shapes` → `preprocess` → `model` → `infer` → `train` →
+//! `math`, `atomic`, `seed` → `mesh` → `geometry` → `render`, `shapes` → `preprocess` → `model` → `infer` → `train` →
 //! `eval` → `augment` → `report` → `pipeline` → `cli`. (`model` uses only `math` and candle; `eval` never uses candle.)
 
 pub mod atomic;
@@ -21,6 +21,7 @@ pub mod preprocess;
 pub mod render;
 pub mod runtime;
 pub mod report;
+pub mod seed;
 pub mod shapes;
 pub mod tensor_file;
 pub mod train;

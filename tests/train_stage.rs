@@ -177,7 +177,7 @@ out = "evaluation.json"
     let pair = PairSample { pair: 0, x: sx.clone(), y: sy.clone(), angle: 0.0 };
     let phase = Phase { from_epoch: 0, num_timesteps: 0, lambda_geo: 50.0 };
     let loss = |m: &neuromorph::model::NeuroMorph| {
-        neuromorph::train::trainer::pair_loss(m, &pair, phase, neuromorph::model::loss::N_NORMALIZE, &device).unwrap().1[3]
+        neuromorph::train::trainer::pair_loss(m, &pair, phase, neuromorph::model::loss::N_NORMALIZE, &device).unwrap().1.total
     };
     let before = loss(&loaded.model);
     let same = adapt_to_pair(&loaded, &sx, &sy, &AdaptConfig { steps: 0, lr: 1e-3, lambda_geo: 50.0 }, &device).unwrap();

@@ -113,13 +113,7 @@ impl MapProvider for RandomMap {
 
 /// A per-pair seed: blake3 of the base seed and both names, first 8 bytes.
 pub fn pair_seed(seed: u64, source: &str, target: &str) -> u64 {
-    let mut h = blake3::Hasher::new();
-    h.update(&seed.to_le_bytes());
-    h.update(source.as_bytes());
-    h.update(&[0]);
-    h.update(target.as_bytes());
-    let b = h.finalize();
-    u64::from_le_bytes(b.as_bytes()[..8].try_into().unwrap_or_default())
+    crate::seed::hashed_seed(b"", seed, &[source.as_bytes(), &[0], target.as_bytes()])
 }
 
 /// Map files on disk: `<dir>/<pattern>` with `{source}` and `{target}` replaced by the shape names

@@ -81,15 +81,9 @@ impl EvaluationConfig {
         if names.is_empty() {
             return Err(EvalError::Config { field: "shapes", message: "no shapes".into() });
         }
-        let mut seen = std::collections::HashSet::new();
-        if let Some(d) = names.iter().find(|n| !seen.insert(n.as_str())) {
-            return Err(EvalError::Config { field: "shapes", message: format!("shape {d:?} listed twice") });
-        }
-        if let PairSelection::List(l) = &self.pairs {
-            if let Some(bad) = l.iter().flatten().find(|n| !seen.contains(n.as_str())) {
-                return Err(EvalError::Config { field: "pairs", message: format!("shape {bad:?} is not in `shapes`") });
-            }
-        }
+        ShapePairs { names: &names, pairs: Some(&self.pairs) }
+            .validate()
+            .map_err(|e| EvalError::Config { field: e.field(), message: e.to_string() })?;
         let mut labels = std::collections::HashSet::new();
         for m in &self.methods {
             if !labels.insert(m.label()) {
@@ -113,7 +107,7 @@ impl EvaluationConfig {
             return Err(EvalError::Config { field: "max_points", message: "must be positive".into() });
         }
         if let Some(h) = &self.heat_map_shape {
-            if !seen.contains(h.as_str()) {
+            if !names.contains(h) {
                 return Err(EvalError::Config {
                     field: "heat_map_shape",
                     message: format!("{h:?} is not in `shapes`"),
@@ -125,27 +119,12 @@ impl EvaluationConfig {
 
     /// `unordered`, `ordered` or `list`.
     pub fn pairs_label(&self) -> &'static str {
-        match self.pairs {
-            PairSelection::Unordered => "unordered",
-            PairSelection::Ordered => "ordered",
-            PairSelection::List(_) => "list",
-        }
+        self.pairs.label()
     }
 
     /// The ordered (source, target) pairs, as indices into `shapes`.
     pub fn pair_indices(&self) -> Vec<(usize, usize)> {
-        let names = self.shapes.names();
-        let n = names.len();
-        match &self.pairs {
-            PairSelection::Unordered => (0..n).flat_map(|i| (i + 1..n).map(move |j| (i, j))).collect(),
-            PairSelection::Ordered => {
-                (0..n).flat_map(|i| (0..n).filter(move |&j| j != i).map(move |j| (i, j))).collect()
-            }
-            PairSelection::List(l) => {
-                let at = |s: &str| names.iter().position(|n| n == s);
-                l.iter().filter_map(|[a, b]| Some((at(a)?, at(b)?))).collect()
-            }
-        }
+        self.pairs.indices(&self.shapes.names())
     }
 }
 
@@ -237,6 +216,83 @@ pub enum PairSelection {
     Ordered,
     /// Explicit `[source, target]` name pairs.
     List(Vec<[String; 2]>),
+}
+
+impl PairSelection {
+    /// `unordered`, `ordered` or `list`.
+    pub fn label(&self) -> &'static str {
+        match self {
+            Self::Unordered => "unordered",
+            Self::Ordered => "ordered",
+            Self::List(_) => "list",
+        }
+    }
+
+    /// The ordered (source, target) pairs, as indices into `names` (a listed pair with a name
+    /// not among them is left out).
+    pub fn indices<S: AsRef<str>>(&self, names: &[S]) -> Vec<(usize, usize)> {
+        let n = names.len();
+        match self {
+            Self::Unordered => (0..n).flat_map(|i| (i + 1..n).map(move |j| (i, j))).collect(),
+            Self::Ordered => (0..n).flat_map(|i| (0..n).filter(move |&j| j != i).map(move |j| (i, j))).collect(),
+            Self::List(l) => {
+                let at = |s: &str| names.iter().position(|n| n.as_ref() == s);
+                l.iter().filter_map(|[a, b]| Some((at(a)?, at(b)?))).collect()
+            }
+        }
+    }
+}
+
+/// Shape names in order and the pairs among them, as the evaluation and the per-pair stages
+/// declare them (`shapes`, `pairs`): the one check of the two together and the one pairing.
+#[derive(Debug, Clone, Copy)]
+pub struct ShapePairs<'a> {
+    /// The shape names (file stems), in pair order.
+    pub names: &'a [String],
+    /// The pairs among them (`None`: a per-shape stage without pairs).
+    pub pairs: Option<&'a PairSelection>,
+}
+
+/// Why a list of shapes and its pairs do not fit together.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum ShapePairsError {
+    /// A name appears twice in `shapes`.
+    #[error("shape {0:?} is listed twice")]
+    Duplicate(String),
+    /// A listed pair names a shape that `shapes` does not.
+    #[error("pair shape {0:?} is not in `shapes`")]
+    UnknownPairShape(String),
+}
+
+impl ShapePairsError {
+    /// The key of the configuration at fault.
+    pub fn field(&self) -> &'static str {
+        match self {
+            Self::Duplicate(_) => "shapes",
+            Self::UnknownPairShape(_) => "pairs",
+        }
+    }
+}
+
+impl ShapePairs<'_> {
+    /// Each shape once; with an explicit pair list, every shape of it among the shapes.
+    pub fn validate(&self) -> Result<(), ShapePairsError> {
+        let mut seen = std::collections::HashSet::new();
+        if let Some(dup) = self.names.iter().find(|n| !seen.insert(n.as_str())) {
+            return Err(ShapePairsError::Duplicate(dup.clone()));
+        }
+        if let Some(PairSelection::List(l)) = self.pairs {
+            if let Some(bad) = l.iter().flatten().find(|n| !seen.contains(n.as_str())) {
+                return Err(ShapePairsError::UnknownPairShape(bad.clone()));
+            }
+        }
+        Ok(())
+    }
+
+    /// The ordered (source, target) pairs, as indices into `names` (none without pairs).
+    pub fn indices(&self) -> Vec<(usize, usize)> {
+        self.pairs.map(|p| p.indices(self.names)).unwrap_or_default()
+    }
 }
 
 /// A method to score.

@@ -4,8 +4,11 @@ use std::path::PathBuf;
 
 use crate::geometry::geodesic::GeodesicError;
 
+/// The cause of an [`EvalError::Io`]: the OS error, the mesh reader's, the parser's, or a message.
+pub type IoCause = Box<dyn std::error::Error + Send + Sync + 'static>;
+
 /// An evaluation input that cannot be measured.
-#[derive(Debug, thiserror::Error, Clone, PartialEq)]
+#[derive(Debug, thiserror::Error)]
 pub enum EvalError {
     /// A deformed frame has a different vertex count from its reference mesh.
     #[error("frame {frame} has {got} vertices, the reference mesh has {expected}")]
@@ -28,9 +31,13 @@ pub enum EvalError {
     /// A volume ratio needs two non-zero volumes.
     #[error("volume change is undefined for a zero volume (reference {reference}, frame {volume})")]
     ZeroVolume { reference: f64, volume: f64 },
-    /// A file could not be read or written (the OS error or the mesh reader's message).
-    #[error("{}: {message}", path.display())]
-    Io { path: PathBuf, message: String },
+    /// A file could not be read or written (the OS error, the mesh reader's or the parser's).
+    #[error("{}: {source}", path.display())]
+    Io {
+        path: PathBuf,
+        #[source]
+        source: IoCause,
+    },
     /// A malformed line in a text input (keypoint file, map file, cache file).
     #[error("{}: line {line}: {message}", path.display())]
     Parse { path: PathBuf, line: usize, message: String },
@@ -64,8 +71,8 @@ pub enum EvalError {
 }
 
 impl EvalError {
-    /// An IO error at `path`.
-    pub fn io(path: impl Into<PathBuf>, e: impl std::fmt::Display) -> Self {
-        Self::Io { path: path.into(), message: e.to_string() }
+    /// An IO error at `path`, caused by `source` (an error, or a message).
+    pub fn io(path: impl Into<PathBuf>, source: impl Into<IoCause>) -> Self {
+        Self::Io { path: path.into(), source: source.into() }
     }
 }

@@ -123,16 +123,7 @@ impl DropOutcome {
 
 /// Place of annotation (shape `name`, keypoint `id`) in the drop order of `seed`.
 fn drop_rank(seed: u64, name: &str, id: u64) -> u64 {
-    let mut h = blake3::Hasher::new();
-    h.update(b"neuromorph keypoint drop\0");
-    h.update(&seed.to_le_bytes());
-    h.update(name.as_bytes());
-    h.update(&[0]);
-    h.update(&id.to_le_bytes());
-    let b = h.finalize();
-    let mut x = [0u8; 8];
-    x.copy_from_slice(&b.as_bytes()[..8]);
-    u64::from_le_bytes(x)
+    crate::seed::hashed_seed(b"neuromorph keypoint drop\0", seed, &[name.as_bytes(), &[0], &id.to_le_bytes()])
 }
 
 /// Drops round(`missing` × shapes × ids) of the (shape, id) annotations of `names` (every shape

@@ -2,12 +2,14 @@
 //! resolution, soft correspondence Π, hard correspondences in both directions, interpolation
 //! frames at any times, and correspondences lifted to the full-resolution meshes (spec §7.1).
 
+pub mod device;
 pub mod error;
 pub mod interpolate;
 pub mod lift;
 pub mod matching;
 pub mod prepare;
 
+pub use device::DeviceSpec;
 pub use error::{InferError, Result};
 pub use interpolate::{frames, FrameSpace};
 pub use lift::{lift_x_to_y, lift_y_to_x, nearest_vertices};
@@ -17,12 +19,8 @@ pub use prepare::{prepare_mesh, PreparedShape};
 /// Sub-mesh resolution when neither the command nor the checkpoint gives one (the official 2000).
 pub const DEFAULT_RESOLUTION: usize = 2000;
 
-/// The candle device named on the command line: `cpu` or `cuda` (GPU 0; needs the `cuda` cargo
-/// feature, otherwise candle reports that it was built without CUDA).
-pub fn device_from_name(name: &str) -> Result<candle_core::Device> {
-    match name {
-        "cpu" => Ok(candle_core::Device::Cpu),
-        "cuda" => Ok(candle_core::Device::new_cuda(0)?),
-        other => Err(InferError::Input(format!("unknown device {other:?} (cpu or cuda)"))),
-    }
+/// The sub-mesh resolution of inference: the one asked for, else the checkpoint's training
+/// resolution, else [`DEFAULT_RESOLUTION`].
+pub fn resolution(asked: Option<usize>, checkpoint: Option<usize>) -> usize {
+    asked.or(checkpoint).unwrap_or(DEFAULT_RESOLUTION)
 }

@@ -142,14 +142,7 @@ pub fn hash_json(value: &serde_json::Value) -> String {
 /// The seed of stage `stage` in a pipeline seeded with `pipeline_seed`: independent streams per
 /// stage, all fixed by the one pipeline seed.
 pub fn derive_seed(pipeline_seed: u64, stage: &str) -> u64 {
-    let mut h = blake3::Hasher::new();
-    h.update(b"neuromorph stage seed\0");
-    h.update(&pipeline_seed.to_le_bytes());
-    h.update(stage.as_bytes());
-    let d = h.finalize();
-    let mut b = [0u8; 8];
-    b.copy_from_slice(&d.as_bytes()[..8]);
-    u64::from_le_bytes(b)
+    crate::seed::hashed_seed(b"neuromorph stage seed\0", pipeline_seed, &[stage.as_bytes()])
 }
 
 #[cfg(test)]

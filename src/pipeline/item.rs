@@ -226,6 +226,8 @@ pub struct ItemRun {
     pub force: bool,
     /// Show a progress bar on stderr.
     pub progress: bool,
+    /// Set on Ctrl-C: no new item starts.
+    pub stop: &'static std::sync::atomic::AtomicBool,
 }
 
 /// The kind of the first IO error among the causes that says the file system is full (or over
@@ -276,7 +278,7 @@ where
         .map(|&(i, item)| -> Result<Outcome, PipelineError> {
             let _tick = Tick(&bar);
             // Ctrl-C: start nothing new (the items in flight finish and are recorded).
-            if crate::interrupt::stop_requested() {
+            if ctx.stop.load(std::sync::atomic::Ordering::SeqCst) {
                 return Err(PipelineError::Interrupted { stage: ctx.stage.clone() });
             }
             if !ctx.force {
@@ -358,7 +360,14 @@ mod tests {
     use std::sync::Mutex;
 
     fn ctx(dir: &Path, shard: Option<Shard>, force: bool) -> ItemRun {
-        ItemRun { run_dir: dir.to_path_buf(), stage: "work".into(), shard, force, progress: false }
+        ItemRun {
+            run_dir: dir.to_path_buf(),
+            stage: "work".into(),
+            shard,
+            force,
+            progress: false,
+            stop: crate::interrupt::stop_flag(),
+        }
     }
 
     fn items(n: usize) -> Vec<Item> {

@@ -4,18 +4,21 @@
 //! `--only` selects one stage, `--shard K/N` restricts per-item work to one shard.
 
 use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Instant;
 
+use crate::infer::DeviceSpec;
 use crate::pipeline::error::error_chain;
 use crate::pipeline::hash::{collect_files, derive_seed, hash_json, FileRecord};
 use crate::pipeline::item::Shard;
 use crate::pipeline::manifest::{Manifest, StageRecord, StageStatus, CODE_ID, TOOL_VERSION};
+use crate::pipeline::paths::PathBase;
 use crate::pipeline::plan::{overlaps, Plan};
-use crate::pipeline::stage::{Stage, StageContext};
+use crate::pipeline::stage::{Stage, StageContext, StageReport, StageSummary};
 use crate::pipeline::PipelineError;
 
 /// How to run a plan.
-#[derive(Debug, Clone, Default)]
+#[derive(Debug, Clone)]
 pub struct RunOptions {
     /// The run folder (created if needed).
     pub run_dir: PathBuf,
@@ -25,13 +28,40 @@ pub struct RunOptions {
     pub dry_run: bool,
     /// Run only the stage with this name (its inputs must already exist).
     pub only: Option<String>,
+    /// Run the stages up to and including the one with this name (`train --pipeline`).
+    pub until: Option<String>,
     /// Do not run these stages (their outputs, when later stages read them, must already exist
     /// or the later stages' inputs must point elsewhere, e.g. with `--set`).
     pub skip: Vec<String>,
+    /// Run no stage after one that finished with failed items (they are then `Blocked`).
+    pub halt_on_failed_items: bool,
     /// Per-item shard.
     pub shard: Option<Shard>,
     /// Progress bars on stderr for per-item stages.
     pub progress: bool,
+    /// The device of the stages that build tensors.
+    pub device: DeviceSpec,
+    /// Set on Ctrl-C: the stage in progress stops cleanly and the run ends after it.
+    pub stop: &'static AtomicBool,
+}
+
+impl Default for RunOptions {
+    /// Every stage, on the CPU, stopped by Ctrl-C ([`crate::interrupt::stop_flag`]).
+    fn default() -> Self {
+        Self {
+            run_dir: PathBuf::new(),
+            force: false,
+            dry_run: false,
+            only: None,
+            until: None,
+            skip: Vec::new(),
+            halt_on_failed_items: false,
+            shard: None,
+            progress: false,
+            device: DeviceSpec::Cpu,
+            stop: crate::interrupt::stop_flag(),
+        }
+    }
 }
 
 /// What happened to one stage.
@@ -47,6 +77,8 @@ pub enum StageAction {
         wall_s: f64,
         /// Failed items.
         failed_items: usize,
+        /// What the stage reported.
+        summary: StageSummary,
     },
     /// Up to date: not run.
     Cached,
@@ -54,11 +86,12 @@ pub enum StageAction {
     WouldRun(String),
     /// Dry run: up to date.
     UpToDate,
-    /// Not selected by `--only`.
+    /// Not selected by `--only` (or after the stage of `until`).
     NotSelected,
     /// Left out by `--skip`.
     Skipped,
-    /// Not run: an earlier stage only processed one shard.
+    /// Not run: an earlier stage only processed one shard, or had failed items with
+    /// `halt_on_failed_items`.
     Blocked(String),
 }
 
@@ -90,88 +123,158 @@ impl RunSummary {
 }
 
 /// Runs `plan` as `opts` says. A stage error stops the run (recorded as `failed` in the
-/// manifest); failed items do not.
+/// manifest); failed items do not, unless `opts.halt_on_failed_items`.
 pub fn run(plan: &Plan, opts: &RunOptions) -> Result<RunSummary, PipelineError> {
-    let run_dir = &opts.run_dir;
-    for name in opts.only.iter().chain(&opts.skip) {
+    for name in opts.only.iter().chain(&opts.until).chain(&opts.skip) {
         plan.stage(name)?;
     }
     // One writer per run folder (shards of one run side by side): held until the run returns.
-    let _lock = if opts.dry_run {
-        None
-    } else {
-        std::fs::create_dir_all(run_dir).map_err(|e| PipelineError::io(run_dir, e))?;
-        // A read-only folder fails here, not after the first stage's work.
-        tempfile::tempfile_in(run_dir)
-            .map_err(|source| PipelineError::NotWritable { run_dir: run_dir.clone(), source })?;
-        let lock = crate::pipeline::lock::RunLock::acquire(run_dir, opts.shard)?;
-        // The only writer now: what a killed run's atomic writes left is garbage. (Shards run side
-        // by side, so a shard leaves the sweep to the next whole run.)
-        if opts.shard.is_none() {
-            match crate::atomic::remove_stale_temp_files(run_dir) {
-                Ok(0) => {}
-                Ok(n) => tracing::info!("removed {n} temporary files an interrupted run left"),
-                Err(e) => return Err(PipelineError::io(run_dir, e)),
-            }
-        }
-        Some(lock)
-    };
-    let paths = plan.path_base(run_dir);
-    let manifest_path = run_dir.join(Manifest::file_name(opts.shard));
-    let previous = Manifest::load(&run_dir.join(Manifest::file_name(None)));
-    let mut manifest = Manifest {
-        tool_version: TOOL_VERSION.into(),
-        pipeline: plan.name.clone(),
-        seed: plan.seed,
-        shard: opts.shard,
-        stages: Vec::new(),
-    };
-    // Stages not reached (or not selected) keep their previous records.
-    let mut records: Vec<Option<StageRecord>> =
-        plan.stages.iter().map(|s| previous.as_ref().and_then(|m| m.stage(s.name())).cloned()).collect();
+    let _lock = if opts.dry_run { None } else { Some(open_run_folder(opts)?) };
+    let last = opts.until.as_ref().and_then(|u| plan.stages.iter().position(|s| s.name() == u));
+    let mut state = RunState::new(plan, opts);
     let mut outcomes = Vec::with_capacity(plan.stages.len());
-    let mut will_change: Vec<(String, PathBuf)> = Vec::new();
-    let mut blocked_by: Option<String> = None;
-
     for (i, stage) in plan.stages.iter().enumerate() {
         let name = stage.name().to_string();
-        let outcome = |action| StageOutcome { name: name.clone(), kind: stage.kind().to_string(), action };
-        if opts.skip.contains(&name) {
-            outcomes.push(outcome(StageAction::Skipped));
-            continue;
+        let action = match state.not_run(&name, last.is_some_and(|l| i > l)) {
+            Some(action) => action,
+            None => {
+                let _span = tracing::info_span!("stage", name = %name).entered();
+                state.stage(i, stage.as_ref())?
+            }
+        };
+        let ran = matches!(action, StageAction::Ran { .. });
+        outcomes.push(StageOutcome { name: name.clone(), kind: stage.kind().to_string(), action });
+        // Ctrl-C during a stage that stops cleanly by itself (training writes a checkpoint and
+        // returns): the run ends here rather than feeding later stages a half-trained model.
+        if ran && opts.stop.load(Ordering::SeqCst) {
+            return Err(PipelineError::Interrupted { stage: name });
         }
-        if opts.only.as_ref().is_some_and(|o| o != &name) {
-            outcomes.push(outcome(StageAction::NotSelected));
-            continue;
+    }
+    Ok(RunSummary { stages: outcomes, manifest: state.manifest_path })
+}
+
+/// Creates the run folder, checks that it is writable, takes its lock and (for a whole run)
+/// sweeps what a killed run's atomic writes left.
+fn open_run_folder(opts: &RunOptions) -> Result<crate::pipeline::lock::RunLock, PipelineError> {
+    let run_dir = &opts.run_dir;
+    std::fs::create_dir_all(run_dir).map_err(|e| PipelineError::io(run_dir, e))?;
+    // A read-only folder fails here, not after the first stage's work.
+    tempfile::tempfile_in(run_dir).map_err(|source| PipelineError::NotWritable { run_dir: run_dir.clone(), source })?;
+    let lock = crate::pipeline::lock::RunLock::acquire(run_dir, opts.shard)?;
+    // The only writer now: what a killed run's atomic writes left is garbage. (Shards run side
+    // by side, so a shard leaves the sweep to the next whole run.)
+    if opts.shard.is_none() {
+        match crate::atomic::remove_stale_temp_files(run_dir) {
+            Ok(0) => {}
+            Ok(n) => tracing::info!("removed {n} temporary files an interrupted run left"),
+            Err(e) => return Err(PipelineError::io(run_dir, e)),
         }
-        if let Some(b) = &blocked_by {
-            outcomes.push(outcome(StageAction::Blocked(format!("stage `{b}` ran one shard only"))));
-            continue;
+    }
+    Ok(lock)
+}
+
+/// Runs one stage outside a pipeline (the `preprocess` command), with `run_dir` as its run
+/// folder and the only folder its paths resolve in: its item ledger lets an interrupted run
+/// resume. Its item keys hold the tool version, not the build, so a folder of artifacts stays
+/// up to date across builds of one version.
+pub fn run_alone(
+    stage: &dyn Stage,
+    run_dir: &Path,
+    seed: u64,
+    opts: &RunOptions,
+) -> Result<StageReport, PipelineError> {
+    let params_key = hash_json(&serde_json::json!({
+        "tool_version": TOOL_VERSION, "kind": stage.kind(), "params": stage.params(), "seed": seed,
+    }));
+    let ctx = StageContext {
+        run_dir: run_dir.to_path_buf(),
+        paths: PathBase::run_folder_only(run_dir),
+        stage: stage.name().to_string(),
+        seed,
+        shard: None,
+        force: opts.force,
+        params_key,
+        progress: opts.progress,
+        device: opts.device,
+        stop: opts.stop,
+    };
+    stage.run(&ctx)
+}
+
+/// The records of a run in progress.
+struct RunState<'a> {
+    plan: &'a Plan,
+    opts: &'a RunOptions,
+    paths: PathBase,
+    manifest: Manifest,
+    manifest_path: PathBuf,
+    /// Per stage of the plan: its record (stages not reached or not selected keep their
+    /// previous ones).
+    records: Vec<Option<StageRecord>>,
+    /// Dry run: the outputs of stages that would run, and the stage.
+    will_change: Vec<(String, PathBuf)>,
+    /// The stage that only processed one shard: later stages wait.
+    blocked_by: Option<String>,
+    /// The stage that finished with failed items, with `halt_on_failed_items`.
+    halted_by: Option<String>,
+}
+
+impl<'a> RunState<'a> {
+    fn new(plan: &'a Plan, opts: &'a RunOptions) -> Self {
+        let run_dir = &opts.run_dir;
+        let previous = Manifest::load(&run_dir.join(Manifest::file_name(None)));
+        let manifest = Manifest {
+            tool_version: TOOL_VERSION.into(),
+            pipeline: plan.name.clone(),
+            seed: plan.seed,
+            shard: opts.shard,
+            stages: Vec::new(),
+        };
+        let records = plan.stages.iter().map(|s| previous.as_ref().and_then(|m| m.stage(s.name())).cloned()).collect();
+        Self {
+            plan,
+            opts,
+            paths: plan.path_base(run_dir),
+            manifest,
+            manifest_path: run_dir.join(Manifest::file_name(opts.shard)),
+            records,
+            will_change: Vec::new(),
+            blocked_by: None,
+            halted_by: None,
         }
-        let _span = tracing::info_span!("stage", name = %name).entered();
-        let seed = derive_seed(plan.seed, &name);
+    }
+
+    /// Why stage `name` is not run at all (not selected, skipped, blocked), if it is not.
+    fn not_run(&self, name: &str, after_until: bool) -> Option<StageAction> {
+        let o = self.opts;
+        if o.skip.iter().any(|s| s == name) {
+            Some(StageAction::Skipped)
+        } else if o.only.as_ref().is_some_and(|only| only != name) || after_until {
+            Some(StageAction::NotSelected)
+        } else if let Some(b) = &self.blocked_by {
+            Some(StageAction::Blocked(format!("stage `{b}` ran one shard only")))
+        } else {
+            self.halted_by.as_ref().map(|b| StageAction::Blocked(format!("stage `{b}` has failed items")))
+        }
+    }
+
+    /// Runs stage `i` if it is not up to date (or says whether it would, in a dry run).
+    fn stage(&mut self, i: usize, stage: &dyn Stage) -> Result<StageAction, PipelineError> {
+        let name = stage.name().to_string();
+        let seed = derive_seed(self.plan.seed, &name);
         let params = stage.params();
         let params_key = hash_json(&serde_json::json!({
             "code": CODE_ID, "kind": stage.kind(), "params": params, "seed": seed,
         }));
-
-        let mut inputs = Vec::new();
-        let mut missing = None;
-        for decl in stage.inputs() {
-            match collect_files(&paths, &decl)? {
-                Some(files) => inputs.extend(files),
-                None => missing = missing.or(Some(decl)),
-            }
-        }
+        let (inputs, missing) = self.collect_inputs(stage)?;
         let upstream_change = stage
             .inputs()
             .iter()
-            .find_map(|inp| will_change.iter().find(|(_, out)| overlaps(out, inp)).map(|(s, _)| s.clone()));
+            .find_map(|inp| self.will_change.iter().find(|(_, out)| overlaps(out, inp)).map(|(s, _)| s.clone()));
         if let Some(path) = missing {
-            if opts.dry_run && upstream_change.is_some() {
-                will_change.extend(stage.outputs().into_iter().map(|o| (name.clone(), o)));
-                outcomes.push(outcome(StageAction::WouldRun(format!("input {} not produced yet", path.display()))));
-                continue;
+            if self.opts.dry_run && upstream_change.is_some() {
+                self.will_change.extend(stage.outputs().into_iter().map(|o| (name.clone(), o)));
+                return Ok(StageAction::WouldRun(format!("input {} not produced yet", path.display())));
             }
             return Err(PipelineError::MissingInput { stage: name, path });
         }
@@ -179,56 +282,39 @@ pub fn run(plan: &Plan, opts: &RunOptions) -> Result<RunSummary, PipelineError> 
             "stage": params_key,
             "inputs": inputs.iter().map(|f| [&f.path, &f.blake3]).collect::<Vec<_>>(),
         }));
-        let reason = if opts.force {
+        let reason = if self.opts.force {
             Some("forced".to_string())
         } else if stage.always_run() {
             Some("runs every time".to_string())
         } else {
-            stale_reason(records[i].as_ref(), &key, &params, seed, &inputs, &paths, stage.as_ref())?
+            stale_reason(self.records[i].as_ref(), &key, &params, seed, &inputs, &self.paths, stage)?
         };
-
         let ctx = StageContext {
-            run_dir: run_dir.clone(),
-            paths: paths.clone(),
+            run_dir: self.opts.run_dir.clone(),
+            paths: self.paths.clone(),
             stage: name.clone(),
             seed,
-            shard: opts.shard,
-            force: opts.force,
+            shard: self.opts.shard,
+            force: self.opts.force,
             params_key,
-            progress: opts.progress,
+            progress: self.opts.progress,
+            device: self.opts.device,
+            stop: self.opts.stop,
         };
-        if opts.dry_run {
-            let action = match (reason, upstream_change) {
-                (Some(r), _) => StageAction::WouldRun(r),
-                (None, Some(up)) => StageAction::WouldRun(format!("stage `{up}` will run and may change its inputs")),
-                (None, None) => StageAction::UpToDate,
-            };
-            let action = match action {
-                StageAction::WouldRun(r) => match stage.dry_run_note(&ctx) {
-                    Some(note) => StageAction::WouldRun(format!("{r}; {note}")),
-                    None => StageAction::WouldRun(r),
-                },
-                other => other,
-            };
-            if matches!(action, StageAction::WouldRun(_)) {
-                will_change.extend(stage.outputs().into_iter().map(|o| (name.clone(), o)));
-            }
-            outcomes.push(outcome(action));
-            continue;
+        if self.opts.dry_run {
+            return Ok(self.dry_run_action(stage, &ctx, reason, upstream_change));
         }
         let Some(reason) = reason else {
             tracing::info!("up to date");
-            if let Some(r) = records[i].as_mut() {
+            if let Some(r) = self.records[i].as_mut() {
                 r.cached = true;
             }
-            save_for(&name, "recording it as up to date", &mut manifest, &records, &manifest_path)?;
-            outcomes.push(outcome(StageAction::Cached));
-            continue;
+            self.save_for(&name, "recording it as up to date")?;
+            return Ok(StageAction::Cached);
         };
-
         tracing::info!("running ({reason})");
-        let mut record = StageRecord {
-            name: name.clone(),
+        let record = StageRecord {
+            name,
             kind: stage.kind().to_string(),
             status: StageStatus::Running,
             cached: false,
@@ -245,14 +331,59 @@ pub fn run(plan: &Plan, opts: &RunOptions) -> Result<RunSummary, PipelineError> 
             summary: serde_json::Value::Null,
             error: None,
         };
-        records[i] = Some(record.clone());
-        save_for(&name, "recording its start", &mut manifest, &records, &manifest_path)?;
+        self.execute(i, stage, &ctx, record, reason)
+    }
 
+    /// The files of the stage's declared inputs, and the first input that does not exist.
+    fn collect_inputs(&self, stage: &dyn Stage) -> Result<(Vec<FileRecord>, Option<PathBuf>), PipelineError> {
+        let mut inputs = Vec::new();
+        let mut missing = None;
+        for decl in stage.inputs() {
+            match collect_files(&self.paths, &decl)? {
+                Some(files) => inputs.extend(files),
+                None => missing = missing.or(Some(decl)),
+            }
+        }
+        Ok((inputs, missing))
+    }
+
+    /// Dry run: whether the stage would run, and why; its outputs then count as changing.
+    fn dry_run_action(
+        &mut self,
+        stage: &dyn Stage,
+        ctx: &StageContext,
+        reason: Option<String>,
+        upstream_change: Option<String>,
+    ) -> StageAction {
+        let reason = match (reason, upstream_change) {
+            (Some(r), _) => r,
+            (None, Some(up)) => format!("stage `{up}` will run and may change its inputs"),
+            (None, None) => return StageAction::UpToDate,
+        };
+        self.will_change.extend(stage.outputs().into_iter().map(|o| (ctx.stage.clone(), o)));
+        match stage.dry_run_note(ctx) {
+            Some(note) => StageAction::WouldRun(format!("{reason}; {note}")),
+            None => StageAction::WouldRun(reason),
+        }
+    }
+
+    /// Runs the stage and records its start, its end or its failure in the manifest.
+    fn execute(
+        &mut self,
+        i: usize,
+        stage: &dyn Stage,
+        ctx: &StageContext,
+        mut record: StageRecord,
+        reason: String,
+    ) -> Result<StageAction, PipelineError> {
+        let name = ctx.stage.clone();
+        self.records[i] = Some(record.clone());
+        self.save_for(&name, "recording its start")?;
         let t0 = Instant::now();
-        let result = stage.run(&ctx).and_then(|report| {
+        let result = stage.run(ctx).and_then(|report| {
             let mut outputs = Vec::new();
             for decl in stage.outputs() {
-                match collect_files(&paths, &decl)? {
+                match collect_files(&self.paths, &decl)? {
                     Some(files) => outputs.extend(files),
                     None => return Err(PipelineError::MissingOutput { stage: name.clone(), path: decl }),
                 }
@@ -260,11 +391,12 @@ pub fn run(plan: &Plan, opts: &RunOptions) -> Result<RunSummary, PipelineError> 
             Ok((report, outputs))
         });
         record.wall_s = t0.elapsed().as_secs_f64();
-        match result {
+        let (report, outputs) = match result {
+            Ok(done) => done,
             Err(e) => {
                 let e = match e {
                     // However a stage passed it on, Ctrl-C is what stopped it.
-                    _ if crate::interrupt::stop_requested() => PipelineError::Interrupted { stage: name.clone() },
+                    _ if self.opts.stop.load(Ordering::SeqCst) => PipelineError::Interrupted { stage: name.clone() },
                     e @ (PipelineError::Stage { .. }
                     | PipelineError::MissingOutput { .. }
                     | PipelineError::Item { .. }) => e,
@@ -272,42 +404,44 @@ pub fn run(plan: &Plan, opts: &RunOptions) -> Result<RunSummary, PipelineError> 
                 };
                 record.status = StageStatus::Failed;
                 record.error = Some(error_chain(&e));
-                records[i] = Some(record);
+                self.records[i] = Some(record);
                 // The stage's own error is the one to report, even when the disk that failed it
                 // cannot take the record either (the stage then stays `running`: rerun next time).
-                if let Err(se) = save(&mut manifest, &records, &manifest_path) {
+                if let Err(se) = self.save() {
                     tracing::warn!("could not record the failure of stage `{name}`: {}", error_chain(&se));
                 }
                 return Err(e);
             }
-            Ok((report, outputs)) => {
-                let partial = report.partial_shard || !report.failures.is_empty();
-                record.status = if partial { StageStatus::Partial } else { StageStatus::Complete };
-                record.outputs = outputs;
-                record.items = report.items;
-                let failed_items = report.failures.len();
-                record.failures = report.failures;
-                record.summary = report.summary;
-                let status = record.status;
-                let wall_s = record.wall_s;
-                records[i] = Some(record);
-                // Its outputs are written; a manifest that cannot say so (a full disk) leaves the
-                // stage `running`, and the next run redoes it.
-                save_for(&name, "recording its end", &mut manifest, &records, &manifest_path)?;
-                if report.partial_shard {
-                    blocked_by = Some(name.clone());
-                }
-                tracing::info!("{} in {wall_s:.2} s", status_name(status));
-                outcomes.push(outcome(StageAction::Ran { status, reason, wall_s, failed_items }));
-            }
+        };
+        let partial = report.partial_shard || !report.failures.is_empty();
+        record.status = if partial { StageStatus::Partial } else { StageStatus::Complete };
+        record.outputs = outputs;
+        record.items = report.items;
+        let failed_items = report.failures.len();
+        record.failures = report.failures;
+        record.summary = report.summary.to_json();
+        let (status, wall_s) = (record.status, record.wall_s);
+        self.records[i] = Some(record);
+        // Its outputs are written; a manifest that cannot say so (a full disk) leaves the stage
+        // `running`, and the next run redoes it.
+        self.save_for(&name, "recording its end")?;
+        if report.partial_shard {
+            self.blocked_by = Some(name.clone());
         }
-        // Ctrl-C during a stage that stops cleanly by itself (training writes a checkpoint and
-        // returns): the run ends here rather than feeding later stages a half-trained model.
-        if crate::interrupt::stop_requested() {
-            return Err(PipelineError::Interrupted { stage: name });
+        if failed_items > 0 && self.opts.halt_on_failed_items {
+            self.halted_by = Some(name.clone());
         }
+        tracing::info!("{} in {wall_s:.2} s", status_name(status));
+        Ok(StageAction::Ran { status, reason, wall_s, failed_items, summary: report.summary })
     }
-    Ok(RunSummary { stages: outcomes, manifest: manifest_path })
+
+    fn save(&mut self) -> Result<(), PipelineError> {
+        save(&mut self.manifest, &self.records, &self.manifest_path)
+    }
+
+    fn save_for(&mut self, stage: &str, what: &str) -> Result<(), PipelineError> {
+        save_for(stage, what, &mut self.manifest, &self.records, &self.manifest_path)
+    }
 }
 
 fn save(manifest: &mut Manifest, records: &[Option<StageRecord>], path: &Path) -> Result<(), PipelineError> {
@@ -449,6 +583,33 @@ mod tests {
         }
     }
 
+    /// Writes `note.txt`.
+    #[derive(Debug)]
+    struct NoteStage;
+
+    impl Stage for NoteStage {
+        fn name(&self) -> &str {
+            "note"
+        }
+        fn kind(&self) -> &'static str {
+            "note"
+        }
+        fn params(&self) -> serde_json::Value {
+            serde_json::Value::Null
+        }
+        fn inputs(&self) -> Vec<PathBuf> {
+            Vec::new()
+        }
+        fn outputs(&self) -> Vec<PathBuf> {
+            vec![PathBuf::from("note.txt")]
+        }
+        fn run(&self, ctx: &StageContext) -> Result<StageReport, PipelineError> {
+            crate::atomic::write_atomic(&ctx.path(Path::new("note.txt")), b"n")
+                .map_err(|e| PipelineError::io("note.txt", e))?;
+            Ok(StageReport::default())
+        }
+    }
+
     fn calls(f: &Flaky) -> Vec<String> {
         let mut v = std::mem::take(&mut *f.calls.lock().unwrap());
         v.sort();
@@ -507,5 +668,27 @@ mod tests {
         *f.fatal.lock().unwrap() = false;
         let s = run(&plan(&f), &opts).unwrap();
         assert!(matches!(&s.stages[0].action, StageAction::Ran { reason, .. } if reason == "last run failed"));
+    }
+
+    #[test]
+    fn until_ends_the_run_at_its_stage_and_failed_items_can_halt_it() {
+        let d = tempfile::tempdir().unwrap();
+        let f = Arc::new(Flaky::default());
+        f.fail.lock().unwrap().insert("i1".to_string());
+        let mut p = plan(&f);
+        p.stages.push(Box::new(NoteStage));
+        let opts = RunOptions { run_dir: d.path().to_path_buf(), ..Default::default() };
+        let s = run(&p, &RunOptions { until: Some("flaky".into()), ..opts.clone() }).unwrap();
+        assert!(matches!(s.stages[0].action, StageAction::Ran { failed_items: 1, .. }), "{:?}", s.stages[0]);
+        assert_eq!(s.stages[1].action, StageAction::NotSelected);
+        let s = run(&p, &RunOptions { halt_on_failed_items: true, ..opts.clone() }).unwrap();
+        assert!(
+            matches!(&s.stages[1].action, StageAction::Blocked(why) if why.contains("`flaky` has failed items")),
+            "{:?}",
+            s.stages[1]
+        );
+        let s = run(&p, &opts).unwrap();
+        assert!(matches!(s.stages[1].action, StageAction::Ran { failed_items: 0, .. }), "{:?}", s.stages[1]);
+        assert!(run(&p, &RunOptions { until: Some("nope".into()), ..opts }).is_err());
     }
 }

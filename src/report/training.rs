@@ -6,7 +6,7 @@
 use std::fmt::Write;
 use std::path::Path;
 
-use crate::train::log::{LogRow, TrainLog};
+use crate::train::log::{LogKind, LogRow, TrainLog};
 
 use super::error::ReportError;
 use super::html::escape;
@@ -49,7 +49,7 @@ pub fn learning_curves_svg(runs: &[TrainingRun]) -> Result<Vec<String>, ReportEr
         runs.iter()
             .map(|r| Line {
                 label: r.label.clone(),
-                points: r.rows.iter().filter(|x| x.kind == "val").filter_map(pick).collect(),
+                points: r.rows.iter().filter(|x| x.kind == LogKind::Val).filter_map(pick).collect(),
             })
             .filter(|l| !l.points.is_empty())
             .collect()
@@ -97,7 +97,7 @@ pub fn training_section(runs: &[TrainingRun]) -> Result<String, ReportError> {
     );
     for r in runs {
         let last = r.rows.last();
-        let last_val = r.rows.iter().rev().find(|x| x.kind == "val");
+        let last_val = r.rows.iter().rev().find(|x| x.kind == LogKind::Val);
         let f = |v: Option<f64>, d: usize| v.map_or("–".to_string(), |v| format!("{v:.d$}"));
         let time_cells = if times {
             format!("<td>{}</td><td>{}</td>", f(last.map(|x| x.cpu_s / 60.0), 1), f(last.map(|x| x.wall_s / 60.0), 1))
@@ -140,8 +140,8 @@ mod tests {
     use super::*;
 
     fn run(timed: bool) -> TrainingRun {
-        let row = |kind: &str, step: u64, err: Option<f64>| LogRow {
-            kind: kind.into(),
+        let row = |kind: LogKind, step: u64, err: Option<f64>| LogRow {
+            kind,
             step,
             epoch: step / 2,
             pairs: 4 * step,
@@ -159,7 +159,7 @@ mod tests {
         };
         TrainingRun {
             label: "train".into(),
-            rows: vec![row("train", 1, None), row("val", 2, Some(0.2)), row("val", 4, Some(0.1))],
+            rows: vec![row(LogKind::Train, 1, None), row(LogKind::Val, 2, Some(0.2)), row(LogKind::Val, 4, Some(0.1))],
         }
     }
 

@@ -59,7 +59,7 @@ pub fn adapt_sample(s: &PreparedShape) -> Result<ShapeSample> {
     let faces = s.sub.faces().to_vec();
     let normal = vertex_normals_neuromorph(&vert, &faces);
     let d = distance_matrix(&s.sub, GeodesicMethod::FastMarching)
-        .map_err(|e| TrainError::Dataset(format!("{}: sub-mesh geodesics: {e}", s.name)))?;
+        .map_err(|e| TrainError::dataset(format!("{}: sub-mesh geodesics", s.name), e))?;
     Ok(ShapeSample {
         name: s.name.clone(),
         idx: (0..vert.len() as u32).collect(),
@@ -98,8 +98,14 @@ pub fn adapt_to_pair(
     let phase = Phase { from_epoch: 0, num_timesteps: 0, lambda_geo: cfg.lambda_geo };
     for step in 0..cfg.steps {
         let (loss, terms) = pair_loss(&model, &sample, phase, N_NORMALIZE, device)?;
-        if !terms[3].is_finite() {
-            return Err(TrainError::NonFinite { value: terms[3], epoch: step as u64, pair: 0, x: x.name.clone(), y: y.name.clone() });
+        if !terms.total.is_finite() {
+            return Err(TrainError::NonFinite {
+                value: terms.total,
+                epoch: step as u64,
+                pair: 0,
+                x: x.name.clone(),
+                y: y.name.clone(),
+            });
         }
         let grads = loss.backward()?;
         adam.step(&grads)?;

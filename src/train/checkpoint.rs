@@ -45,9 +45,9 @@ pub struct CheckpointMeta {
     pub pairs_seen: u64,
     /// Pairs whose gradients are in the `accum.*` tensors (not yet applied).
     pub accum_pairs: usize,
-    /// Sums of the logged loss terms [arap, reg, geo, total] over those pairs.
+    /// Sums of the logged loss terms over those pairs (stored as `[arap, reg, geo, total]`).
     #[serde(default)]
-    pub accum_terms: [f64; 4],
+    pub accum_terms: crate::train::LossTerms,
     /// Adam step count of every parameter (order of `params`).
     pub adam_steps: Vec<u64>,
     /// The run seed.

@@ -50,10 +50,10 @@ pub fn load_shapes(files: &[PathBuf], pre: &PreprocessConfig) -> Result<Vec<Trai
         .par_iter()
         .map(|p| {
             let artifact = if p.extension().is_some_and(|e| e.eq_ignore_ascii_case("safetensors")) {
-                ShapeArtifact::load(p).map_err(|e| TrainError::Dataset(e.to_string()))?
+                ShapeArtifact::load(p).map_err(|e| TrainError::dataset("", e))?
             } else {
                 crate::preprocess::preprocess_file(p, pre)
-                    .map_err(|e| TrainError::Dataset(format!("{}: {e}", p.display())))?
+                    .map_err(|e| TrainError::dataset(p.display().to_string(), e))?
             };
             TrainShape::from_artifact(&artifact)
         })

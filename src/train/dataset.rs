@@ -87,7 +87,7 @@ impl TrainShape {
     /// ([`crate::preprocess::preprocess_shape`]).
     pub fn from_mesh(name: &str, mesh: &Mesh, cfg: &crate::preprocess::PreprocessConfig) -> Result<Self> {
         let mut a = crate::preprocess::preprocess_shape(mesh, cfg)
-            .map_err(|e| TrainError::Dataset(format!("{name}: preprocessing: {e}")))?;
+            .map_err(|e| TrainError::dataset(format!("{name}: preprocessing"), e))?;
         a.name = name.to_string();
         Self::from_artifact(&a)
     }

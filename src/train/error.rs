@@ -20,6 +20,16 @@ pub enum TrainError {
     /// The data set cannot be built (empty, inconsistent shapes).
     #[error("data set: {0}")]
     Dataset(String),
+    /// A shape, its ground truth or a frame of the data set could not be read, prepared or
+    /// written; `context` (possibly empty) says which.
+    #[error("data set: {}", with_context(context, source))]
+    DatasetCause {
+        /// The shape or file, and the step.
+        context: String,
+        /// Why.
+        #[source]
+        source: BoxError,
+    },
     /// A checkpoint file is unusable.
     #[error("checkpoint {path}: {message}")]
     Checkpoint {
@@ -60,7 +70,38 @@ pub enum TrainError {
     },
 }
 
+/// A cause from the layers below training (mesh IO, preprocessing, inference).
+pub type BoxError = Box<dyn std::error::Error + Send + Sync + 'static>;
+
+fn with_context(context: &str, source: &BoxError) -> String {
+    if context.is_empty() {
+        source.to_string()
+    } else {
+        format!("{context}: {source}")
+    }
+}
+
 impl TrainError {
+    /// The data set failed at `context` (a shape or file and the step; may be empty) because of
+    /// `source`.
+    pub(crate) fn dataset(context: impl Into<String>, source: impl Into<BoxError>) -> Self {
+        Self::DatasetCause { context: context.into(), source: source.into() }
+    }
+    /// The same error with `prefix` (a file) before its data-set context.
+    pub(crate) fn in_file(self, prefix: &std::path::Path) -> Self {
+        match self {
+            Self::Dataset(m) => Self::Dataset(format!("{}: {m}", prefix.display())),
+            Self::DatasetCause { context, source } => {
+                let context = if context.is_empty() {
+                    prefix.display().to_string()
+                } else {
+                    format!("{}: {context}", prefix.display())
+                };
+                Self::DatasetCause { context, source }
+            }
+            e => e,
+        }
+    }
     pub(crate) fn io(path: impl Into<PathBuf>, source: std::io::Error) -> Self {
         Self::Io { path: path.into(), source }
     }

@@ -3,6 +3,7 @@
 //! after training. Resolved against a seed into a [`PreprocessConfig`] and a [`TrainConfig`].
 
 use std::path::{Path, PathBuf};
+use std::sync::atomic::AtomicBool;
 use std::time::Duration;
 
 use candle_core::Device;
@@ -34,11 +35,11 @@ pub struct FramesSpec {
     pub t: Vec<f64>,
     /// Mesh format of the frames (`ply`, `obj`, `off`).
     #[serde(default = "default_format")]
-    pub format: String,
+    pub format: MeshFormat,
 }
 
-fn default_format() -> String {
-    "ply".into()
+fn default_format() -> MeshFormat {
+    MeshFormat::Ply
 }
 
 /// A training job. Every `Option` left out takes the preset's value.
@@ -236,13 +237,8 @@ impl TrainJobSpec {
         };
         preprocess.validate().map_err(TrainError::Config)?;
         if let Some(f) = &self.frames {
-            if f.t.iter().any(|t| !t.is_finite())
-                || MeshFormat::from_path(Path::new(&format!("x.{}", f.format))).is_none()
-            {
-                return Err(TrainError::Config(format!(
-                    "frames: times {:?}, format {:?} (ply, obj or off)",
-                    f.t, f.format
-                )));
+            if f.t.iter().any(|t| !t.is_finite()) {
+                return Err(TrainError::Config(format!("frames: times {:?} must be finite", f.t)));
             }
         }
         if let Some(m) = self.max_minutes {
@@ -267,23 +263,34 @@ pub struct JobReport {
     pub pairs_per_s: f64,
 }
 
-/// Loads the data, trains into `out_dir` (resuming a compatible checkpoint unless `fresh`), and
-/// writes the frames. `data` and `val_data` are the spec's folders, already resolved.
-#[allow(clippy::too_many_arguments)]
-pub fn run_job(
-    spec: &TrainJobSpec,
-    seed: u64,
-    data: &Path,
-    val_data: Option<&Path>,
-    out_dir: &Path,
-    device: &Device,
-    progress: bool,
-    fresh: bool,
-) -> Result<JobReport> {
-    let job = spec.resolve(seed)?;
+/// Where and how a job runs: the spec's folders resolved, the output folder, the device.
+#[derive(Debug, Clone, Copy)]
+pub struct JobRun<'a> {
+    /// The seed of every random choice.
+    pub seed: u64,
+    /// The spec's `data` folder, resolved.
+    pub data: &'a Path,
+    /// The spec's `val_data` folder, resolved.
+    pub val_data: Option<&'a Path>,
+    /// Checkpoints, log and frames go here.
+    pub out_dir: &'a Path,
+    /// Tensor device.
+    pub device: &'a Device,
+    /// Draw a progress bar on stderr.
+    pub progress: bool,
+    /// Start over even when `out_dir` holds a checkpoint of the same run.
+    pub fresh: bool,
+    /// When set (Ctrl-C), training writes a checkpoint and returns.
+    pub stop: &'a AtomicBool,
+}
+
+/// Loads the data, trains into `run.out_dir` (resuming a compatible checkpoint unless
+/// `run.fresh`), and writes the frames.
+pub fn run_job(spec: &TrainJobSpec, run: &JobRun<'_>) -> Result<JobReport> {
+    let job = spec.resolve(run.seed)?;
     let range = spec.range.map(|[a, b]| (a, b));
-    let train_shapes = load_shapes(&list_shape_files(data, range)?, &job.preprocess)?;
-    let val_files = match val_data {
+    let train_shapes = load_shapes(&list_shape_files(run.data, range)?, &job.preprocess)?;
+    let val_files = match run.val_data {
         Some(v) => Some(list_shape_files(v, spec.val_range.map(|[a, b]| (a, b)))?),
         None => None,
     };
@@ -291,31 +298,34 @@ pub fn run_job(
     let counts = (train_shapes.len(), val_shapes.as_ref().map_or(0, Vec::len));
     tracing::info!("training on {} shapes, validating on {}", counts.0, counts.1);
     let ds = job.train.dataset.clone();
-    let train = PairDataset::new(train_shapes, ds.clone(), seed, "train")?;
-    let val = val_shapes.map(|s| PairDataset::new(s, ds, seed, "val")).transpose()?;
-    let policy = if fresh { ResumePolicy::Never } else { ResumePolicy::Auto };
+    let train = PairDataset::new(train_shapes, ds.clone(), run.seed, "train")?;
+    let val = val_shapes.map(|s| PairDataset::new(s, ds, run.seed, "val")).transpose()?;
+    let policy = if run.fresh { ResumePolicy::Never } else { ResumePolicy::Auto };
     let resolution = Some(job.preprocess.target_vertices);
-    let mut trainer = Trainer::new(job.train.clone(), train.clone(), val.clone(), out_dir, device, resolution, policy)?;
+    // The trainer owns the data sets (every shape's distance matrix): the frames and the test
+    // error read them back from it.
+    let mut trainer = Trainer::new(job.train, train, val, run.out_dir, run.device, resolution, policy)?;
     if let Some(truth) = &spec.val_truth {
-        let (Some(val), Some(files)) = (&val, &val_files) else {
+        let (Some(val), Some(files)) = (trainer.val_set(), &val_files) else {
             return Err(TrainError::Config("val_truth needs validation data (val_data)".into()));
         };
         let truths = load_truths(files, val.shapes(), truth)?;
         let pairs = spec.val_error_pairs.unwrap_or(DEFAULT_VAL_ERROR_PAIRS);
         let points = spec.val_error_points.unwrap_or(DEFAULT_VAL_ERROR_POINTS);
-        trainer.set_val_error(ValErrorSet::new(val, truths, pairs, points)?);
+        let set = ValErrorSet::new(val, truths, pairs, points)?;
+        trainer.set_val_error(set);
     }
     let ctl = RunControl {
-        stop: crate::interrupt::stop_flag(),
+        stop: run.stop,
         max_pairs: None,
         max_duration: spec.max_minutes.map(|m| Duration::from_secs_f64(m * 60.0)),
-        progress,
+        progress: run.progress,
     };
     let outcome = trainer.run(&ctl)?;
     let mut frames = Vec::new();
     if let (Some(f), None) = (&spec.frames, outcome.stopped) {
-        let set = val.as_ref().filter(|v| v.shapes().len() >= 2).unwrap_or(&train);
-        frames = write_frames(&trainer, set.shapes(), f, &out_dir.join("frames"), device)?;
+        let set = trainer.val_set().filter(|v| v.shapes().len() >= 2).unwrap_or(trainer.train_set());
+        frames = write_frames(&trainer, set.shapes(), f, &run.out_dir.join("frames"), run.device)?;
     }
     let pairs_per_s =
         if outcome.session_train_s > 0.0 { outcome.session_pairs as f64 / outcome.session_train_s } else { 0.0 };
@@ -341,10 +351,7 @@ fn load_truths(files: &[PathBuf], shapes: &[TrainShape], spec: &ValTruthSpec) ->
                     f.display()
                 )));
             }
-            ShapeTruth::load(f, &s.samples, &s.sub, spec).map_err(|e| match e {
-                TrainError::Dataset(m) => TrainError::Dataset(format!("{}: {m}", f.display())),
-                e => e,
-            })
+            ShapeTruth::load(f, &s.samples, &s.sub, spec).map_err(|e| e.in_file(f))
         })
         .collect()
 }
@@ -369,8 +376,8 @@ fn write_frames(
             .map_err(infer_err)?;
         let sub = dir.join(format!("{}_to_{}", x.name, y.name));
         for (t, m) in spec.t.iter().zip(&meshes) {
-            let path = sub.join(format!("t{t:.3}.{}", spec.format));
-            write_mesh(&path, m).map_err(|e| TrainError::Dataset(e.to_string()))?;
+            let path = sub.join(format!("t{t:.3}.{}", spec.format.extension()));
+            write_mesh(&path, m).map_err(|e| TrainError::dataset("", e))?;
             written.push(path);
         }
     }
@@ -378,5 +385,5 @@ fn write_frames(
 }
 
 fn infer_err(e: crate::infer::InferError) -> TrainError {
-    TrainError::Dataset(format!("frames: {e}"))
+    TrainError::dataset("frames", e)
 }

@@ -13,11 +13,44 @@ use serde::{Deserialize, Serialize};
 
 use super::error::{Result, TrainError};
 
+/// What a row of the log records; written as `train` or `val`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum LogKind {
+    /// The mean loss terms of one Adam step.
+    Train,
+    /// One validation.
+    Val,
+}
+
+impl LogKind {
+    /// The name written in the log.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            Self::Train => "train",
+            Self::Val => "val",
+        }
+    }
+}
+
+impl std::fmt::Display for LogKind {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
+/// `row.kind == "val"`, as readers of the log write it.
+impl PartialEq<&str> for LogKind {
+    fn eq(&self, other: &&str) -> bool {
+        self.as_str() == *other
+    }
+}
+
 /// One line of the log.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct LogRow {
-    /// `train` or `val`.
-    pub kind: String,
+    /// What the row records.
+    pub kind: LogKind,
     /// Adam steps taken (after this step for `train`).
     pub step: u64,
     /// Epoch (0-based).
@@ -57,7 +90,7 @@ pub struct LogRow {
 /// One line of the timing sidecar.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 struct TimingRow {
-    kind: String,
+    kind: LogKind,
     step: u64,
     epoch: u64,
     wall_s: f64,
@@ -66,7 +99,7 @@ struct TimingRow {
 
 impl TimingRow {
     fn of(row: &LogRow) -> Self {
-        Self { kind: row.kind.clone(), step: row.step, epoch: row.epoch, wall_s: row.wall_s, cpu_s: row.cpu_s }
+        Self { kind: row.kind, step: row.step, epoch: row.epoch, wall_s: row.wall_s, cpu_s: row.cpu_s }
     }
 }
 
@@ -94,8 +127,11 @@ impl TrainLog {
     /// for a checkpoint at `(step, epoch)`, the rows written before it are kept (training rows with
     /// a step ≤ `step`, validation rows of epochs before `epoch`) and new rows appended.
     pub fn open(path: &Path, resume: Option<(u64, u64)>) -> Result<Self> {
-        let keep_row = |kind: &str, step: u64, epoch: u64| match resume {
-            Some((s, e)) => (kind == "val" && epoch < e) || (kind != "val" && step <= s),
+        let keep_row = |kind: LogKind, step: u64, epoch: u64| match resume {
+            Some((s, e)) => match kind {
+                LogKind::Val => epoch < e,
+                LogKind::Train => step <= s,
+            },
             None => false,
         };
         let keep: Vec<LogRow> = match resume {
@@ -104,7 +140,7 @@ impl TrainLog {
                 let mut rows = Vec::new();
                 for row in r.deserialize::<LogRow>() {
                     match row {
-                        Ok(row) if keep_row(&row.kind, row.step, row.epoch) => rows.push(row),
+                        Ok(row) if keep_row(row.kind, row.step, row.epoch) => rows.push(row),
                         Ok(_) => {}
                         // A row cut short by a kill or a full disk: the rows before it are the
                         // log, and the resumed run writes the rest again.
@@ -124,7 +160,7 @@ impl TrainLog {
             Some(_) if tpath.exists() => read_timing_rows(&tpath)
                 .unwrap_or_default()
                 .into_iter()
-                .filter(|t| keep_row(&t.kind, t.step, t.epoch))
+                .filter(|t| keep_row(t.kind, t.step, t.epoch))
                 .collect(),
             _ => Vec::new(),
         };
@@ -148,10 +184,10 @@ impl TrainLog {
             r.deserialize::<LogRow>().map(|row| row.map_err(|e| log_err(path, e))).collect::<Result<_>>()?;
         let tpath = timing_path(path);
         if let Ok(times) = read_timing_rows(&tpath) {
-            let by_key: std::collections::HashMap<(String, u64, u64), (f64, f64)> =
+            let by_key: std::collections::HashMap<(LogKind, u64, u64), (f64, f64)> =
                 times.into_iter().map(|t| ((t.kind, t.step, t.epoch), (t.wall_s, t.cpu_s))).collect();
             for row in &mut rows {
-                if let Some(&(w, c)) = by_key.get(&(row.kind.clone(), row.step, row.epoch)) {
+                if let Some(&(w, c)) = by_key.get(&(row.kind, row.step, row.epoch)) {
                     (row.wall_s, row.cpu_s) = (w, c);
                 }
             }

@@ -14,6 +14,7 @@ pub mod dataset;
 pub mod error;
 pub mod job;
 pub mod log;
+pub mod loss_terms;
 pub mod preset;
 pub mod rng;
 pub mod schedule;
@@ -24,9 +25,11 @@ pub use adapt::{adapt_sample, adapt_to_pair, AdaptConfig};
 pub use checkpoint::{load_model, read_checkpoint_meta, Checkpoint, CheckpointMeta, LoadedModel, CHECKPOINT_FORMAT};
 pub use dataset::{DatasetConfig, PairDataset, PairSample, ShapeSample, TrainShape};
 pub use error::{Result, TrainError};
+pub use log::LogKind;
+pub use loss_terms::LossTerms;
 pub use preset::Preset;
 pub use schedule::{LrSchedule, Phase, Schedule};
-pub use val_error::{ShapeTruth, ValErrorSet, ValTruthSpec};
 pub use trainer::{
     ResumePolicy, RunControl, StopReason, TrainConfig, TrainOutcome, Trainer, LAST_CHECKPOINT, LOG_FILE,
 };
+pub use val_error::{ShapeTruth, ValErrorSet, ValTruthSpec};

@@ -18,7 +18,8 @@ use crate::model::{NeuroMorph, NeuroMorphConfig};
 use super::checkpoint::{set_vars, sorted_vars, Checkpoint, CheckpointMeta, CHECKPOINT_VERSION};
 use super::dataset::{DatasetConfig, PairDataset, PairSample};
 use super::error::{Result, TrainError};
-use super::log::{LogRow, TrainLog};
+use super::log::{LogKind, LogRow, TrainLog};
+use super::loss_terms::LossTerms;
 use super::rng::DERIVATION;
 use super::schedule::{LrSchedule, Phase, Schedule};
 use super::val_error::{ValError, ValErrorSet};
@@ -204,7 +205,7 @@ struct Position {
     step: u64,
     pairs_seen: u64,
     accum_pairs: usize,
-    accum_terms: [f64; 4],
+    accum_terms: LossTerms,
     wall_s: f64,
     cpu_s: f64,
     last_val: Option<f64>,
@@ -342,6 +343,16 @@ impl Trainer {
         &self.model
     }
 
+    /// The training pairs.
+    pub fn train_set(&self) -> &PairDataset {
+        &self.train
+    }
+
+    /// The validation pairs, if any.
+    pub fn val_set(&self) -> Option<&PairDataset> {
+        self.val.as_ref()
+    }
+
     /// The parameters sorted by name, with their current values.
     pub fn parameters(&self) -> Vec<(String, Tensor)> {
         self.names.iter().cloned().zip(self.vars.iter().map(|v| v.as_tensor().clone())).collect()
@@ -409,8 +420,8 @@ impl Trainer {
         Ok(last)
     }
 
-    /// Forward pass and loss terms [logged arap, reg, geo, total] of one drawn pair.
-    fn pair_loss(&self, sample: &PairSample, phase: Phase) -> Result<(Tensor, [f64; 4])> {
+    /// Forward pass and logged loss terms of one drawn pair.
+    fn pair_loss(&self, sample: &PairSample, phase: Phase) -> Result<(Tensor, LossTerms)> {
         pair_loss(&self.model, sample, phase, self.cfg.n_normalize, &self.device)
     }
 
@@ -451,8 +462,8 @@ impl Trainer {
         for &k in &order {
             let sample = val.draw(0, k)?;
             let (_, terms) = self.pair_loss(&sample, phase)?;
-            self.check_finite(terms[3], epoch, &sample)?;
-            sum += terms[3];
+            self.check_finite(terms.total, epoch, &sample)?;
+            sum += terms.total;
         }
         Ok(Some(sum / order.len() as f64))
     }
@@ -465,151 +476,15 @@ impl Trainer {
         let total_pairs = self.cfg.epochs.saturating_mul(epoch_len as u64);
         let done_pairs = (self.at.epoch * epoch_len as u64 + self.at.pos as u64).min(total_pairs);
         let bar = progress_bar(ctl.progress, total_pairs, done_pairs);
-        let session_start = Instant::now();
-        let mut session_pairs = 0u64;
-        let mut train_s = 0.0f64;
-        let mut last_train_loss = None;
+        let mut session = Session { start: Instant::now(), pairs: 0, train_s: 0.0, last_train_loss: None };
         let stopped = loop {
             if self.at.epoch >= self.cfg.epochs {
                 break None;
             }
-            let epoch = self.at.epoch;
-            let phase = self.cfg.schedule.at(epoch);
-            let order = self.train.epoch_order(epoch, self.cfg.pairs_per_epoch);
-            let mut stop = None;
-            while self.at.pos < order.len() {
-                stop = if ctl.stop.load(Ordering::SeqCst) {
-                    Some(StopReason::Interrupted)
-                } else if ctl.max_pairs.is_some_and(|m| session_pairs >= m) {
-                    Some(StopReason::PairLimit)
-                } else if ctl.max_duration.is_some_and(|d| session_start.elapsed() >= d) {
-                    Some(StopReason::TimeLimit)
-                } else {
-                    None
-                };
-                if stop.is_some() {
-                    break;
-                }
-                let t0 = Instant::now();
-                let c0 = crate::runtime::process_cpu_seconds();
-                let sample = self.train.draw(epoch, order[self.at.pos])?;
-                let (loss, terms) = self.pair_loss(&sample, phase)?;
-                self.check_finite(terms[3], epoch, &sample)?;
-                let mut grads = loss.backward()?;
-                for (k, var) in self.vars.iter().enumerate() {
-                    if let Some(g) = grads.get(var.as_tensor()) {
-                        self.accum[k] = Some(match self.accum[k].take() {
-                            Some(a) => (a + g)?,
-                            None => g.clone(),
-                        });
-                    }
-                }
-                for (acc, t) in self.at.accum_terms.iter_mut().zip(terms) {
-                    *acc += t;
-                }
-                self.at.accum_pairs += 1;
-                self.at.pos += 1;
-                self.at.pairs_seen += 1;
-                session_pairs += 1;
-                let mut stepped = false;
-                if self.at.pos.is_multiple_of(self.cfg.pairs_per_step) || self.at.pos == order.len() {
-                    for (k, var) in self.vars.iter().enumerate() {
-                        if let Some(a) = self.accum[k].take() {
-                            grads.insert(var.as_tensor(), a);
-                        }
-                    }
-                    self.adam.set_learning_rate(self.cfg.lr_at(self.at.step, self.total_steps()));
-                    self.adam.step(&grads)?;
-                    self.at.step += 1;
-                    stepped = true;
-                }
-                drop(grads);
-                let dt = t0.elapsed().as_secs_f64();
-                train_s += dt;
-                self.at.wall_s += dt;
-                self.at.cpu_s += crate::runtime::process_cpu_seconds() - c0;
-                if stepped {
-                    let c = self.at.accum_pairs as f64;
-                    let m = self.at.accum_terms.map(|s| s / c);
-                    last_train_loss = Some(m[3]);
-                    log.write(&LogRow {
-                        kind: "train".into(),
-                        step: self.at.step,
-                        epoch,
-                        pairs: self.at.pairs_seen,
-                        num_timesteps: phase.num_timesteps,
-                        lambda_geo: phase.lambda_geo,
-                        arap: Some(m[0]),
-                        reg: Some(m[1]),
-                        geo: Some(m[2]),
-                        total: Some(m[3]),
-                        val_loss: None,
-                        val_error: None,
-                        val_error_005: None,
-                        wall_s: self.at.wall_s,
-                        cpu_s: self.at.cpu_s,
-                    })?;
-                    self.at.accum_pairs = 0;
-                    self.at.accum_terms = [0.0; 4];
-                    if let Some(b) = &bar {
-                        b.set_message(format!(
-                            "ep {epoch} T{} arap {:.4} reg {:.4} geo {:.4}",
-                            phase.num_timesteps, m[0], m[1], m[2]
-                        ));
-                    }
-                    if self.cfg.checkpoint_every_steps > 0
-                        && self.at.step.is_multiple_of(self.cfg.checkpoint_every_steps)
-                    {
-                        self.save_checkpoint(None)?;
-                    }
-                }
-                if let Some(b) = &bar {
-                    b.inc(1);
-                }
+            if let Some(stop) = self.train_epoch(ctl, &mut session, &mut log, bar.as_ref())? {
+                break Some(stop);
             }
-            if stop.is_some() {
-                break stop;
-            }
-            // End of the epoch: validation, then the next epoch, then the epoch checkpoint.
-            let k = self.cfg.validate_every;
-            if k > 0 && (epoch + 1).is_multiple_of(k) {
-                if let Some(v) = self.validate(epoch)? {
-                    let err = self.val_error()?;
-                    match err {
-                        Some(e) => tracing::info!(
-                            "epoch {epoch}: validation loss {v:.6}, test error {:.2} (×100), {:.1} % ≤ 0.05",
-                            100.0 * e.mean,
-                            100.0 * e.under_005
-                        ),
-                        None => tracing::info!("epoch {epoch}: validation loss {v:.6}"),
-                    }
-                    self.at.last_val = Some(v);
-                    self.at.last_val_error = err.map(|e| e.mean);
-                    log.write(&LogRow {
-                        kind: "val".into(),
-                        step: self.at.step,
-                        epoch,
-                        pairs: self.at.pairs_seen,
-                        num_timesteps: phase.num_timesteps,
-                        lambda_geo: phase.lambda_geo,
-                        arap: None,
-                        reg: None,
-                        geo: None,
-                        total: None,
-                        val_loss: Some(v),
-                        val_error: err.map(|e| e.mean),
-                        val_error_005: err.map(|e| e.under_005),
-                        wall_s: self.at.wall_s,
-                        cpu_s: self.at.cpu_s,
-                    })?;
-                }
-            }
-            self.at.epoch += 1;
-            self.at.pos = 0;
-            let c = self.cfg.checkpoint_every;
-            if (c > 0 && (epoch + 1).is_multiple_of(c)) || self.at.epoch == self.cfg.epochs {
-                self.save_checkpoint(Some(epoch))?;
-            }
+            self.end_epoch(&mut log)?;
         };
         let checkpoint = self.save_checkpoint(None)?;
         if let Some(b) = bar {
@@ -620,11 +495,11 @@ impl Trainer {
             epoch: self.at.epoch,
             step: self.at.step,
             pairs_seen: self.at.pairs_seen,
-            session_pairs,
-            session_train_s: train_s,
+            session_pairs: session.pairs,
+            session_train_s: session.train_s,
             last_val_loss: self.at.last_val,
             last_val_error: self.at.last_val_error,
-            last_train_loss,
+            last_train_loss: session.last_train_loss,
             resumed: self.resumed,
             checkpoint,
         };
@@ -639,17 +514,200 @@ impl Trainer {
         }
         Ok(out)
     }
+
+    /// The rest of the current epoch's pairs, or until a stop condition (returned).
+    fn train_epoch(
+        &mut self,
+        ctl: &RunControl<'_>,
+        session: &mut Session,
+        log: &mut TrainLog,
+        bar: Option<&indicatif::ProgressBar>,
+    ) -> Result<Option<StopReason>> {
+        let epoch = self.at.epoch;
+        let phase = self.cfg.schedule.at(epoch);
+        let order = self.train.epoch_order(epoch, self.cfg.pairs_per_epoch);
+        while self.at.pos < order.len() {
+            if let Some(stop) = session.stop_reason(ctl) {
+                return Ok(Some(stop));
+            }
+            let t0 = Instant::now();
+            let c0 = crate::runtime::process_cpu_seconds();
+            let stepped = self.train_pair(epoch, phase, order[self.at.pos], order.len())?;
+            session.pairs += 1;
+            let dt = t0.elapsed().as_secs_f64();
+            session.train_s += dt;
+            self.at.wall_s += dt;
+            self.at.cpu_s += crate::runtime::process_cpu_seconds() - c0;
+            if stepped {
+                session.last_train_loss = Some(self.log_step(epoch, phase, log, bar)?);
+            }
+            if let Some(b) = bar {
+                b.inc(1);
+            }
+        }
+        Ok(None)
+    }
+
+    /// Forward and backward pass of training pair `pair`, its gradients added to the sum, and an
+    /// Adam step when the step's pairs are complete (returns whether it stepped).
+    fn train_pair(&mut self, epoch: u64, phase: Phase, pair: usize, epoch_len: usize) -> Result<bool> {
+        let sample = self.train.draw(epoch, pair)?;
+        let (loss, terms) = self.pair_loss(&sample, phase)?;
+        self.check_finite(terms.total, epoch, &sample)?;
+        let mut grads = loss.backward()?;
+        for (k, var) in self.vars.iter().enumerate() {
+            if let Some(g) = grads.get(var.as_tensor()) {
+                self.accum[k] = Some(match self.accum[k].take() {
+                    Some(a) => (a + g)?,
+                    None => g.clone(),
+                });
+            }
+        }
+        self.at.accum_terms.add(&terms);
+        self.at.accum_pairs += 1;
+        self.at.pos += 1;
+        self.at.pairs_seen += 1;
+        if !(self.at.pos.is_multiple_of(self.cfg.pairs_per_step) || self.at.pos == epoch_len) {
+            return Ok(false);
+        }
+        for (k, var) in self.vars.iter().enumerate() {
+            if let Some(a) = self.accum[k].take() {
+                grads.insert(var.as_tensor(), a);
+            }
+        }
+        self.adam.set_learning_rate(self.cfg.lr_at(self.at.step, self.total_steps()));
+        self.adam.step(&grads)?;
+        self.at.step += 1;
+        Ok(true)
+    }
+
+    /// After an Adam step: logs the step's mean loss terms (returns the mean total), resets the
+    /// sum, and writes the step checkpoint when one is due.
+    fn log_step(
+        &mut self,
+        epoch: u64,
+        phase: Phase,
+        log: &mut TrainLog,
+        bar: Option<&indicatif::ProgressBar>,
+    ) -> Result<f64> {
+        let m = self.at.accum_terms.mean_over(self.at.accum_pairs as f64);
+        log.write(&LogRow {
+            kind: LogKind::Train,
+            step: self.at.step,
+            epoch,
+            pairs: self.at.pairs_seen,
+            num_timesteps: phase.num_timesteps,
+            lambda_geo: phase.lambda_geo,
+            arap: Some(m.arap),
+            reg: Some(m.reg),
+            geo: Some(m.geo),
+            total: Some(m.total),
+            val_loss: None,
+            val_error: None,
+            val_error_005: None,
+            wall_s: self.at.wall_s,
+            cpu_s: self.at.cpu_s,
+        })?;
+        self.at.accum_pairs = 0;
+        self.at.accum_terms = LossTerms::default();
+        if let Some(b) = bar {
+            b.set_message(format!(
+                "ep {epoch} T{} arap {:.4} reg {:.4} geo {:.4}",
+                phase.num_timesteps, m.arap, m.reg, m.geo
+            ));
+        }
+        if self.cfg.checkpoint_every_steps > 0 && self.at.step.is_multiple_of(self.cfg.checkpoint_every_steps) {
+            self.save_checkpoint(None)?;
+        }
+        Ok(m.total)
+    }
+
+    /// End of the epoch: validation when due, then the next epoch, then the epoch checkpoint.
+    fn end_epoch(&mut self, log: &mut TrainLog) -> Result<()> {
+        let epoch = self.at.epoch;
+        let k = self.cfg.validate_every;
+        if k > 0 && (epoch + 1).is_multiple_of(k) {
+            self.validate_and_log(epoch, log)?;
+        }
+        self.at.epoch += 1;
+        self.at.pos = 0;
+        let c = self.cfg.checkpoint_every;
+        if (c > 0 && (epoch + 1).is_multiple_of(c)) || self.at.epoch == self.cfg.epochs {
+            self.save_checkpoint(Some(epoch))?;
+        }
+        Ok(())
+    }
+
+    /// Validation loss (and test error) of the current weights, logged as a `val` row.
+    fn validate_and_log(&mut self, epoch: u64, log: &mut TrainLog) -> Result<()> {
+        let Some(v) = self.validate(epoch)? else { return Ok(()) };
+        let phase = self.cfg.schedule.at(epoch);
+        let err = self.val_error()?;
+        match err {
+            Some(e) => tracing::info!(
+                "epoch {epoch}: validation loss {v:.6}, test error {:.2} (×100), {:.1} % ≤ 0.05",
+                100.0 * e.mean,
+                100.0 * e.under_005
+            ),
+            None => tracing::info!("epoch {epoch}: validation loss {v:.6}"),
+        }
+        self.at.last_val = Some(v);
+        self.at.last_val_error = err.map(|e| e.mean);
+        log.write(&LogRow {
+            kind: LogKind::Val,
+            step: self.at.step,
+            epoch,
+            pairs: self.at.pairs_seen,
+            num_timesteps: phase.num_timesteps,
+            lambda_geo: phase.lambda_geo,
+            arap: None,
+            reg: None,
+            geo: None,
+            total: None,
+            val_loss: Some(v),
+            val_error: err.map(|e| e.mean),
+            val_error_005: err.map(|e| e.under_005),
+            wall_s: self.at.wall_s,
+            cpu_s: self.at.cpu_s,
+        })
+    }
+}
+
+/// The counters of one training session (one call of [`Trainer::run`]).
+struct Session {
+    start: Instant,
+    /// Training pairs of this session.
+    pairs: u64,
+    /// Wall time of those pairs, seconds.
+    train_s: f64,
+    /// Mean total loss of the latest step.
+    last_train_loss: Option<f64>,
+}
+
+impl Session {
+    /// Why the session must stop before the next pair, if it must.
+    fn stop_reason(&self, ctl: &RunControl<'_>) -> Option<StopReason> {
+        if ctl.stop.load(Ordering::SeqCst) {
+            Some(StopReason::Interrupted)
+        } else if ctl.max_pairs.is_some_and(|m| self.pairs >= m) {
+            Some(StopReason::PairLimit)
+        } else if ctl.max_duration.is_some_and(|d| self.start.elapsed() >= d) {
+            Some(StopReason::TimeLimit)
+        } else {
+            None
+        }
+    }
 }
 
 /// Forward pass of `model` on a drawn pair and its loss: the total (in the autograd graph) and
-/// the logged terms [arap, reg, geo, total].
+/// the logged terms.
 pub fn pair_loss(
     model: &NeuroMorph,
     sample: &PairSample,
     phase: Phase,
     n_normalize: f64,
     device: &Device,
-) -> Result<(Tensor, [f64; 4])> {
+) -> Result<(Tensor, LossTerms)> {
     let pt = sample.tensors(phase.num_timesteps, DType::F32, device)?;
     let out = model.forward(&pt.input)?;
     let inputs = LossInputs {
@@ -664,9 +722,9 @@ pub fn pair_loss(
     };
     let lc = LossConfig { n_normalize, lambda_geo: phase.lambda_geo };
     let terms = neuromorph_loss(&inputs, &lc)?;
-    let [a, r, g] = terms.logged()?;
+    let [arap, reg, geo] = terms.logged()?;
     let total = terms.total.to_dtype(DType::F64)?.to_scalar::<f64>()?;
-    Ok((terms.total, [a, r, g, total]))
+    Ok((terms.total, LossTerms { arap, reg, geo, total }))
 }
 
 fn progress_bar(show: bool, total: u64, done: u64) -> Option<indicatif::ProgressBar> {

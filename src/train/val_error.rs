@@ -111,8 +111,7 @@ impl ShapeTruth {
 
     /// Reads a shape's ground truth: its mesh file and, for a template, `<dir>/<stem>.<ext>`.
     pub fn load(mesh_file: &Path, samples: &[u32], sub: &Mesh, spec: &ValTruthSpec) -> Result<Self> {
-        let original =
-            crate::mesh::io::read_mesh(mesh_file).map_err(|e| TrainError::Dataset(format!("ground truth: {e}")))?;
+        let original = crate::mesh::io::read_mesh(mesh_file).map_err(|e| TrainError::dataset("ground truth", e))?;
         let template = match spec {
             ValTruthSpec::SharedTopology => None,
             ValTruthSpec::Template { dir, extension, one_based } => {
@@ -121,7 +120,7 @@ impl ShapeTruth {
                 let base = if *one_based { IndexBase::One } else { IndexBase::Zero };
                 Some(
                     read_vts_checked(&path, base, original.n_vertices())
-                        .map_err(|e| TrainError::Dataset(format!("ground truth: {e}")))?,
+                        .map_err(|e| TrainError::dataset("ground truth", e))?,
                 )
             }
         };
@@ -198,10 +197,9 @@ impl ValErrorSet {
             let (sx, sy) = (&val.shapes()[i], &val.shapes()[j]);
             let (tx, ty) = (&self.truths[i], &self.truths[j]);
             let pred = crate::infer::predict(model, &as_prepared(sx), &as_prepared(sy), device)
-                .map_err(|e| TrainError::Dataset(format!("test error of {} → {}: {e}", sx.name, sy.name)))?;
+                .map_err(|e| TrainError::dataset(format!("test error of {} → {}", sx.name, sy.name), e))?;
             let dx = sx.geodesics.as_ref().ok_or_else(|| TrainError::Dataset(format!("{}: no geodesics", sx.name)))?;
-            let points: Vec<usize> =
-                (0..sy.sub.n_vertices()).filter(|&v| ty.sub_to_template[v] != NONE).collect();
+            let points: Vec<usize> = (0..sy.sub.n_vertices()).filter(|&v| ty.sub_to_template[v] != NONE).collect();
             let stride = points.len().div_ceil(self.max_points).max(1);
             for &v in points.iter().step_by(stride) {
                 let Some(&truth) = tx.template_to_sub.get(ty.sub_to_template[v] as usize) else { continue };

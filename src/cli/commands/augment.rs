@@ -162,10 +162,10 @@ pub fn run(args: AugmentArgs, global: &GlobalArgs) -> anyhow::Result<ExitStatus>
         run_dir: args.out.clone(),
         force: args.force,
         dry_run: args.dry_run,
-        only: None,
-        skip: Vec::new(),
         shard: args.shard,
         progress: global.quiet == 0 && std::io::IsTerminal::is_terminal(&std::io::stderr()),
+        stop: crate::interrupt::stop_flag(),
+        ..RunOptions::default()
     };
     let summary = crate::pipeline::run(&plan, &opts)?;
     super::run::print_stages(&summary)?;

@@ -6,7 +6,8 @@ use std::path::PathBuf;
 use anyhow::{bail, Context};
 
 use crate::cli::{ExitStatus, GlobalArgs};
-use crate::pipeline::stage::generate::{write_shape, ShapeFileFormat};
+use crate::mesh::io::MeshFormat;
+use crate::pipeline::stage::generate::write_shape;
 use crate::shapes::{FigureKind, GenerateConfig};
 
 /// Arguments of `generate`.
@@ -26,8 +27,8 @@ pub struct GenerateArgs {
     #[arg(long, value_name = "DIR")]
     pub out: PathBuf,
     /// Mesh file format.
-    #[arg(long, value_enum, default_value_t = ShapeFileFormat::Off)]
-    pub format: ShapeFileFormat,
+    #[arg(long, value_enum, default_value_t = MeshFormat::Off)]
+    pub format: MeshFormat,
 }
 
 /// Generates the shapes and prints the written paths on stdout, one per line.

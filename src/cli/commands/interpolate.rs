@@ -7,9 +7,8 @@ use anyhow::{bail, Context};
 
 use crate::cli::commands::match_pair::read_prepared;
 use crate::cli::{ExitStatus, GlobalArgs};
-use crate::infer::{frames, predict, FrameSpace};
-use crate::mesh::io::{Precision, WriteOptions};
-use crate::pipeline::stage::generate::ShapeFileFormat;
+use crate::infer::{frames, predict, DeviceSpec, FrameSpace};
+use crate::mesh::io::{MeshFormat, Precision, WriteOptions};
 use crate::train::load_model;
 
 /// Arguments of `interpolate`.
@@ -29,8 +28,8 @@ pub struct InterpolateArgs {
     #[arg(long, value_name = "DIR")]
     pub out: PathBuf,
     /// Mesh format of the frames.
-    #[arg(long, value_enum, default_value_t = ShapeFileFormat::Ply)]
-    pub format: ShapeFileFormat,
+    #[arg(long, value_enum, default_value_t = MeshFormat::Ply)]
+    pub format: MeshFormat,
     /// Coordinates: X's original ones, or the normalised ones the network uses.
     #[arg(long, value_enum, default_value_t = FrameSpace::Original)]
     pub space: FrameSpace,
@@ -41,9 +40,9 @@ pub struct InterpolateArgs {
     /// Sub-mesh resolution (default: the checkpoint's training resolution, else 2000).
     #[arg(long)]
     pub resolution: Option<usize>,
-    /// Tensor device: cpu, or cuda (needs a build with the `cuda` feature).
+    /// Tensor device: cpu, cuda or cuda:N (needs a build with the `cuda` feature).
     #[arg(long, default_value = "cpu")]
-    pub device: String,
+    pub device: DeviceSpec,
 }
 
 /// Writes one mesh per time and prints each path.
@@ -51,10 +50,10 @@ pub fn run(args: InterpolateArgs, _global: &GlobalArgs) -> anyhow::Result<ExitSt
     if args.t.is_empty() {
         bail!("--t needs at least one time");
     }
-    let device = crate::infer::device_from_name(&args.device)?;
+    let device = args.device.open()?;
     let loaded =
         load_model(&args.checkpoint, &device).with_context(|| format!("loading {}", args.checkpoint.display()))?;
-    let res = args.resolution.or(loaded.meta.resolution).unwrap_or(2000);
+    let res = crate::infer::resolution(args.resolution, loaded.meta.resolution);
     let x = read_prepared(&args.x, res)?;
     let y = read_prepared(&args.y, res)?;
     let pred = predict(&loaded.model, &x, &y, &device)?;

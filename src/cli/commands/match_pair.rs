@@ -5,7 +5,9 @@ use std::path::{Path, PathBuf};
 use anyhow::Context;
 
 use crate::cli::{ExitStatus, GlobalArgs};
-use crate::infer::{lift_x_to_y, lift_y_to_x, predict, prepare_mesh, write_point_map, Assignment, PreparedShape};
+use crate::infer::{
+    lift_x_to_y, lift_y_to_x, predict, prepare_mesh, write_point_map, Assignment, DeviceSpec, PreparedShape,
+};
 use crate::train::load_model;
 
 /// Arguments of `match`.
@@ -29,9 +31,9 @@ pub struct MatchArgs {
     /// Y → X assignment: the official column argmax of Π, or the row argmax of Π_inv.
     #[arg(long, value_enum, default_value_t = Assignment::Official)]
     pub assignment: Assignment,
-    /// Tensor device: cpu, or cuda (needs a build with the `cuda` feature).
+    /// Tensor device: cpu, cuda or cuda:N (needs a build with the `cuda` feature).
     #[arg(long, default_value = "cpu")]
-    pub device: String,
+    pub device: DeviceSpec,
 }
 
 pub(crate) fn read_prepared(path: &Path, resolution: usize) -> anyhow::Result<PreparedShape> {
@@ -47,10 +49,10 @@ pub(crate) fn read_prepared(path: &Path, resolution: usize) -> anyhow::Result<Pr
 
 /// Writes the map and its JSON; prints the map's path.
 pub fn run(args: MatchArgs, _global: &GlobalArgs) -> anyhow::Result<ExitStatus> {
-    let device = crate::infer::device_from_name(&args.device)?;
+    let device = args.device.open()?;
     let loaded =
         load_model(&args.checkpoint, &device).with_context(|| format!("loading {}", args.checkpoint.display()))?;
-    let res = args.resolution.or(loaded.meta.resolution).unwrap_or(2000);
+    let res = crate::infer::resolution(args.resolution, loaded.meta.resolution);
     let x = read_prepared(&args.x, res)?;
     let y = read_prepared(&args.y, res)?;
     let pred = predict(&loaded.model, &x, &y, &device)?;

@@ -8,10 +8,9 @@ use anyhow::Context;
 
 use crate::cli::{ExitStatus, GlobalArgs};
 use crate::geometry::geodesic::GeodesicMethod;
-use crate::pipeline::hash::hash_json;
-use crate::pipeline::manifest::TOOL_VERSION;
+use crate::pipeline::runner::{run_alone, RunOptions};
 use crate::pipeline::stage::preprocess::PreprocessSpec;
-use crate::pipeline::stage::{Stage, StageContext};
+use crate::pipeline::stage::StageSummary;
 use crate::preprocess::RemeshConfig;
 
 /// Geodesic method on the command line.
@@ -46,7 +45,7 @@ pub struct PreprocessArgs {
     #[arg(long = "pattern", value_name = "GLOB")]
     pub patterns: Vec<String>,
     /// Vertices of the decimated sub-mesh.
-    #[arg(long, default_value_t = 2000)]
+    #[arg(long, default_value_t = crate::infer::DEFAULT_RESOLUTION)]
     pub vertices: usize,
     /// Number of random remeshings per shape.
     #[arg(long, default_value_t = 64)]
@@ -89,21 +88,14 @@ pub fn run(args: PreprocessArgs, global: &GlobalArgs) -> anyhow::Result<ExitStat
     };
     let stage = spec.build_unowned()?;
     std::fs::create_dir_all(&args.out).with_context(|| format!("creating {}", args.out.display()))?;
-    let params_key = hash_json(&serde_json::json!({
-        "tool_version": TOOL_VERSION, "kind": stage.kind(), "params": stage.params(), "seed": args.seed,
-    }));
-    let ctx = StageContext {
-        run_dir: args.out.clone(),
-        paths: crate::pipeline::paths::PathBase::run_folder_only(&args.out),
-        stage: stage.name().to_string(),
-        seed: args.seed,
-        shard: None,
+    let opts = RunOptions {
         force: args.force,
-        params_key,
         progress: global.quiet == 0 && std::io::IsTerminal::is_terminal(&std::io::stderr()),
+        stop: crate::interrupt::stop_flag(),
+        ..RunOptions::default()
     };
     let t0 = std::time::Instant::now();
-    let report = match stage.run(&ctx) {
+    let report = match run_alone(&stage, &args.out, args.seed, &opts) {
         Ok(r) => r,
         Err(crate::pipeline::PipelineError::Stage { source, .. }) => {
             // "no mesh files" or "every shape failed": nothing usable, but not a usage error.
@@ -112,10 +104,12 @@ pub fn run(args: PreprocessArgs, global: &GlobalArgs) -> anyhow::Result<ExitStat
         }
         Err(e) => return Err(e.into()),
     };
-    let s = &report.summary;
+    let StageSummary::Preprocess(s) = &report.summary else {
+        anyhow::bail!("the preprocess stage reported no preprocessing summary");
+    };
     let mut stdout = std::io::stdout().lock();
-    for a in s["artifacts"].as_array().into_iter().flatten() {
-        writeln!(stdout, "{}", args.out.join(a.as_str().unwrap_or_default()).display())?;
+    for a in &s.artifacts {
+        writeln!(stdout, "{}", args.out.join(a).display())?;
     }
     stdout.flush()?;
     let mut stderr = std::io::stderr().lock();
@@ -123,21 +117,16 @@ pub fn run(args: PreprocessArgs, global: &GlobalArgs) -> anyhow::Result<ExitStat
         writeln!(
             stderr,
             "preprocessed {} shapes into {} in {:.1} s: {} done, {} up to date, {} failed",
-            s["shapes"],
+            s.shapes,
             args.out.display(),
             t0.elapsed().as_secs_f64(),
-            s["done"],
-            s["reused"],
+            s.done,
+            s.reused,
             report.failures.len()
         )?;
-        for h in s["handled"].as_array().into_iter().flatten() {
-            for n in h["notes"].as_array().into_iter().flatten() {
-                writeln!(
-                    stderr,
-                    "handled: {}: {}",
-                    h["shape"].as_str().unwrap_or_default(),
-                    n.as_str().unwrap_or_default()
-                )?;
+        for h in &s.handled {
+            for n in &h.notes {
+                writeln!(stderr, "handled: {}: {n}", h.shape)?;
             }
         }
     }

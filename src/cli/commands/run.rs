@@ -7,6 +7,7 @@ use anyhow::Context;
 
 use crate::cli::{ExitStatus, GlobalArgs};
 use crate::pipeline::overrides::Override;
+use crate::pipeline::stage::StageSummary;
 use crate::pipeline::{Plan, RunOptions, Shard, StageAction};
 
 /// Arguments of `run`.
@@ -61,13 +62,15 @@ pub fn run(args: RunArgs, global: &GlobalArgs) -> anyhow::Result<ExitStatus> {
         skip: args.skip.clone(),
         shard: args.shard,
         progress: global.quiet == 0 && std::io::IsTerminal::is_terminal(&std::io::stderr()),
+        stop: crate::interrupt::stop_flag(),
+        ..RunOptions::default()
     };
     let summary = crate::pipeline::run(&plan, &opts)?;
     print_stages(&summary)?;
     if !opts.dry_run {
         tracing::info!("manifest: {}", summary.manifest.display());
     }
-    if !opts.dry_run && regressed(&summary, &plan) {
+    if !opts.dry_run && regressed(&summary) {
         if args.fail_on_regression {
             return Ok(ExitStatus::Regressed);
         }
@@ -77,15 +80,11 @@ pub fn run(args: RunArgs, global: &GlobalArgs) -> anyhow::Result<ExitStatus> {
 }
 
 /// True when a `history` stage that ran in this run flagged a regression.
-fn regressed(summary: &crate::pipeline::RunSummary, plan: &Plan) -> bool {
-    let Some(m) = crate::pipeline::Manifest::load(&summary.manifest) else { return false };
+fn regressed(summary: &crate::pipeline::RunSummary) -> bool {
     summary
         .stages
         .iter()
-        .filter(|s| s.kind == "history" && matches!(s.action, StageAction::Ran { .. }))
-        .filter_map(|s| m.stage(&s.name))
-        .any(|r| r.summary.get("regressed").and_then(serde_json::Value::as_bool) == Some(true))
-        && plan.stages.iter().any(|s| s.kind() == "history")
+        .any(|s| matches!(&s.action, StageAction::Ran { summary: StageSummary::History(h), .. } if h.regressed))
 }
 
 /// One line per stage on stdout: name, kind, and what happened.
@@ -94,7 +93,7 @@ pub(crate) fn print_stages(summary: &crate::pipeline::RunSummary) -> std::io::Re
     let mut stdout = std::io::stdout().lock();
     for s in &summary.stages {
         let what = match &s.action {
-            StageAction::Ran { status, reason, wall_s, failed_items } => {
+            StageAction::Ran { status, reason, wall_s, failed_items, .. } => {
                 let status = crate::pipeline::runner::status_name(*status);
                 let failed = if *failed_items > 0 { format!(", {failed_items} items failed") } else { String::new() };
                 format!("ran ({reason}): {status} in {wall_s:.2} s{failed}")

@@ -7,15 +7,17 @@ use std::path::{Path, PathBuf};
 use anyhow::{bail, Context};
 
 use crate::cli::{ExitStatus, GlobalArgs};
+use crate::infer::DeviceSpec;
+use crate::pipeline::stage::train::TrainStage;
 use crate::pipeline::{Plan, RunOptions, StageAction};
-use crate::train::job::{run_job, TrainJobSpec};
+use crate::train::job::{run_job, JobRun, TrainJobSpec};
 use crate::train::{Preset, ValTruthSpec};
 
 /// Arguments of `train`.
 #[derive(Debug, clap::Args)]
 pub struct TrainArgs {
     /// Run the pipeline file's stages up to and including its (first) `train` stage, with caching;
-    /// an interrupted training resumes. Excludes the other options except --out and --stage.
+    /// an interrupted training resumes. Excludes the other options except --out, --stage and --device.
     #[arg(long, value_name = "FILE", conflicts_with_all = ["data", "preset"])]
     pub pipeline: Option<PathBuf>,
     /// With --pipeline: the train stage's name (default: the first stage of kind train).
@@ -80,9 +82,10 @@ pub struct TrainArgs {
     /// Start over even if the output folder holds a checkpoint of the same run.
     #[arg(long)]
     pub fresh: bool,
-    /// Tensor device: cpu, or cuda (needs a build with the `cuda` feature).
+    /// Tensor device: cpu, cuda or cuda:N (needs a build with the `cuda` feature); with
+    /// --pipeline, the device of its stages.
     #[arg(long, default_value = "cpu")]
-    pub device: String,
+    pub device: DeviceSpec,
 }
 
 fn parse_range(s: &str) -> Result<[usize; 2], String> {
@@ -99,7 +102,7 @@ fn parse_range(s: &str) -> Result<[usize; 2], String> {
 pub fn run(args: TrainArgs, global: &GlobalArgs) -> anyhow::Result<ExitStatus> {
     let progress = global.quiet == 0 && std::io::IsTerminal::is_terminal(&std::io::stderr());
     if let Some(pipeline) = &args.pipeline {
-        return run_pipeline(pipeline, args.stage.as_deref(), args.out.clone(), progress);
+        return run_pipeline(pipeline, args.stage.as_deref(), args.out.clone(), progress, args.device);
     }
     let data = args.data.clone().context("--data is required")?;
     let mut spec = TrainJobSpec::new(data.clone(), args.preset);
@@ -123,8 +126,18 @@ pub fn run(args: TrainArgs, global: &GlobalArgs) -> anyhow::Result<ExitStatus> {
         }
     });
     let out = args.out.clone().unwrap_or_else(|| PathBuf::from("out/train"));
-    let device = crate::infer::device_from_name(&args.device)?;
-    let report = run_job(&spec, args.seed, &data, args.val_data.as_deref(), &out, &device, progress, args.fresh)?;
+    let device = args.device.open()?;
+    let run = JobRun {
+        seed: args.seed,
+        data: &data,
+        val_data: args.val_data.as_deref(),
+        out_dir: &out,
+        device: &device,
+        progress,
+        fresh: args.fresh,
+        stop: crate::interrupt::stop_flag(),
+    };
+    let report = run_job(&spec, &run)?;
     writeln!(std::io::stdout().lock(), "{}", serde_json::to_string(&report)?)?;
     Ok(match report.outcome.stopped {
         None => ExitStatus::Success,
@@ -133,46 +146,49 @@ pub fn run(args: TrainArgs, global: &GlobalArgs) -> anyhow::Result<ExitStatus> {
     })
 }
 
-fn run_pipeline(path: &Path, stage: Option<&str>, out: Option<PathBuf>, progress: bool) -> anyhow::Result<ExitStatus> {
+fn run_pipeline(
+    path: &Path,
+    stage: Option<&str>,
+    out: Option<PathBuf>,
+    progress: bool,
+    device: DeviceSpec,
+) -> anyhow::Result<ExitStatus> {
     let plan = Plan::load(path)?;
     let run_dir = out
         .or_else(|| plan.out.clone())
         .with_context(|| format!("{}: no run folder: give --out DIR or set `out` in [pipeline]", path.display()))?;
-    let names: Vec<(String, &'static str)> = plan.stages.iter().map(|s| (s.name().to_string(), s.kind())).collect();
+    let stages = &plan.stages;
     let last = match stage {
-        Some(n) => names.iter().position(|(name, _)| name == n).with_context(|| format!("no stage named {n:?}"))?,
-        None => names.iter().position(|(_, k)| *k == "train").context("the pipeline has no train stage")?,
+        Some(n) => stages.iter().position(|s| s.name() == n).with_context(|| format!("no stage named {n:?}"))?,
+        None => stages.iter().position(|s| s.kind() == TrainStage::KIND).context("the pipeline has no train stage")?,
     };
-    if names[last].1 != "train" {
-        bail!("stage {:?} is a {} stage, not train", names[last].0, names[last].1);
+    if stages[last].kind() != TrainStage::KIND {
+        bail!("stage {:?} is a {} stage, not train", stages[last].name(), stages[last].kind());
     }
-    let mut failed = false;
+    let opts = RunOptions {
+        run_dir,
+        until: Some(stages[last].name().to_string()),
+        halt_on_failed_items: true,
+        progress,
+        device,
+        stop: crate::interrupt::stop_flag(),
+        ..RunOptions::default()
+    };
+    let summary = crate::pipeline::run(&plan, &opts)?;
     let mut stdout = std::io::stdout().lock();
-    for (name, kind) in &names[..=last] {
-        let opts = RunOptions {
-            run_dir: run_dir.clone(),
-            force: false,
-            dry_run: false,
-            only: Some(name.clone()),
-            skip: Vec::new(),
-            shard: None,
-            progress,
+    for s in &summary.stages[..=last] {
+        let what = match &s.action {
+            StageAction::Ran { status, reason, wall_s, .. } => {
+                format!("ran ({reason}): {} in {wall_s:.2} s", crate::pipeline::runner::status_name(*status))
+            }
+            StageAction::Cached => "cached".into(),
+            other => format!("{other:?}"),
         };
-        let summary = crate::pipeline::run(&plan, &opts)?;
-        for s in summary.stages.iter().filter(|s| &s.name == name) {
-            let what = match &s.action {
-                StageAction::Ran { status, reason, wall_s, .. } => {
-                    format!("ran ({reason}): {} in {wall_s:.2} s", crate::pipeline::runner::status_name(*status))
-                }
-                StageAction::Cached => "cached".into(),
-                other => format!("{other:?}"),
-            };
-            writeln!(stdout, "{name}  {kind}  {what}")?;
-        }
-        if summary.has_failed_items() {
-            failed = true;
-            break;
+        writeln!(stdout, "{}  {}  {what}", s.name, s.kind)?;
+        // The stages after one with failed items did not run (`halt_on_failed_items`).
+        if matches!(s.action, StageAction::Ran { failed_items, .. } if failed_items > 0) {
+            return Ok(ExitStatus::Failure);
         }
     }
-    Ok(if failed { ExitStatus::Failure } else { ExitStatus::Success })
+    Ok(ExitStatus::Success)
 }

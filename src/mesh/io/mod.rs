@@ -23,27 +23,31 @@ pub use write::{PlyEncoding, Precision, WriteOptions};
 
 use crate::mesh::Mesh;
 
-/// Mesh file formats.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize, clap::ValueEnum)]
+/// Mesh file formats: the one spelling of a format, in pipeline files (`format = "ply"`), on
+/// the command line (`--format ply`) and as a file extension.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize, clap::ValueEnum)]
 #[serde(rename_all = "lowercase")]
 pub enum MeshFormat {
     /// Object File Format (`.off`).
     Off,
-    /// Wavefront OBJ (`.obj`).
-    Obj,
     /// Stanford PLY (`.ply`).
     Ply,
+    /// Wavefront OBJ (`.obj`).
+    Obj,
 }
 
 impl MeshFormat {
+    /// Every format, in the order the command line lists them.
+    pub const ALL: [Self; 3] = [Self::Off, Self::Ply, Self::Obj];
+
     /// Format from a path's extension (case-insensitive).
     pub fn from_path(path: &Path) -> Option<Self> {
-        match path.extension()?.to_str()?.to_ascii_lowercase().as_str() {
-            "off" => Some(Self::Off),
-            "obj" => Some(Self::Obj),
-            "ply" => Some(Self::Ply),
-            _ => None,
-        }
+        Self::from_extension(path.extension()?.to_str()?)
+    }
+
+    /// Format from an extension without the dot (case-insensitive).
+    pub fn from_extension(extension: &str) -> Option<Self> {
+        Self::ALL.into_iter().find(|f| f.extension().eq_ignore_ascii_case(extension))
     }
 
     /// The usual extension, without the dot.

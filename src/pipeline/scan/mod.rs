@@ -13,9 +13,6 @@ use serde::Serialize;
 pub use stats::MeshStats;
 pub use write::{write_report, write_table, ReportFormat};
 
-/// File extensions scanned by default (case-insensitive).
-pub const MESH_EXTENSIONS: [&str; 3] = ["off", "obj", "ply"];
-
 /// Errors that stop a scan before any file is read.
 #[derive(Debug, thiserror::Error)]
 pub enum ScanError {
@@ -55,7 +52,7 @@ pub enum ScanError {
 #[derive(Debug, Clone, Default, PartialEq, Eq, Serialize, serde::Deserialize)]
 pub struct ScanOptions {
     /// Globs matched against the path relative to the scanned folder (`/`-separated); a file is
-    /// scanned when any matches. Empty: files with a [`MESH_EXTENSIONS`] extension.
+    /// scanned when any matches. Empty: the mesh files ([`crate::mesh::io::MeshFormat`]).
     pub patterns: Vec<String>,
 }
 
@@ -133,7 +130,7 @@ pub fn scan(root: &Path, opts: &ScanOptions) -> Result<ScanReport, ScanError> {
         let rel = relative(root, entry.path(), root_is_file);
         let wanted = match &matcher {
             Some(m) => m.is_match(&rel),
-            None => MESH_EXTENSIONS.contains(&extension(entry.path()).as_str()),
+            None => crate::mesh::io::MeshFormat::from_path(entry.path()).is_some(),
         };
         match kind {
             _ if !wanted => {}

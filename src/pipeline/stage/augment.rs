@@ -17,7 +17,6 @@
 use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
 
-use candle_core::Device;
 use serde::{Deserialize, Serialize};
 
 use crate::augment::{
@@ -30,9 +29,9 @@ use crate::mesh::io::{IndexBase, MeshFormat, WriteOptions};
 use crate::pipeline::error::BoxError;
 use crate::pipeline::hash::{derive_seed, hash_file, is_inside_relative, slash_path};
 use crate::pipeline::item::{for_each_item, Item, ItemLedger, ItemOutput, ItemRecord};
-use crate::pipeline::stage::shape_files::{check_shape_names, 
-    default_checkpoint, default_extension, default_pair_pattern, default_shapes_dir, list_shapes, remove_stale,
-    ShapeFile,
+use crate::pipeline::stage::shape_files::{
+    check_shape_names, default_checkpoint, default_extension, default_pair_pattern, default_shapes_dir, remove_stale,
+    ShapeFile, ShapeSet,
 };
 use crate::pipeline::stage::{Stage, StageContext, StageReport};
 use crate::pipeline::PipelineError;
@@ -278,12 +277,8 @@ impl AugmentStage {
     }
 
     fn shapes(&self, ctx: &StageContext) -> Result<Vec<ShapeFile>, PipelineError> {
-        list_shapes(
-            &self.name,
-            &ctx.path(&self.spec.shapes_dir),
-            self.spec.shapes.as_deref(),
-            &self.spec.shape_extension,
-        )
+        let s = &self.spec;
+        ShapeSet { dir: &s.shapes_dir, names: s.shapes.as_deref(), extension: &s.shape_extension }.list(&self.name, ctx)
     }
 
     /// Pose file of a pair at time `t` in `format`, relative to `out`.
@@ -330,9 +325,9 @@ impl AugmentStage {
     }
 }
 
-/// The resolution a run uses: the stage's, else the checkpoint's, else 2000.
+/// The resolution a run uses: the stage's, else the checkpoint's, else the default.
 fn resolution_of(spec: &AugmentSpec, model: Option<&LoadedModel>) -> usize {
-    spec.resolution.or(model.and_then(|m| m.meta.resolution)).unwrap_or(crate::infer::DEFAULT_RESOLUTION)
+    crate::infer::resolution(spec.resolution, model.and_then(|m| m.meta.resolution))
 }
 
 impl Stage for AugmentStage {
@@ -366,10 +361,7 @@ impl Stage for AugmentStage {
         if s.uses_model() {
             v.push(s.checkpoint.clone());
         }
-        match &s.shapes {
-            Some(names) => v.extend(names.iter().map(|n| s.shapes_dir.join(format!("{n}.{}", s.shape_extension)))),
-            None => v.push(s.shapes_dir.clone()),
-        }
+        v.extend(ShapeSet { dir: &s.shapes_dir, names: s.shapes.as_deref(), extension: &s.shape_extension }.inputs());
         if let CorrespondenceSpec::Maps(m) = &s.correspondence {
             v.push(m.dir.clone());
         }
@@ -483,7 +475,7 @@ impl Stage for AugmentStage {
         // lazily inside the items: Φ and the binding run parallel loops, and a rayon thread that
         // waits in one may steal another item that waits on the same lazy cell, its own.
         use rayon::prelude::*;
-        let device = Device::Cpu;
+        let device = ctx.open_device()?;
         let ledger = ItemLedger::new(&ctx.run_dir, &ctx.stage);
         let pending: Vec<bool> = items
             .iter()
@@ -685,7 +677,8 @@ impl Stage for AugmentStage {
                 "shapes": shapes.len(), "pairs": pairs, "items": c.selected, "done": c.done, "reused": c.reused,
                 "failed": c.failed,
                 "resolution": model.get().and_then(|r| r.as_ref().ok()).map(|m| resolution_of(spec, Some(m))),
-            }),
+            })
+            .into(),
         })
     }
 }

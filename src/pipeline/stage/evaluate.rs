@@ -241,7 +241,7 @@ impl Stage for EvaluateStage {
             }),
             failures,
             partial_shard: false,
-            summary: serde_json::json!({ "pairs": result.config.pair_indices().len(), "methods": methods }),
+            summary: serde_json::json!({ "pairs": result.config.pair_indices().len(), "methods": methods }).into(),
         })
     }
 }

@@ -8,6 +8,7 @@ use std::path::{Path, PathBuf};
 use serde::{Deserialize, Serialize};
 
 use crate::geometry::{rotate_about_axis, Axis};
+use crate::mesh::io::MeshFormat;
 use crate::mesh::Mesh;
 use crate::pipeline::error::BoxError;
 use crate::pipeline::hash::{is_inside_relative, slash_path};
@@ -16,28 +17,8 @@ use crate::pipeline::stage::{Stage, StageContext, StageReport};
 use crate::pipeline::PipelineError;
 use crate::shapes::{FigureKind, GenerateConfig, GeneratedShape};
 
-/// Mesh file format of generated shapes.
-#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize, clap::ValueEnum)]
-#[serde(rename_all = "lowercase")]
-pub enum ShapeFileFormat {
-    /// Object File Format (`.off`).
-    #[default]
-    Off,
-    /// Polygon File Format (`.ply`).
-    Ply,
-    /// Wavefront OBJ (`.obj`).
-    Obj,
-}
-
-impl ShapeFileFormat {
-    /// File extension, without the dot.
-    pub fn extension(self) -> &'static str {
-        match self {
-            Self::Off => "off",
-            Self::Ply => "ply",
-            Self::Obj => "obj",
-        }
-    }
+fn default_format() -> MeshFormat {
+    MeshFormat::Off
 }
 
 fn default_out() -> PathBuf {
@@ -56,8 +37,8 @@ pub struct GenerateSpec {
     /// Number of posed shapes (≥ 1).
     pub count: usize,
     /// File format (default `off`).
-    #[serde(default)]
-    pub format: ShapeFileFormat,
+    #[serde(default = "default_format")]
+    pub format: MeshFormat,
     /// Output folder, relative to the run folder (default `shapes`); owned by the stage: files
     /// in it that the stage did not write are removed.
     #[serde(default = "default_out")]
@@ -152,13 +133,13 @@ impl Stage for GenerateStage {
             items: Some(summary.counts.clone()),
             failures: summary.failures,
             partial_shard: ctx.shard.is_some_and(|s| s.count > 1),
-            summary: serde_json::json!({ "shapes": shapes.len() }),
+            summary: serde_json::json!({ "shapes": shapes.len() }).into(),
         })
     }
 }
 
 /// Writes `shape` as `<dir>/<name>.<ext>` and returns the path.
-pub fn write_shape(dir: &Path, shape: &GeneratedShape, format: ShapeFileFormat) -> Result<PathBuf, BoxError> {
+pub fn write_shape(dir: &Path, shape: &GeneratedShape, format: MeshFormat) -> Result<PathBuf, BoxError> {
     let path = dir.join(format!("{}.{}", shape.name, format.extension()));
     crate::mesh::io::write_mesh(&path, &shape.mesh)?;
     Ok(path)

@@ -25,7 +25,7 @@ use serde::{Deserialize, Serialize};
 use crate::eval::EvaluationResult;
 use crate::pipeline::hash::{is_inside_relative, slash_path};
 use crate::pipeline::manifest::{Manifest, CODE_ID, GIT_COMMIT, GIT_DIRTY, TOOL_VERSION};
-use crate::pipeline::stage::{Stage, StageContext, StageReport};
+use crate::pipeline::stage::{Stage, StageContext, StageReport, StageSummary};
 use crate::pipeline::PipelineError;
 use crate::report::history::{
     compare, evaluation_record, Comparison, DataHash, Machine, RunRecord, StageTime, Thresholds, RECORD_FORMAT,
@@ -176,15 +176,28 @@ impl Stage for HistoryStage {
             tracing::warn!("regression: {l}");
         }
         Ok(StageReport {
-            summary: serde_json::json!({
-                "records": records.len(),
-                "baseline": comparison.baseline.as_ref().map(|b| &b.date),
-                "regressed": comparison.regressed,
-                "regressions": regressions,
+            summary: StageSummary::History(HistorySummary {
+                records: records.len(),
+                baseline: comparison.baseline.as_ref().map(|b| b.date.clone()),
+                regressed: comparison.regressed,
+                regressions,
             }),
             ..Default::default()
         })
     }
+}
+
+/// What a `history` stage reports (`run --fail-on-regression` reads `regressed`).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct HistorySummary {
+    /// Records in the history file, this one included.
+    pub records: usize,
+    /// Date of the record compared with, if any.
+    pub baseline: Option<String>,
+    /// True when some metric regressed against it.
+    pub regressed: bool,
+    /// One line per regressed metric.
+    pub regressions: Vec<String>,
 }
 
 fn to_json<T: Serialize>(v: &T) -> Result<Vec<u8>, PipelineError> {

@@ -24,7 +24,7 @@ use crate::pipeline::error::BoxError;
 use crate::pipeline::hash::{hash_file, slash_path};
 use crate::pipeline::item::{for_each_item, Item, ItemOutput};
 use crate::pipeline::stage::shape_files::{
-    check_out_folder, check_shape_names, default_extension, default_shapes_dir, list_shapes, remove_stale,
+    check_out_folder, check_shape_names, default_extension, default_shapes_dir, remove_stale, ShapeSet,
 };
 use crate::pipeline::stage::{Stage, StageContext, StageReport};
 use crate::pipeline::PipelineError;
@@ -143,10 +143,7 @@ impl Stage for KeypointsStage {
     /// the folder (which must exist) is the dependency.
     fn inputs(&self) -> Vec<PathBuf> {
         let s = &self.spec;
-        let mut v: Vec<PathBuf> = match &s.shapes {
-            Some(names) => names.iter().map(|n| s.shapes_dir.join(format!("{n}.{}", s.shape_extension))).collect(),
-            None => vec![s.shapes_dir.clone()],
-        };
+        let mut v = ShapeSet { dir: &s.shapes_dir, names: s.shapes.as_deref(), extension: &s.shape_extension }.inputs();
         v.push(s.template.dir.clone());
         v
     }
@@ -157,7 +154,8 @@ impl Stage for KeypointsStage {
     fn run(&self, ctx: &StageContext) -> Result<StageReport, PipelineError> {
         let spec = &self.spec;
         let shapes =
-            list_shapes(&self.name, &ctx.path(&spec.shapes_dir), spec.shapes.as_deref(), &spec.shape_extension)?;
+            ShapeSet { dir: &spec.shapes_dir, names: spec.shapes.as_deref(), extension: &spec.shape_extension }
+                .list(&self.name, ctx)?;
         if shapes.is_empty() {
             return Err(PipelineError::stage(&self.name, format!("no mesh in {}", spec.shapes_dir.display())));
         }
@@ -271,7 +269,8 @@ impl Stage for KeypointsStage {
                 "dropped": d.n_dropped(),
                 "refused": d.refused,
                 "min_shared_per_pair": min_shared,
-            }),
+            })
+            .into(),
         })
     }
 }

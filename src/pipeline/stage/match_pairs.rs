@@ -15,7 +15,6 @@ use std::collections::BTreeSet;
 use std::path::{Component, Path, PathBuf};
 use std::sync::OnceLock;
 
-use candle_core::Device;
 use serde::{Deserialize, Serialize};
 
 use crate::eval::config::PairSelection;
@@ -26,7 +25,7 @@ use crate::pipeline::hash::{hash_file, is_inside_relative, slash_path};
 use crate::pipeline::item::{for_each_item, Item, ItemOutput};
 use crate::pipeline::stage::shape_files::{
     check_out_folder, check_shape_names, default_checkpoint, default_extension, default_pair_pattern,
-    default_shapes_dir, list_shapes, remove_stale, ShapeFile,
+    default_shapes_dir, pair_indices, remove_stale, ShapeSet,
 };
 use crate::pipeline::stage::{Stage, StageContext, StageReport};
 use crate::pipeline::PipelineError;
@@ -108,28 +107,9 @@ pub struct MatchStage {
 
 impl MatchStage {
     /// The shapes, in pair order.
-    fn list_shapes(&self, ctx: &StageContext) -> Result<Vec<ShapeFile>, PipelineError> {
-        list_shapes(
-            &self.name,
-            &ctx.path(&self.spec.shapes_dir),
-            self.spec.shapes.as_deref(),
-            &self.spec.shape_extension,
-        )
-    }
-
-    /// (source, target) indices into `shapes`.
-    fn pair_indices(&self, shapes: &[ShapeFile]) -> Vec<(usize, usize)> {
-        let n = shapes.len();
-        match &self.spec.pairs {
-            PairSelection::Unordered => (0..n).flat_map(|i| (i + 1..n).map(move |j| (i, j))).collect(),
-            PairSelection::Ordered => {
-                (0..n).flat_map(|i| (0..n).filter(move |&j| j != i).map(move |j| (i, j))).collect()
-            }
-            PairSelection::List(l) => {
-                let at = |s: &str| shapes.iter().position(|f| f.name == s);
-                l.iter().filter_map(|[a, b]| Some((at(a)?, at(b)?))).collect()
-            }
-        }
+    fn shape_set(&self) -> ShapeSet<'_> {
+        let s = &self.spec;
+        ShapeSet { dir: &s.shapes_dir, names: s.shapes.as_deref(), extension: &s.shape_extension }
     }
 
     /// Map file of a pair, relative to the run folder.
@@ -179,12 +159,7 @@ impl Stage for MatchStage {
     }
     fn inputs(&self) -> Vec<PathBuf> {
         let mut v = vec![self.spec.checkpoint.clone()];
-        match &self.spec.shapes {
-            Some(names) => {
-                v.extend(names.iter().map(|n| self.spec.shapes_dir.join(format!("{n}.{}", self.spec.shape_extension))))
-            }
-            None => v.push(self.spec.shapes_dir.clone()),
-        }
+        v.extend(self.shape_set().inputs());
         v
     }
     fn outputs(&self) -> Vec<PathBuf> {
@@ -196,8 +171,8 @@ impl Stage for MatchStage {
         if !ckpt.is_file() {
             return Err(PipelineError::MissingInput { stage: self.name.clone(), path: self.spec.checkpoint.clone() });
         }
-        let shapes = self.list_shapes(ctx)?;
-        let pairs = self.pair_indices(&shapes);
+        let shapes = self.shape_set().list(&self.name, ctx)?;
+        let pairs = pair_indices(&shapes, &self.spec.pairs);
         if pairs.is_empty() {
             return Err(PipelineError::stage(&self.name, format!("no pairs among {} shapes", shapes.len())));
         }
@@ -219,12 +194,12 @@ impl Stage for MatchStage {
             .collect();
 
         // Loaded and prepared only when some pair needs them: a cached re-run reads nothing.
-        let device = Device::Cpu;
+        let device = ctx.open_device()?;
         let model: OnceLock<Result<(crate::train::LoadedModel, usize), String>> = OnceLock::new();
         let load = || {
             model.get_or_init(|| {
                 let m = load_model(&ckpt, &device).map_err(|e| format!("{}: {e}", ckpt.display()))?;
-                let res = self.spec.resolution.or(m.meta.resolution).unwrap_or(2000);
+                let res = crate::infer::resolution(self.spec.resolution, m.meta.resolution);
                 Ok((m, res))
             })
         };
@@ -295,7 +270,8 @@ impl Stage for MatchStage {
             summary: serde_json::json!({
                 "shapes": shapes.len(), "pairs": c.selected, "done": c.done, "reused": c.reused, "failed": c.failed,
                 "resolution": model.get().and_then(|r| r.as_ref().ok()).map(|(_, res)| *res),
-            }),
+            })
+            .into(),
         })
     }
 }

@@ -16,7 +16,11 @@ pub mod shape_files;
 pub mod train;
 
 use std::path::{Path, PathBuf};
+use std::sync::atomic::AtomicBool;
 
+use serde::Serialize;
+
+use crate::infer::DeviceSpec;
 use crate::pipeline::hash::hash_json;
 use crate::pipeline::item::{ItemCounts, ItemFailure, ItemRun, Shard};
 use crate::pipeline::paths::PathBase;
@@ -43,6 +47,10 @@ pub struct StageContext {
     pub params_key: String,
     /// Show a progress bar on stderr for per-item work (the CLI sets it on a terminal only).
     pub progress: bool,
+    /// The device of the stages that build tensors or networks (`train`, `match`, `augment`).
+    pub device: DeviceSpec,
+    /// Set on Ctrl-C: per-item work starts no new item, training checkpoints and returns.
+    pub stop: &'static AtomicBool,
 }
 
 impl StageContext {
@@ -58,7 +66,12 @@ impl StageContext {
             shard: self.shard,
             force: self.force,
             progress: self.progress,
+            stop: self.stop,
         }
+    }
+    /// The candle device of [`Self::device`].
+    pub fn open_device(&self) -> Result<candle_core::Device, PipelineError> {
+        self.device.open().map_err(|e| PipelineError::stage(&self.stage, format!("device {}: {e}", self.device)))
     }
     /// Key of item `id` whose result also depends on `inputs` (e.g. the hashes of its input
     /// files): changes whenever the stage parameters, seed, tool version or those inputs change.
@@ -77,8 +90,40 @@ pub struct StageReport {
     /// True when only a shard of the items was processed: the stage is then incomplete and the
     /// stages after it wait for the other shards.
     pub partial_shard: bool,
-    /// Small stage-specific summary (counts, metrics).
-    pub summary: serde_json::Value,
+    /// Small stage-specific summary (counts, metrics), recorded in the manifest.
+    pub summary: StageSummary,
+}
+
+/// A stage's summary: typed for the stages whose summary the commands read back (`preprocess`,
+/// `train`, `history`), JSON for the others, whose summary only the manifest records. Recorded
+/// in the manifest as the JSON object of its fields.
+#[derive(Debug, Clone, Default, PartialEq, Serialize)]
+#[serde(untagged)]
+pub enum StageSummary {
+    /// Of a `preprocess` stage.
+    Preprocess(preprocess::PreprocessSummary),
+    /// Of a `train` stage.
+    Train(train::TrainSummary),
+    /// Of a `history` stage.
+    History(history::HistorySummary),
+    /// Of the other stages.
+    Recorded(serde_json::Value),
+    /// None (recorded as `null`).
+    #[default]
+    None,
+}
+
+impl StageSummary {
+    /// The summary as the manifest records it.
+    pub fn to_json(&self) -> serde_json::Value {
+        serde_json::to_value(self).unwrap_or(serde_json::Value::Null)
+    }
+}
+
+impl From<serde_json::Value> for StageSummary {
+    fn from(v: serde_json::Value) -> Self {
+        Self::Recorded(v)
+    }
 }
 
 /// One step of a pipeline.

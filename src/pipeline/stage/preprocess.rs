@@ -12,12 +12,12 @@ use std::time::Instant;
 use serde::{Deserialize, Serialize};
 
 use crate::geometry::geodesic::GeodesicMethod;
+use crate::mesh::io::MeshFormat;
 use crate::mesh::Topology;
 use crate::pipeline::error::BoxError;
 use crate::pipeline::hash::{hash_file, is_inside_relative, slash_path};
-use crate::pipeline::item::{for_each_item, Item, ItemFailure, ItemOutput};
-use crate::pipeline::scan::MESH_EXTENSIONS;
-use crate::pipeline::stage::{Stage, StageContext, StageReport};
+use crate::pipeline::item::{for_each_item, Item, ItemOutput};
+use crate::pipeline::stage::{Stage, StageContext, StageReport, StageSummary};
 use crate::pipeline::PipelineError;
 use crate::preprocess::{preprocess_file, PreprocessConfig, RemeshConfig};
 
@@ -192,10 +192,7 @@ impl PreprocessStage {
             let rel = slash_path(entry.path().strip_prefix(dir).unwrap_or(entry.path()));
             let wanted = match &self.matcher {
                 Some(m) => m.is_match(&rel),
-                None => {
-                    let ext = entry.path().extension().map(|e| e.to_string_lossy().to_ascii_lowercase());
-                    ext.is_some_and(|e| MESH_EXTENSIONS.contains(&e.as_str()))
-                }
+                None => MeshFormat::from_path(entry.path()).is_some(),
             };
             if wanted {
                 let stem = entry.path().file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();
@@ -217,13 +214,7 @@ impl PreprocessStage {
 /// The seed of one shape: fixed by the stage seed and the shape name alone, so an artifact does
 /// not depend on which other shapes are present, their order or the number of threads.
 pub fn shape_seed(stage_seed: u64, shape: &str) -> u64 {
-    let mut h = blake3::Hasher::new();
-    h.update(b"neuromorph shape seed\0");
-    h.update(&stage_seed.to_le_bytes());
-    h.update(shape.as_bytes());
-    let mut b = [0u8; 8];
-    b.copy_from_slice(&h.finalize().as_bytes()[..8]);
-    u64::from_le_bytes(b)
+    crate::seed::hashed_seed(b"neuromorph shape seed\0", stage_seed, &[shape.as_bytes()])
 }
 
 /// Per-shape facts kept in the ledger and the summary.
@@ -397,29 +388,34 @@ impl Stage for PreprocessStage {
                 tracing::warn!("skipped {}", f.error);
             }
         }
-        let notes: Vec<serde_json::Value> = summary
+        let handled: Vec<HandledShape> = summary
             .records
             .iter()
             .filter_map(|r| {
                 let info: ShapeInfo = serde_json::from_value(r.data.clone()).ok()?;
-                (!info.notes.is_empty()).then(|| serde_json::json!({ "shape": r.item, "notes": info.notes }))
+                (!info.notes.is_empty()).then(|| HandledShape { shape: r.item.clone(), notes: info.notes })
             })
             .collect();
         let artifacts: Vec<String> =
             summary.records.iter().flat_map(|r| r.outputs.iter().map(|f| f.path.clone())).collect();
+        let typed = PreprocessSummary {
+            shapes: summary.counts.selected,
+            ok: summary.records.len(),
+            done: summary.counts.done,
+            reused: summary.counts.reused,
+            failed: summary
+                .failures
+                .iter()
+                .map(|f| FailedShape { shape: f.item.clone(), error: f.error.clone() })
+                .collect(),
+            handled,
+            artifacts,
+        };
         Ok(StageReport {
             items: Some(summary.counts.clone()),
             failures: summary.failures.clone(),
             partial_shard: ctx.shard.is_some_and(|s| s.count > 1),
-            summary: serde_json::json!({
-                "shapes": summary.counts.selected,
-                "ok": summary.records.len(),
-                "done": summary.counts.done,
-                "reused": summary.counts.reused,
-                "failed": failures_json(&summary.failures),
-                "handled": notes,
-                "artifacts": artifacts,
-            }),
+            summary: StageSummary::Preprocess(typed),
         })
     }
 }
@@ -437,8 +433,41 @@ fn check_area(a: &crate::preprocess::ShapeArtifact) -> Result<(), BoxError> {
     Ok(())
 }
 
-fn failures_json(f: &[ItemFailure]) -> Vec<serde_json::Value> {
-    f.iter().map(|f| serde_json::json!({ "shape": f.item, "error": f.error })).collect()
+/// What a `preprocess` stage reports (the `preprocess` command prints it).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct PreprocessSummary {
+    /// Shapes selected (this shard's).
+    pub shapes: usize,
+    /// Shapes with an artifact.
+    pub ok: usize,
+    /// Artifacts made now.
+    pub done: usize,
+    /// Artifacts found up to date.
+    pub reused: usize,
+    /// The shapes that failed.
+    pub failed: Vec<FailedShape>,
+    /// The shapes preprocessed with a note (several components, fewer vertices than asked).
+    pub handled: Vec<HandledShape>,
+    /// The artifacts, relative to the run folder.
+    pub artifacts: Vec<String>,
+}
+
+/// A shape that failed, and why.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct FailedShape {
+    /// Item id of the shape.
+    pub shape: String,
+    /// The error.
+    pub error: String,
+}
+
+/// A shape preprocessed with notes.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct HandledShape {
+    /// Item id of the shape.
+    pub shape: String,
+    /// What was handled.
+    pub notes: Vec<String>,
 }
 
 /// Removes artifacts (`*.safetensors`) not in `keep` (inputs gone or failed), and, when the

@@ -33,8 +33,8 @@ use crate::pipeline::error::BoxError;
 use crate::pipeline::hash::{hash_file, is_inside_relative, slash_path};
 use crate::pipeline::item::{for_each_item, Item, ItemLedger, ItemOutput};
 use crate::pipeline::stage::shape_files::{
-    check_out_folder, check_shape_names, default_extension, default_pair_pattern, default_shapes_dir, list_shapes,
-    remove_stale, ShapeFile,
+    check_out_folder, check_shape_names, default_extension, default_pair_pattern, default_shapes_dir, pair_indices,
+    remove_stale, ShapeSet,
 };
 use crate::pipeline::stage::{Stage, StageContext, StageReport};
 use crate::pipeline::PipelineError;
@@ -199,28 +199,10 @@ struct PairInfo {
 }
 
 impl RefineStage {
-    fn list_shapes(&self, ctx: &StageContext) -> Result<Vec<ShapeFile>, PipelineError> {
-        list_shapes(
-            &self.name,
-            &ctx.path(&self.spec.shapes_dir),
-            self.spec.shapes.as_deref(),
-            &self.spec.shape_extension,
-        )
-    }
-
-    /// (source, target) indices into `shapes`.
-    fn pair_indices(&self, shapes: &[ShapeFile]) -> Vec<(usize, usize)> {
-        let n = shapes.len();
-        match &self.spec.pairs {
-            PairSelection::Unordered => (0..n).flat_map(|i| (i + 1..n).map(move |j| (i, j))).collect(),
-            PairSelection::Ordered => {
-                (0..n).flat_map(|i| (0..n).filter(move |&j| j != i).map(move |j| (i, j))).collect()
-            }
-            PairSelection::List(l) => {
-                let at = |s: &str| shapes.iter().position(|f| f.name == s);
-                l.iter().filter_map(|[a, b]| Some((at(a)?, at(b)?))).collect()
-            }
-        }
+    /// The shapes, in pair order.
+    fn shape_set(&self) -> ShapeSet<'_> {
+        let s = &self.spec;
+        ShapeSet { dir: &s.shapes_dir, names: s.shapes.as_deref(), extension: &s.shape_extension }
     }
 
     fn out_rel(&self, rel: impl AsRef<Path>) -> PathBuf {
@@ -287,11 +269,7 @@ impl Stage for RefineStage {
     }
     fn inputs(&self) -> Vec<PathBuf> {
         let s = &self.spec;
-        let mut v = Vec::new();
-        match &s.shapes {
-            Some(names) => v.extend(names.iter().map(|n| s.shapes_dir.join(format!("{n}.{}", s.shape_extension)))),
-            None => v.push(s.shapes_dir.clone()),
-        }
+        let mut v = self.shape_set().inputs();
         if let InitSpec::Maps(m) = &s.init {
             v.push(m.maps.clone());
         }
@@ -308,8 +286,8 @@ impl Stage for RefineStage {
                 return Err(PipelineError::MissingInput { stage: self.name.clone(), path: m.maps.clone() });
             }
         }
-        let shapes = self.list_shapes(ctx)?;
-        let pairs = self.pair_indices(&shapes);
+        let shapes = self.shape_set().list(&self.name, ctx)?;
+        let pairs = pair_indices(&shapes, &self.spec.pairs);
         if pairs.is_empty() {
             return Err(PipelineError::stage(&self.name, format!("no pairs among {} shapes", shapes.len())));
         }
@@ -456,7 +434,8 @@ impl Stage for RefineStage {
                 "eigen_wall_s": eigen_wall_s,
                 "eigen_cpu_s": eigen_cpu_s,
                 "zoomout_s": zoomout_s,
-            }),
+            })
+            .into(),
         })
     }
 }

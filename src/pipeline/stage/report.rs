@@ -173,7 +173,8 @@ impl Stage for ReportStage {
                 "augment_sections": augments.len(),
                 "training_runs": training.len(),
                 "html": slash_path(&self.spec.out.join(REPORT_HTML)),
-            }),
+            })
+            .into(),
             ..Default::default()
         })
     }

@@ -101,7 +101,7 @@ impl Stage for ScanStage {
             tracing::warn!(stage = %self.name, "{path}: {error}");
         }
         Ok(StageReport {
-            summary: serde_json::json!({ "files": report.rows.len(), "ok": n_ok, "failed": failed }),
+            summary: serde_json::json!({ "files": report.rows.len(), "ok": n_ok, "failed": failed }).into(),
             ..Default::default()
         })
     }

@@ -2,12 +2,12 @@
 //! `keypoints`): named shapes of a folder, or every mesh file of it sorted by name; and the checks
 //! of those stages' `shapes`, `pairs` and `out` keys.
 
-use std::collections::BTreeSet;
 use std::path::{Component, Path, PathBuf};
 
-use crate::eval::config::PairSelection;
+use crate::eval::config::{PairSelection, ShapePairs};
+use crate::mesh::io::MeshFormat;
 use crate::pipeline::hash::is_inside_relative;
-use crate::pipeline::scan::MESH_EXTENSIONS;
+use crate::pipeline::stage::StageContext;
 use crate::pipeline::PipelineError;
 
 /// `out` must name a folder below the run folder (not the run folder itself).
@@ -20,19 +20,17 @@ pub fn check_out_folder(out: &Path) -> Result<(), String> {
     }
 }
 
-/// Each listed shape once; with an explicit pair list, every shape of it among the listed ones.
+/// Each listed shape once; with an explicit pair list, every shape of it among the listed ones
+/// ([`ShapePairs::validate`]; nothing to check when the shapes are a folder's files).
 pub fn check_shape_names(names: Option<&[String]>, pairs: Option<&PairSelection>) -> Result<(), String> {
     let Some(names) = names else { return Ok(()) };
-    let mut seen = BTreeSet::new();
-    if let Some(dup) = names.iter().find(|n| !seen.insert(n.as_str())) {
-        return Err(format!("shape {dup:?} is listed twice"));
-    }
-    if let Some(PairSelection::List(l)) = pairs {
-        if let Some(bad) = l.iter().flatten().find(|n| !seen.contains(n.as_str())) {
-            return Err(format!("pair shape {bad:?} is not in `shapes`"));
-        }
-    }
-    Ok(())
+    ShapePairs { names, pairs }.validate().map_err(|e| e.to_string())
+}
+
+/// The (source, target) pairs of `pairs` among `shapes`, as indices into `shapes`.
+pub fn pair_indices(shapes: &[ShapeFile], pairs: &PairSelection) -> Vec<(usize, usize)> {
+    let names: Vec<&str> = shapes.iter().map(|s| s.name.as_str()).collect();
+    pairs.indices(&names)
 }
 
 /// Default checkpoint of the per-pair stages: the train stage's last one.
@@ -50,6 +48,33 @@ pub fn default_extension() -> String {
 /// Default name of a pair's map file.
 pub fn default_pair_pattern() -> String {
     "{source}_to_{target}".into()
+}
+
+/// The shapes a stage reads, as its `shapes_dir`, `shapes` and `shape_extension` keys declare
+/// them: `<dir>/<name>.<extension>` for each listed name, else every mesh file of `dir`.
+#[derive(Debug, Clone, Copy)]
+pub struct ShapeSet<'a> {
+    /// The folder (as declared).
+    pub dir: &'a Path,
+    /// The listed names, in pair order (`None`: the folder's mesh files, sorted).
+    pub names: Option<&'a [String]>,
+    /// Extension of the listed names' files.
+    pub extension: &'a str,
+}
+
+impl ShapeSet<'_> {
+    /// The declared inputs: each listed file, or the folder.
+    pub fn inputs(&self) -> Vec<PathBuf> {
+        match self.names {
+            Some(names) => names.iter().map(|n| self.dir.join(format!("{n}.{}", self.extension))).collect(),
+            None => vec![self.dir.to_path_buf()],
+        }
+    }
+
+    /// The shapes, their folder resolved in `ctx` ([`list_shapes`]).
+    pub fn list(&self, stage: &str, ctx: &StageContext) -> Result<Vec<ShapeFile>, PipelineError> {
+        list_shapes(stage, &ctx.path(self.dir), self.names, self.extension)
+    }
 }
 
 /// One shape: name (file stem) and mesh file.
@@ -83,10 +108,9 @@ pub fn list_shapes(
         let entry = entry.map_err(|e| PipelineError::io(dir, e))?;
         let path = entry.path();
         let hidden = entry.file_name().to_string_lossy().starts_with('.');
-        let ext = path.extension().map(|e| e.to_string_lossy().to_ascii_lowercase());
         let broken_link = entry.file_type().is_ok_and(|t| t.is_symlink()) && std::fs::metadata(&path).is_err();
         let file = path.is_file() || broken_link;
-        if hidden || !file || !ext.is_some_and(|e| MESH_EXTENSIONS.contains(&e.as_str())) {
+        if hidden || !file || MeshFormat::from_path(&path).is_none() {
             continue;
         }
         let name = path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default();

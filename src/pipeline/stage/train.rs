@@ -5,13 +5,13 @@
 
 use std::path::PathBuf;
 
-use candle_core::Device;
-
 use crate::pipeline::hash::{is_inside_relative, slash_path};
 use crate::pipeline::item::ItemFailure;
-use crate::pipeline::stage::{Stage, StageContext, StageReport};
+use serde::Serialize;
+
+use crate::pipeline::stage::{Stage, StageContext, StageReport, StageSummary};
 use crate::pipeline::PipelineError;
-use crate::train::job::{run_job, TrainJobSpec};
+use crate::train::job::{run_job, JobRun, TrainJobSpec};
 
 /// Parameters of a `train` stage: a [`TrainJobSpec`].
 pub type TrainSpec = TrainJobSpec;
@@ -34,12 +34,17 @@ pub struct TrainStage {
     spec: TrainSpec,
 }
 
+impl TrainStage {
+    /// The stage's `kind` in pipeline files and manifests.
+    pub const KIND: &'static str = "train";
+}
+
 impl Stage for TrainStage {
     fn name(&self) -> &str {
         &self.name
     }
     fn kind(&self) -> &'static str {
-        "train"
+        Self::KIND
     }
     fn params(&self) -> serde_json::Value {
         let mut v = serde_json::to_value(&self.spec).unwrap_or(serde_json::Value::Null);
@@ -87,9 +92,18 @@ impl Stage for TrainStage {
             }
             _ => false,
         };
-        let report =
-            run_job(&spec, ctx.seed, &data, val.as_deref(), &out, &Device::Cpu, ctx.progress, ctx.force || foreign)
-                .map_err(|e| PipelineError::stage(&self.name, e))?;
+        let device = ctx.open_device()?;
+        let run = JobRun {
+            seed: ctx.seed,
+            data: &data,
+            val_data: val.as_deref(),
+            out_dir: &out,
+            device: &device,
+            progress: ctx.progress,
+            fresh: ctx.force || foreign,
+            stop: ctx.stop,
+        };
+        let report = run_job(&spec, &run).map_err(|e| PipelineError::stage(&self.name, e))?;
         let o = &report.outcome;
         let failures = match o.stopped {
             Some(reason) => vec![ItemFailure {
@@ -107,12 +121,49 @@ impl Stage for TrainStage {
             items: None,
             failures,
             partial_shard: false,
-            summary: serde_json::json!({
-                "epoch": o.epoch, "step": o.step, "pairs_seen": o.pairs_seen, "session_pairs": o.session_pairs,
-                "pairs_per_s": report.pairs_per_s, "last_val_loss": o.last_val_loss, "last_val_error": o.last_val_error, "last_train_loss": o.last_train_loss,
-                "resumed": o.resumed, "train_shapes": report.shapes.0, "val_shapes": report.shapes.1,
-                "frames": report.frames.len(),
+            summary: StageSummary::Train(TrainSummary {
+                epoch: o.epoch,
+                step: o.step,
+                pairs_seen: o.pairs_seen,
+                session_pairs: o.session_pairs,
+                pairs_per_s: report.pairs_per_s,
+                last_val_loss: o.last_val_loss,
+                last_val_error: o.last_val_error,
+                last_train_loss: o.last_train_loss,
+                resumed: o.resumed,
+                train_shapes: report.shapes.0,
+                val_shapes: report.shapes.1,
+                frames: report.frames.len(),
             }),
         })
     }
+}
+
+/// What a `train` stage reports (recorded in the manifest).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct TrainSummary {
+    /// Epoch in progress (= epochs when finished).
+    pub epoch: u64,
+    /// Adam steps so far.
+    pub step: u64,
+    /// Training pairs so far (all sessions).
+    pub pairs_seen: u64,
+    /// Training pairs of this session.
+    pub session_pairs: u64,
+    /// Training pairs per second of this session.
+    pub pairs_per_s: f64,
+    /// Latest validation loss.
+    pub last_val_loss: Option<f64>,
+    /// Latest test error, if measured in this session.
+    pub last_val_error: Option<f64>,
+    /// Mean total loss of the latest step.
+    pub last_train_loss: Option<f64>,
+    /// Whether this session resumed a checkpoint.
+    pub resumed: bool,
+    /// Training shapes.
+    pub train_shapes: usize,
+    /// Validation shapes.
+    pub val_shapes: usize,
+    /// Frame files written.
+    pub frames: usize,
 }

@@ -1,0 +1,65 @@
+//! The tensor device a command or a pipeline asks for, parsed once at the edge (`--device`) and
+//! handed to every stage that builds tensors or networks.
+
+use std::fmt;
+use std::str::FromStr;
+
+/// A tensor device by name: `cpu`, `cuda` (GPU 0) or `cuda:N`. CUDA needs a build with the
+/// `cuda` cargo feature; otherwise opening it reports that candle was built without CUDA.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Hash)]
+pub enum DeviceSpec {
+    /// The CPU.
+    #[default]
+    Cpu,
+    /// CUDA GPU number N.
+    Cuda(usize),
+}
+
+impl DeviceSpec {
+    /// The candle device (allocates a CUDA context for a GPU).
+    pub fn open(self) -> candle_core::Result<candle_core::Device> {
+        match self {
+            Self::Cpu => Ok(candle_core::Device::Cpu),
+            Self::Cuda(n) => candle_core::Device::new_cuda(n),
+        }
+    }
+}
+
+impl FromStr for DeviceSpec {
+    type Err = String;
+
+    fn from_str(s: &str) -> Result<Self, String> {
+        let bad = || format!("unknown device {s:?} (cpu, cuda or cuda:N)");
+        match s {
+            "cpu" => Ok(Self::Cpu),
+            "cuda" => Ok(Self::Cuda(0)),
+            _ => s.strip_prefix("cuda:").and_then(|n| n.parse().ok()).map(Self::Cuda).ok_or_else(bad),
+        }
+    }
+}
+
+impl fmt::Display for DeviceSpec {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            Self::Cpu => f.write_str("cpu"),
+            Self::Cuda(n) => write!(f, "cuda:{n}"),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn parses_the_names_of_the_command_line() {
+        assert_eq!("cpu".parse(), Ok(DeviceSpec::Cpu));
+        assert_eq!("cuda".parse(), Ok(DeviceSpec::Cuda(0)));
+        assert_eq!("cuda:1".parse(), Ok(DeviceSpec::Cuda(1)));
+        for bad in ["gpu", "cuda:", "cuda:x", "CPU"] {
+            assert!(bad.parse::<DeviceSpec>().is_err(), "{bad}");
+        }
+        assert_eq!(DeviceSpec::Cuda(2).to_string().parse(), Ok(DeviceSpec::Cuda(2)));
+        assert!(matches!(DeviceSpec::Cpu.open(), Ok(candle_core::Device::Cpu)));
+    }
+}
