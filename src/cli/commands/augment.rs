@@ -72,6 +72,9 @@ pub struct AugmentArgs {
     /// Say what would be written (files, bytes) and write nothing.
     #[arg(long)]
     pub dry_run: bool,
+    /// Tensor device: cpu, cuda or cuda:N (needs a build with the `cuda` feature).
+    #[arg(long, value_name = "DEVICE", default_value = "cpu")]
+    pub device: crate::infer::DeviceSpec,
 }
 
 fn parse_pairs(s: &str) -> Result<PairChoice, String> {
@@ -165,6 +168,7 @@ pub fn run(args: AugmentArgs, global: &GlobalArgs) -> anyhow::Result<ExitStatus>
         shard: args.shard,
         progress: global.quiet == 0 && std::io::IsTerminal::is_terminal(&std::io::stderr()),
         stop: crate::interrupt::stop_flag(),
+        device: args.device,
         ..RunOptions::default()
     };
     let summary = crate::pipeline::run(&plan, &opts)?;

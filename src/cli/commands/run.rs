@@ -6,6 +6,7 @@ use std::path::PathBuf;
 use anyhow::Context;
 
 use crate::cli::{ExitStatus, GlobalArgs};
+use crate::infer::DeviceSpec;
 use crate::pipeline::overrides::Override;
 use crate::pipeline::stage::StageSummary;
 use crate::pipeline::{Plan, RunOptions, Shard, StageAction};
@@ -46,6 +47,10 @@ pub struct RunArgs {
     /// and records the night first).
     #[arg(long)]
     pub fail_on_regression: bool,
+    /// Tensor device of the stages that build tensors (train, match, augment): cpu, cuda or
+    /// cuda:N (needs a build with the `cuda` feature). Not part of any cache key.
+    #[arg(long, value_name = "DEVICE", default_value = "cpu")]
+    pub device: DeviceSpec,
 }
 
 /// Runs the pipeline and prints one line per stage on stdout.
@@ -63,6 +68,7 @@ pub fn run(args: RunArgs, global: &GlobalArgs) -> anyhow::Result<ExitStatus> {
         shard: args.shard,
         progress: global.quiet == 0 && std::io::IsTerminal::is_terminal(&std::io::stderr()),
         stop: crate::interrupt::stop_flag(),
+        device: args.device,
         ..RunOptions::default()
     };
     let summary = crate::pipeline::run(&plan, &opts)?;
