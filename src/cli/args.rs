@@ -28,6 +28,8 @@ const LONG_VERSION: &str = concat!(
     env!("NEUROMORPH_CODE_ID"),
 );
 
+// No doc comment: clap would print it as the long --help text in place of the crate description.
+#[allow(missing_docs)]
 #[derive(Debug, Parser)]
 #[command(name = "neuromorph", version, long_version = LONG_VERSION, about, long_about, propagate_version = true)]
 pub struct Cli {

@@ -100,7 +100,12 @@ pub enum TriangleSampling<'a> {
     Indices(&'a [Vec<usize>]),
     /// `per_frame` triangles per frame drawn uniformly with replacement from `seed` (the official
     /// estimator with [`OFFICIAL_SAMPLES`]; torch's random stream itself is not reproduced).
-    Random { per_frame: usize, seed: u64 },
+    Random {
+        /// Triangles drawn per frame.
+        per_frame: usize,
+        /// Seed of the draws.
+        seed: u64,
+    },
 }
 
 /// Distortion of a sequence: the mean of each frame and the mean over frames.

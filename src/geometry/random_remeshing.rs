@@ -79,12 +79,18 @@ impl Remeshing {
 pub enum RemeshError {
     /// Options are inconsistent.
     #[error("invalid remeshing options: {reason}")]
-    InvalidOptions { reason: String },
+    InvalidOptions {
+        /// Why.
+        reason: String,
+    },
     /// One decimation failed.
     #[error("remeshing {index} (resolution {resolution}): {source}")]
     Decimate {
+        /// 0-based number of the remeshing.
         index: usize,
+        /// Its vertex count.
         resolution: usize,
+        /// The cause.
         #[source]
         source: DecimateError,
     },

@@ -13,13 +13,26 @@ use crate::mesh::MeshError;
 pub enum PreprocessError {
     /// The mesh is too small to preprocess.
     #[error("mesh too small: {n_vertices} vertices and {n_faces} faces used (need at least 4 vertices and 2 faces)")]
-    TooSmall { n_vertices: usize, n_faces: usize },
+    TooSmall {
+        /// Number of vertices.
+        n_vertices: usize,
+        /// Number of faces.
+        n_faces: usize,
+    },
     /// The sub-mesh would make a geodesic matrix too large to hold.
     #[error("{n_vertices}-vertex sub-mesh: the geodesic matrix would exceed the {max}-vertex limit")]
-    TooLarge { n_vertices: usize, max: usize },
+    TooLarge {
+        /// Number of vertices.
+        n_vertices: usize,
+        /// The largest allowed value.
+        max: usize,
+    },
     /// A configuration value is out of range.
     #[error("invalid preprocessing config: {reason}")]
-    InvalidConfig { reason: String },
+    InvalidConfig {
+        /// Why.
+        reason: String,
+    },
     /// Normalisation produced an invalid mesh.
     #[error("normalisation: {0}")]
     Normalize(#[source] MeshError),
@@ -37,7 +50,12 @@ pub enum PreprocessError {
     Read(#[from] MeshIoError),
     /// The input file could not be read for hashing.
     #[error("{path}: {source}")]
-    Io { path: PathBuf, source: std::io::Error },
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// The cause.
+        source: std::io::Error,
+    },
     /// Writing or reading an artifact failed.
     #[error(transparent)]
     Artifact(#[from] ArtifactError),
@@ -70,28 +88,71 @@ pub enum ArtifactErrorKind {
     Safetensors(String),
     /// The header metadata lacks a key, or it does not parse.
     #[error("metadata key {key:?}: {problem}")]
-    Metadata { key: &'static str, problem: String },
+    Metadata {
+        /// The key.
+        key: &'static str,
+        /// What is wrong.
+        problem: String,
+    },
     /// The file is another format or a newer version.
     #[error("format {found:?} version {version:?} (this build reads {expected:?} version {expected_version})")]
-    Format { found: String, version: String, expected: &'static str, expected_version: u32 },
+    Format {
+        /// What was found.
+        found: String,
+        /// The version found.
+        version: String,
+        /// What was expected.
+        expected: &'static str,
+        /// The version expected.
+        expected_version: u32,
+    },
     /// A tensor is missing.
     #[error("tensor {name:?} is missing")]
-    MissingTensor { name: String },
+    MissingTensor {
+        /// The name.
+        name: String,
+    },
     /// A tensor has the wrong element type.
     #[error("tensor {name:?} has dtype {found}, expected {expected}")]
-    Dtype { name: String, found: String, expected: &'static str },
+    Dtype {
+        /// The name.
+        name: String,
+        /// What was found.
+        found: String,
+        /// What was expected.
+        expected: &'static str,
+    },
     /// A tensor has the wrong shape.
     #[error("tensor {name:?} has shape {found:?}, expected {expected}")]
-    Shape { name: String, found: Vec<usize>, expected: String },
+    Shape {
+        /// The name.
+        name: String,
+        /// What was found.
+        found: Vec<usize>,
+        /// What was expected.
+        expected: String,
+    },
     /// An index tensor refers past the end of what it indexes.
     #[error("tensor {name:?} holds index {index} at position {position}, but the bound is {bound}")]
-    IndexOutOfRange { name: String, position: usize, index: i64, bound: usize },
+    IndexOutOfRange {
+        /// The name.
+        name: String,
+        /// The position.
+        position: usize,
+        /// The index.
+        index: i64,
+        /// The bound.
+        bound: usize,
+    },
     /// The stored mesh is invalid (non-finite coordinate).
     #[error("sub-mesh: {0}")]
     Mesh(#[from] MeshError),
     /// The file holds tensors this format does not define.
     #[error("unexpected tensor {name:?}")]
-    UnexpectedTensor { name: String },
+    UnexpectedTensor {
+        /// The name.
+        name: String,
+    },
     /// The content does not match its recorded checksum (a damaged file).
     #[error("{0}")]
     Checksum(String),

@@ -7,7 +7,12 @@ use std::path::PathBuf;
 pub enum ReportError {
     /// A file could not be written.
     #[error("{}: {message}", path.display())]
-    Io { path: PathBuf, message: String },
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// What is wrong.
+        message: String,
+    },
     /// A plot could not be drawn.
     #[error("plot: {0}")]
     Plot(String),

@@ -68,22 +68,54 @@ pub struct Decimation {
 pub enum DecimateError {
     /// The mesh has no faces.
     #[error("cannot decimate a mesh without faces ({n_vertices} vertices)")]
-    Empty { n_vertices: usize },
+    Empty {
+        /// Number of vertices.
+        n_vertices: usize,
+    },
     /// A face repeats a vertex.
     #[error("face {face} repeats a vertex ({corners:?}); remove degenerate faces first")]
-    DegenerateFace { face: usize, corners: [u32; 3] },
+    DegenerateFace {
+        /// 0-based face number.
+        face: usize,
+        /// The face's corner indices.
+        corners: [u32; 3],
+    },
     /// An edge has more than two faces.
     #[error("edge ({a}, {b}) has {faces} faces; decimation needs an edge-manifold mesh")]
-    NonManifoldEdge { a: u32, b: u32, faces: u32 },
+    NonManifoldEdge {
+        /// One end of the edge.
+        a: u32,
+        /// The other end.
+        b: u32,
+        /// Number of faces.
+        faces: u32,
+    },
     /// The faces around a vertex form more than one fan (a "bowtie").
     #[error("vertex {vertex} joins {fans} separate face fans; decimation needs a vertex-manifold mesh")]
-    NonManifoldVertex { vertex: u32, fans: usize },
+    NonManifoldVertex {
+        /// 0-based vertex number.
+        vertex: u32,
+        /// Number of fans.
+        fans: usize,
+    },
     /// An option is out of range.
     #[error("decimation option {name} = {value} is out of range ({expected})")]
-    InvalidOption { name: &'static str, value: f64, expected: &'static str },
+    InvalidOption {
+        /// The name.
+        name: &'static str,
+        /// The offending value.
+        value: f64,
+        /// What was expected.
+        expected: &'static str,
+    },
     /// Every remaining collapse would break topology or flip a face before the target was met.
     #[error("cannot reach {target} vertices: every further collapse is illegal at {reached} vertices")]
-    Unreachable { target: usize, reached: usize },
+    Unreachable {
+        /// The target count.
+        target: usize,
+        /// The count reached.
+        reached: usize,
+    },
     /// Building the output mesh failed (an internal invariant; reported rather than panicking).
     #[error(transparent)]
     Mesh(#[from] MeshError),

@@ -51,10 +51,18 @@ impl std::fmt::Display for GeodesicMethod {
 pub enum GeodesicError {
     /// A source vertex does not exist.
     #[error("source vertex {source_vertex} is out of range (mesh has {n_vertices} vertices)")]
-    SourceOutOfRange { source_vertex: u64, n_vertices: usize },
+    SourceOutOfRange {
+        /// 0-based source vertex number.
+        source_vertex: u64,
+        /// Number of vertices.
+        n_vertices: usize,
+    },
     /// The all-pairs matrix would not fit in memory addressing.
     #[error("a {n}×{n} distance matrix is too large")]
-    MatrixTooLarge { n: usize },
+    MatrixTooLarge {
+        /// The count.
+        n: usize,
+    },
 }
 
 /// A geodesic solver for one mesh: per-mesh data is built once, then any number of marches run on it.
