@@ -150,3 +150,45 @@ pub fn demo_run() -> &'static DemoRun {
     })
     .1
 }
+
+/// `--set` overrides that cut the demo to a short run for the tests that run it many times (kills,
+/// full disks): training cut to 6 epochs with the T = 1 switch at epoch 5 (the same code paths as
+/// the full demo) and smaller IGR clouds. Every stage still runs; the run folder is a few MB.
+pub const SHORT_DEMO_SETS: &[&str] = &[
+    "train.epochs=6",
+    "train.schedule=[{ from_epoch = 0, num_timesteps = 0, lambda_geo = 50.0 }, { from_epoch = 5, num_timesteps = 1, lambda_geo = 50.0 }]",
+    "augment.igr={ points = 4000 }",
+];
+
+/// `neuromorph run pipelines/demo.toml --out OUT` with [`SHORT_DEMO_SETS`], info logs on stderr
+/// and no stdin.
+pub fn short_demo_command(out: &std::path::Path) -> std::process::Command {
+    let mut c = std::process::Command::new(env!("CARGO_BIN_EXE_neuromorph"));
+    c.arg("run").arg(repo_root().join("pipelines/demo.toml")).arg("--out").arg(out);
+    for s in SHORT_DEMO_SETS {
+        c.arg("--set").arg(s);
+    }
+    c.env("RUST_LOG", "info").stdin(std::process::Stdio::null());
+    c
+}
+
+/// An uninterrupted short demo run ([`short_demo_command`]), made once per test binary: the
+/// reference the kill, Ctrl-C and full-disk tests compare their outputs with. Read only.
+pub fn short_demo_reference() -> &'static std::path::Path {
+    static REF: std::sync::OnceLock<tempfile::TempDir> = std::sync::OnceLock::new();
+    REF.get_or_init(|| {
+        let d = tempfile::tempdir().unwrap();
+        let t = std::time::Instant::now();
+        let o = short_demo_command(d.path()).output().unwrap();
+        assert!(
+            o.status.success(),
+            "reference run failed ({:?}):\n{}\n{}",
+            o.status,
+            String::from_utf8_lossy(&o.stdout),
+            String::from_utf8_lossy(&o.stderr)
+        );
+        eprintln!("reference run: {:.1} s", t.elapsed().as_secs_f64());
+        d
+    })
+    .path()
+}

@@ -14,20 +14,9 @@ use serde_json::Value;
 
 use crate::common;
 
-/// The demo with its training cut to 6 epochs and smaller IGR clouds: every stage, a few MB.
-const SETS: &[&str] = &[
-    "train.epochs=6",
-    "train.schedule=[{ from_epoch = 0, num_timesteps = 0, lambda_geo = 50.0 }, { from_epoch = 5, num_timesteps = 1, lambda_geo = 50.0 }]",
-    "augment.igr={ points = 4000 }",
-];
-
+/// The short demo (every stage, a few MB).
 fn run(out: &Path) -> Output {
-    let mut c = Command::new(env!("CARGO_BIN_EXE_neuromorph"));
-    c.arg("run").arg(common::repo_root().join("pipelines/demo.toml")).arg("--out").arg(out);
-    for s in SETS {
-        c.arg("--set").arg(s);
-    }
-    c.stdin(Stdio::null()).output().unwrap()
+    common::short_demo_command(out).output().unwrap()
 }
 
 /// A tmpfs of `mb` MiB mounted on a fresh folder, unmounted when dropped.
@@ -133,10 +122,8 @@ fn outputs(out: &Path) -> Vec<(String, String, String)> {
 #[test]
 fn out_of_space_fails_cleanly_and_completes_after_space_is_freed() {
     // How much the run needs, from a run on the ordinary disk (also the reference outputs).
-    let reference = tempfile::tempdir().unwrap();
-    let o = run(reference.path());
-    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let need = du(reference.path());
+    let reference = common::short_demo_reference();
+    let need = du(reference);
     let need_mb = need.div_ceil(1 << 20);
     eprintln!("the run writes {need} bytes");
 
@@ -181,7 +168,7 @@ fn out_of_space_fails_cleanly_and_completes_after_space_is_freed() {
         let stdout = String::from_utf8_lossy(&o.stdout);
         assert!(stdout.lines().any(|l| l.contains("cached")), "nothing was reused:\n{stdout}");
         recorded_files_intact(&out);
-        assert_eq!(outputs(&out), outputs(reference.path()), "outputs differ from a run with enough space");
+        assert_eq!(outputs(&out), outputs(reference), "outputs differ from a run with enough space");
         std::fs::remove_dir_all(&out).unwrap();
     }
 }

@@ -10,13 +10,13 @@
 //!   ledger is written, and the rerun continues from there (the training resumes, finished
 //!   augment items are reused).
 //!
-//! The demo's training is cut to 12 epochs here (`--set`), with the switch to one intermediate
-//! time step at epoch 9: the same code paths in a third of the time.
+//! The demo is cut short here (`common::SHORT_DEMO_SETS`: 6 epochs, the switch to one
+//! intermediate time step at epoch 5): the same code paths in a fraction of the time. The
+//! uninterrupted reference run is shared with the full-disk tests of this binary.
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
-use std::sync::OnceLock;
 use std::time::{Duration, Instant};
 
 use rand::{Rng, SeedableRng};
@@ -25,23 +25,8 @@ use serde_json::Value;
 
 use crate::common;
 
-const SETS: &[&str] = &[
-    "train.epochs=12",
-    "train.schedule=[{ from_epoch = 0, num_timesteps = 0, lambda_geo = 50.0 }, { from_epoch = 9, num_timesteps = 1, lambda_geo = 50.0 }]",
-];
-
-fn demo_pipeline() -> PathBuf {
-    common::repo_root().join("pipelines/demo.toml")
-}
-
 fn command(out: &Path) -> Command {
-    let mut c = Command::new(env!("CARGO_BIN_EXE_neuromorph"));
-    c.arg("run").arg(demo_pipeline()).arg("--out").arg(out);
-    for s in SETS {
-        c.arg("--set").arg(s);
-    }
-    c.env("RUST_LOG", "info").stdin(Stdio::null());
-    c
+    common::short_demo_command(out)
 }
 
 /// Runs the demo to completion in `out`; returns stderr.
@@ -58,17 +43,9 @@ fn run_to_end(out: &Path) -> String {
     stderr
 }
 
-/// The uninterrupted reference run, shared by the tests of this file.
+/// The uninterrupted reference run, shared by the tests of this binary.
 fn reference() -> &'static Path {
-    static REF: OnceLock<tempfile::TempDir> = OnceLock::new();
-    REF.get_or_init(|| {
-        let d = tempfile::tempdir().unwrap();
-        let t = Instant::now();
-        run_to_end(d.path());
-        eprintln!("reference run: {:.1} s", t.elapsed().as_secs_f64());
-        d
-    })
-    .path()
+    common::short_demo_reference()
 }
 
 fn manifest(out: &Path) -> Value {
