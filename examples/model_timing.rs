@@ -69,8 +69,8 @@ struct Reference {
 impl Reference {
     fn run(&self) -> anyhow::Result<f64> {
         let t = Instant::now();
-        drop(neuromorph::model::gemm::matmul(&self.a, &self.b.t()?)?);
-        drop(neuromorph::model::gemm::matmul(&self.c, &self.d.t()?)?);
+        drop(neuromorph::model::kernels::gemm::matmul(&self.a, &self.b.t()?)?);
+        drop(neuromorph::model::kernels::gemm::matmul(&self.c, &self.d.t()?)?);
         Ok(t.elapsed().as_secs_f64())
     }
 }
@@ -187,12 +187,12 @@ fn edge_conv_rows(s: &ShapeInput, reps: usize) -> anyhow::Result<()> {
     let bwd = 4.0 * (n * cf * 3.0 * hf + e * cf * hf + n * hf * hf) / 1e9;
     let w = Tensor::randn(0f32, 1.0, (s.graph.n, h), &dev)?;
     let t = best(reps, || {
-        drop(neuromorph::model::edgeconv_op::fused_edge_conv(&x, &wp, &w1b, &csr, None)?);
+        drop(neuromorph::model::ops::fused_edge_conv(&x, &wp, &w1b, &csr, None)?);
         Ok(())
     })?;
     report("EdgeConv node (blocks 1-4) forward", t, fwd);
     let t = best(reps, || {
-        let o = neuromorph::model::edgeconv_op::fused_edge_conv(&x, &wp, &w1b, &csr, None)?;
+        let o = neuromorph::model::ops::fused_edge_conv(&x, &wp, &w1b, &csr, None)?;
         backward_with(&o, &w)?;
         Ok(())
     })?;
@@ -271,7 +271,7 @@ fn main() -> anyhow::Result<()> {
         let p = Tensor::randn(0f32, 1.0, (m, m), &dev)?;
         let q = Tensor::randn(0f32, 1.0, (m, m), &dev)?;
         let t = best(reps.max(5), || {
-            drop(neuromorph::model::gemm::matmul(&p, &q)?);
+            drop(neuromorph::model::kernels::gemm::matmul(&p, &q)?);
             Ok(())
         })?;
         report(&format!("square GEMM {m}x{m}x{m}"), t, 2.0 * (m as f64).powi(3) / 1e9);
@@ -292,7 +292,7 @@ fn main() -> anyhow::Result<()> {
         let t = best(reps, || backward_with(&model.features(&x)?, &w))?;
         report_exec("Phi forward+backward", t, fb_phi, Some(fx_phi));
         let t = best(1.max(reps / 2), || {
-            model.features_naive(&x)?;
+            model.features_reference(&x)?;
             Ok(())
         })?;
         report("Phi forward (naive reference)", t, 0.0);

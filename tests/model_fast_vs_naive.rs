@@ -71,7 +71,7 @@ fn run(global_pool: bool) {
         num_timesteps: 1,
     };
     let fast = model.forward(&input).unwrap();
-    let naive = model.forward_naive(&input).unwrap();
+    let naive = model.forward_reference(&input).unwrap();
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
     let (wf, wp, wq) = (
         rand_like(&fast.frames, &mut rng),

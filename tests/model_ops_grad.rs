@@ -5,7 +5,7 @@ use std::sync::Arc;
 
 use candle_core::{DType, Device, Tensor, Var};
 use neuromorph::model::graph::{Csr, MeshGraph};
-use neuromorph::model::{block_input, ops, softmax};
+use neuromorph::model::ops;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -184,35 +184,6 @@ fn edge_hidden_forward_and_gradient_single_and_shared_frames() {
 }
 
 #[test]
-fn segment_max_plus_forward_and_gradient() {
-    let (g, csr) = graph();
-    let mut rng = ChaCha8Rng::seed_from_u64(4);
-    let q = rand_t(&mut rng, (g.n_edges(), 3));
-    let b = rand_t(&mut rng, (7, 3));
-    let a = rand_t(&mut rng, (7, 3));
-    let out = to2(&ops::segment_max_plus(&q, &b, &a, &csr).unwrap());
-    let (qv, bv, av) = (to2(&q), to2(&b), to2(&a));
-    for i in 0..7 {
-        for c in 0..3 {
-            let seg = csr.seg(i);
-            let r = if seg.is_empty() {
-                0.0
-            } else {
-                av[i][c]
-                    + seg
-                        .map(|e| qv[e][c] + bv[csr.src[e] as usize][c])
-                        .fold(f64::NEG_INFINITY, f64::max)
-            };
-            assert!((out[i][c] - r).abs() < 1e-15);
-        }
-    }
-    assert!(out[6].iter().all(|&v| v == 0.0), "isolated vertex gets 0");
-    check_grad("segment_max_plus", &[q, b, a], &|x| {
-        ops::segment_max_plus(&x[0], &x[1], &x[2], &csr).unwrap()
-    });
-}
-
-#[test]
 fn ops_reject_mismatched_shapes_and_dtypes() {
     let (_, csr) = graph();
     let bad = Tensor::zeros((5, 3), DType::F64, &Device::Cpu).unwrap();
@@ -242,53 +213,36 @@ fn add_bias_softmax_rows_and_soft_map_match_candle_and_finite_differences() {
         ops::add_bias(&t[0], &t[1].squeeze(0).unwrap()).unwrap()
     });
     let s = rand_t(&mut rng, (5, 6));
-    let ours = to2(&softmax::softmax_rows(&s, 3.0).unwrap());
+    let ours = to2(&ops::softmax_rows(&s, 3.0).unwrap());
     let theirs = to2(&candle_nn::ops::softmax(&(&s * 3.0).unwrap(), 1).unwrap());
     for (a, b) in ours.iter().flatten().zip(theirs.iter().flatten()) {
         assert!((a - b).abs() < 1e-15);
     }
     check_grad("softmax_rows", &[s], &|t| {
-        softmax::softmax_rows(&t[0], 3.0).unwrap()
+        ops::softmax_rows(&t[0], 3.0).unwrap()
     });
     // The matcher's fused scores + softmax, both argument orders (Π and Π_inv).
     let a = rand_t(&mut rng, (5, 3));
     let b = rand_t(&mut rng, (7, 3));
     check_grad("soft_map", &[a.clone(), b.clone()], &|t| {
-        softmax::soft_map(&t[0], &t[1], 3.0).unwrap()
+        ops::soft_map(&t[0], &t[1], 3.0).unwrap()
     });
     check_grad("soft_map (swapped)", &[b, a], &|t| {
-        softmax::soft_map(&t[0], &t[1], 3.0).unwrap()
+        ops::soft_map(&t[0], &t[1], 3.0).unwrap()
     });
 }
 
 #[test]
-fn segment_max_linear_equals_segment_max_plus_of_the_product_with_gradients() {
-    let (g, csr) = graph();
-    let mut rng = ChaCha8Rng::seed_from_u64(6);
-    let hd = rand_t(&mut rng, (g.n_edges(), 3));
-    let w1 = rand_t(&mut rng, (3, 3));
-    let b = rand_t(&mut rng, (7, 3));
-    let a = rand_t(&mut rng, (7, 3));
-    let ours = to2(&ops::segment_max_linear(&hd, &w1, &b, &a, &csr).unwrap());
-    let q = hd.matmul(&w1.t().unwrap()).unwrap();
-    let theirs = to2(&ops::segment_max_plus(&q, &b, &a, &csr).unwrap());
-    assert_eq!(ours, theirs);
-    check_grad("segment_max_linear", &[hd, w1, b, a], &|x| {
-        ops::segment_max_linear(&x[0], &x[1], &x[2], &x[3], &csr).unwrap()
-    });
-}
-
-#[test]
-fn portable_segment_max_equals_the_kernel_with_gradients() {
+fn reference_segment_max_equals_the_kernel_with_gradients() {
     let (g, csr) = graph();
     let mut rng = ChaCha8Rng::seed_from_u64(8);
     let m = rand_t(&mut rng, (g.n_edges(), 4));
     assert_eq!(
-        to2(&ops::segment_max_portable(&m, &csr).unwrap()),
+        to2(&ops::segment_max_reference(&m, &csr).unwrap()),
         to2(&ops::segment_max(&m, &csr).unwrap())
     );
-    check_grad("segment_max_portable", &[m], &|x| {
-        ops::segment_max_portable(&x[0], &csr).unwrap()
+    check_grad("segment_max_reference", &[m], &|x| {
+        ops::segment_max_reference(&x[0], &csr).unwrap()
     });
 }
 
@@ -297,7 +251,7 @@ fn vertex_max_concat_forward_and_gradient() {
     let mut rng = ChaCha8Rng::seed_from_u64(11);
     let h = rand_t(&mut rng, (7, 5));
     let p = rand_t(&mut rng, (7, 3));
-    let x = to2(&block_input::vertex_max_concat(&h, &p).unwrap());
+    let x = to2(&ops::vertex_max_concat(&h, &p).unwrap());
     let (hv, pv) = (to2(&h), to2(&p));
     for i in 0..7 {
         let m = hv[i].iter().cloned().fold(f64::NEG_INFINITY, f64::max);
@@ -305,13 +259,13 @@ fn vertex_max_concat_forward_and_gradient() {
         assert_eq!(x[i], want);
     }
     check_grad("vertex_max_concat", &[h, p], &|t| {
-        block_input::vertex_max_concat(&t[0], &t[1]).unwrap()
+        ops::vertex_max_concat(&t[0], &t[1]).unwrap()
     });
 }
 
 #[test]
 fn packed_edge_weights_relu_and_row_normalisation_gradients() {
-    use neuromorph::model::edgeconv_weights::{packed_edge_weights, Collapse};
+    use neuromorph::model::ops::{packed_edge_weights, Collapse};
     let mut rng = ChaCha8Rng::seed_from_u64(12);
     // H = 4 rows; inputs [h (4), pooled copies (4), p (3)] → half = 11, collapsed C′ = 8.
     let w0 = rand_t(&mut rng, (4, 22));
@@ -327,6 +281,6 @@ fn packed_edge_weights_relu_and_row_normalisation_gradients() {
     check_grad("relu_parallel", &[x], &|t| ops::relu_parallel(&t[0]).unwrap());
     let f = rand_t(&mut rng, (9, 6));
     check_grad("normalize_rows", &[f], &|t| {
-        neuromorph::model::matcher::normalize_rows(&t[0]).unwrap()
+        neuromorph::model::ops::normalize_rows(&t[0]).unwrap()
     });
 }

@@ -187,7 +187,7 @@ fn run_parity(naive: bool) {
             num_timesteps: t,
         };
         let out = if naive {
-            model.forward_naive(&input)
+            model.forward_reference(&input)
         } else {
             model.forward(&input)
         }
@@ -231,7 +231,7 @@ fn forward_fast_matches_official() {
 
 #[test]
 #[cfg_attr(debug_assertions, ignore = "heavy: run with --release")]
-fn forward_naive_matches_official() {
+fn forward_reference_matches_official() {
     run_parity(true);
 }
 

@@ -8,7 +8,7 @@ use serde::{Deserialize, Serialize};
 use crate::eval::interpolation::{chamfer_symmetric, conformal_distortion, mips_energy, signed_volume};
 use crate::math::Vec3;
 use crate::mesh::Mesh;
-use crate::model::{matcher::normalize_rows, softmax::soft_map, NeuroMorph};
+use crate::model::{ops::normalize_rows, ops::soft_map, NeuroMorph};
 
 use super::error::{AugmentError, Result};
 use super::shape::AugmentShape;

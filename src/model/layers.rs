@@ -2,8 +2,8 @@
 //! `ResnetBlockFC`, `EdgeConv` (max aggregation) and `ResnetECPos`.
 //!
 //! Every EdgeConv has two evaluations that agree up to float summation order:
-//! - **naive** (`forward_naive`): the official computation — the full ResnetBlockFC on every
-//!   (deduplicated) message [x_i, x_j − x_i], then a segment max. The reference.
+//! - **reference** (`forward_reference`): the official computation — the full ResnetBlockFC on
+//!   every (deduplicated) message [x_i, x_j − x_i], then a segment max.
 //! - **fast** (`forward`): the exact algebraic savings of spec §8.2–8.4 — the linear parts that
 //!   depend on one endpoint only are evaluated per vertex, the 128 broadcast copies of the pooled
 //!   channel are collapsed to one column, EC0's edge term of the interpolator is shared by all
@@ -14,10 +14,9 @@ use std::sync::Arc;
 use candle_core::{Device, Tensor, D};
 use candle_nn::{Init, VarBuilder};
 
-use super::edgeconv_weights::{packed_edge_weights, Collapse};
 use super::error::{ModelError, Result};
 use super::graph::{Csr, MeshGraph};
-use super::ops;
+use super::ops::{self, packed_edge_weights, Collapse};
 
 /// A graph on a device: the CSR for the kernels and the per-edge index tensors for gathers.
 #[derive(Debug, Clone)]
@@ -79,7 +78,7 @@ impl Linear {
     }
 
     /// As [`Self::forward`] with candle's broadcast add (the reference path).
-    pub fn forward_ref(&self, x: &Tensor) -> Result<Tensor> {
+    pub fn forward_reference(&self, x: &Tensor) -> Result<Tensor> {
         let y = x.matmul(&self.weight.t()?)?;
         Ok(match &self.bias {
             Some(b) => y.broadcast_add(b)?,
@@ -110,9 +109,9 @@ impl ResnetBlockFC {
 
     /// `x`: [N, C_in] → [N, H] (candle ops only: the reference).
     pub fn forward(&self, x: &Tensor) -> Result<Tensor> {
-        let a = self.fc_0.forward_ref(&x.relu()?)?;
-        let d = self.fc_1.forward_ref(&a.relu()?)?;
-        Ok((self.shortcut.forward_ref(x)? + d)?)
+        let a = self.fc_0.forward_reference(&x.relu()?)?;
+        let d = self.fc_1.forward_reference(&a.relu()?)?;
+        Ok((self.shortcut.forward_reference(x)? + d)?)
     }
 }
 
@@ -137,7 +136,7 @@ impl EdgeConv {
     }
 
     /// Reference evaluation. `x`: [N, C_in/2] → [N, H].
-    pub fn forward_naive(&self, x: &Tensor, g: &GraphTensors) -> Result<Tensor> {
+    pub fn forward_reference(&self, x: &Tensor, g: &GraphTensors) -> Result<Tensor> {
         let xi = x.index_select(&g.dst, 0)?;
         let xj = x.index_select(&g.src, 0)?;
         let msg = Tensor::cat(&[&xi, &(xj - &xi)?], 1)?;
@@ -155,7 +154,7 @@ impl EdgeConv {
     }
 
     /// Fast evaluation on (possibly collapsed) inputs as one fused autograd node
-    /// ([`super::edgeconv_op`]). `x`: [N, C′] on graph `g` → [N, H]. `shared`: the single-frame
+    /// ([`ops::fused_edge_conv`]). `x`: [N, C′] on graph `g` → [N, H]. `shared`: the single-frame
     /// graph and frame count when relu(x_j − x_i) is the same in all frames (then taken from the
     /// first frame's rows).
     fn forward_fused(
@@ -166,7 +165,7 @@ impl EdgeConv {
         shared: Option<(&GraphTensors, usize)>,
     ) -> Result<Tensor> {
         let shared = shared.map(|(b, t)| (b.csr.clone(), t));
-        Ok(super::edgeconv_op::fused_edge_conv(x, &w.wp, &w.w1b, &g.csr, shared)?)
+        Ok(ops::fused_edge_conv(x, &w.wp, &w.w1b, &g.csr, shared)?)
     }
 }
 
@@ -227,17 +226,17 @@ impl ResnetECPos {
 
     /// Reference evaluation (full ResnetBlockFC per message). `p`: [N, d] with N = frames·n on
     /// the `frames`-fold replicated graph `g`; returns [N, c].
-    pub fn forward_naive(&self, p: &Tensor, g: &GraphTensors, frames: usize) -> Result<Tensor> {
+    pub fn forward_reference(&self, p: &Tensor, g: &GraphTensors, frames: usize) -> Result<Tensor> {
         self.check(p, g, frames)?;
-        let mut h = self.blocks[0].forward_naive(&self.fc_pos.forward_ref(p)?, g)?;
+        let mut h = self.blocks[0].forward_reference(&self.fc_pos.forward_reference(p)?, g)?;
         for blk in &self.blocks[1..] {
             let x = Tensor::cat(&[&h, &self.pooled_full(&h, frames)?, p], 1)?;
-            h = blk.forward_naive(&x, g)?;
+            h = blk.forward_reference(&x, g)?;
         }
-        self.fc_c.forward_ref(&h.relu()?)
+        self.fc_c.forward_reference(&h.relu()?)
     }
 
-    /// Fast evaluation, equal to [`Self::forward_naive`] up to float summation order.
+    /// Fast evaluation, equal to [`Self::forward_reference`] up to float summation order.
     /// `p`: [N, d], N = frames·n, on the replicated graph `g`; `base` is the single-frame graph
     /// (the same as `g` when frames = 1). The relu(Δh₀) edge term of EC0 depends on Δp only; when
     /// the frames differ only in the last input column (the interpolator's t, which cancels in Δp)
@@ -259,10 +258,7 @@ impl ResnetECPos {
             let (x, w) = if self.global_pool {
                 (Tensor::cat(&[&h, &self.pooled_full(&h, frames)?, p], 1)?, blk.fused_weights(None)?)
             } else {
-                (
-                    super::block_input::vertex_max_concat(&h, p)?,
-                    blk.fused_weights(Some(Collapse { h: self.h, d: self.d }))?,
-                )
+                (ops::vertex_max_concat(&h, p)?, blk.fused_weights(Some(Collapse { h: self.h, d: self.d }))?)
             };
             h = blk.forward_fused(&x, &w, g, None)?;
         }

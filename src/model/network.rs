@@ -6,39 +6,12 @@ use std::collections::HashMap;
 use candle_core::{DType, Device, Tensor, Var};
 use candle_nn::{VarBuilder, VarMap};
 use rand::{Rng, SeedableRng};
-use serde::{Deserialize, Serialize};
 
+use super::config::NeuroMorphConfig;
 use super::error::{ModelError, Result};
 use super::graph::MeshGraph;
 use super::layers::{GraphTensors, ResnetECPos};
 use super::matcher;
-
-/// Network hyper-parameters (spec §2.4–2.6). Defaults are the official ones.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(default, deny_unknown_fields)]
-pub struct NeuroMorphConfig {
-    /// Hidden width H of every EdgeConv.
-    pub hidden: usize,
-    /// Softmax temperature σ of the matcher.
-    pub sigma: f64,
-    /// Pool the max over the vertices of a frame (paper) instead of over the channels of each
-    /// vertex (official code).
-    pub global_pool: bool,
-    /// Initialise every ResnetBlockFC's fc_1 weight with zeros (the ONet intent, which the
-    /// official code overwrites).
-    pub zero_init_fc1: bool,
-}
-
-impl Default for NeuroMorphConfig {
-    fn default() -> Self {
-        Self {
-            hidden: 128,
-            sigma: 100.0,
-            global_pool: false,
-            zero_init_fc1: false,
-        }
-    }
-}
 
 /// Input width of Φ: [vertex, normal].
 pub const FEAT_IN: usize = 6;
@@ -72,11 +45,7 @@ impl ShapeInput {
         device: &Device,
     ) -> Result<Self> {
         if vert.len() != normal.len() {
-            return Err(ModelError::Input(format!(
-                "{} vertices but {} normals",
-                vert.len(),
-                normal.len()
-            )));
+            return Err(ModelError::Input(format!("{} vertices but {} normals", vert.len(), normal.len())));
         }
         let n = vert.len();
         let flat = |a: &[[f32; 3]]| a.iter().flatten().copied().collect::<Vec<f32>>();
@@ -131,20 +100,21 @@ pub struct PairOutput {
     pub feat_y: Tensor,
 }
 
-/// Which evaluation of the EdgeConvs to run.
+/// Which evaluation of the network to run: the fused kernels, or the reference (the official
+/// computation in candle ops).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 enum Path {
     Fast,
-    Naive,
+    Reference,
 }
 
-/// The fused kernels are CPU-only: on another device the reference path (candle ops plus the
-/// portable segment max) runs instead, with the same results and gradients, more slowly.
-fn portable(path: Path, t: &Tensor) -> Path {
+/// The fused kernels are CPU-only: on another device the reference path (candle ops plus
+/// `ops::segment_max_reference`) runs instead, with the same results and gradients, more slowly.
+fn path_on(path: Path, t: &Tensor) -> Path {
     if t.device().is_cpu() {
         path
     } else {
-        Path::Naive
+        Path::Reference
     }
 }
 
@@ -160,70 +130,35 @@ impl NeuroMorph {
     /// Builds the model from `vb` (a `VarMap` for training, or loaded tensors).
     pub fn new(config: NeuroMorphConfig, vb: VarBuilder) -> Result<Self> {
         let h = config.hidden;
-        let feat_module = ResnetECPos::new(
-            FEAT_IN,
-            h,
-            h,
-            config.global_pool,
-            config.zero_init_fc1,
-            vb.pp("feat_module"),
-        )?;
-        let rn_ec = ResnetECPos::new(
-            INTERP_IN,
-            3,
-            h,
-            config.global_pool,
-            config.zero_init_fc1,
-            vb.pp("rn_ec"),
-        )?;
-        Ok(Self {
-            feat_module,
-            rn_ec,
-            config,
-        })
+        let feat_module =
+            ResnetECPos::new(FEAT_IN, h, h, config.global_pool, config.zero_init_fc1, vb.pp("feat_module"))?;
+        let rn_ec = ResnetECPos::new(INTERP_IN, 3, h, config.global_pool, config.zero_init_fc1, vb.pp("rn_ec"))?;
+        Ok(Self { feat_module, rn_ec, config })
     }
 
     /// A freshly initialised trainable model: PyTorch's default U(±1/√fan_in) for every weight
     /// and bias (spec §2.6), drawn from ChaCha8(seed) in sorted parameter-name order.
-    pub fn init(
-        config: NeuroMorphConfig,
-        seed: u64,
-        dtype: DType,
-        device: &Device,
-    ) -> Result<(VarMap, Self)> {
+    pub fn init(config: NeuroMorphConfig, seed: u64, dtype: DType, device: &Device) -> Result<(VarMap, Self)> {
         let varmap = VarMap::new();
-        let model = Self::new(
-            config.clone(),
-            VarBuilder::from_varmap(&varmap, dtype, device),
-        )?;
+        let model = Self::new(config.clone(), VarBuilder::from_varmap(&varmap, dtype, device))?;
         {
-            let data = varmap
-                .data()
-                .lock()
-                .map_err(|_| ModelError::Input("parameter map lock poisoned".into()))?;
-            let shapes: HashMap<String, Vec<usize>> = data
-                .iter()
-                .map(|(k, v)| (k.clone(), v.dims().to_vec()))
-                .collect();
+            let data = varmap.data().lock().map_err(|_| ModelError::Input("parameter map lock poisoned".into()))?;
+            let shapes: HashMap<String, Vec<usize>> =
+                data.iter().map(|(k, v)| (k.clone(), v.dims().to_vec())).collect();
             let mut names: Vec<&String> = data.keys().collect();
             names.sort();
             let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
             for name in names {
                 let var: &Var = &data[name];
                 let fan_in = match name.strip_suffix(".bias") {
-                    Some(prefix) => shapes
-                        .get(&format!("{prefix}.weight"))
-                        .and_then(|s| s.get(1).copied()),
+                    Some(prefix) => shapes.get(&format!("{prefix}.weight")).and_then(|s| s.get(1).copied()),
                     None => var.dims().get(1).copied(),
                 }
-                .ok_or_else(|| {
-                    ModelError::Input(format!("cannot find the fan-in of parameter {name}"))
-                })?;
+                .ok_or_else(|| ModelError::Input(format!("cannot find the fan-in of parameter {name}")))?;
                 let zero = config.zero_init_fc1 && name.ends_with("fc_1.weight");
                 let k = 1.0 / (fan_in as f64).sqrt();
-                let vals: Vec<f64> = (0..var.elem_count())
-                    .map(|_| if zero { 0.0 } else { rng.gen_range(-k..k) })
-                    .collect();
+                let vals: Vec<f64> =
+                    (0..var.elem_count()).map(|_| if zero { 0.0 } else { rng.gen_range(-k..k) }).collect();
                 var.set(&Tensor::from_vec(vals, var.shape(), device)?.to_dtype(dtype)?)?;
             }
         }
@@ -236,18 +171,18 @@ impl NeuroMorph {
     }
 
     /// As [`Self::features`], by the reference evaluation.
-    pub fn features_naive(&self, s: &ShapeInput) -> Result<Tensor> {
-        self.features_on(s, Path::Naive)
+    pub fn features_reference(&self, s: &ShapeInput) -> Result<Tensor> {
+        self.features_on(s, Path::Reference)
     }
 
     fn features_on(&self, s: &ShapeInput, path: Path) -> Result<Tensor> {
-        let path = portable(path, &s.vert);
+        let path = path_on(path, &s.vert);
         s.check("features")?;
         let g = GraphTensors::new(&s.graph, s.vert.device())?;
         let p = Tensor::cat(&[&s.vert, &s.normal], 1)?;
         match path {
             Path::Fast => self.feat_module.forward(&p, &g, &g, 1, false),
-            Path::Naive => self.feat_module.forward_naive(&p, &g, 1),
+            Path::Reference => self.feat_module.forward_reference(&p, &g, 1),
         }
     }
 
@@ -258,57 +193,32 @@ impl NeuroMorph {
     }
 
     /// As [`Self::interpolate`], by the reference evaluation.
-    pub fn interpolate_naive(
-        &self,
-        x: &ShapeInput,
-        pi_y: &Tensor,
-        times: &[f64],
-    ) -> Result<Tensor> {
-        self.interpolate_on(x, pi_y, times, Path::Naive)
+    pub fn interpolate_reference(&self, x: &ShapeInput, pi_y: &Tensor, times: &[f64]) -> Result<Tensor> {
+        self.interpolate_on(x, pi_y, times, Path::Reference)
     }
 
-    fn interpolate_on(
-        &self,
-        x: &ShapeInput,
-        pi_y: &Tensor,
-        times: &[f64],
-        path: Path,
-    ) -> Result<Tensor> {
-        let path = portable(path, &x.vert);
+    fn interpolate_on(&self, x: &ShapeInput, pi_y: &Tensor, times: &[f64], path: Path) -> Result<Tensor> {
+        let path = path_on(path, &x.vert);
         let n = x.check("interpolate")?;
         let nt = times.len();
         if nt == 0 || pi_y.dims2()? != (n, 3) {
-            return Err(ModelError::Input(format!(
-                "interpolate: {nt} times, ΠY {:?} for {n} vertices",
-                pi_y.dims()
-            )));
+            return Err(ModelError::Input(format!("interpolate: {nt} times, ΠY {:?} for {n} vertices", pi_y.dims())));
         }
         let dev = x.vert.device();
         let dtype = x.vert.dtype();
         let base = Tensor::cat(&[&x.vert, &(pi_y - &x.vert)?], 1)?;
-        let tcol: Vec<f32> = times
-            .iter()
-            .flat_map(|&t| std::iter::repeat_n(t as f32, n))
-            .collect();
+        let tcol: Vec<f32> = times.iter().flat_map(|&t| std::iter::repeat_n(t as f32, n)).collect();
         let tcol = Tensor::from_vec(tcol, (nt * n, 1), dev)?.to_dtype(dtype)?;
         let p = Tensor::cat(&[&base.repeat((nt, 1))?, &tcol], 1)?;
         let g1 = GraphTensors::new(&x.graph, dev)?;
-        let gt = if nt == 1 {
-            g1.clone()
-        } else {
-            GraphTensors::new(&x.graph.replicate(nt), dev)?
-        };
+        let gt = if nt == 1 { g1.clone() } else { GraphTensors::new(&x.graph.replicate(nt), dev)? };
         let v = match path {
             Path::Fast => self.rn_ec.forward(&p, &gt, &g1, nt, true)?,
-            Path::Naive => self.rn_ec.forward_naive(&p, &gt, nt)?,
+            Path::Reference => self.rn_ec.forward_reference(&p, &gt, nt)?,
         };
         let v = v.reshape((nt, n, 3))?;
-        let tt = Tensor::from_vec(
-            times.iter().map(|&t| t as f32).collect::<Vec<f32>>(),
-            (nt, 1, 1),
-            dev,
-        )?
-        .to_dtype(dtype)?;
+        let tt = Tensor::from_vec(times.iter().map(|&t| t as f32).collect::<Vec<f32>>(), (nt, 1, 1), dev)?
+            .to_dtype(dtype)?;
         Ok(v.broadcast_mul(&tt)?.broadcast_add(&x.vert.unsqueeze(0)?)?)
     }
 
@@ -318,52 +228,33 @@ impl NeuroMorph {
     }
 
     /// The full forward pass by the reference evaluation (slow; for tests).
-    pub fn forward_naive(&self, input: &PairInput) -> Result<PairOutput> {
-        self.forward_on(input, Path::Naive)
+    pub fn forward_reference(&self, input: &PairInput) -> Result<PairOutput> {
+        self.forward_on(input, Path::Reference)
     }
 
     /// Φ of X and Y. The fast path with channel pooling runs both as one block-diagonal problem
     /// (fewer, larger GEMMs); global pooling needs each shape on its own.
-    fn features_pair(
-        &self,
-        x: &ShapeInput,
-        y: &ShapeInput,
-        path: Path,
-    ) -> Result<(Tensor, Tensor)> {
-        if path == Path::Naive || self.config.global_pool {
+    fn features_pair(&self, x: &ShapeInput, y: &ShapeInput, path: Path) -> Result<(Tensor, Tensor)> {
+        if path == Path::Reference || self.config.global_pool {
             return Ok((self.features_on(x, path)?, self.features_on(y, path)?));
         }
         let (n, m) = (x.check("features of X")?, y.check("features of Y")?);
         let g = GraphTensors::new(&MeshGraph::union(&[&x.graph, &y.graph]), x.vert.device())?;
-        let p = Tensor::cat(
-            &[
-                &Tensor::cat(&[&x.vert, &x.normal], 1)?,
-                &Tensor::cat(&[&y.vert, &y.normal], 1)?,
-            ],
-            0,
-        )?;
+        let p = Tensor::cat(&[&Tensor::cat(&[&x.vert, &x.normal], 1)?, &Tensor::cat(&[&y.vert, &y.normal], 1)?], 0)?;
         let f = self.feat_module.forward(&p, &g, &g, 1, false)?;
         Ok((f.narrow(0, 0, n)?, f.narrow(0, n, m)?))
     }
 
     fn forward_on(&self, input: &PairInput, path: Path) -> Result<PairOutput> {
-        let path = portable(path, &input.x.vert);
+        let path = path_on(path, &input.x.vert);
         let (feat_x, feat_y) = self.features_pair(&input.x, &input.y, path)?;
         let (pi, pi_inv) = match path {
             Path::Fast => matcher::soft_correspondence(&feat_x, &feat_y, self.config.sigma)?,
-            Path::Naive => matcher::soft_correspondence_ref(&feat_x, &feat_y, self.config.sigma)?,
+            Path::Reference => matcher::soft_correspondence_reference(&feat_x, &feat_y, self.config.sigma)?,
         };
         let pi_y = pi.matmul(&input.y.vert)?;
         let times = timesteps(input.num_timesteps);
         let frames = self.interpolate_on(&input.x, &pi_y, &times, path)?;
-        Ok(PairOutput {
-            pi,
-            pi_inv,
-            pi_y,
-            frames,
-            times,
-            feat_x,
-            feat_y,
-        })
+        Ok(PairOutput { pi, pi_inv, pi_y, frames, times, feat_x, feat_y })
     }
 }

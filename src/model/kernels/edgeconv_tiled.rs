@@ -2,57 +2,31 @@
 //! graphs whose edge term is per frame (every EdgeConv of Φ; those of Ψ after the first).
 //!
 //! Run as whole-array passes, the edge work streams [E, ·] arrays (6 MB each at n = 2000)
-//! through memory between kernels, and its edge GEMMs ran at 150–180 GFLOP/s against 270–340
-//! for the same shapes on cache-resident operands (benches/README.md). Here one tile of
-//! `TILE_VERTICES` destinations (≈ 770 edges at mean degree 6) goes through
-//! gather → GEMM → ReLU → GEMM → max (backward: the argmax's sparse products → mask → segment
-//! sum → GEMMs → D's backward, with one weight-gradient sum per run of tiles) while its rows sit in L2
-//! (≈ 1.2 MB at C′ = 135, H = 128), tiles in parallel, each GEMM single-threaded. D and Q live
-//! only in a tile's scratch (the backward gathers D again from x, cheaper than writing and
-//! reading back a 6.5 MB array); ∂Q is never formed. Only Hd and the argmax are saved.
-//! The values are those of the whole-array kernels up to the GEMMs' blocking: the tests below
-//! compare them in f64 across tile boundaries, `tests/model_fast_vs_naive.rs` the whole network.
-
-use std::mem::MaybeUninit;
+//! through memory between kernels, and its edge GEMMs ran well below their rate on
+//! cache-resident operands (benches/README.md). Here one tile of `TILE_VERTICES` destinations
+//! (≈ 770 edges at mean degree 6) goes through gather → GEMM → ReLU → GEMM → max (backward: the
+//! argmax's sparse products → mask → segment sum → GEMMs → D's backward, with one weight-gradient
+//! sum per run of tiles) while its rows sit in L2 (≈ 1.2 MB at C′ = 135, H = 128), tiles in
+//! parallel, each GEMM single-threaded. D and Q live only in a tile's scratch (the backward
+//! gathers D again from x, cheaper than writing and reading back a 6.5 MB array); ∂Q is never
+//! formed. Only Hd and the argmax are saved. The values are those of the whole-array kernels up
+//! to the GEMMs' blocking: the tests below compare them in f64 across tile boundaries,
+//! `tests/model_fast_vs_naive.rs` the whole network.
 
 use candle_core::{bail, DType, Tensor};
 use rayon::prelude::*;
 
 use super::edgeconv_sparse::{sparse_dq_products, SparseIn};
-use super::graph::Csr;
-use super::ops::Elem;
-use super::segmax_arg::{with_slice, Argmax};
+use super::fill::fill_init;
+use super::gemm::{gemm_fill, gemm_into, product_serial, Mat};
+use super::relu;
+use super::segment_max::{segment_max_row, Argmax};
+use super::storage::with_slices;
+use super::Elem;
+use crate::model::graph::Csr;
 
 /// Destinations per tile: small enough that the tile's D, Hd and Q fit the 2 MB L2 together.
 const TILE_VERTICES: usize = 128;
-
-/// A raw pointer shared by the tiles, each of which writes only its own rows.
-#[derive(Clone, Copy)]
-struct Rows<T>(*mut T);
-// SAFETY: the tiles write disjoint row ranges (their own edges) and nobody reads them before the
-// parallel loop ends.
-unsafe impl<T> Send for Rows<T> {}
-unsafe impl<T> Sync for Rows<T> {}
-impl<T> Rows<T> {
-    /// `len` rows of width `w` from row `first` on, uninitialised. Taking `self` whole keeps the
-    /// closures from capturing the bare (non-Sync) pointer field.
-    ///
-    /// SAFETY (caller): the range lies inside the allocation and no other tile takes it.
-    unsafe fn take<'a>(self, first: usize, len: usize, w: usize) -> &'a mut [MaybeUninit<T>] {
-        std::slice::from_raw_parts_mut(self.0.add(first * w).cast(), len * w)
-    }
-}
-
-/// `s` filled with `v` and returned as initialised. The tiles clear their own rows of an output
-/// just before they write them (on their thread, into cache) instead of a `vec![v; len]` on the
-/// calling thread, which left the other threads waiting (≈ 1 MB per output at n = 2000).
-fn fill_init<T: Copy>(s: &mut [MaybeUninit<T>], v: T) -> &mut [T] {
-    for o in s.iter_mut() {
-        o.write(v);
-    }
-    // SAFETY: every element was written above.
-    unsafe { &mut *(s as *mut [MaybeUninit<T>] as *mut [T]) }
-}
 
 /// Tile `t`: its destination vertices v0..v1 and their incoming edges e0..e1 (contiguous: the
 /// CSR is ordered by destination).
@@ -62,21 +36,28 @@ fn tile(csr: &Csr, t: usize) -> (usize, usize, usize, usize) {
     (v0, v1, csr.offsets[v0] as usize, csr.offsets[v1] as usize)
 }
 
+/// `rows` (E rows of width `w`) split into the tiles' edge rows, tile by tile.
+fn tile_rows<'a, U>(mut rows: &'a mut [U], csr: &Csr, w: usize) -> Vec<&'a mut [U]> {
+    let tiles = csr.n.div_ceil(TILE_VERTICES);
+    let mut out = Vec::with_capacity(tiles);
+    for t in 0..tiles {
+        let (_, _, e0, e1) = tile(csr, t);
+        let (this, rest) = std::mem::take(&mut rows).split_at_mut((e1 - e0) * w);
+        out.push(this);
+        rows = rest;
+    }
+    out
+}
+
 /// D = relu(x_src − x_dst) [m, C′] of edges e0..e0+m into `scratch` (reused across tiles), from
 /// `x` [n, C′]. Forward and backward both gather it per tile: x is L2/L3-resident (1 MB at
 /// n = 2000) where a saved [E, C′] D would be 6.5 MB written once and read back from memory.
 fn gather_d<'a, T: Elem>(x: &[T], c: usize, csr: &Csr, e0: usize, m: usize, scratch: &'a mut Vec<T>) -> &'a [T] {
     scratch.clear();
-    scratch.reserve(m * c);
-    for (le, row) in scratch.spare_capacity_mut()[..m * c].chunks_exact_mut(c).enumerate() {
-        let (j, i) = (csr.src[e0 + le] as usize, csr.dst[e0 + le] as usize);
-        for ((o, &xj), &xi) in row.iter_mut().zip(&x[j * c..(j + 1) * c]).zip(&x[i * c..(i + 1) * c]) {
-            let v = xj - xi;
-            o.write(if v > T::ZERO { v } else { T::ZERO });
-        }
+    for e in e0..e0 + m {
+        let (j, i) = (csr.src[e] as usize, csr.dst[e] as usize);
+        scratch.extend(x[j * c..(j + 1) * c].iter().zip(&x[i * c..(i + 1) * c]).map(|(&xj, &xi)| relu(xj - xi)));
     }
-    // SAFETY: all m·c slots were written above.
-    unsafe { scratch.set_len(m * c) };
     scratch
 }
 
@@ -99,11 +80,14 @@ fn forward<T: Elem + 'static>(
     let (n, e) = (csr.n, csr.n_edges());
     let mut hd: Vec<T> = Vec::with_capacity(e * h);
     let (mut out, mut arg): (Vec<T>, Vec<u32>) = (Vec::with_capacity(n * h), Vec::with_capacity(n * h));
-    let hrows = Rows(hd.as_mut_ptr());
+    let hd_tiles = tile_rows(&mut hd.spare_capacity_mut()[..e * h], csr, h);
     let (out_u, arg_u) = (&mut out.spare_capacity_mut()[..n * h], &mut arg.spare_capacity_mut()[..n * h]);
-    out_u.par_chunks_mut(TILE_VERTICES * h).zip(arg_u.par_chunks_mut(TILE_VERTICES * h)).enumerate().for_each_init(
-        Vec::new,
-        |scratch, (t, (out_u, arg_u))| {
+    hd_tiles
+        .into_par_iter()
+        .zip(out_u.par_chunks_mut(TILE_VERTICES * h))
+        .zip(arg_u.par_chunks_mut(TILE_VERTICES * h))
+        .enumerate()
+        .for_each_init(Vec::new, |scratch, (t, ((hd_u, out_u), arg_u))| {
             // 0 and no argmax for a target without edges.
             let (out_t, arg_t) = (fill_init(out_u, T::ZERO), fill_init(arg_u, u32::MAX));
             let (v0, v1, e0, e1) = tile(csr, t);
@@ -111,148 +95,36 @@ fn forward<T: Elem + 'static>(
             if m == 0 {
                 return;
             }
-            // SAFETY: edges e0..e1 belong to this tile alone (CSR by destination); hd has E rows.
-            let hd_u = unsafe { hrows.take(e0, m, h) };
             let d_t = gather_d(x, c, csr, e0, m, scratch);
             // Hd = D W₀ᵇᵀ (written whole by the GEMM), then relu(· + u_dst) in place.
-            // SAFETY: m × h output with row stride h inside the tile's rows; operands are
-            // m × c (row stride c) and W₀ᵇᵀ read from the [H, C′] row-major w0b.
-            let hd_t: &mut [T] =
-                unsafe { gemm_fill(hd_u, m, h, c, Mat::rows(d_t.as_ptr(), c), Mat::t_of_rows(w0b.as_ptr(), c)) };
+            let hd_t = gemm_fill(hd_u, m, h, c, Mat::rows(d_t, c), Mat::t_of_rows(w0b, c));
             for (le, row) in hd_t.chunks_exact_mut(h).enumerate() {
                 let i = csr.dst[e0 + le] as usize;
                 for (o, &ui) in row.iter_mut().zip(&u[i * h..(i + 1) * h]) {
-                    let v = *o + ui;
-                    *o = if v > T::ZERO { v } else { T::ZERO };
+                    *o = relu(*o + ui);
                 }
             }
-            let mut q: Vec<T> = Vec::with_capacity(m * h);
-            // SAFETY: as above with Hd (row stride h) and W₁ᵀ from the [H, H] w1; the GEMM
-            // writes all m·h elements of q before the length is set.
-            unsafe {
-                gemm_into(
-                    m,
-                    h,
-                    h,
-                    q.as_mut_ptr(),
-                    h,
-                    false,
-                    Mat::rows(hd_t.as_ptr(), h),
-                    Mat::t_of_rows(w1.as_ptr(), h),
-                );
-                q.set_len(m * h);
-            }
-            for i in v0..v1 {
-                let seg = csr.seg(i);
-                if seg.is_empty() {
-                    continue;
-                }
-                let li = i - v0;
-                let (row, ar) = (&mut out_t[li * h..(li + 1) * h], &mut arg_t[li * h..(li + 1) * h]);
-                for ed in seg.clone() {
+            let q = product_serial(m, h, h, Mat::rows(hd_t, h), Mat::t_of_rows(w1, h));
+            let q: &[T] = &q;
+            for (li, (row, ar)) in out_t.chunks_exact_mut(h).zip(arg_t.chunks_exact_mut(h)).enumerate() {
+                let i = v0 + li;
+                let msg = move |ed: usize| {
                     let j = csr.src[ed] as usize;
-                    let qe = &q[(ed - e0) * h..(ed - e0 + 1) * h];
-                    let bj = &b[j * h..(j + 1) * h];
-                    if ed == seg.start {
-                        for (((o, a), &qv), &bv) in row.iter_mut().zip(ar.iter_mut()).zip(qe).zip(bj) {
-                            *o = qv + bv;
-                            *a = ed as u32;
-                        }
-                        continue;
-                    }
-                    for (((o, a), &qv), &bv) in row.iter_mut().zip(ar.iter_mut()).zip(qe).zip(bj) {
-                        // Strict: the first maximal edge in CSR order keeps the gradient (PyG's rule).
-                        let v = qv + bv;
-                        let gt = v > *o;
-                        *o = if gt { v } else { *o };
-                        *a = if gt { ed as u32 } else { *a };
-                    }
-                }
-                for (o, &av) in row.iter_mut().zip(&a[i * h..(i + 1) * h]) {
-                    *o += av;
-                }
+                    q[(ed - e0) * h..(ed - e0 + 1) * h].iter().zip(&b[j * h..(j + 1) * h]).map(|(&qv, &bv)| qv + bv)
+                };
+                segment_max_row(csr.seg(i), row, ar, msg, Some(&a[i * h..(i + 1) * h]));
             }
-        },
-    );
-    // SAFETY: the tiles cover every vertex, hence every edge (offsets[0] = 0, offsets[n] = E), and
-    // each wrote all h elements of each of its Hd rows, and all of its rows of out and arg.
+            debug_assert_eq!(out_t.len(), (v1 - v0) * h);
+        });
+    // SAFETY: the tiles cover every vertex, hence every edge (offsets[0] = 0, offsets[n] = E);
+    // each tile's GEMM wrote all h elements of each of its Hd rows (`gemm_fill`, skipped only for
+    // a tile without edges, which has no Hd rows), and `fill_init` all of its rows of out and arg.
     unsafe {
         hd.set_len(e * h);
         out.set_len(n * h);
         arg.set_len(n * h);
     }
     (hd, out, arg)
-}
-
-/// One operand of [`gemm_into`]: its pointer and its (column, row) strides.
-#[derive(Clone, Copy)]
-struct Mat<T>(*const T, isize, isize);
-
-impl<T> Mat<T> {
-    /// Row-major with row stride `rs`.
-    fn rows(p: *const T, rs: usize) -> Self {
-        Mat(p, 1, rs as isize)
-    }
-    /// The transpose of a row-major matrix with row stride `rs`.
-    fn t_of_rows(p: *const T, rs: usize) -> Self {
-        Mat(p, rs as isize, 1)
-    }
-}
-
-/// dst [m, nc] (row-major, row stride `dst_rs`) = lhs·rhs, or += with `accumulate`.
-/// Single-threaded: the tiles are the parallel work.
-///
-/// SAFETY (caller): the operands' ranges are valid for [m, k] and [k, nc] under their strides,
-/// dst's for [m, nc], and dst overlaps neither input.
-unsafe fn gemm_into<T: 'static + Copy + candle_core::WithDType>(
-    m: usize,
-    nc: usize,
-    k: usize,
-    dst: *mut T,
-    dst_rs: usize,
-    accumulate: bool,
-    lhs: Mat<T>,
-    rhs: Mat<T>,
-) {
-    gemm::gemm(
-        m,
-        nc,
-        k,
-        dst,
-        1,
-        dst_rs as isize,
-        accumulate,
-        lhs.0,
-        lhs.1,
-        lhs.2,
-        rhs.0,
-        rhs.1,
-        rhs.2,
-        T::from_f64(if accumulate { 1.0 } else { 0.0 }),
-        T::from_f64(1.0),
-        false,
-        false,
-        false,
-        gemm::Parallelism::None,
-    );
-}
-
-/// `dst` (m rows of width nc, uninitialised) = lhs·rhs, written whole by the GEMM, and returned
-/// as initialised: the tiles' Hd and ∂D rows.
-///
-/// SAFETY (caller): as [`gemm_into`], with `dst.len() == m · nc`.
-unsafe fn gemm_fill<T: 'static + Copy + candle_core::WithDType>(
-    dst: &mut [MaybeUninit<T>],
-    m: usize,
-    nc: usize,
-    k: usize,
-    lhs: Mat<T>,
-    rhs: Mat<T>,
-) -> &mut [T] {
-    debug_assert_eq!(dst.len(), m * nc);
-    gemm_into(m, nc, k, dst.as_mut_ptr().cast(), nc, false, lhs, rhs);
-    // SAFETY: with accumulate = false the GEMM wrote every element of the m × nc block.
-    &mut *(dst as *mut [MaybeUninit<T>] as *mut [T])
 }
 
 /// Tensor face of [`forward`]: `x` [n, C′]; `w0b` [H, C′]; `w1` [H, H]; `u`, `a`, `b` [n, H].
@@ -285,17 +157,9 @@ pub(crate) fn edge_forward(
         c: usize,
         h: usize,
     ) -> candle_core::Result<(Tensor, Tensor, Argmax)> {
-        let (hd, out, arg) = with_slice::<T, _>(t[0], |x| {
-            with_slice::<T, _>(t[1], |w0b| {
-                with_slice::<T, _>(t[2], |w1| {
-                    with_slice::<T, _>(t[3], |u| {
-                        with_slice::<T, _>(t[4], |a| {
-                            with_slice::<T, _>(t[5], |b| forward(x, c, w0b, w1, u, a, b, csr, h))
-                        })
-                    })
-                })
-            })
-        })??????;
+        let (hd, out, arg) = with_slices::<T, 6, _>(t, "edgeconv-tiled", |[x, w0b, w1, u, a, b]| {
+            forward(x, c, w0b, w1, u, a, b, csr, h)
+        })?;
         let (dev, n, e) = (t[0].device(), csr.n, csr.n_edges());
         Ok((Tensor::from_vec(hd, (e, h), dev)?, Tensor::from_vec(out, (n, h), dev)?, std::sync::Arc::new(arg)))
     }
@@ -308,8 +172,8 @@ pub(crate) fn edge_forward(
 }
 
 /// One run's state in the backward's tiles ([`backward`]): the sums of the weight gradients over the tiles it
-/// ran, ∂W₁ [H, H] and, accumulated transposed (as Dᵀ∂P the ∂W₀ᵇ GEMM ran at 166 GFLOP/s on one
-/// thread, against 121 for ∂Pᵀ D into [H, C′]), ∂W₀ᵇᵀ [C′, H], ∂W₀ᵃᵀ [C′, H] and
+/// ran, ∂W₁ [H, H] and, accumulated transposed (the GEMM runs faster as Dᵀ∂P than as ∂Pᵀ D into
+/// [H, C′], benches/README.md), ∂W₀ᵇᵀ [C′, H], ∂W₀ᵃᵀ [C′, H] and
 /// [∂W_A | ∂W_B]ᵀ [C′, 2H]; the sources' share of ∂x [n, C′] (+Σ_{e: src e = v} ∂D_e: sources lie
 /// in any tile, so each run sums into its own copy); and the scratch for the tile's ∂P, D, ∂D and
 /// ∂u W₀ᵃ.
@@ -342,7 +206,7 @@ impl<T: Elem> TileAcc<T> {
 }
 
 /// What the backward reads: the output gradient `g` [n, H] and [∂A | ∂B] `gab` [n, 2H]
-/// (`segmax_arg::segment_max_plus_arg_bwd_ab`), the input `x` and relu(x) `xr` [n, C′], the saved
+/// (`segment_max::segment_max_plus_arg_bwd_ab`), the input `x` and relu(x) `xr` [n, C′], the saved
 /// argmax and Hd [E, H], and the weights, row-major: W₁ [H, H], W₀ᵇ and W₀ᵃ [H, C′],
 /// [W_A; W_B] [2H, C′] (A = x W_Aᵀ + b₁, B = x W_Bᵀ).
 struct BackwardIn<'a, T> {
@@ -395,11 +259,8 @@ fn transpose<T: Elem>(src: &[T], r: usize, w: usize) -> Vec<T> {
 /// The tiles run in as many contiguous runs as there are rayon threads, each run in order into its
 /// own [`TileAcc`] (weight gradients and a copy of ∂x for the sources' share), and the runs' sums
 /// are added in run order. So the result depends on the thread count only, not on which thread
-/// ran which tile: training is reproducible bit for bit at a given `RAYON_NUM_THREADS`. (Slots
-/// taken by whichever thread ran a tile were no faster, but not reproducible; fixed groups of two
-/// tiles with ∂D saved and summed by source, reproducible for any thread count, made the node
-/// ≈ 10 % slower. A `fold` made an accumulator for every split of the tile range and a tree of
-/// reductions over them, ≈ 3 % of the node's samples.)
+/// ran which tile: training is reproducible bit for bit at a given `RAYON_NUM_THREADS` (the
+/// alternatives tried and their costs are in benches/README.md).
 fn backward<T: Elem + 'static>(b: &BackwardIn<'_, T>, csr: &Csr, c: usize, h: usize) -> BackwardOut<T> {
     let n = csr.n;
     let (mut gu, mut gx): (Vec<T>, Vec<T>) = (Vec::with_capacity(n * h), Vec::with_capacity(n * c));
@@ -477,30 +338,11 @@ fn backward_tile<T: Elem + 'static>(
             &mut acc.dp,
         );
         let d_t = gather_d(b.x, c, csr, e0, m, &mut acc.d);
+        // ∂W₀ᵇᵀ += Dᵀ ∂P ([C′, H]), and ∂D = ∂P W₀ᵇ written whole into the scratch.
+        gemm_into(c, h, m, &mut acc.gw0b_t, h, true, Mat::t_of_rows(d_t, c), Mat::rows(dp, h));
         acc.gd.clear();
         acc.gd.reserve(m * c);
-        // SAFETY: gw0b_t is [C′, H] (row stride h), ∂P [m, H] and D [m, C′] are the tile's rows;
-        // gd has room for the m·c elements of ∂D, and the GEMM writes all of them.
-        let gd_t: &mut [T] = unsafe {
-            gemm_into(
-                c,
-                h,
-                m,
-                acc.gw0b_t.as_mut_ptr(),
-                h,
-                true,
-                Mat::t_of_rows(d_t.as_ptr(), c),
-                Mat::rows(dp.as_ptr(), h),
-            );
-            gemm_fill(
-                &mut acc.gd.spare_capacity_mut()[..m * c],
-                m,
-                c,
-                h,
-                Mat::rows(dp.as_ptr(), h),
-                Mat::rows(b.w0b.as_ptr(), c),
-            )
-        };
+        let gd_t = gemm_fill(&mut acc.gd.spare_capacity_mut()[..m * c], m, c, h, Mat::rows(dp, h), Mat::rows(b.w0b, c));
         for (o, &dv) in gd_t.iter_mut().zip(d_t) {
             *o = if dv > T::ZERO { *o } else { T::ZERO };
         }
@@ -525,47 +367,13 @@ fn backward_tile<T: Elem + 'static>(
     let nt = v1 - v0;
     let (x_t, xr_t) = (&b.x[v0 * c..v1 * c], &b.xr[v0 * c..v1 * c]);
     let gab_t = &b.gab[v0 * 2 * h..v1 * 2 * h];
+    gemm_into(nt, c, 2 * h, gx_t, c, true, Mat::rows(gab_t, 2 * h), Mat::rows(b.wab, c));
     acc.tmp.clear();
     acc.tmp.reserve(nt * c);
-    // SAFETY: every operand is a whole row-major block of this tile's rows or a whole weight
-    // matrix, with the row strides given; gx_t and the accumulators are this run's own
-    // [nt, C′], [C′, H] and [C′, 2H] buffers, tmp has room for nt·c and is written whole
-    // (accumulate = false) before it is read.
-    unsafe {
-        gemm_into(
-            nt,
-            c,
-            2 * h,
-            gx_t.as_mut_ptr(),
-            c,
-            true,
-            Mat::rows(gab_t.as_ptr(), 2 * h),
-            Mat::rows(b.wab.as_ptr(), c),
-        );
-        gemm_into(nt, c, h, acc.tmp.as_mut_ptr(), c, false, Mat::rows(gu_t.as_ptr(), h), Mat::rows(b.w0a.as_ptr(), c));
-        acc.tmp.set_len(nt * c);
-        gemm_into(
-            c,
-            h,
-            nt,
-            acc.gw0a_t.as_mut_ptr(),
-            h,
-            true,
-            Mat::t_of_rows(xr_t.as_ptr(), c),
-            Mat::rows(gu_t.as_ptr(), h),
-        );
-        gemm_into(
-            c,
-            2 * h,
-            nt,
-            acc.gwab_t.as_mut_ptr(),
-            2 * h,
-            true,
-            Mat::t_of_rows(x_t.as_ptr(), c),
-            Mat::rows(gab_t.as_ptr(), 2 * h),
-        );
-    }
-    for ((o, &v), &xv) in gx_t.iter_mut().zip(&acc.tmp).zip(x_t) {
+    let tmp = gemm_fill(&mut acc.tmp.spare_capacity_mut()[..nt * c], nt, c, h, Mat::rows(gu_t, h), Mat::rows(b.w0a, c));
+    gemm_into(c, h, nt, &mut acc.gw0a_t, h, true, Mat::t_of_rows(xr_t, c), Mat::rows(gu_t, h));
+    gemm_into(c, 2 * h, nt, &mut acc.gwab_t, 2 * h, true, Mat::t_of_rows(x_t, c), Mat::rows(gab_t, 2 * h));
+    for ((o, &v), &xv) in gx_t.iter_mut().zip(&*tmp).zip(x_t) {
         if xv > T::ZERO {
             *o += v;
         }
@@ -606,38 +414,16 @@ pub(crate) fn edge_backward(
             g.dims(), gab.dims(), x.dims(), xr.dims(), hd.dims(), w1.dims(), w0b.dims(), w0a.dims(), wab.dims(), csr.n, e
         );
     }
-    let t: Vec<Tensor> =
-        [g, gab, x, xr, hd, w1, w0b, w0a, wab].iter().map(|t| t.contiguous()).collect::<candle_core::Result<_>>()?;
     fn go<T: Elem + 'static>(
-        t: &[Tensor],
+        t: [&Tensor; 9],
         arg: &[u32],
         csr: &Csr,
         c: usize,
         h: usize,
     ) -> candle_core::Result<[Tensor; 6]> {
-        let guards: Vec<_> = t.iter().map(|t| t.storage_and_layout()).collect();
-        let mut s: Vec<&[T]> = Vec::with_capacity(t.len());
-        for (st, l) in &guards {
-            let candle_core::Storage::Cpu(cs) = &**st else { bail!("edgeconv-tiled-bwd: CPU tensors only") };
-            s.push(super::ops::data::<T>(cs, l, "edgeconv-tiled-bwd")?);
-        }
-        let out = backward(
-            &BackwardIn {
-                g: s[0],
-                gab: s[1],
-                arg,
-                x: s[2],
-                xr: s[3],
-                hd: s[4],
-                w1: s[5],
-                w0b: s[6],
-                w0a: s[7],
-                wab: s[8],
-            },
-            csr,
-            c,
-            h,
-        );
+        let out = with_slices::<T, 9, _>(t, "edgeconv-tiled-bwd", |[g, gab, x, xr, hd, w1, w0b, w0a, wab]| {
+            backward(&BackwardIn { g, gab, arg, x, xr, hd, w1, w0b, w0a, wab }, csr, c, h)
+        })?;
         let (dev, n) = (t[0].device(), csr.n);
         Ok([
             Tensor::from_vec(out.gw1, (h, h), dev)?,
@@ -648,9 +434,10 @@ pub(crate) fn edge_backward(
             Tensor::from_vec(out.gx, (n, c), dev)?,
         ])
     }
+    let t = [g, gab, x, xr, hd, w1, w0b, w0a, wab];
     match g.dtype() {
-        DType::F32 => go::<f32>(&t, arg, csr, c, h),
-        DType::F64 => go::<f64>(&t, arg, csr, c, h),
+        DType::F32 => go::<f32>(t, arg, csr, c, h),
+        DType::F64 => go::<f64>(t, arg, csr, c, h),
         dt => bail!("edgeconv-tiled-bwd: unsupported dtype {dt:?} (f32 or f64)"),
     }
 }
@@ -661,8 +448,9 @@ mod tests {
 
     use candle_core::{Device, Tensor};
 
-    use super::super::graph::{kernel_test_graph, ring_test_graph, Csr};
-    use super::super::{gemm, ops, segmax_arg};
+    use super::super::{gemm, segment_max};
+    use crate::model::graph::{kernel_test_graph, ring_test_graph, Csr};
+    use crate::model::ops;
 
     /// The whole-array kernels the tiles replace.
     fn reference(
@@ -678,7 +466,7 @@ mod tests {
         let p = gemm::matmul(&d, &w0b.t().unwrap()).unwrap();
         let hd = ops::edge_hidden(&p, u, csr, 1).unwrap();
         let q = gemm::matmul(&hd, &w1.t().unwrap()).unwrap();
-        let (out, arg) = segmax_arg::segment_max_plus_arg(&q, b, a, csr).unwrap();
+        let (out, arg) = segment_max::segment_max_plus_arg(&q, b, a, csr).unwrap();
         (hd, out, arg.to_vec())
     }
 
@@ -727,11 +515,11 @@ mod tests {
             let w0a = Tensor::randn(0f64, 1.0, (h, c), &dev).unwrap();
             let wab = Tensor::randn(0f64, 1.0, (2 * h, c), &dev).unwrap();
             let g = Tensor::randn(0f64, 1.0, (n, h), &dev).unwrap();
-            let gab = segmax_arg::segment_max_plus_arg_bwd_ab(&g, &arg, &csr).unwrap();
+            let gab = segment_max::segment_max_plus_arg_bwd_ab(&g, &arg, &csr).unwrap();
             let [gw1, gu, gw0b, gw0a, gwab, gx] =
                 super::edge_backward(&g, &gab, &arg, &x, &xr, &hd, &w1, &w0b, &w0a, &wab, &csr).unwrap();
             // Reference: dense ∂Q, then candle products and the out-of-place ReLU backwards.
-            let (gq, gab0) = segmax_arg::segment_max_plus_arg_bwd(&g, &arg, &csr).unwrap();
+            let (gq, gab0) = segment_max::segment_max_plus_arg_bwd(&g, &arg, &csr).unwrap();
             assert!(max_abs(&gab, &gab0) == 0.0);
             let ghd = gq.matmul(&w1).unwrap();
             let (gpu, ep) = ops::edge_hidden_bwd(&hd, &ghd, &csr, 1).unwrap();

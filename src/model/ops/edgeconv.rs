@@ -1,8 +1,9 @@
 //! The whole fast EdgeConv (spec §8.2–8.4) as one autograd node.
 //!
-//! Forward (outside the autograd graph: the vertex-sized products through `model::gemm`, the edge
-//! work tile by tile in `model::edgeconv_tiled` — or, for Ψ's first EdgeConv whose edge term all
-//! frames share, whole-array kernels of [`super::ops`] and `model::segmax_arg`):
+//! Forward (outside the autograd graph: the vertex-sized products through `kernels::gemm`, the
+//! edge work tile by tile in `kernels::edgeconv_tiled` — or, for Ψ's first EdgeConv whose edge
+//! term all frames share, the whole-array ops [`super::gather_diff_relu`] and
+//! [`super::edge_hidden`] and `kernels::segment_max`):
 //! A = x(W_sᵃ − W_sᵇ)ᵀ + b₁, B = xW_sᵇᵀ, u = relu(x)W₀ᵃᵀ + b₀, D = relu(x_src − x_dst),
 //! Hd = relu(D W₀ᵇᵀ + u_dst), out_i = A_i + max_{e→i}((Hd W₁ᵀ)_e + B_src). The backward is
 //! written out by hand from x, relu(x), the saved Hd and the max's argmax (the tiles gather D
@@ -12,18 +13,24 @@
 //!
 //! Parameters travel packed: `wp` = [W_sᵃ − W_sᵇ; W_sᵇ; W₀ᵃ; W₀ᵇ] ([4H, C′]) and
 //! `w1b` = [W₁; b₀; b₁] ([H + 2, H]); `wp` is packed by a node of its own
-//! ([`super::edgeconv_weights`]), `w1b` by a candle concatenation.
+//! ([`super::packed_edge_weights`]), `w1b` by a candle concatenation.
 
 use std::sync::Arc;
 
 use candle_core::{bail, CpuStorage, CustomOp3, Layout, Shape, Storage, Tensor};
 
-use super::edgeconv_tiled;
-use super::gemm;
-use super::graph::Csr;
-use super::ops;
-use super::segmax_arg::{self, Argmax};
-use super::split_k::matmul_tn;
+use super::add_assign::add_assign;
+use super::add_bias::add_bias;
+use super::add_masked::add_masked;
+use super::column_sum::column_sum;
+use super::edge_hidden::{edge_hidden, edge_hidden_bwd};
+use super::gather_diff_relu::{gather_diff_relu, gather_diff_relu_bwd};
+use super::relu::relu_detached;
+use crate::model::graph::Csr;
+use crate::model::kernels::fill::par_copy;
+use crate::model::kernels::segment_max::{self, Argmax};
+use crate::model::kernels::split_k::matmul_tn;
+use crate::model::kernels::{edgeconv_tiled, gemm};
 
 /// Saved forward state (all detached).
 struct Saved {
@@ -62,10 +69,10 @@ pub fn fused_edge_conv(
     }
     let (w1, b0, b1) = (w1bd.narrow(0, 0, h)?, w1bd.get(h)?, w1bd.get(h + 1)?);
     // A and B as two products: one [N, 2H] product would need its halves copied out, on one thread.
-    let a = ops::add_bias(&gemm::matmul(&xd, &wpd.narrow(0, 0, h)?.t()?)?, &b1)?.detach();
+    let a = add_bias(&gemm::matmul(&xd, &wpd.narrow(0, 0, h)?.t()?)?, &b1)?.detach();
     let b = gemm::matmul(&xd, &wpd.narrow(0, h, h)?.t()?)?;
-    let xr = ops::relu_detached(&xd)?;
-    let u = ops::add_bias(&gemm::matmul(&xr, &wpd.narrow(0, 2 * h, h)?.t()?)?, &b0)?.detach();
+    let xr = relu_detached(&xd)?;
+    let u = add_bias(&gemm::matmul(&xr, &wpd.narrow(0, 2 * h, h)?.t()?)?, &b0)?.detach();
     let w0b = wpd.narrow(0, 3 * h, h)?;
     let (d, hd, out, arg) = match &shared {
         // One frame per graph: the edge work runs tile by tile in cache.
@@ -74,11 +81,11 @@ pub fn fused_edge_conv(
             (None, hd, out, arg)
         }
         Some((base, frames)) => {
-            let d = ops::gather_diff_relu(&xd.narrow(0, 0, base.n)?, base)?.detach();
+            let d = gather_diff_relu(&xd.narrow(0, 0, base.n)?, base)?.detach();
             let p = gemm::matmul(&d, &w0b.t()?)?;
-            let hd = ops::edge_hidden(&p, &u, csr, *frames)?.detach();
+            let hd = edge_hidden(&p, &u, csr, *frames)?.detach();
             let q = gemm::matmul(&hd, &w1.t()?)?;
-            let (out, arg) = segmax_arg::segment_max_plus_arg(&q, &b, &a, csr)?;
+            let (out, arg) = segment_max::segment_max_plus_arg(&q, &b, &a, csr)?;
             (Some(d), hd, out, arg)
         }
     };
@@ -110,8 +117,8 @@ impl CustomOp3 for FusedEdgeConv {
             .contiguous_offsets()
             .ok_or_else(|| candle_core::Error::Msg("fused-edge-conv: saved output not contiguous".into()))?;
         let copy = match s {
-            CpuStorage::F32(v) => CpuStorage::F32(ops::par_copy(&v[a..z])),
-            CpuStorage::F64(v) => CpuStorage::F64(ops::par_copy(&v[a..z])),
+            CpuStorage::F32(v) => CpuStorage::F32(par_copy(&v[a..z])),
+            CpuStorage::F64(v) => CpuStorage::F64(par_copy(&v[a..z])),
             _ => bail!("fused-edge-conv: f32 or f64 only"),
         };
         Ok((copy, out.shape().clone()))
@@ -137,7 +144,7 @@ impl CustomOp3 for FusedEdgeConv {
             // One frame per graph: the edge work runs tile by tile, as in the forward, through
             // D's backward to ∂x, with the vertex products of u, A and B on each tile's rows.
             None => {
-                let g_ab = segmax_arg::segment_max_plus_arg_bwd_ab(&g, &s.arg, &self.csr)?;
+                let g_ab = segment_max::segment_max_plus_arg_bwd_ab(&g, &s.arg, &self.csr)?;
                 let [g_w1, g_u, g_w0b, g_w0a, g_ws, g_x] = edgeconv_tiled::edge_backward(
                     &g,
                     &g_ab,
@@ -158,31 +165,31 @@ impl CustomOp3 for FusedEdgeConv {
                     s.d.as_ref()
                         .ok_or_else(|| candle_core::Error::Msg("fused-edge-conv: shared D not saved".into()))?;
                 // Max: the gradient goes to the forward's argmax edge; then the last linear map.
-                let (g_q, g_ab) = segmax_arg::segment_max_plus_arg_bwd(&g, &s.arg, &self.csr)?;
+                let (g_q, g_ab) = segment_max::segment_max_plus_arg_bwd(&g, &s.arg, &self.csr)?;
                 let g_hd = gemm::matmul(&g_q, &w1)?;
                 let g_w1 = matmul_tn(&g_q, &s.hd)?;
                 // relu(P + u_dst) with P shared by the frames: frame sum for P, segment sum for u.
-                let (gpu, ep) = ops::edge_hidden_bwd(&s.hd, &g_hd, &self.csr, *frames)?;
+                let (gpu, ep) = edge_hidden_bwd(&s.hd, &g_hd, &self.csr, *frames)?;
                 let (g_p, g_u) = (gpu.narrow(0, 0, ep)?, gpu.narrow(0, ep, n)?);
                 let g_w0b = matmul_tn(&g_p, d)?;
                 let g_d = gemm::matmul(&g_p, &w0b)?;
                 // D comes from the first frame's rows of x only.
-                let gx0 = ops::gather_diff_relu_bwd(d, &g_d, base)?;
+                let gx0 = gather_diff_relu_bwd(d, &g_d, base)?;
                 let c = gx0.dim(1)?;
                 let zeros = Tensor::zeros((n - base.n, c), gx0.dtype(), gx0.device())?;
                 let g_x = Tensor::cat(&[gx0, zeros], 0)?;
                 // u = relu(x) W₀ᵃᵀ + b₀
                 let g_w0a = matmul_tn(&g_u, &s.xr)?;
-                let g_x = ops::add_masked(&g_x, &gemm::matmul(&g_u, &w0a)?, &s.xr)?;
+                let g_x = add_masked(&g_x, &gemm::matmul(&g_u, &w0a)?, &s.xr)?;
                 // [A | B] = x [W_sᵃ − W_sᵇ; W_sᵇ]ᵀ (+ b₁ on A); g_x is this backward's own fresh
                 // tensor: accumulated in place, in parallel.
                 let g_ws = matmul_tn(&g_ab, &xd)?;
-                ops::add_assign(&g_x, &gemm::matmul(&g_ab, &wpd.narrow(0, 0, 2 * h)?)?)?;
+                add_assign(&g_x, &gemm::matmul(&g_ab, &wpd.narrow(0, 0, 2 * h)?)?)?;
                 (g_ab, g_w1, g_u, g_w0b, g_w0a, g_ws, g_x)
             }
         };
-        let g_b0 = ops::column_sum(&g_u)?;
-        let g_b1 = ops::column_sum(&g_ab)?.narrow(0, 0, h)?;
+        let g_b0 = column_sum(&g_u)?;
+        let g_b1 = column_sum(&g_ab)?.narrow(0, 0, h)?;
         let g_wp = Tensor::cat(&[g_ws, g_w0a, g_w0b], 0)?;
         let g_w1b = Tensor::cat(&[g_w1, g_b0.unsqueeze(0)?, g_b1.unsqueeze(0)?], 0)?;
         Ok((Some(g_x), Some(g_wp), Some(g_w1b)))

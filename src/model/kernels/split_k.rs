@@ -2,15 +2,15 @@
 //! EdgeConvs (K = edges or vertices, M, N ≤ 256).
 //!
 //! The GEMM behind candle splits its work over blocks of M and N only, so with M = N = 128 one
-//! thread does most of the K = 12,000-long reduction: 160–170 GFLOP/s against 250–265 for the
-//! same FLOPs as [K, 128]×[128, 128] (n = 2000, 2 threads, benches/README.md). Splitting K into
-//! one slice per thread and summing the [M, N] partials restores the rate.
+//! thread does most of the K = 12,000-long reduction, well below the rate of the same FLOPs as
+//! [K, 128]×[128, 128] (benches/README.md). Splitting K into one slice per thread and summing the
+//! [M, N] partials restores the rate.
 
 use candle_core::Tensor;
 use rayon::prelude::*;
 
 /// Fewer rows than this per slice and the partial sums cost more than the split gains (K = n =
-/// 2000 vertices still splits in two: Φ forward+backward 128 → 120 ms).
+/// 2000 vertices still gains from a split in two).
 const MIN_ROWS_PER_SLICE: usize = 512;
 
 /// aᵀ b, `a`: [K, M], `b`: [K, N] → [M, N]. Works on any device; splits only on the CPU.

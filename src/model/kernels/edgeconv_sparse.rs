@@ -3,11 +3,10 @@
 //! and channel), done sparse (2·n_tile·H² multiply-adds instead of 2·m·H² for the dense ∂Q of
 //! m ≈ 6·n_tile edges). Portable kernels over `Elem`, and for f32 on AVX-512 builds explicit
 //! 512-bit ones for the 64-column blocks: LLVM keeps the portable loops to 256-bit vectors on this
-//! CPU (its `prefer-256-bit` tuning), and there the two products ran at 51 and 49 GFLOP/s on one
-//! thread against 70 and 53 for the 512-bit kernels (scratch benchmark of the tile's shapes).
+//! CPU (its `prefer-256-bit` tuning), and the 512-bit kernels are faster (benches/README.md).
 
-use super::graph::Csr;
-use super::ops::Elem;
+use super::Elem;
+use crate::model::graph::Csr;
 
 /// What the sparse products read: the output gradient `g` [n, H] and the argmax [n, H] (edge ids,
 /// `u32::MAX` for a target without edges), the tile's Hd rows `hd_t` [m, H] and W₁ [H, H].
@@ -61,10 +60,14 @@ impl<T: Elem> Picks<T> {
     }
 }
 
-/// `W` values from `p` on as an array. SAFETY (caller): `p..p + W` is inside one slice.
+/// `W` values from `p` on as an array, without the bounds check of a slice (in the inner loops).
+///
+/// # Safety
+/// `p..p + W` lies inside one live slice that nobody writes while the array is borrowed.
 #[inline(always)]
 unsafe fn row<'a, T, const W: usize>(p: *const T) -> &'a [T; W] {
-    &*(p as *const [T; W])
+    // SAFETY: as the caller promises; [T; W] has the layout of W consecutive T.
+    unsafe { &*(p as *const [T; W]) }
 }
 
 /// Columns cb..cb+W of ∂P = (∂Q W₁) ∘ 1[Hd > 0] (row le: Σ over its picks of g·W₁[c, :], then
@@ -148,10 +151,9 @@ const DW1_GROUP: usize = 16;
 
 /// Columns cb..cb+W of ∂W₁ += ∂Qᵀ Hd: per group of [`DW1_GROUP`] targets, row c accumulates
 /// g[i, c] · Hd[argmax(i, c)] over the group's targets i in registers (two chains, as in
-/// [`sparse_dp_block`]) and is added to ∂W₁ once per group. Over the whole tile at once, each
-/// channel's picks read Hd rows scattered over the tile's 400 KB, from L2 (29 against 50 GFLOP/s
-/// grouped, one thread, in a scratch benchmark of the tile's shapes); a read-modify-write of ∂W₁
-/// per pick ran slower still.
+/// [`sparse_dp_block`]) and is added to ∂W₁ once per group: over the whole tile at once, each
+/// channel's picks would read Hd rows scattered over the tile's 400 KB from L2 (benches/README.md
+/// has the rates of both and of a read-modify-write of ∂W₁ per pick).
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
 fn sparse_dw1_block<T: Elem, const W: usize>(
@@ -224,8 +226,7 @@ pub(super) fn sparse_dq_products<'a, T: Elem + 'static>(
     // Column blocks of 64 (two sets of 64 accumulators in registers; a 64-column block of W₁ or
     // ∂W₁, 32 KB at H = 128, in L1), then one each of 32, 16 and 8 for what is left, then single
     // columns: every block is one pass over the picks, so a width below 64 (the demo's H = 32)
-    // must not fall through to one pass per column (that made its training 20 % slower than
-    // dense GEMMs).
+    // must not fall through to one pass per column (slower than dense GEMMs, benches/README.md).
     let mut cb = 0;
     macro_rules! block {
         ($w:literal) => {{
@@ -289,13 +290,21 @@ mod zmm {
         gw1: &'a mut [f32],
     }
 
-    /// SAFETY (caller): T is f32.
+    /// `s` as f32.
+    ///
+    /// # Safety
+    /// T is f32.
     unsafe fn view<T>(s: &[T]) -> &[f32] {
-        std::slice::from_raw_parts(s.as_ptr().cast(), s.len())
+        // SAFETY: T is f32 (the caller's promise), so the slice is one of f32 as it stands.
+        unsafe { std::slice::from_raw_parts(s.as_ptr().cast(), s.len()) }
     }
-    /// SAFETY (caller): T is f32.
+    /// `s` as f32.
+    ///
+    /// # Safety
+    /// T is f32.
     unsafe fn view_mut<T>(s: &mut [T]) -> &mut [f32] {
-        std::slice::from_raw_parts_mut(s.as_mut_ptr().cast(), s.len())
+        // SAFETY: as in `view`; the exclusive borrow passes on to the result.
+        unsafe { std::slice::from_raw_parts_mut(s.as_mut_ptr().cast(), s.len()) }
     }
 
     impl<'a> F32<'a> {
@@ -340,54 +349,61 @@ mod zmm {
 
     /// [`super::sparse_dp_block`] with W = 64: 4 vectors per chain.
     ///
-    /// SAFETY (caller): cb + 64 ≤ h; the tile's targets v0.. have their incoming edges in
-    /// e0..e0 + m (the CSR of the tile), and every pick's channel is < h (`Picks::new`).
+    /// # Safety
+    /// cb + 64 ≤ h; the tile's targets v0.. have their incoming edges in e0..e0 + m (the CSR of
+    /// the tile), and every pick's channel is < h (`Picks::new`).
     pub(super) unsafe fn dp_block64(f: &mut F32<'_>, csr: &Csr, v0: usize, e0: usize, h: usize, cb: usize) {
-        let zero = _mm512_setzero_ps();
-        for li in 0..f.gu_t.len() / h {
-            let mut sum = [zero; 4];
-            for ed in csr.seg(v0 + li) {
-                let le = ed - e0;
-                debug_assert!(le + 1 < f.start.len());
-                let (s1, mut p) = (f.start[le + 1] as usize, f.start[le] as usize);
-                let (mut a0, mut a1) = ([zero; 4], [zero; 4]);
-                while p + 1 < s1 {
-                    let (c0, c1) = (*f.chan.get_unchecked(p) as usize, *f.chan.get_unchecked(p + 1) as usize);
-                    debug_assert!(c0 < h && c1 < h);
-                    let (g0, g1) =
-                        (_mm512_set1_ps(*f.grad.get_unchecked(p)), _mm512_set1_ps(*f.grad.get_unchecked(p + 1)));
-                    let (r0, r1) = (f.w1.as_ptr().add(c0 * h + cb), f.w1.as_ptr().add(c1 * h + cb));
-                    for k in 0..4 {
-                        a0[k] = _mm512_fmadd_ps(g0, _mm512_loadu_ps(r0.add(16 * k)), a0[k]);
-                        a1[k] = _mm512_fmadd_ps(g1, _mm512_loadu_ps(r1.add(16 * k)), a1[k]);
+        // SAFETY: every pointer below is a row of W₁, Hd, ∂P or ∂u at columns cb..cb + 64 ≤ h of a
+        // row inside its slice (channels < h, local edges < m, the tile's own targets, as the
+        // caller promises), and the pick indices p stay below `start[le + 1]` ≤ the picks' count.
+        unsafe {
+            let zero = _mm512_setzero_ps();
+            for li in 0..f.gu_t.len() / h {
+                let mut sum = [zero; 4];
+                for ed in csr.seg(v0 + li) {
+                    let le = ed - e0;
+                    debug_assert!(le + 1 < f.start.len());
+                    let (s1, mut p) = (f.start[le + 1] as usize, f.start[le] as usize);
+                    let (mut a0, mut a1) = ([zero; 4], [zero; 4]);
+                    while p + 1 < s1 {
+                        let (c0, c1) = (*f.chan.get_unchecked(p) as usize, *f.chan.get_unchecked(p + 1) as usize);
+                        debug_assert!(c0 < h && c1 < h);
+                        let (g0, g1) =
+                            (_mm512_set1_ps(*f.grad.get_unchecked(p)), _mm512_set1_ps(*f.grad.get_unchecked(p + 1)));
+                        let (r0, r1) = (f.w1.as_ptr().add(c0 * h + cb), f.w1.as_ptr().add(c1 * h + cb));
+                        for k in 0..4 {
+                            a0[k] = _mm512_fmadd_ps(g0, _mm512_loadu_ps(r0.add(16 * k)), a0[k]);
+                            a1[k] = _mm512_fmadd_ps(g1, _mm512_loadu_ps(r1.add(16 * k)), a1[k]);
+                        }
+                        p += 2;
                     }
-                    p += 2;
-                }
-                if p < s1 {
-                    let c0 = *f.chan.get_unchecked(p) as usize;
-                    debug_assert!(c0 < h);
-                    let (g0, r0) = (_mm512_set1_ps(*f.grad.get_unchecked(p)), f.w1.as_ptr().add(c0 * h + cb));
+                    if p < s1 {
+                        let c0 = *f.chan.get_unchecked(p) as usize;
+                        debug_assert!(c0 < h);
+                        let (g0, r0) = (_mm512_set1_ps(*f.grad.get_unchecked(p)), f.w1.as_ptr().add(c0 * h + cb));
+                        for k in 0..4 {
+                            a0[k] = _mm512_fmadd_ps(g0, _mm512_loadu_ps(r0.add(16 * k)), a0[k]);
+                        }
+                    }
+                    let (hr, o) = (f.hd_t.as_ptr().add(le * h + cb), f.dp.as_mut_ptr().add(le * h + cb));
                     for k in 0..4 {
-                        a0[k] = _mm512_fmadd_ps(g0, _mm512_loadu_ps(r0.add(16 * k)), a0[k]);
+                        let live = _mm512_cmp_ps_mask::<_CMP_GT_OQ>(_mm512_loadu_ps(hr.add(16 * k)), zero);
+                        let v = _mm512_maskz_add_ps(live, a0[k], a1[k]);
+                        _mm512_storeu_ps(o.add(16 * k), v);
+                        sum[k] = _mm512_add_ps(sum[k], v);
                     }
                 }
-                let (hr, o) = (f.hd_t.as_ptr().add(le * h + cb), f.dp.as_mut_ptr().add(le * h + cb));
-                for k in 0..4 {
-                    let live = _mm512_cmp_ps_mask::<_CMP_GT_OQ>(_mm512_loadu_ps(hr.add(16 * k)), zero);
-                    let v = _mm512_maskz_add_ps(live, a0[k], a1[k]);
-                    _mm512_storeu_ps(o.add(16 * k), v);
-                    sum[k] = _mm512_add_ps(sum[k], v);
+                for (k, s) in sum.iter().enumerate() {
+                    _mm512_storeu_ps(f.gu_t.as_mut_ptr().add(li * h + cb + 16 * k), *s);
                 }
-            }
-            for (k, s) in sum.iter().enumerate() {
-                _mm512_storeu_ps(f.gu_t.as_mut_ptr().add(li * h + cb + 16 * k), *s);
             }
         }
     }
 
     /// [`super::sparse_dw1_block`] with W = 64.
     ///
-    /// SAFETY (caller): cb + 64 ≤ h, and `verts` are the tile's targets (rows of g and arg).
+    /// # Safety
+    /// cb + 64 ≤ h, and `verts` are the tile's targets (rows of g and arg).
     pub(super) unsafe fn dw1_block64(
         f: &mut F32<'_>,
         verts: std::ops::Range<usize>,
@@ -396,37 +412,41 @@ mod zmm {
         h: usize,
         cb: usize,
     ) {
-        let zero = _mm512_setzero_ps();
-        let (g, arg) = (f.g, f.arg);
-        let pick = |i: usize, c: usize| pick(g, arg, i, c, e0, m, h);
-        for i0 in verts.clone().step_by(DW1_GROUP) {
-            let i1 = (i0 + DW1_GROUP).min(verts.end);
-            for c in 0..h {
-                let (mut a0, mut a1) = ([zero; 4], [zero; 4]);
-                let mut i = i0;
-                while i + 1 < i1 {
-                    let ((l0, g0), (l1, g1)) = (pick(i, c), pick(i + 1, c));
-                    let (r0, r1) = (f.hd_t.as_ptr().add(l0 * h + cb), f.hd_t.as_ptr().add(l1 * h + cb));
-                    let (g0, g1) = (_mm512_set1_ps(g0), _mm512_set1_ps(g1));
-                    for k in 0..4 {
-                        a0[k] = _mm512_fmadd_ps(g0, _mm512_loadu_ps(r0.add(16 * k)), a0[k]);
-                        a1[k] = _mm512_fmadd_ps(g1, _mm512_loadu_ps(r1.add(16 * k)), a1[k]);
+        // SAFETY: the Hd rows read are local edges l < m (checked in `pick`) at columns
+        // cb..cb + 64 ≤ h, and the ∂W₁ rows written are channels c < h at the same columns.
+        unsafe {
+            let zero = _mm512_setzero_ps();
+            let (g, arg) = (f.g, f.arg);
+            let pick = |i: usize, c: usize| pick(g, arg, i, c, e0, m, h);
+            for i0 in verts.clone().step_by(DW1_GROUP) {
+                let i1 = (i0 + DW1_GROUP).min(verts.end);
+                for c in 0..h {
+                    let (mut a0, mut a1) = ([zero; 4], [zero; 4]);
+                    let mut i = i0;
+                    while i + 1 < i1 {
+                        let ((l0, g0), (l1, g1)) = (pick(i, c), pick(i + 1, c));
+                        let (r0, r1) = (f.hd_t.as_ptr().add(l0 * h + cb), f.hd_t.as_ptr().add(l1 * h + cb));
+                        let (g0, g1) = (_mm512_set1_ps(g0), _mm512_set1_ps(g1));
+                        for k in 0..4 {
+                            a0[k] = _mm512_fmadd_ps(g0, _mm512_loadu_ps(r0.add(16 * k)), a0[k]);
+                            a1[k] = _mm512_fmadd_ps(g1, _mm512_loadu_ps(r1.add(16 * k)), a1[k]);
+                        }
+                        i += 2;
                     }
-                    i += 2;
-                }
-                if i < i1 {
-                    let (l0, g0) = pick(i, c);
-                    let (r0, g0) = (f.hd_t.as_ptr().add(l0 * h + cb), _mm512_set1_ps(g0));
-                    for k in 0..4 {
-                        a0[k] = _mm512_fmadd_ps(g0, _mm512_loadu_ps(r0.add(16 * k)), a0[k]);
+                    if i < i1 {
+                        let (l0, g0) = pick(i, c);
+                        let (r0, g0) = (f.hd_t.as_ptr().add(l0 * h + cb), _mm512_set1_ps(g0));
+                        for k in 0..4 {
+                            a0[k] = _mm512_fmadd_ps(g0, _mm512_loadu_ps(r0.add(16 * k)), a0[k]);
+                        }
                     }
-                }
-                let o = f.gw1.as_mut_ptr().add(c * h + cb);
-                for k in 0..4 {
-                    _mm512_storeu_ps(
-                        o.add(16 * k),
-                        _mm512_add_ps(_mm512_loadu_ps(o.add(16 * k)), _mm512_add_ps(a0[k], a1[k])),
-                    );
+                    let o = f.gw1.as_mut_ptr().add(c * h + cb);
+                    for k in 0..4 {
+                        _mm512_storeu_ps(
+                            o.add(16 * k),
+                            _mm512_add_ps(_mm512_loadu_ps(o.add(16 * k)), _mm512_add_ps(a0[k], a1[k])),
+                        );
+                    }
                 }
             }
         }

@@ -1,62 +1,74 @@
-//! The max of the fused EdgeConv with its argmax kept from the forward.
+//! The segment max of the EdgeConvs, one loop for every formula: out_i = A_i + max_{e→i} M_e
+//! channel-wise over target i's incoming edges, with the first maximal edge per (target,
+//! channel) kept (strictly greater replaces: the first maximal edge in CSR order gets the
+//! gradient, as PyG with torch_scatter does). M_e is a message row ([`segment_max_row`]'s `msg`):
+//! the plain messages of the reference EdgeConv, or Q_e + B_src(e) in the fused one.
 //!
-//! out_i = A_i + max_{e→i}(Q_e + B_src(e)) channel-wise, and the first maximal edge per
-//! (target, channel) saved, so that the backward neither keeps Q and B alive nor repeats the
-//! E·H comparisons. The backward scatters the output gradient to a dense ∂Q [E, H] (zero off the
-//! argmax), which turns ∂Hd = ∂Q W₁ and ∂W₁ = ∂Qᵀ Hd into two GEMMs instead of sparse loops
-//! (6× the multiply-adds, but at the GEMM rate: ≈ 5× less time at T = 7, benches/README.md).
-//! Outside autograd: the fused op's node owns these values.
+//! The fused EdgeConv keeps the argmax from the forward ([`segment_max_plus_arg`]), so that the
+//! backward neither keeps Q and B alive nor repeats the E·H comparisons. Its backward scatters
+//! the output gradient to a dense ∂Q [E, H] (zero off the argmax), which turns ∂Hd = ∂Q W₁ and
+//! ∂W₁ = ∂Qᵀ Hd into two GEMMs instead of sparse loops: more multiply-adds, but at the GEMM rate
+//! (benches/README.md). Outside autograd: the fused op's node owns these values.
 
+use std::ops::Range;
 use std::sync::Arc;
 
 use candle_core::{bail, DType, Tensor};
 use rayon::prelude::*;
 
-use super::graph::Csr;
-use super::ops::{self, Elem};
+use super::fill::filled;
+use super::storage::with_slices;
+use super::Elem;
+use crate::model::graph::Csr;
 
 /// Argmax edge per (target, channel), row-major [n, H]; `u32::MAX` for a target without edges.
 pub(crate) type Argmax = Arc<Vec<u32>>;
 
-/// Contiguous CPU data of `t` as `&[T]`.
-pub(crate) fn with_slice<T: Elem, R>(t: &Tensor, f: impl FnOnce(&[T]) -> R) -> candle_core::Result<R> {
-    let t = t.contiguous()?;
-    let (g, l) = t.storage_and_layout();
-    match &*g {
-        candle_core::Storage::Cpu(s) => Ok(f(ops::data::<T>(s, l, "segmax-arg")?)),
-        _ => bail!("segmax-arg: CPU tensors only"),
+/// `row` = max over the edges `seg` of the message rows `msg(e)`, channel-wise, then + `add`,
+/// and `arg` = the first maximal edge per channel. A target without edges leaves `row` and `arg`
+/// as they are (callers start them at 0 and `u32::MAX`).
+#[inline(always)]
+pub(crate) fn segment_max_row<T: Elem, I: Iterator<Item = T>>(
+    seg: Range<usize>,
+    row: &mut [T],
+    arg: &mut [u32],
+    msg: impl Fn(usize) -> I,
+    add: Option<&[T]>,
+) {
+    if seg.is_empty() {
+        return;
+    }
+    for ((o, a), v) in row.iter_mut().zip(arg.iter_mut()).zip(msg(seg.start)) {
+        *o = v;
+        *a = seg.start as u32;
+    }
+    for e in seg.start + 1..seg.end {
+        for ((o, a), v) in row.iter_mut().zip(arg.iter_mut()).zip(msg(e)) {
+            // Branch-free selects: the comparisons are data-dependent coin flips.
+            let gt = v > *o;
+            *o = if gt { v } else { *o };
+            *a = if gt { e as u32 } else { *a };
+        }
+    }
+    if let Some(add) = add {
+        for (o, &av) in row.iter_mut().zip(add) {
+            *o += av;
+        }
     }
 }
 
-fn smpa<T: Elem>(q: &[T], b: &[T], a: &[T], csr: &Csr, h: usize) -> (Vec<T>, Vec<u32>) {
-    let n = csr.n;
-    let mut arg = vec![u32::MAX; n * h];
-    let mut out = vec![T::ZERO; n * h];
+/// [`segment_max_row`] for every target of `csr`, H channels, with `add(i)` the row added to
+/// target i's max: ([n, H], argmax); 0 and `u32::MAX` for targets without edges.
+pub(crate) fn segment_max_rows<T: Elem, I: Iterator<Item = T>>(
+    csr: &Csr,
+    h: usize,
+    msg: impl Fn(usize) -> I + Sync,
+    add: Option<&[T]>,
+) -> (Vec<T>, Vec<u32>) {
+    let mut arg = vec![u32::MAX; csr.n * h];
+    let mut out = vec![T::ZERO; csr.n * h];
     out.par_chunks_mut(h).zip(arg.par_chunks_mut(h)).enumerate().for_each(|(i, (row, ar))| {
-        let seg = csr.seg(i);
-        if seg.is_empty() {
-            return;
-        }
-        let j = csr.src[seg.start] as usize;
-        let (qe, bj) = (&q[seg.start * h..(seg.start + 1) * h], &b[j * h..(j + 1) * h]);
-        for (((o, a), &qv), &bv) in row.iter_mut().zip(ar.iter_mut()).zip(qe).zip(bj) {
-            *o = qv + bv;
-            *a = seg.start as u32;
-        }
-        for e in seg.start + 1..seg.end {
-            let j = csr.src[e] as usize;
-            let (qe, bj) = (&q[e * h..(e + 1) * h], &b[j * h..(j + 1) * h]);
-            for (((o, a), &qv), &bv) in row.iter_mut().zip(ar.iter_mut()).zip(qe).zip(bj) {
-                // Strict: the first maximal edge in CSR order keeps the gradient (PyG's rule).
-                let v = qv + bv;
-                let gt = v > *o;
-                *o = if gt { v } else { *o };
-                *a = if gt { e as u32 } else { *a };
-            }
-        }
-        for (o, &av) in row.iter_mut().zip(&a[i * h..(i + 1) * h]) {
-            *o += av;
-        }
+        segment_max_row(csr.seg(i), row, ar, &msg, add.map(|a| &a[i * h..(i + 1) * h]));
     });
     (out, arg)
 }
@@ -81,8 +93,13 @@ pub(crate) fn segment_max_plus_arg(
         );
     }
     fn go<T: Elem>(q: &Tensor, b: &Tensor, a: &Tensor, csr: &Csr, h: usize) -> candle_core::Result<(Tensor, Vec<u32>)> {
-        let (out, arg) =
-            with_slice::<T, _>(q, |q| with_slice::<T, _>(b, |b| with_slice::<T, _>(a, |a| smpa(q, b, a, csr, h))))???;
+        let (out, arg) = with_slices::<T, 3, _>([q, b, a], "segment-max-plus-arg", |[q, b, a]| {
+            let msg = move |e: usize| {
+                let j = csr.src[e] as usize;
+                q[e * h..(e + 1) * h].iter().zip(&b[j * h..(j + 1) * h]).map(|(&qv, &bv)| qv + bv)
+            };
+            segment_max_rows(csr, h, msg, Some(a))
+        })?;
         Ok((Tensor::from_vec(out, (csr.n, h), q.device())?, arg))
     }
     let (out, arg) = match q.dtype() {
@@ -107,6 +124,17 @@ fn bwd_dims(g: &Tensor, arg: &Argmax, csr: &Csr) -> candle_core::Result<(usize, 
     Ok((n, h))
 }
 
+/// ∂M [E, H] of a segment max from its output gradient `g` [n, H] and argmax: ∂M_e[c] =
+/// g[dst e, c] where e is the argmax, else 0.
+pub(crate) fn scatter_to_argmax<T: Elem>(g: &[T], arg: &[u32], csr: &Csr, h: usize) -> Vec<T> {
+    filled::<T, _>(csr.n_edges() * h, h, |span, out| {
+        let e = span.start / h;
+        let i = csr.dst[e] as usize;
+        let (ar, gr) = (&arg[i * h..(i + 1) * h], &g[i * h..(i + 1) * h]);
+        out.extend(ar.iter().zip(gr).map(|(&a, &gv)| if a == e as u32 { gv } else { T::ZERO }));
+    })
+}
+
 /// Backward of [`segment_max_plus_arg`] for the output gradient `g` [n, H]: ∂Q [E, H] (zero off
 /// the argmax) and [∂A | ∂B] [n, 2H], side by side because both meet the same input x next.
 pub(crate) fn segment_max_plus_arg_bwd(
@@ -115,23 +143,13 @@ pub(crate) fn segment_max_plus_arg_bwd(
     csr: &Arc<Csr>,
 ) -> candle_core::Result<(Tensor, Tensor)> {
     let (n, h) = bwd_dims(g, arg, csr)?;
-    fn go<T: Elem>(g: &[T], arg: &[u32], csr: &Csr, h: usize) -> (Vec<T>, Vec<T>) {
-        // ∂Q_e[c] = g[dst e, c] where e is the argmax, else 0.
-        let gq = ops::filled::<T, _>(csr.n_edges() * h, h, |e, row| {
-            let i = csr.dst[e] as usize;
-            let (ar, gr) = (&arg[i * h..(i + 1) * h], &g[i * h..(i + 1) * h]);
-            for ((o, &a), &gv) in row.iter_mut().zip(ar).zip(gr) {
-                o.write(if a == e as u32 { gv } else { T::ZERO });
-            }
-        });
-        let gab = gab_from_arg(g, arg, csr, h);
-        (gq, gab)
-    }
     let dev = g.device().clone();
     let e = csr.n_edges();
     macro_rules! run {
         ($t:ty) => {{
-            let (gq, gab) = with_slice::<$t, _>(g, |g| go(g, arg, csr, h))?;
+            let (gq, gab) = with_slices::<$t, 1, _>([g], "segment-max-plus-arg-bwd", |[g]| {
+                (scatter_to_argmax(g, arg, csr, h), gab_from_arg(g, arg, csr, h))
+            })?;
             Ok((Tensor::from_vec(gq, (e, h), &dev)?, Tensor::from_vec(gab, (n, 2 * h), &dev)?))
         }};
     }
@@ -146,12 +164,10 @@ pub(crate) fn segment_max_plus_arg_bwd(
 /// ∂A_v = g_v (0 for a vertex without incoming edges: A is not added there), ∂B_v = Σ over v's
 /// outgoing edges e of g_{dst e} on the channels whose argmax is e.
 fn gab_from_arg<T: Elem>(g: &[T], arg: &[u32], csr: &Csr, h: usize) -> Vec<T> {
-    ops::filled::<T, _>(csr.n * 2 * h, 2 * h, |v, row| {
-        let (ga, gb) = row.split_at_mut(h);
+    filled::<T, _>(csr.n * 2 * h, 2 * h, |span, out| {
+        let v = span.start / (2 * h);
         let live = !csr.seg(v).is_empty();
-        for (o, &gv) in ga.iter_mut().zip(&g[v * h..(v + 1) * h]) {
-            o.write(if live { gv } else { T::ZERO });
-        }
+        out.extend(g[v * h..(v + 1) * h].iter().map(|&gv| if live { gv } else { T::ZERO }));
         let mut acc = vec![T::ZERO; h];
         for k in csr.src_offsets[v] as usize..csr.src_offsets[v + 1] as usize {
             let ed = csr.src_edges[k] as usize;
@@ -160,23 +176,26 @@ fn gab_from_arg<T: Elem>(g: &[T], arg: &[u32], csr: &Csr, h: usize) -> Vec<T> {
                 *o += if a == ed as u32 { gv } else { T::ZERO };
             }
         }
-        for (o, &a) in gb.iter_mut().zip(&acc) {
-            o.write(a);
-        }
+        out.extend(acc);
     })
 }
 
 /// Only the [∂A | ∂B] half of [`segment_max_plus_arg_bwd`] (the tiled backward builds ∂Q per tile).
 pub(crate) fn segment_max_plus_arg_bwd_ab(g: &Tensor, arg: &Argmax, csr: &Arc<Csr>) -> candle_core::Result<Tensor> {
     let (n, h) = bwd_dims(g, arg, csr)?;
+    let op = "segment-max-plus-arg-bwd";
     match g.dtype() {
-        DType::F32 => {
-            Tensor::from_vec(with_slice::<f32, _>(g, |g| gab_from_arg(g, arg, csr, h))?, (n, 2 * h), g.device())
-        }
-        DType::F64 => {
-            Tensor::from_vec(with_slice::<f64, _>(g, |g| gab_from_arg(g, arg, csr, h))?, (n, 2 * h), g.device())
-        }
-        d => bail!("segment-max-plus-arg-bwd: unsupported dtype {d:?} (f32 or f64)"),
+        DType::F32 => Tensor::from_vec(
+            with_slices::<f32, 1, _>([g], op, |[g]| gab_from_arg(g, arg, csr, h))?,
+            (n, 2 * h),
+            g.device(),
+        ),
+        DType::F64 => Tensor::from_vec(
+            with_slices::<f64, 1, _>([g], op, |[g]| gab_from_arg(g, arg, csr, h))?,
+            (n, 2 * h),
+            g.device(),
+        ),
+        d => bail!("{op}: unsupported dtype {d:?} (f32 or f64)"),
     }
 }
 
@@ -197,10 +216,11 @@ mod tests {
         (out * w).unwrap().sum_all().unwrap().to_scalar::<f64>().unwrap()
     }
 
-    /// Central differences of L = Σ w ∘ out in every input entry, against the backward (f64;
-    /// exact away from ties, which random inputs do not have).
+    /// The value against the formula as a plain fold, and central differences of L = Σ w ∘ out
+    /// in every input entry against the backward (f64; exact away from ties, which random inputs
+    /// do not have).
     #[test]
-    fn gradients_match_finite_differences_with_an_isolated_vertex() {
+    fn values_and_gradients_match_the_formula_and_finite_differences_with_an_isolated_vertex() {
         let csr = kernel_test_graph();
         let (n, e, h) = (csr.n, csr.n_edges(), 4);
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
@@ -208,6 +228,18 @@ mod tests {
             (rand_t(&mut rng, e, h), rand_t(&mut rng, n, h), rand_t(&mut rng, n, h), rand_t(&mut rng, n, h));
         let (out, arg) = segment_max_plus_arg(&q, &b, &a, &csr).unwrap();
         let out = out.to_vec2::<f64>().unwrap();
+        let (qv, bv, av) = (q.to_vec2::<f64>().unwrap(), b.to_vec2::<f64>().unwrap(), a.to_vec2::<f64>().unwrap());
+        for (i, row) in out.iter().enumerate() {
+            for (c, &o) in row.iter().enumerate() {
+                let seg = csr.seg(i);
+                let want = if seg.is_empty() {
+                    0.0
+                } else {
+                    av[i][c] + seg.map(|e| qv[e][c] + bv[csr.src[e] as usize][c]).fold(f64::NEG_INFINITY, f64::max)
+                };
+                assert_eq!(o, want, "target {i}, channel {c}");
+            }
+        }
         assert!(out[3].iter().chain(&out[4]).all(|&v| v == 0.0), "no incoming edges → 0");
         assert!(arg[3 * h..5 * h].iter().all(|&x| x == u32::MAX));
         let (gq, gab) = segment_max_plus_arg_bwd(&w, &arg, &csr).unwrap();

@@ -1,7 +1,7 @@
 //! exp for f32 that the compiler can vectorise, for the matcher's softmaxes.
 //!
 //! `f32::exp` is a call into libm per element: the two soft maps of a pair at n = 2000 are 8 M
-//! calls, 13 % of the matcher's forward+backward (benches/README.md). This is the Cephes `expf`
+//! calls, a visible share of the matcher's forward+backward (benches/README.md). This is the Cephes `expf`
 //! scheme — x = k·ln 2 + r with |r| ≤ ln 2 / 2, a degree-7 polynomial for eʳ, 2ᵏ from the
 //! exponent bits — written without branches or calls so that a loop over a slice becomes SIMD.
 

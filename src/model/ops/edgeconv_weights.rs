@@ -1,18 +1,18 @@
 //! The fused EdgeConv's per-vertex weight operand, packed from its ResnetBlockFC's parameters as
 //! one autograd node.
 //!
-//! The fused op ([`super::edgeconv_op::fused_edge_conv`]) takes W_p = [W_A; W_B; W₀ᵃ; W₀ᵇ]
-//! [4H, C′]. Built from candle ops (narrows of fc_0 and shortcut, the column collapse as three
-//! narrows, a sum and a cat, a difference and two cats) it was ≈ 26 graph nodes per block, and
-//! candle's backward gives every node a zero-filled gradient buffer and an add, each a pass on the
-//! calling thread while the other threads wait; in Φ's forward+backward that thread held ≈ 15 % of
-//! the samples. Here it is one node whose backward writes the two parameter gradients directly.
+//! The fused op ([`super::fused_edge_conv`]) takes W_p = [W_A; W_B; W₀ᵃ; W₀ᵇ] [4H, C′]. Built
+//! from candle ops (narrows of fc_0 and shortcut, the column collapse as three narrows, a sum and
+//! a cat, a difference and two cats) it was ≈ 26 graph nodes per block, and candle's backward
+//! gives every node a zero-filled gradient buffer and an add, each a pass on the calling thread
+//! while the other threads wait (benches/README.md). Here it is one node whose backward writes
+//! the two parameter gradients directly.
 
-use candle_core::{bail, CpuStorage, CustomOp2, Layout, Shape, Tensor};
-
-use super::ops::{data, dims2, dispatch, Elem};
 use candle_core::backend::BackendStorage;
-use candle_core::DType;
+use candle_core::{bail, CpuStorage, CustomOp2, DType, Layout, Shape, Tensor};
+
+use crate::model::kernels::storage::{data, dims2, dispatch, with_slices};
+use crate::model::kernels::Elem;
 
 /// How the input columns of a block k ≥ 1 are laid out: [h (H), pooled (H copies), p (d)]. The H
 /// pooled copies are equal, so their weight columns are summed into one (C′ = H + 1 + d).
@@ -158,9 +158,7 @@ impl CustomOp2 for PackWeights {
             cin: usize,
             collapse: Option<Collapse>,
         ) -> candle_core::Result<(Option<Tensor>, Option<Tensor>)> {
-            let (st, l) = g.storage_and_layout();
-            let candle_core::Storage::Cpu(cs) = &*st else { bail!("edgeconv-weights: CPU tensors only") };
-            let (g0, gs) = unpack(data::<T>(cs, l, "edgeconv-weights")?, h, cin, collapse)?;
+            let (g0, gs) = with_slices::<T, 1, _>([g], "edgeconv-weights", |[g]| unpack(g, h, cin, collapse))??;
             let dev = g.device();
             Ok((Some(Tensor::from_vec(g0, (h, cin), dev)?), Some(Tensor::from_vec(gs, (h, cin), dev)?)))
         }

@@ -4,16 +4,17 @@
 //! Written as candle ops it is a max_keepdim, a three-way concatenation and, in the backward, the
 //! concatenation's three narrows plus the max's eq → to_dtype → mul → add: half a dozen
 //! single-threaded passes over [N, H] per block, each with its own zero-filled gradient buffer,
-//! while the rayon threads wait (part of the ≈ 24 % of Φ's forward+backward wall time that the
-//! calling thread held, benches/README.md). Here the forward is one parallel pass and the
-//! backward another.
+//! while the rayon threads wait (benches/README.md). Here the forward is one parallel pass and
+//! the backward another.
 //!
 //! The max's gradient goes to the first maximal channel of the row, as PyTorch's `max(dim)`
 //! returns one index (candle's own max backward sends it to every tied channel).
 
-use candle_core::{backend::BackendStorage, bail, CpuStorage, CustomOp2, DType, Layout, Shape, Tensor};
+use candle_core::{backend::BackendStorage, bail, CpuStorage, CustomOp2, Layout, Shape, Tensor};
 
-use super::ops::{data, dims2, dispatch, filled, Elem};
+use crate::model::kernels::fill::filled;
+use crate::model::kernels::storage::{data, dims2, dispatch};
+use crate::model::kernels::Elem;
 
 /// Rows per parallel work item: ≈ 35 KB of output at H = 128.
 const ROWS: usize = 64;
@@ -42,7 +43,7 @@ fn first_max<T: Elem>(row: &[T]) -> usize {
     best
 }
 
-fn fwd<T: Elem>(
+fn forward<T: Elem>(
     sh: &CpuStorage,
     lh: &Layout,
     sp: &CpuStorage,
@@ -53,17 +54,12 @@ fn fwd<T: Elem>(
     let (hv, pv) = (data::<T>(sh, lh, "vertex-max-concat")?, data::<T>(sp, lp, "vertex-max-concat")?);
     let w = h + 1 + d;
     let n = hv.len() / h;
-    let out = filled(n * w, ROWS * w, |b, rows| {
-        for (k, o) in rows.chunks_exact_mut(w).enumerate() {
-            let i = b * ROWS + k;
+    let out = filled(n * w, ROWS * w, |span, out| {
+        for i in span.start / w..span.end / w {
             let hr = &hv[i * h..(i + 1) * h];
-            for (o, &v) in o[..h].iter_mut().zip(hr) {
-                o.write(v);
-            }
-            o[h].write(hr[first_max(hr)]);
-            for (o, &v) in o[h + 1..].iter_mut().zip(&pv[i * d..(i + 1) * d]) {
-                o.write(v);
-            }
+            out.extend(hr.iter().copied());
+            out.push(hr[first_max(hr)]);
+            out.extend(pv[i * d..(i + 1) * d].iter().copied());
         }
     });
     Ok(T::to_cpu_storage_owned(out))
@@ -90,7 +86,7 @@ impl CustomOp2 for VertexMaxConcat {
                 lp.shape().dims()
             );
         }
-        let out = dispatch!(self.name(), sh, fwd(sh, lh, sp, lp, h, d))?;
+        let out = dispatch!(self.name(), sh, forward(sh, lh, sp, lp, h, d))?;
         Ok((out, Shape::from((n, h + 1 + d))))
     }
 
@@ -122,14 +118,11 @@ fn head_grad<T: Elem>(
 ) -> candle_core::Result<CpuStorage> {
     let (hv, gv) = (data::<T>(sh, lh, "vertex-max-concat-bwd")?, data::<T>(sg, lg, "vertex-max-concat-bwd")?);
     let n = hv.len() / h;
-    let out = filled(n * h, ROWS * h, |b, rows| {
-        for (k, o) in rows.chunks_exact_mut(h).enumerate() {
-            let i = b * ROWS + k;
+    let out = filled(n * h, ROWS * h, |span, out| {
+        for i in span.start / h..span.end / h {
             let (hr, gr) = (&hv[i * h..(i + 1) * h], &gv[i * w..(i + 1) * w]);
             let c = first_max(hr);
-            for (j, (o, &g)) in o.iter_mut().zip(&gr[..h]).enumerate() {
-                o.write(if j == c { g + gr[h] } else { g });
-            }
+            out.extend(gr[..h].iter().enumerate().map(|(j, &g)| if j == c { g + gr[h] } else { g }));
         }
     });
     Ok(T::to_cpu_storage_owned(out))

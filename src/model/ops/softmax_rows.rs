@@ -1,0 +1,116 @@
+//! Row softmax of scale·S as one node: forward max-subtracted, backward
+//! ∂S = scale·Π∘(g − Σ_row g∘Π), both flushing subnormals to 0 (`kernels::softmax`).
+
+use candle_core::{backend::BackendStorage, bail, CpuStorage, CustomOp1, CustomOp2, Layout, Shape, Tensor};
+use rayon::prelude::*;
+
+use crate::model::kernels::softmax::{softmax_row, softmax_rows_bwd};
+use crate::model::kernels::storage::{data, dims2, dispatch};
+use crate::model::kernels::Elem;
+
+/// Row softmax of `scale · s`, max-subtracted, in one pass per row. `s`: [R, C] → [R, C].
+/// Equal to `candle_nn::ops::softmax(&(s * scale), 1)` up to rounding, with a fused backward,
+/// except that subnormal outputs and gradients are flushed to 0. `scale` > 0. Off the CPU, the
+/// candle ops.
+pub fn softmax_rows(s: &Tensor, scale: f64) -> candle_core::Result<Tensor> {
+    if !s.device().is_cpu() {
+        return candle_nn::ops::softmax(&(s * scale)?, 1);
+    }
+    if scale.is_nan() || scale <= 0.0 {
+        bail!("softmax-rows: scale {scale} must be positive");
+    }
+    s.contiguous()?.apply_op1(SoftmaxRows(scale))
+}
+
+/// ∂S of a row softmax of scale·S as a tensor, from its result Π (`res`) and gradient. No autograd.
+pub(crate) fn softmax_rows_grad(res: &Tensor, grad: &Tensor, scale: f64) -> candle_core::Result<Tensor> {
+    res.contiguous()?.apply_op2_no_bwd(&grad.contiguous()?, &SoftmaxBwd(scale))
+}
+
+struct SoftmaxRows(f64);
+
+fn forward<T: Elem>(s: &CpuStorage, l: &Layout, c: usize, scale: f64) -> candle_core::Result<CpuStorage> {
+    let mut out = data::<T>(s, l, "softmax-rows")?.to_vec();
+    let k = T::from_f64(scale);
+    out.par_chunks_mut(c).for_each(|r| softmax_row(r, k));
+    Ok(T::to_cpu_storage_owned(out))
+}
+
+impl CustomOp1 for SoftmaxRows {
+    fn name(&self) -> &'static str {
+        "softmax-rows"
+    }
+    fn cpu_fwd(&self, s: &CpuStorage, l: &Layout) -> candle_core::Result<(CpuStorage, Shape)> {
+        let (r, c) = dims2(l, self.name(), "scores")?;
+        if c == 0 {
+            bail!("softmax-rows: rows of length 0");
+        }
+        let out = dispatch!(self.name(), s, forward(s, l, c, self.0))?;
+        Ok((out, Shape::from((r, c))))
+    }
+    fn bwd(&self, _arg: &Tensor, res: &Tensor, grad: &Tensor) -> candle_core::Result<Option<Tensor>> {
+        Ok(Some(softmax_rows_grad(res, grad, self.0)?))
+    }
+}
+
+struct SoftmaxBwd(f64);
+
+fn backward<T: Elem>(
+    s1: &CpuStorage,
+    l1: &Layout,
+    s2: &CpuStorage,
+    l2: &Layout,
+    c: usize,
+    scale: f64,
+) -> candle_core::Result<CpuStorage> {
+    let y = data::<T>(s1, l1, "softmax-bwd")?;
+    let g = data::<T>(s2, l2, "softmax-bwd")?;
+    Ok(T::to_cpu_storage_owned(softmax_rows_bwd(y, g, c, scale)))
+}
+
+impl CustomOp2 for SoftmaxBwd {
+    fn name(&self) -> &'static str {
+        "softmax-bwd"
+    }
+    fn cpu_fwd(
+        &self,
+        s1: &CpuStorage,
+        l1: &Layout,
+        s2: &CpuStorage,
+        l2: &Layout,
+    ) -> candle_core::Result<(CpuStorage, Shape)> {
+        let (r, c) = dims2(l1, self.name(), "result")?;
+        if l2.shape() != l1.shape() {
+            bail!("softmax-bwd: gradient {:?} for a result {:?}", l2.shape(), l1.shape());
+        }
+        let out = dispatch!(self.name(), s1, backward(s1, l1, s2, l2, c, self.0))?;
+        Ok((out, Shape::from((r, c))))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use candle_core::{DType, Device, Tensor};
+
+    fn max_abs(a: &Tensor, b: &Tensor) -> f64 {
+        (a - b).unwrap().abs().unwrap().max_all().unwrap().to_dtype(DType::F64).unwrap().to_scalar::<f64>().unwrap()
+    }
+
+    #[test]
+    fn f32_rows_agree_with_candle_and_sum_to_one() {
+        let dev = Device::Cpu;
+        let s = Tensor::randn(0f32, 1.0, (40, 2000), &dev).unwrap();
+        let ours = super::softmax_rows(&s, 100.0).unwrap();
+        let theirs = candle_nn::ops::softmax(&(&s * 100.0).unwrap(), 1).unwrap();
+        // Relative to the row maximum (≥ 1/2000): the fast exp is within 2 ulp.
+        assert!(max_abs(&ours, &theirs) < 1e-6, "{}", max_abs(&ours, &theirs));
+        let sums = ours.sum(1).unwrap().to_vec1::<f32>().unwrap();
+        assert!(sums.iter().all(|s| (s - 1.0).abs() < 1e-5), "{sums:?}");
+    }
+
+    #[test]
+    fn a_scale_that_is_not_positive_is_an_error() {
+        let a = Tensor::zeros((3, 4), DType::F32, &Device::Cpu).unwrap();
+        assert!(super::softmax_rows(&a, 0.0).is_err());
+    }
+}
