@@ -1,12 +1,12 @@
 //! Matrix products through the `gemm` crate, written into unzeroed buffers or accumulated in
-//! place: [`matmul`] for tensors, and for slices [`product`] (a fresh buffer, on all threads when
-//! large), [`product_serial`], [`gemm_fill`] and [`gemm_into`] (single-threaded, for the tiles,
+//! place: [`matmul`] for tensors, and for slices `product` (a fresh buffer, on all threads when
+//! large), `product_serial`, `gemm_fill` and `gemm_into` (single-threaded, for the tiles,
 //! which are the parallel work themselves).
 //!
 //! candle's CPU matmul zero-fills its output (`vec![0; m·n]`) before the GEMM overwrites it; for
 //! the [E, H] products of the EdgeConvs that memset was a measurable share of Φ's
 //! forward+backward (benches/README.md). Here the GEMM writes every element itself. The operands
-//! are slices with strides ([`Mat`]), checked against the shapes before the one unsafe call.
+//! are slices with strides (`Mat`), checked against the shapes before the one unsafe call.
 
 use std::mem::MaybeUninit;
 

@@ -1,7 +1,7 @@
 //! The numeric kernels under the custom ops, on plain slices (CPU, f32 and f64): the one
 //! segment max, the tiled and sparse EdgeConv, the GEMM calls, the split-K weight gradients, the
-//! softmax rows and their vectorisable exp, and the glue they share: [`Elem`], typed views of
-//! candle's CPU storage ([`storage`]) and buffers written without a zero pass ([`fill`]).
+//! softmax rows and their vectorisable exp, and the glue they share: `Elem`, typed views of
+//! candle's CPU storage (`storage`) and buffers written without a zero pass (`fill`).
 //!
 //! Nothing here is an autograd node; [`super::ops`] wraps these kernels as candle ops. Only
 //! [`gemm::matmul`] is public (the timing examples measure the GEMM rate with it).

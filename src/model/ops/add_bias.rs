@@ -1,5 +1,5 @@
 //! `x + 1 bᵀ` written in parallel; backward: the gradient itself and its column sums in one
-//! row-major pass ([`super::column_sum`]; candle's broadcast backward reduces over dim 0, which is
+//! row-major pass (`column_sum`; candle's broadcast backward reduces over dim 0, which is
 //! slow on tall matrices).
 
 use candle_core::{backend::BackendStorage, bail, CpuStorage, CustomOp2, Layout, Shape, Tensor};
