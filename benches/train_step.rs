@@ -38,14 +38,24 @@ struct Pair {
 fn euclidean(v: &[[f32; 3]]) -> Tensor {
     let n = v.len();
     let t = Tensor::from_vec(v.iter().flatten().copied().collect::<Vec<f32>>(), (n, 3), &Device::Cpu).unwrap();
-    t.unsqueeze(1).unwrap().broadcast_sub(&t.unsqueeze(0).unwrap()).unwrap().sqr().unwrap().sum(2).unwrap().sqrt().unwrap()
+    t.unsqueeze(1)
+        .unwrap()
+        .broadcast_sub(&t.unsqueeze(0).unwrap())
+        .unwrap()
+        .sqr()
+        .unwrap()
+        .sum(2)
+        .unwrap()
+        .sqrt()
+        .unwrap()
 }
 
 fn load(dir: &Path, n: usize) -> Option<Pair> {
     let read = |s: &str| neuromorph::mesh::io::read_mesh(&dir.join(format!("faust_{s}_n{n}.off"))).ok();
     let (mx, my) = (read("000")?, read("001")?);
     let (vx, vy) = (mx.vertices_f32(), my.vertices_f32());
-    let stored = candle_core::safetensors::load(dir.join("faust_000_001_n1000_n2000_inputs.safetensors"), &Device::Cpu).ok();
+    let stored =
+        candle_core::safetensors::load(dir.join("faust_000_001_n1000_n2000_inputs.safetensors"), &Device::Cpu).ok();
     let d = |k: &str, v: &[[f32; 3]]| {
         stored
             .as_ref()

@@ -5,6 +5,9 @@
 //! `math`, `atomic`, `seed` → `mesh` → `geometry` → `render`, `shapes` → `preprocess` → `model` → `infer` → `train` →
 //! `eval` → `augment` → `report` → `pipeline` → `cli`. (`model` uses only `math` and candle; `eval` never uses candle.)
 
+#![warn(missing_docs)]
+#![deny(unsafe_op_in_unsafe_fn)]
+
 pub mod atomic;
 pub mod augment;
 pub mod build_info;
@@ -19,8 +22,8 @@ pub mod model;
 pub mod pipeline;
 pub mod preprocess;
 pub mod render;
-pub mod runtime;
 pub mod report;
+pub mod runtime;
 pub mod seed;
 pub mod shapes;
 pub mod tensor_file;

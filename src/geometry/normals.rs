@@ -84,11 +84,8 @@ mod tests {
 
     #[test]
     fn flat_patch_normals_point_up() {
-        let m = Mesh::from_arrays(
-            &[[0., 0., 0.], [1., 0., 0.], [1., 1., 0.], [0., 1., 0.]],
-            &[[0, 1, 2], [0, 2, 3]],
-        )
-        .unwrap();
+        let m = Mesh::from_arrays(&[[0., 0., 0.], [1., 0., 0.], [1., 1., 0.], [0., 1., 0.]], &[[0, 1, 2], [0, 2, 3]])
+            .unwrap();
         for w in [Weighting::Area, Weighting::Angle, Weighting::Uniform] {
             for n in vertex_normals(&m, w) {
                 assert!((n - Vec3::z()).norm() < 1e-12);

@@ -139,7 +139,9 @@ impl MeshGraph {
 /// (edge ids grouped by source) so that scatters to sources run without write conflicts.
 #[derive(Debug, Clone)]
 pub struct Csr {
+    /// Number of vertices.
     pub n: usize,
+    /// By-target offsets into `src`/`dst`, length n + 1.
     pub offsets: Vec<u32>,
     /// Source of every edge (CSR order).
     pub src: Vec<u32>,
@@ -152,6 +154,7 @@ pub struct Csr {
 }
 
 impl Csr {
+    /// The CSR of `g` and its by-source view.
     pub fn new(g: &MeshGraph) -> Self {
         let dst = g.targets();
         let mut src_offsets = vec![0u32; g.n + 1];
@@ -170,6 +173,7 @@ impl Csr {
         Self { n: g.n, offsets: g.offsets.clone(), src: g.neighbors.clone(), dst, src_offsets, src_edges }
     }
 
+    /// Number of (directed) edges.
     pub fn n_edges(&self) -> usize {
         self.src.len()
     }

@@ -21,6 +21,7 @@ use super::ops::{self, packed_edge_weights, Collapse};
 /// A graph on a device: the CSR for the kernels and the per-edge index tensors for gathers.
 #[derive(Debug, Clone)]
 pub struct GraphTensors {
+    /// The graph in CSR form (incoming edges per target vertex), for the fused kernels.
     pub csr: Arc<Csr>,
     /// Source vertex per edge, [E] u32.
     pub src: Tensor,
@@ -29,12 +30,15 @@ pub struct GraphTensors {
 }
 
 impl GraphTensors {
+    /// Builds the CSR of `g` and its edge index tensors on `device`.
     pub fn new(g: &MeshGraph, device: &Device) -> Result<Self> {
         let csr = Csr::new(g);
         let src = Tensor::from_slice(&csr.src, csr.src.len(), device)?;
         let dst = Tensor::from_slice(&csr.dst, csr.dst.len(), device)?;
         Ok(Self { csr: Arc::new(csr), src, dst })
     }
+
+    /// Number of vertices.
     pub fn n(&self) -> usize {
         self.csr.n
     }
@@ -44,11 +48,14 @@ impl GraphTensors {
 /// Parameters `{prefix}.weight` [out, in] and `{prefix}.bias` [out].
 #[derive(Debug, Clone)]
 pub struct Linear {
+    /// Weight W, [out, in].
     pub weight: Tensor,
+    /// Bias b, [out]; `None` for a layer without bias.
     pub bias: Option<Tensor>,
 }
 
 impl Linear {
+    /// An `in_dim → out_dim` layer with PyTorch's default init, its parameters under `vb`.
     pub fn new(in_dim: usize, out_dim: usize, bias: bool, vb: VarBuilder) -> Result<Self> {
         Self::with_weight_init(in_dim, out_dim, bias, None, vb)
     }
@@ -91,10 +98,15 @@ impl Linear {
 /// (W_s without bias, on the un-activated x). Parameters `fc_0`, `fc_1`, `shortcut`.
 #[derive(Debug, Clone)]
 pub struct ResnetBlockFC {
+    /// W₀, b₀: C_in → H.
     pub fc_0: Linear,
+    /// W₁, b₁: H → H.
     pub fc_1: Linear,
+    /// W_s (no bias): C_in → H.
     pub shortcut: Linear,
+    /// Input width C_in.
     pub c_in: usize,
+    /// Hidden and output width H.
     pub h: usize,
 }
 
@@ -126,6 +138,7 @@ struct FusedWeights {
 /// vertex without incoming edges gets 0. Parameters under `nn.`.
 #[derive(Debug, Clone)]
 pub struct EdgeConv {
+    /// The edge MLP applied to [x_i, x_j − x_i].
     pub nn: ResnetBlockFC,
 }
 
@@ -176,12 +189,19 @@ impl EdgeConv {
 /// max over the vertices of each frame (the paper).
 #[derive(Debug, Clone)]
 pub struct ResnetECPos {
+    /// Input layer d → 2H.
     pub fc_pos: Linear,
+    /// The [`N_BLOCKS`] EdgeConvs, EC0 first.
     pub blocks: Vec<EdgeConv>,
+    /// Output layer H → c.
     pub fc_c: Linear,
+    /// Input width d (coordinates and their features).
     pub d: usize,
+    /// Output width c.
     pub c: usize,
+    /// Hidden width H.
     pub h: usize,
+    /// Max over the vertices of each frame (the paper) instead of over the channels (the official code).
     pub global_pool: bool,
 }
 
@@ -189,6 +209,8 @@ pub struct ResnetECPos {
 pub const N_BLOCKS: usize = 5;
 
 impl ResnetECPos {
+    /// The network d → c with hidden width H, parameters under `vb`; `zero_init_fc1` zeroes every
+    /// block's W₁ (see [`ResnetBlockFC::new`]).
     pub fn new(d: usize, c: usize, h: usize, global_pool: bool, zero_init_fc1: bool, vb: VarBuilder) -> Result<Self> {
         let fc_pos = Linear::new(d, 2 * h, true, vb.pp("fc_pos"))?;
         let mut blocks = Vec::with_capacity(N_BLOCKS);

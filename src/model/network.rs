@@ -121,8 +121,11 @@ fn path_on(path: Path, t: &Tensor) -> Path {
 /// The whole model: parameters `feat_module.*` (Φ) and `rn_ec.*` (Ψ), the official state-dict names.
 #[derive(Debug, Clone)]
 pub struct NeuroMorph {
+    /// Φ: the feature network (coordinates → features for the matcher).
     pub feat_module: ResnetECPos,
+    /// Ψ: the interpolator (coordinates, target offsets and time → displacements).
     pub rn_ec: ResnetECPos,
+    /// Widths and options the model was built with.
     pub config: NeuroMorphConfig,
 }
 

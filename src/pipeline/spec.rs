@@ -132,8 +132,7 @@ impl PipelineFile {
             |message: String| PipelineError::Toml { path: path.to_path_buf(), line: 0, column: 0, message };
         let mut doc: toml::Table = toml::from_str(text).map_err(|e| toml_error(e.message().to_string()))?;
         crate::pipeline::overrides::apply(&mut doc, overrides).map_err(toml_error)?;
-        Self::deserialize(toml::Value::Table(doc))
-            .map_err(|e| {
+        Self::deserialize(toml::Value::Table(doc)).map_err(|e| {
             let given: Vec<&str> = overrides.iter().map(|o| o.raw.as_str()).collect();
             toml_error(format!("after --set {}: {}", given.join(", --set "), e.message().trim().replace('\n', " ")))
         })

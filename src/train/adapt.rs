@@ -45,7 +45,9 @@ pub struct AdaptConfig {
 impl AdaptConfig {
     /// Checks the settings.
     pub fn validate(&self) -> std::result::Result<(), String> {
-        if !(self.lr.is_finite() && self.lr > 0.0) || !(self.lambda_geo.is_finite() && self.lambda_geo >= 0.0) {
+        let lr_ok = self.lr.is_finite() && self.lr > 0.0;
+        let lambda_ok = self.lambda_geo.is_finite() && self.lambda_geo >= 0.0;
+        if !(lr_ok && lambda_ok) {
             return Err(format!("adapt: lr = {}, lambda_geo = {} (need lr > 0, λ ≥ 0)", self.lr, self.lambda_geo));
         }
         Ok(())

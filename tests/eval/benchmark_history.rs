@@ -116,7 +116,10 @@ fn nightly_runs_are_recorded_compared_and_regressions_exit_3() {
         neuromorph(&cwd)
             .args(["run", "../pipes/nightly.toml", "--out"])
             .arg(&bad)
-            .args(["--set", r#"evaluate.methods=[{ kind = "nearest_neighbour" }, { kind = "random", seed = 1, label = "model" }]"#])
+            .args([
+                "--set",
+                r#"evaluate.methods=[{ kind = "nearest_neighbour" }, { kind = "random", seed = 1, label = "model" }]"#,
+            ])
             .args(flags)
             .output()
             .unwrap()
@@ -189,7 +192,10 @@ fn repository_pipelines_run_from_anywhere() {
     let elsewhere = tempfile::tempdir().unwrap();
     for (file, extra) in [
         ("pipelines/faust_cpu.toml", &[][..]),
-        ("pipelines/nightly_faust.toml", &["--skip", "train", "--set", "match.checkpoint=/nonexistent/ckpt.safetensors"][..]),
+        (
+            "pipelines/nightly_faust.toml",
+            &["--skip", "train", "--set", "match.checkpoint=/nonexistent/ckpt.safetensors"][..],
+        ),
     ] {
         let o = neuromorph(elsewhere.path())
             .arg("run")
@@ -207,7 +213,10 @@ fn repository_pipelines_run_from_anywhere() {
         } else {
             // The data resolves; the one missing input is the checkpoint, named as given.
             assert_eq!(o.status.code(), Some(2), "{file}: {text}");
-            assert!(text.contains("stage `match`: input /nonexistent/ckpt.safetensors does not exist"), "{file}: {text}");
+            assert!(
+                text.contains("stage `match`: input /nonexistent/ckpt.safetensors does not exist"),
+                "{file}: {text}"
+            );
         }
     }
 }

@@ -279,7 +279,11 @@ fn camel_dense_ground_truth_maps() {
         assert_eq!((s.n_pairs, s.mean_error), (4, 0.0), "{label}");
     }
     let nn = &r.method("nearest_neighbour").unwrap().summary;
-    println!("camel (4 pairs, dense ground truth): NN mean {:.4}, ≤0.05 {:.1}%", nn.mean_error, 100.0 * nn.under[0].fraction);
+    println!(
+        "camel (4 pairs, dense ground truth): NN mean {:.4}, ≤0.05 {:.1}%",
+        nn.mean_error,
+        100.0 * nn.under[0].fraction
+    );
     assert!(nn.mean_error > 0.0 && nn.mean_error < 0.3);
     assert!(r.inputs.iter().any(|i| i.path.ends_with("maps/1_to_3")), "ground-truth maps are hashed");
 }

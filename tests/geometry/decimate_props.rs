@@ -6,11 +6,11 @@ use crate::common;
 use std::collections::BTreeSet;
 use std::path::PathBuf;
 
+use common::icosphere;
 use neuromorph::geometry::decimate::{decimate, DecimateError, DecimateOptions, Decimation};
 use neuromorph::geometry::random_remeshing::{random_remeshings, RemeshOptions, Remeshing, ResolutionDraw};
 use neuromorph::geometry::{vertex_normals, NormalWeighting};
 use neuromorph::math::Vec3;
-use common::icosphere;
 use neuromorph::mesh::{Mesh, Topology};
 
 // ---------------------------------------------------------------------------------------------

@@ -23,7 +23,8 @@ fn data(rel: &str) -> Option<PathBuf> {
 /// f32, values with 17 significant digits).
 fn awkward_mesh(seed: u64) -> Mesh {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
-    let mut v: Vec<Vec3> = (0..200).map(|_| Vec3::new(rng.gen_range(-2.0..2.0), rng.gen(), rng.gen::<f64>() * 1e-3)).collect();
+    let mut v: Vec<Vec3> =
+        (0..200).map(|_| Vec3::new(rng.gen_range(-2.0..2.0), rng.gen(), rng.gen::<f64>() * 1e-3)).collect();
     v.extend([
         Vec3::new(-0.0, 1e-30, 1e30),
         Vec3::new(f32::MIN_POSITIVE as f64 / 8.0, 0.1, 1.0 / 3.0),
@@ -57,7 +58,8 @@ fn generated_mesh_round_trips_bitwise_in_every_format_and_precision() {
         for precision in [Precision::F32, Precision::F64] {
             let opts = WriteOptions { precision, ply_encoding };
             let bytes = encode_mesh(&m, format, &opts);
-            let back = parse_mesh(&bytes, format, Path::new("mem")).unwrap_or_else(|e| panic!("{format:?} {opts:?}: {e}"));
+            let back =
+                parse_mesh(&bytes, format, Path::new("mem")).unwrap_or_else(|e| panic!("{format:?} {opts:?}: {e}"));
             assert_eq!(back.faces(), m.faces(), "{format:?} {opts:?}");
             match precision {
                 // f32 output: reads back as exactly the f32-rounded input.
@@ -177,7 +179,9 @@ fn all_real_meshes_read() {
 /// `vertex_index` naming, double coordinates, extra properties and elements, all encodings.
 #[test]
 fn ply_variants_from_an_independent_writer() {
-    use ply_rs_bw::ply::{Addable, DefaultElement, ElementDef, Encoding, Ply, Property, PropertyDef, PropertyType, ScalarType};
+    use ply_rs_bw::ply::{
+        Addable, DefaultElement, ElementDef, Encoding, Ply, Property, PropertyDef, PropertyType, ScalarType,
+    };
     let m = awkward_mesh(11);
     let quads_as_tris = m.faces();
     let list_types = [
@@ -195,7 +199,8 @@ fn ply_variants_from_an_independent_writer() {
                 // An element before the vertices, to be skipped.
                 let mut cam = ElementDef::new("camera".into());
                 cam.properties.add(PropertyDef::new("view_px".into(), PropertyType::Scalar(ScalarType::Float)));
-                cam.properties.add(PropertyDef::new("tags".into(), PropertyType::List(ScalarType::UChar, ScalarType::Short)));
+                cam.properties
+                    .add(PropertyDef::new("tags".into(), PropertyType::List(ScalarType::UChar, ScalarType::Short)));
                 ply.header.elements.add(cam);
                 let mut ve = ElementDef::new("vertex".into());
                 let ct = if double { ScalarType::Double } else { ScalarType::Float };
@@ -205,7 +210,8 @@ fn ply_variants_from_an_independent_writer() {
                 ve.properties.add(PropertyDef::new("red".into(), PropertyType::Scalar(ScalarType::UChar)));
                 ply.header.elements.add(ve);
                 let mut fe = ElementDef::new("face".into());
-                fe.properties.add(PropertyDef::new(index_name.into(), PropertyType::List(count_t.clone(), index_t.clone())));
+                fe.properties
+                    .add(PropertyDef::new(index_name.into(), PropertyType::List(count_t.clone(), index_t.clone())));
                 fe.properties.add(PropertyDef::new("flags".into(), PropertyType::Scalar(ScalarType::Int)));
                 ply.header.elements.add(fe);
 
@@ -245,7 +251,8 @@ fn ply_variants_from_an_independent_writer() {
                 let mut buf = Vec::new();
                 ply_rs_bw::writer::Writer::new().write_ply(&mut buf, &mut ply).unwrap();
                 let what = format!("{encoding:?} {count_t:?}/{index_t:?} double={double}");
-                let back = parse_mesh(&buf, MeshFormat::Ply, Path::new("mem.ply")).unwrap_or_else(|e| panic!("{what}: {e}"));
+                let back =
+                    parse_mesh(&buf, MeshFormat::Ply, Path::new("mem.ply")).unwrap_or_else(|e| panic!("{what}: {e}"));
                 assert_eq!(back.faces(), m.faces(), "{what}");
                 if double && encoding != Encoding::Ascii {
                     assert_eq!(f64_bits(&back), f64_bits(&m), "{what}");
@@ -272,7 +279,8 @@ g top\nusemtl m\nf 1/1/1 2/1/1 3/1/1 4/1/1\ng side\nv 0 0 1\nv 1 0 1\nf 1//1 2//
     assert_eq!(ours.faces(), &[[0, 1, 2], [0, 2, 3], [0, 1, 6], [5, 6, 2], [5, 2, 3]]);
 
     let opts = tobj::LoadOptions { single_index: false, triangulate: true, ignore_points: true, ignore_lines: true };
-    let (models, _) = tobj::load_obj_buf(&mut text.as_bytes(), &opts, |_| Err(tobj::LoadError::OpenFileFailed)).unwrap();
+    let (models, _) =
+        tobj::load_obj_buf(&mut text.as_bytes(), &opts, |_| Err(tobj::LoadError::OpenFileFailed)).unwrap();
     let mut theirs: Vec<[[f64; 3]; 3]> = Vec::new();
     for model in &models {
         let p = &model.mesh.positions;
@@ -281,9 +289,7 @@ g top\nusemtl m\nf 1/1/1 2/1/1 3/1/1 4/1/1\ng side\nv 0 0 1\nv 1 0 1\nf 1//1 2//
             theirs.push([c(t[0]), c(t[1]), c(t[2])]);
         }
     }
-    let mine: Vec<[[f64; 3]; 3]> = (0..ours.n_faces())
-        .map(|f| ours.triangle(f).map(|v| [v.x, v.y, v.z]))
-        .collect();
+    let mine: Vec<[[f64; 3]; 3]> = (0..ours.n_faces()).map(|f| ours.triangle(f).map(|v| [v.x, v.y, v.z])).collect();
     assert_eq!(mine, theirs);
     // Per-vertex colours after x y z (tobj refuses files where only some vertices have them).
     let coloured = text.replace("v 1 0 1\n", "v 1 0 1 0.5 0.5 0.5\n");
@@ -294,7 +300,9 @@ g top\nusemtl m\nf 1/1/1 2/1/1 3/1/1 4/1/1\ng side\nv 0 0 1\nv 1 0 1\nf 1//1 2//
 /// The oracle's trimesh reads what our writers wrote: same vertex count, faces and coordinates.
 #[test]
 fn oracle_trimesh_reads_our_files() {
-    let Some(py) = common::oracle_python() else { return common::skip("oracle python missing (NEUROMORPH_ORACLE_PYTHON)") };
+    let Some(py) = common::oracle_python() else {
+        return common::skip("oracle python missing (NEUROMORPH_ORACLE_PYTHON)");
+    };
     let m = awkward_mesh(5);
     let dir = tempfile::tempdir().unwrap();
     let mut files = Vec::new();
@@ -359,7 +367,8 @@ property uchar alpha\nelement face 2\nproperty list uint uint vertex_index\nprop
 
 #[test]
 fn error_messages_name_file_and_place() {
-    let e = parse_mesh(b"OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 5\n", MeshFormat::Off, Path::new("shapes/a.off")).unwrap_err();
+    let e = parse_mesh(b"OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 5\n", MeshFormat::Off, Path::new("shapes/a.off"))
+        .unwrap_err();
     assert_eq!(e.to_string(), "shapes/a.off: face 0 refers to vertex 5, but there are 3 vertices (line 6)");
     let e = parse_mesh(b"OFF\n3 1 0\n0 0 0\n", MeshFormat::Off, Path::new("b.off")).unwrap_err();
     assert_eq!(e.to_string(), "b.off: file ends after 1 of 3 declared vertex elements (line 3)");
@@ -368,11 +377,14 @@ fn error_messages_name_file_and_place() {
 /// Our readers against the oracle's trimesh on real files: same vertices (bit for bit) and faces.
 #[test]
 fn oracle_trimesh_agrees_on_real_files() {
-    let Some(py) = common::oracle_python() else { return common::skip("oracle python missing (NEUROMORPH_ORACLE_PYTHON)") };
-    let files: Vec<PathBuf> = ["faust_r/shapes/000.off", "faust_reg/tr_reg_000.ply", "camel_gallop/camel-gallop-01.off"]
-        .iter()
-        .filter_map(|r| data(r))
-        .collect();
+    let Some(py) = common::oracle_python() else {
+        return common::skip("oracle python missing (NEUROMORPH_ORACLE_PYTHON)");
+    };
+    let files: Vec<PathBuf> =
+        ["faust_r/shapes/000.off", "faust_reg/tr_reg_000.ply", "camel_gallop/camel-gallop-01.off"]
+            .iter()
+            .filter_map(|r| data(r))
+            .collect();
     if files.len() < 3 {
         return common::skip("../shared/data meshes missing");
     }

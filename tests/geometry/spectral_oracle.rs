@@ -40,7 +40,8 @@ fn check(py: &Path, mesh_path: &Path, dir: &Path, name: &str) {
     let rust_s = t0.elapsed().as_secs_f64();
     let out = dir.join(format!("{name}.json"));
     let script = common::repo_root().join("tests/oracle/spectral_oracle.py");
-    let st = Command::new(py).arg(&script).arg(mesh_path).arg(&l).arg(&m).arg(K.to_string()).arg(&out).status().unwrap();
+    let st =
+        Command::new(py).arg(&script).arg(mesh_path).arg(&l).arg(&m).arg(K.to_string()).arg(&out).status().unwrap();
     assert!(st.success(), "oracle failed on {name}");
     let res: serde_json::Value = serde_json::from_slice(&std::fs::read(&out).unwrap()).unwrap();
     let f = |k: &str| res[k].as_f64().unwrap();

@@ -46,10 +46,8 @@ fn inspect_pair_matches_official_outputs() {
     };
     let dir = tempfile::tempdir().unwrap();
     // Official state-dict names, as a checkpoint converted from PyTorch would have them.
-    let w: HashMap<String, Tensor> = fx
-        .iter()
-        .filter_map(|(k, v)| k.strip_prefix("weights.").map(|s| (s.to_string(), v.clone())))
-        .collect();
+    let w: HashMap<String, Tensor> =
+        fx.iter().filter_map(|(k, v)| k.strip_prefix("weights.").map(|s| (s.to_string(), v.clone()))).collect();
     assert_eq!(w.len(), 58);
     let weights = dir.path().join("weights.safetensors");
     candle_core::safetensors::save(&w, &weights).unwrap();

@@ -14,16 +14,11 @@ fn max_rel(a: &Tensor, b: &Tensor) -> f64 {
     let a: Vec<f64> = a.flatten_all().unwrap().to_vec1().unwrap();
     let b: Vec<f64> = b.flatten_all().unwrap().to_vec1().unwrap();
     let bmax = b.iter().fold(0f64, |m, v| m.max(v.abs())).max(1e-300);
-    a.iter()
-        .zip(&b)
-        .fold(0f64, |m, (x, y)| m.max((x - y).abs()))
-        / bmax
+    a.iter().zip(&b).fold(0f64, |m, (x, y)| m.max((x - y).abs())) / bmax
 }
 
 fn rand_like(t: &Tensor, rng: &mut rand_chacha::ChaCha8Rng) -> Tensor {
-    let v: Vec<f64> = (0..t.elem_count())
-        .map(|_| rng.gen_range(-1.0..1.0))
-        .collect();
+    let v: Vec<f64> = (0..t.elem_count()).map(|_| rng.gen_range(-1.0..1.0)).collect();
     Tensor::from_vec(v, t.shape(), t.device()).unwrap()
 }
 
@@ -37,25 +32,16 @@ fn run(global_pool: bool) {
     }
     let dev = Device::Cpu;
     let fx = candle_core::safetensors::load(&path, &dev).unwrap();
-    let cfg = NeuroMorphConfig {
-        global_pool,
-        ..Default::default()
-    };
+    let cfg = NeuroMorphConfig { global_pool, ..Default::default() };
     let (varmap, model) = NeuroMorph::init(cfg, 0, DType::F64, &dev).unwrap();
     for (k, v) in &fx {
         if let Some(name) = k.strip_prefix("weights.") {
-            varmap.data().lock().unwrap()[name]
-                .set(&v.to_dtype(DType::F64).unwrap())
-                .unwrap();
+            varmap.data().lock().unwrap()[name].set(&v.to_dtype(DType::F64).unwrap()).unwrap();
         }
     }
     let shape = |s: &str| {
-        let v: Vec<[f32; 3]> = fx[&format!("input.{s}.vert")]
-            .to_vec2::<f32>()
-            .unwrap()
-            .into_iter()
-            .map(|r| [r[0], r[1], r[2]])
-            .collect();
+        let v: Vec<[f32; 3]> =
+            fx[&format!("input.{s}.vert")].to_vec2::<f32>().unwrap().into_iter().map(|r| [r[0], r[1], r[2]]).collect();
         let f: Vec<[u32; 3]> = fx[&format!("input.{s}.faces")]
             .to_vec2::<i64>()
             .unwrap()
@@ -65,24 +51,15 @@ fn run(global_pool: bool) {
         let n = neuromorph::geometry::vertex_normals_neuromorph(&v, &f);
         ShapeInput::from_arrays(&v, &n, &f, DType::F64, &dev).unwrap()
     };
-    let input = PairInput {
-        x: shape("X"),
-        y: shape("Y"),
-        num_timesteps: 1,
-    };
+    let input = PairInput { x: shape("X"), y: shape("Y"), num_timesteps: 1 };
     let fast = model.forward(&input).unwrap();
     let naive = model.forward_reference(&input).unwrap();
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(11);
-    let (wf, wp, wq) = (
-        rand_like(&fast.frames, &mut rng),
-        rand_like(&fast.pi, &mut rng),
-        rand_like(&fast.pi_inv, &mut rng),
-    );
+    let (wf, wp, wq) =
+        (rand_like(&fast.frames, &mut rng), rand_like(&fast.pi, &mut rng), rand_like(&fast.pi_inv, &mut rng));
     let loss = |o: &neuromorph::model::PairOutput| {
         ((&o.frames * &wf).unwrap().sum_all().unwrap()
-            + ((&o.pi * &wp).unwrap().sum_all().unwrap()
-                + (&o.pi_inv * &wq).unwrap().sum_all().unwrap())
-            .unwrap())
+            + ((&o.pi * &wp).unwrap().sum_all().unwrap() + (&o.pi_inv * &wq).unwrap().sum_all().unwrap()).unwrap())
         .unwrap()
     };
     for (name, a, b) in [
@@ -103,23 +80,14 @@ fn run(global_pool: bool) {
     names.sort();
     let mut worst = (0f64, String::new());
     for name in names {
-        let (a, b) = (
-            gf.get(&vars[name]).expect("fast grad"),
-            gn.get(&vars[name]).expect("naive grad"),
-        );
+        let (a, b) = (gf.get(&vars[name]).expect("fast grad"), gn.get(&vars[name]).expect("naive grad"));
         let e = max_rel(a, b);
         if e > worst.0 {
             worst = (e, name.clone());
         }
-        assert!(
-            e < 1e-8,
-            "gradient of {name}: fast vs naive max-rel {e:.2e}"
-        );
+        assert!(e < 1e-8, "gradient of {name}: fast vs naive max-rel {e:.2e}");
     }
-    println!(
-        "global_pool={global_pool} worst parameter gradient fast vs naive: {:.2e} ({})",
-        worst.0, worst.1
-    );
+    println!("global_pool={global_pool} worst parameter gradient fast vs naive: {:.2e} ({})", worst.0, worst.1);
 }
 
 #[test]

@@ -2,14 +2,11 @@
 //! the time grid, config defaults and input validation.
 
 use candle_core::{DType, Device, Tensor};
-use neuromorph::model::{
-    timesteps, MeshGraph, NeuroMorph, NeuroMorphConfig, PairInput, ShapeInput,
-};
+use neuromorph::model::{timesteps, MeshGraph, NeuroMorph, NeuroMorphConfig, PairInput, ShapeInput};
 
 #[test]
 fn parameter_names_count_and_init_bounds() {
-    let (varmap, _) =
-        NeuroMorph::init(NeuroMorphConfig::default(), 3, DType::F32, &Device::Cpu).unwrap();
+    let (varmap, _) = NeuroMorph::init(NeuroMorphConfig::default(), 3, DType::F32, &Device::Cpu).unwrap();
     let data = varmap.data().lock().unwrap();
     assert_eq!(data.len(), 58);
     let total: usize = data.values().map(|v| v.elem_count()).sum();
@@ -22,21 +19,12 @@ fn parameter_names_count_and_init_bounds() {
     ] {
         assert!(data.contains_key(name), "missing {name}");
     }
-    assert!(
-        !data.contains_key("feat_module.block_0.nn.shortcut.bias"),
-        "the shortcut has no bias"
-    );
+    assert!(!data.contains_key("feat_module.block_0.nn.shortcut.bias"), "the shortcut has no bias");
     assert_eq!(data["rn_ec.block_1.nn.fc_0.weight"].dims(), &[128, 526]);
-    assert_eq!(
-        data["feat_module.block_1.nn.fc_0.weight"].dims(),
-        &[128, 524]
-    );
+    assert_eq!(data["feat_module.block_1.nn.fc_0.weight"].dims(), &[128, 524]);
     for (name, v) in data.iter() {
-        let fan_in = if name.ends_with(".bias") {
-            data[&name.replace(".bias", ".weight")].dims()[1]
-        } else {
-            v.dims()[1]
-        };
+        let fan_in =
+            if name.ends_with(".bias") { data[&name.replace(".bias", ".weight")].dims()[1] } else { v.dims()[1] };
         let k = 1.0 / (fan_in as f64).sqrt();
         let vals: Vec<f32> = v.flatten_all().unwrap().to_vec1().unwrap();
         let max = vals.iter().fold(0f32, |m, x| m.max(x.abs())) as f64;
@@ -44,23 +32,14 @@ fn parameter_names_count_and_init_bounds() {
         if vals.len() >= 1000 {
             // Uniform on ±k: the extreme is close to k and the mean square is k²/3.
             let ms = vals.iter().map(|x| (*x as f64).powi(2)).sum::<f64>() / vals.len() as f64;
-            assert!(
-                max > 0.95 * k && (ms / (k * k / 3.0) - 1.0).abs() < 0.1,
-                "{name}: not U(±1/sqrt(fan_in))"
-            );
+            assert!(max > 0.95 * k && (ms / (k * k / 3.0) - 1.0).abs() < 0.1, "{name}: not U(±1/sqrt(fan_in))");
         }
     }
     drop(data);
-    let (v2, _) =
-        NeuroMorph::init(NeuroMorphConfig::default(), 3, DType::F32, &Device::Cpu).unwrap();
-    let (v3, _) =
-        NeuroMorph::init(NeuroMorphConfig::default(), 4, DType::F32, &Device::Cpu).unwrap();
+    let (v2, _) = NeuroMorph::init(NeuroMorphConfig::default(), 3, DType::F32, &Device::Cpu).unwrap();
+    let (v3, _) = NeuroMorph::init(NeuroMorphConfig::default(), 4, DType::F32, &Device::Cpu).unwrap();
     let get = |m: &candle_nn::VarMap| {
-        m.data().lock().unwrap()["rn_ec.block_2.nn.fc_1.weight"]
-            .flatten_all()
-            .unwrap()
-            .to_vec1::<f32>()
-            .unwrap()
+        m.data().lock().unwrap()["rn_ec.block_2.nn.fc_1.weight"].flatten_all().unwrap().to_vec1::<f32>().unwrap()
     };
     assert_eq!(get(&varmap), get(&v2), "same seed, same weights");
     assert_ne!(get(&varmap), get(&v3), "another seed, other weights");
@@ -68,21 +47,11 @@ fn parameter_names_count_and_init_bounds() {
 
 #[test]
 fn zero_init_fc1_option_zeroes_only_fc1_weights() {
-    let cfg = NeuroMorphConfig {
-        zero_init_fc1: true,
-        ..Default::default()
-    };
+    let cfg = NeuroMorphConfig { zero_init_fc1: true, ..Default::default() };
     let (varmap, _) = NeuroMorph::init(cfg, 0, DType::F32, &Device::Cpu).unwrap();
     let data = varmap.data().lock().unwrap();
     for (name, v) in data.iter() {
-        let zero = v
-            .abs()
-            .unwrap()
-            .sum_all()
-            .unwrap()
-            .to_scalar::<f32>()
-            .unwrap()
-            == 0.0;
+        let zero = v.abs().unwrap().sum_all().unwrap().to_scalar::<f32>().unwrap() == 0.0;
         assert_eq!(zero, name.ends_with("fc_1.weight"), "{name}");
     }
 }
@@ -101,49 +70,24 @@ fn time_grid_is_k_over_t() {
 #[test]
 fn config_defaults_and_serde() {
     let c = NeuroMorphConfig::default();
-    assert_eq!(
-        (c.hidden, c.sigma, c.global_pool, c.zero_init_fc1),
-        (128, 100.0, false, false)
-    );
+    assert_eq!((c.hidden, c.sigma, c.global_pool, c.zero_init_fc1), (128, 100.0, false, false));
     let parsed: NeuroMorphConfig = toml::from_str("global_pool = true").unwrap();
     assert!(parsed.global_pool && parsed.hidden == 128);
-    assert!(
-        toml::from_str::<NeuroMorphConfig>("hiden = 3").is_err(),
-        "unknown keys are rejected"
-    );
+    assert!(toml::from_str::<NeuroMorphConfig>("hiden = 3").is_err(), "unknown keys are rejected");
 }
 
 #[test]
 fn mismatched_inputs_are_errors_not_panics() {
     let dev = Device::Cpu;
-    let (_, model) = NeuroMorph::init(
-        NeuroMorphConfig {
-            hidden: 8,
-            ..Default::default()
-        },
-        0,
-        DType::F32,
-        &dev,
-    )
-    .unwrap();
+    let (_, model) =
+        NeuroMorph::init(NeuroMorphConfig { hidden: 8, ..Default::default() }, 0, DType::F32, &dev).unwrap();
     let faces = [[0u32, 1, 2], [0, 2, 3], [0, 3, 1], [1, 3, 2]];
-    let v = [
-        [0.0f32, 0.0, 0.0],
-        [1.0, 0.0, 0.0],
-        [0.0, 1.0, 0.0],
-        [0.0, 0.0, 1.0],
-    ];
+    let v = [[0.0f32, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
     let good = ShapeInput::from_arrays(&v, &v, &faces, DType::F32, &dev).unwrap();
     let mut bad = good.clone();
     bad.graph = MeshGraph::from_faces(5, &faces).unwrap();
     assert!(model.features(&bad).is_err());
-    let out = model
-        .forward(&PairInput {
-            x: good.clone(),
-            y: good.clone(),
-            num_timesteps: 2,
-        })
-        .unwrap();
+    let out = model.forward(&PairInput { x: good.clone(), y: good.clone(), num_timesteps: 2 }).unwrap();
     assert_eq!(out.frames.dims(), &[3, 4, 3]);
     assert_eq!(out.pi.dims(), &[4, 4]);
     let wrong = Tensor::zeros((3, 3), DType::F32, &dev).unwrap();

@@ -11,25 +11,14 @@ use rand_chacha::ChaCha8Rng;
 
 /// Octahedron (vertices 0..6) plus an isolated vertex 6.
 fn graph() -> (MeshGraph, Arc<Csr>) {
-    let faces = [
-        [0, 1, 2],
-        [0, 2, 3],
-        [0, 3, 4],
-        [0, 4, 1],
-        [5, 2, 1],
-        [5, 3, 2],
-        [5, 4, 3],
-        [5, 1, 4],
-    ];
+    let faces = [[0, 1, 2], [0, 2, 3], [0, 3, 4], [0, 4, 1], [5, 2, 1], [5, 3, 2], [5, 4, 3], [5, 1, 4]];
     let g = MeshGraph::from_faces(7, &faces).unwrap();
     let c = Arc::new(Csr::new(&g));
     (g, c)
 }
 
 fn rand_t(rng: &mut ChaCha8Rng, shape: (usize, usize)) -> Tensor {
-    let v: Vec<f64> = (0..shape.0 * shape.1)
-        .map(|_| rng.gen_range(-1.0..1.0))
-        .collect();
+    let v: Vec<f64> = (0..shape.0 * shape.1).map(|_| rng.gen_range(-1.0..1.0)).collect();
     Tensor::from_vec(v, shape, &Device::Cpu).unwrap()
 }
 
@@ -42,27 +31,18 @@ fn check_grad(name: &str, inputs: &[Tensor], f: &dyn Fn(&[Tensor]) -> Tensor) {
     let mut rng = ChaCha8Rng::seed_from_u64(7);
     let out0 = f(inputs);
     let w = rand_t(&mut rng, out0.dims2().unwrap());
-    let vars: Vec<Var> = inputs
-        .iter()
-        .map(|t| Var::from_tensor(t).unwrap())
-        .collect();
+    let vars: Vec<Var> = inputs.iter().map(|t| Var::from_tensor(t).unwrap()).collect();
     let vt: Vec<Tensor> = vars.iter().map(|v| v.as_tensor().clone()).collect();
     let loss = (f(&vt) * &w).unwrap().sum_all().unwrap();
     let grads = loss.backward().unwrap();
-    let lossf = |xs: &[Tensor]| -> f64 {
-        (f(xs) * &w)
-            .unwrap()
-            .sum_all()
-            .unwrap()
-            .to_scalar::<f64>()
-            .unwrap()
-    };
+    let lossf = |xs: &[Tensor]| -> f64 { (f(xs) * &w).unwrap().sum_all().unwrap().to_scalar::<f64>().unwrap() };
     let h = 1e-6;
     let mut worst = 0f64;
     for (k, v) in vars.iter().enumerate() {
-        let g = grads.get(v).map(to2).unwrap_or_else(|| {
-            vec![vec![0.0; inputs[k].dim(1).unwrap()]; inputs[k].dim(0).unwrap()]
-        });
+        let g = grads
+            .get(v)
+            .map(to2)
+            .unwrap_or_else(|| vec![vec![0.0; inputs[k].dim(1).unwrap()]; inputs[k].dim(0).unwrap()]);
         let base = to2(&inputs[k]);
         for r in 0..base.len() {
             for c in 0..base[0].len() {
@@ -78,11 +58,7 @@ fn check_grad(name: &str, inputs: &[Tensor], f: &dyn Fn(&[Tensor]) -> Tensor) {
                 let fd = (lossf(&xp) - lossf(&xm)) / (2.0 * h);
                 let e = (fd - g[r][c]).abs();
                 worst = worst.max(e);
-                assert!(
-                    e < 1e-6,
-                    "{name}: input {k} [{r},{c}]: backward {} vs finite difference {fd}",
-                    g[r][c]
-                );
+                assert!(e < 1e-6, "{name}: input {k} [{r},{c}]: backward {} vs finite difference {fd}", g[r][c]);
             }
         }
     }
@@ -99,31 +75,19 @@ fn segment_max_forward_and_gradient() {
     for (i, row) in out.iter().enumerate() {
         for (c, &o) in row.iter().enumerate() {
             let seg = csr.seg(i);
-            let r = if seg.is_empty() {
-                0.0
-            } else {
-                seg.map(|e| mv[e][c]).fold(f64::NEG_INFINITY, f64::max)
-            };
+            let r = if seg.is_empty() { 0.0 } else { seg.map(|e| mv[e][c]).fold(f64::NEG_INFINITY, f64::max) };
             assert_eq!(o, r);
         }
     }
     assert!(out[6].iter().all(|&v| v == 0.0), "isolated vertex gets 0");
-    check_grad("segment_max", &[m], &|x| {
-        ops::segment_max(&x[0], &csr).unwrap()
-    });
+    check_grad("segment_max", &[m], &|x| ops::segment_max(&x[0], &csr).unwrap());
 }
 
 #[test]
 fn segment_max_ties_send_the_gradient_once() {
     let (g, csr) = graph();
-    let m = Var::from_tensor(&Tensor::ones((g.n_edges(), 2), DType::F64, &Device::Cpu).unwrap())
-        .unwrap();
-    let gr = ops::segment_max(m.as_tensor(), &csr)
-        .unwrap()
-        .sum_all()
-        .unwrap()
-        .backward()
-        .unwrap();
+    let m = Var::from_tensor(&Tensor::ones((g.n_edges(), 2), DType::F64, &Device::Cpu).unwrap()).unwrap();
+    let gr = ops::segment_max(m.as_tensor(), &csr).unwrap().sum_all().unwrap().backward().unwrap();
     let gm = to2(gr.get(&m).unwrap());
     // Exactly one edge per (non-isolated vertex, channel) receives the unit gradient.
     let total: f64 = gm.iter().flatten().sum();
@@ -146,9 +110,7 @@ fn gather_diff_relu_forward_and_gradient() {
             assert_eq!(d[e][c], (xv[j as usize][c] - xv[i as usize][c]).max(0.0));
         }
     }
-    check_grad("gather_diff_relu", &[x], &|x| {
-        ops::gather_diff_relu(&x[0], &csr).unwrap()
-    });
+    check_grad("gather_diff_relu", &[x], &|x| ops::gather_diff_relu(&x[0], &csr).unwrap());
 }
 
 #[test]
@@ -164,9 +126,7 @@ fn edge_hidden_forward_and_gradient_single_and_shared_frames() {
             assert_eq!(hv[e][c], (pv[e][c] + uv[i as usize][c]).max(0.0));
         }
     }
-    check_grad("edge_hidden", &[p.clone(), u], &|x| {
-        ops::edge_hidden(&x[0], &x[1], &csr, 1).unwrap()
-    });
+    check_grad("edge_hidden", &[p.clone(), u], &|x| ops::edge_hidden(&x[0], &x[1], &csr, 1).unwrap());
     // Three frames sharing one P.
     let csr3 = Arc::new(Csr::new(&g.replicate(3)));
     let u3 = rand_t(&mut rng, (21, 3));
@@ -178,9 +138,7 @@ fn edge_hidden_forward_and_gradient_single_and_shared_frames() {
             assert_eq!(h3[e][c], (pv[e % e1][c] + u3v[i as usize][c]).max(0.0));
         }
     }
-    check_grad("edge_hidden (3 frames, shared P)", &[p, u3], &|x| {
-        ops::edge_hidden(&x[0], &x[1], &csr3, 3).unwrap()
-    });
+    check_grad("edge_hidden (3 frames, shared P)", &[p, u3], &|x| ops::edge_hidden(&x[0], &x[1], &csr3, 3).unwrap());
 }
 
 #[test]
@@ -197,39 +155,24 @@ fn ops_reject_mismatched_shapes_and_dtypes() {
 fn add_bias_softmax_rows_and_soft_map_match_candle_and_finite_differences() {
     let mut rng = ChaCha8Rng::seed_from_u64(5);
     let x = rand_t(&mut rng, (9, 4));
-    let b = Tensor::from_vec(
-        (0..4)
-            .map(|_| rng.gen_range(-1.0..1.0))
-            .collect::<Vec<f64>>(),
-        4,
-        &Device::Cpu,
-    )
-    .unwrap();
+    let b = Tensor::from_vec((0..4).map(|_| rng.gen_range(-1.0..1.0)).collect::<Vec<f64>>(), 4, &Device::Cpu).unwrap();
     let ours = ops::add_bias(&x, &b).unwrap();
     let theirs = x.broadcast_add(&b).unwrap();
     assert_eq!(to2(&ours), to2(&theirs));
     let b2 = b.unsqueeze(0).unwrap();
-    check_grad("add_bias", &[x.clone(), b2], &|t| {
-        ops::add_bias(&t[0], &t[1].squeeze(0).unwrap()).unwrap()
-    });
+    check_grad("add_bias", &[x.clone(), b2], &|t| ops::add_bias(&t[0], &t[1].squeeze(0).unwrap()).unwrap());
     let s = rand_t(&mut rng, (5, 6));
     let ours = to2(&ops::softmax_rows(&s, 3.0).unwrap());
     let theirs = to2(&candle_nn::ops::softmax(&(&s * 3.0).unwrap(), 1).unwrap());
     for (a, b) in ours.iter().flatten().zip(theirs.iter().flatten()) {
         assert!((a - b).abs() < 1e-15);
     }
-    check_grad("softmax_rows", &[s], &|t| {
-        ops::softmax_rows(&t[0], 3.0).unwrap()
-    });
+    check_grad("softmax_rows", &[s], &|t| ops::softmax_rows(&t[0], 3.0).unwrap());
     // The matcher's fused scores + softmax, both argument orders (Π and Π_inv).
     let a = rand_t(&mut rng, (5, 3));
     let b = rand_t(&mut rng, (7, 3));
-    check_grad("soft_map", &[a.clone(), b.clone()], &|t| {
-        ops::soft_map(&t[0], &t[1], 3.0).unwrap()
-    });
-    check_grad("soft_map (swapped)", &[b, a], &|t| {
-        ops::soft_map(&t[0], &t[1], 3.0).unwrap()
-    });
+    check_grad("soft_map", &[a.clone(), b.clone()], &|t| ops::soft_map(&t[0], &t[1], 3.0).unwrap());
+    check_grad("soft_map (swapped)", &[b, a], &|t| ops::soft_map(&t[0], &t[1], 3.0).unwrap());
 }
 
 #[test]
@@ -237,13 +180,8 @@ fn reference_segment_max_equals_the_kernel_with_gradients() {
     let (g, csr) = graph();
     let mut rng = ChaCha8Rng::seed_from_u64(8);
     let m = rand_t(&mut rng, (g.n_edges(), 4));
-    assert_eq!(
-        to2(&ops::segment_max_reference(&m, &csr).unwrap()),
-        to2(&ops::segment_max(&m, &csr).unwrap())
-    );
-    check_grad("segment_max_reference", &[m], &|x| {
-        ops::segment_max_reference(&x[0], &csr).unwrap()
-    });
+    assert_eq!(to2(&ops::segment_max_reference(&m, &csr).unwrap()), to2(&ops::segment_max(&m, &csr).unwrap()));
+    check_grad("segment_max_reference", &[m], &|x| ops::segment_max_reference(&x[0], &csr).unwrap());
 }
 
 #[test]
@@ -258,9 +196,7 @@ fn vertex_max_concat_forward_and_gradient() {
         let want: Vec<f64> = hv[i].iter().cloned().chain([m]).chain(pv[i].iter().cloned()).collect();
         assert_eq!(x[i], want);
     }
-    check_grad("vertex_max_concat", &[h, p], &|t| {
-        ops::vertex_max_concat(&t[0], &t[1]).unwrap()
-    });
+    check_grad("vertex_max_concat", &[h, p], &|t| ops::vertex_max_concat(&t[0], &t[1]).unwrap());
 }
 
 #[test]
@@ -280,7 +216,5 @@ fn packed_edge_weights_relu_and_row_normalisation_gradients() {
     let x = (x.sign().unwrap() * 0.1 + &x).unwrap();
     check_grad("relu_parallel", &[x], &|t| ops::relu_parallel(&t[0]).unwrap());
     let f = rand_t(&mut rng, (9, 6));
-    check_grad("normalize_rows", &[f], &|t| {
-        neuromorph::model::ops::normalize_rows(&t[0]).unwrap()
-    });
+    check_grad("normalize_rows", &[f], &|t| neuromorph::model::ops::normalize_rows(&t[0]).unwrap());
 }

@@ -177,12 +177,17 @@ out = "evaluation.json"
     let pair = PairSample { pair: 0, x: sx.clone(), y: sy.clone(), angle: 0.0 };
     let phase = Phase { from_epoch: 0, num_timesteps: 0, lambda_geo: 50.0 };
     let loss = |m: &neuromorph::model::NeuroMorph| {
-        neuromorph::train::trainer::pair_loss(m, &pair, phase, neuromorph::model::loss::N_NORMALIZE, &device).unwrap().1.total
+        neuromorph::train::trainer::pair_loss(m, &pair, phase, neuromorph::model::loss::N_NORMALIZE, &device)
+            .unwrap()
+            .1
+            .total
     };
     let before = loss(&loaded.model);
-    let same = adapt_to_pair(&loaded, &sx, &sy, &AdaptConfig { steps: 0, lr: 1e-3, lambda_geo: 50.0 }, &device).unwrap();
+    let same =
+        adapt_to_pair(&loaded, &sx, &sy, &AdaptConfig { steps: 0, lr: 1e-3, lambda_geo: 50.0 }, &device).unwrap();
     assert_eq!(loss(&same), before);
-    let adapted = adapt_to_pair(&loaded, &sx, &sy, &AdaptConfig { steps: 8, lr: 1e-3, lambda_geo: 50.0 }, &device).unwrap();
+    let adapted =
+        adapt_to_pair(&loaded, &sx, &sy, &AdaptConfig { steps: 8, lr: 1e-3, lambda_geo: 50.0 }, &device).unwrap();
     let after = loss(&adapted);
     assert!(after < 0.9 * before, "loss {before} → {after}");
     assert_eq!(loss(&loaded.model), before, "the trained weights changed");

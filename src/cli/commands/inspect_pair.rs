@@ -124,11 +124,8 @@ pub fn run(args: InspectPairArgs, global: &GlobalArgs) -> anyhow::Result<ExitSta
     let (y, mesh_y) = shape(&args.y)?;
     let out = model.forward(&PairInput { x: x.clone(), y: y.clone(), num_timesteps: args.timesteps })?;
     let graph = ArapGraph::from_faces(mesh_x.vertices().len(), mesh_x.faces())?;
-    let d = if args.lambda_geo > 0.0 {
-        Some((distances(&mesh_x, &args.x)?, distances(&mesh_y, &args.y)?))
-    } else {
-        None
-    };
+    let d =
+        if args.lambda_geo > 0.0 { Some((distances(&mesh_x, &args.x)?, distances(&mesh_y, &args.y)?)) } else { None };
     let inputs = LossInputs {
         x: &x.vert,
         y: &y.vert,

@@ -182,7 +182,7 @@ pub fn laplace_eigen_of(op: &LaplaceOperator, opts: &EigenOptions) -> Result<Lap
     loop {
         let &(start, size) = blocks.last().ok_or(SpectralError::NoArea)?;
         let end = filled; // == start + size
-        // Z_j = A Q_j = (L − σM)⁻¹ M Q_j.
+                          // Z_j = A Q_j = (L − σM)⁻¹ M Q_j.
         let mut w = Mat::<f64>::from_fn(n, size, |i, j| m[i] * q[(i, start + j)]);
         solver.solve(&mut w);
         block_solves += 1;
@@ -253,17 +253,23 @@ pub fn laplace_eigen_of(op: &LaplaceOperator, opts: &EigenOptions) -> Result<Lap
             let pairs = ritz_pairs(&q, basis, s, &wanted, &l, &m, norm_l);
             let worst = pairs.iter().map(|p| p.2).fold(0.0, f64::max);
             if worst <= tol {
-                return Ok(finish(op, &active, &m, pairs, EigenStats {
-                    sigma,
-                    factor_nnz: solver.factor_nnz,
-                    stiffness_nnz: l.nnz(),
-                    krylov_dim: basis,
-                    block_solves,
-                    max_residual: worst,
-                    max_orthogonality_error: 0.0,
-                    massless_vertices: n_all - n,
-                    degenerate_faces: op.degenerate_faces,
-                }));
+                return Ok(finish(
+                    op,
+                    &active,
+                    &m,
+                    pairs,
+                    EigenStats {
+                        sigma,
+                        factor_nnz: solver.factor_nnz,
+                        stiffness_nnz: l.nnz(),
+                        krylov_dim: basis,
+                        block_solves,
+                        max_residual: worst,
+                        max_orthogonality_error: 0.0,
+                        massless_vertices: n_all - n,
+                        degenerate_faces: op.degenerate_faces,
+                    },
+                ));
             }
             if exhausted {
                 return Err(SpectralError::NotConverged {
@@ -290,7 +296,14 @@ fn m_project(q: &Mat<f64>, end: usize, m: &[f64], w: faer::MatRef<'_, f64>) -> M
 /// appending them to `q` (the caller has orthogonalised `w` against `q[:, ..base]`). A column
 /// that vanishes (the Krylov space closed on it) is replaced by a fresh hashed vector orthogonal
 /// to the whole basis. Returns the number of columns appended.
-fn append_orthonormal(q: &mut Mat<f64>, filled: &mut usize, w: Mat<f64>, m: &[f64], fresh: &mut usize, base: usize) -> usize {
+fn append_orthonormal(
+    q: &mut Mat<f64>,
+    filled: &mut usize,
+    w: Mat<f64>,
+    m: &[f64],
+    fresh: &mut usize,
+    base: usize,
+) -> usize {
     let n = q.nrows();
     let mut added = 0usize;
     let orthogonalise = |q: &Mat<f64>, v: &mut [f64], from: usize, to: usize| {
@@ -462,16 +475,43 @@ mod tests {
     fn icosphere(levels: usize) -> Mesh {
         let t = (1.0 + 5f64.sqrt()) / 2.0;
         let mut v: Vec<Vec3> = [
-            [-1., t, 0.], [1., t, 0.], [-1., -t, 0.], [1., -t, 0.], [0., -1., t], [0., 1., t],
-            [0., -1., -t], [0., 1., -t], [t, 0., -1.], [t, 0., 1.], [-t, 0., -1.], [-t, 0., 1.],
+            [-1., t, 0.],
+            [1., t, 0.],
+            [-1., -t, 0.],
+            [1., -t, 0.],
+            [0., -1., t],
+            [0., 1., t],
+            [0., -1., -t],
+            [0., 1., -t],
+            [t, 0., -1.],
+            [t, 0., 1.],
+            [-t, 0., -1.],
+            [-t, 0., 1.],
         ]
         .iter()
         .map(|p| Vec3::new(p[0], p[1], p[2]).normalize())
         .collect();
         let mut f: Vec<[u32; 3]> = vec![
-            [0, 11, 5], [0, 5, 1], [0, 1, 7], [0, 7, 10], [0, 10, 11], [1, 5, 9], [5, 11, 4], [11, 10, 2],
-            [10, 7, 6], [7, 1, 8], [3, 9, 4], [3, 4, 2], [3, 2, 6], [3, 6, 8], [3, 8, 9], [4, 9, 5],
-            [2, 4, 11], [6, 2, 10], [8, 6, 7], [9, 8, 1],
+            [0, 11, 5],
+            [0, 5, 1],
+            [0, 1, 7],
+            [0, 7, 10],
+            [0, 10, 11],
+            [1, 5, 9],
+            [5, 11, 4],
+            [11, 10, 2],
+            [10, 7, 6],
+            [7, 1, 8],
+            [3, 9, 4],
+            [3, 4, 2],
+            [3, 2, 6],
+            [3, 6, 8],
+            [3, 8, 9],
+            [4, 9, 5],
+            [2, 4, 11],
+            [6, 2, 10],
+            [8, 6, 7],
+            [9, 8, 1],
         ];
         for _ in 0..levels {
             let mut mid: HashMap<(u32, u32), u32> = HashMap::new();
@@ -525,8 +565,7 @@ mod tests {
         let flat = Mesh::from_arrays(&[[0., 0., 0.], [1., 0., 0.], [2., 0., 0.]], &[[0, 1, 2]]).unwrap();
         assert!(matches!(laplace_eigen(&flat, &EigenOptions::with_k(1)), Err(SpectralError::NoArea)));
         // An unreferenced vertex is left out and gets 0.
-        let extra =
-            Mesh::from_arrays(&[[0., 0., 0.], [1., 0., 0.], [0., 1., 0.], [9., 9., 9.]], &[[0, 1, 2]]).unwrap();
+        let extra = Mesh::from_arrays(&[[0., 0., 0.], [1., 0., 0.], [0., 1., 0.], [9., 9., 9.]], &[[0, 1, 2]]).unwrap();
         let e = laplace_eigen(&extra, &EigenOptions::with_k(2)).unwrap();
         assert_eq!((e.vector(0)[3], e.vector(1)[3], e.stats.massless_vertices), (0.0, 0.0, 1));
     }

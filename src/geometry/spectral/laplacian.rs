@@ -138,7 +138,9 @@ pub fn cotangent_laplacian(mesh: &Mesh) -> LaplaceOperator {
         let e = [p[2] - p[1], p[0] - p[2], p[1] - p[0]]; // e[k] is opposite corner k
         let twice_area = e[1].cross(&e[2]).norm();
         let scale: f64 = e.iter().map(|v| v.norm_squared()).sum();
-        if corners[0] == corners[1] || corners[1] == corners[2] || corners[0] == corners[2]
+        if corners[0] == corners[1]
+            || corners[1] == corners[2]
+            || corners[0] == corners[2]
             || twice_area.partial_cmp(&(DEGENERATE_REL * scale)) != Some(std::cmp::Ordering::Greater)
         {
             degenerate += 1;
@@ -197,8 +199,11 @@ mod tests {
         let m = 8;
         // Shear the grid so the triangles are not right-angled (cotangents ≠ 0, 1).
         let g = grid(m);
-        let sheared: Vec<Vec3> =
-            g.vertices().iter().map(|p| Vec3::new(p.x + 0.3 * p.y + 0.05 * (p.x * 7.0).sin() * p.y * (1.0 - p.y), p.y, 0.0)).collect();
+        let sheared: Vec<Vec3> = g
+            .vertices()
+            .iter()
+            .map(|p| Vec3::new(p.x + 0.3 * p.y + 0.05 * (p.x * 7.0).sin() * p.y * (1.0 - p.y), p.y, 0.0))
+            .collect();
         let g = g.with_vertices(sheared).unwrap();
         let op = cotangent_laplacian(&g);
         for lin in [|p: &Vec3| p.x, |p: &Vec3| p.y, |p: &Vec3| 2.0 * p.x - 3.0 * p.y + 1.0] {

@@ -11,7 +11,7 @@
 //! gathers D again from x, cheaper than writing and reading back a 6.5 MB array); ∂Q is never
 //! formed. Only Hd and the argmax are saved. The values are those of the whole-array kernels up
 //! to the GEMMs' blocking: the tests below compare them in f64 across tile boundaries,
-//! `tests/model_fast_vs_naive.rs` the whole network.
+//! `tests/model/fast_vs_naive.rs` the whole network.
 
 use candle_core::{bail, DType, Tensor};
 use rayon::prelude::*;

@@ -18,7 +18,9 @@ use crate::model::kernels::Elem;
 /// pooled copies are equal, so their weight columns are summed into one (C′ = H + 1 + d).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Collapse {
+    /// Hidden width H (the h columns, and the pooled copies).
     pub h: usize,
+    /// Width d of the trailing p columns.
     pub d: usize,
 }
 
