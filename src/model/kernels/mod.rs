@@ -43,63 +43,43 @@ pub(crate) trait Elem:
     fn storage_mut(s: &mut CpuStorage) -> Option<&mut [Self]>;
 }
 
-impl Elem for f32 {
-    const ZERO: Self = 0.0;
-    #[inline(always)]
-    fn mul_add_fast(self, a: Self, b: Self) -> Self {
-        #[cfg(target_feature = "fma")]
-        return self.mul_add(a, b);
-        #[cfg(not(target_feature = "fma"))]
-        return self * a + b;
-    }
-    fn storage_mut(s: &mut CpuStorage) -> Option<&mut [Self]> {
-        match s {
-            CpuStorage::F32(v) => Some(v),
-            _ => None,
+/// The two impls differ only in the type, the storage variant and the exp.
+macro_rules! impl_elem {
+    ($t:ty, $variant:ident, $exp:path) => {
+        impl Elem for $t {
+            const ZERO: Self = 0.0;
+            #[inline(always)]
+            fn mul_add_fast(self, a: Self, b: Self) -> Self {
+                #[cfg(target_feature = "fma")]
+                return self.mul_add(a, b);
+                #[cfg(not(target_feature = "fma"))]
+                return self * a + b;
+            }
+            fn storage_mut(s: &mut CpuStorage) -> Option<&mut [Self]> {
+                match s {
+                    CpuStorage::$variant(v) => Some(v),
+                    _ => None,
+                }
+            }
+            #[inline(always)]
+            fn flush(self) -> Self {
+                if self.abs() < <$t>::MIN_POSITIVE {
+                    0.0
+                } else {
+                    self
+                }
+            }
+            #[inline(always)]
+            fn exp(self) -> Self {
+                $exp(self)
+            }
         }
-    }
-    #[inline(always)]
-    fn flush(self) -> Self {
-        if self.abs() < f32::MIN_POSITIVE {
-            0.0
-        } else {
-            self
-        }
-    }
-    /// [`fast_exp::exp_f32`] (vectorisable; 0 where the value would be subnormal).
-    #[inline(always)]
-    fn exp(self) -> Self {
-        fast_exp::exp_f32(self)
-    }
+    };
 }
 
-impl Elem for f64 {
-    const ZERO: Self = 0.0;
-    #[inline(always)]
-    fn mul_add_fast(self, a: Self, b: Self) -> Self {
-        #[cfg(target_feature = "fma")]
-        return self.mul_add(a, b);
-        #[cfg(not(target_feature = "fma"))]
-        return self * a + b;
-    }
-    fn storage_mut(s: &mut CpuStorage) -> Option<&mut [Self]> {
-        match s {
-            CpuStorage::F64(v) => Some(v),
-            _ => None,
-        }
-    }
-    #[inline(always)]
-    fn flush(self) -> Self {
-        if self.abs() < f64::MIN_POSITIVE {
-            0.0
-        } else {
-            self
-        }
-    }
-    fn exp(self) -> Self {
-        f64::exp(self)
-    }
-}
+// f32: [`fast_exp::exp_f32`] (vectorisable; 0 where the value would be subnormal); f64: libm's.
+impl_elem!(f32, F32, fast_exp::exp_f32);
+impl_elem!(f64, F64, f64::exp);
 
 /// `v` where it is positive, else 0 (also for −0 and NaN).
 #[inline]
