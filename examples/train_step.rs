@@ -6,6 +6,7 @@
 //! RAYON_NUM_THREADS=2 CANDLE_NUM_THREADS=1 cargo run --release --example train_step -- \
 //!     ../shared 2000 0          # n, num_timesteps (λ_geo = 50 for 0, else 0 as in training)
 //! /usr/bin/time -v target/release/examples/train_step ../shared 2000 7 --runs 1 --warmups 0   # peak RSS
+//! target/cuda/release/examples/train_step ../shared 2000 7 --device cuda   # scripts/build-cuda.sh
 //! ```
 //! Prints one markdown table row: n, num_timesteps, λ_geo, median fwd / bwd / total seconds,
 //! median CPU seconds / 2 (the step's wall time were its 2 threads undisturbed), the official median, the speed-up, and "official-equivalent GFLOP/s" = the official FLOP count of
@@ -85,6 +86,11 @@ fn main() -> Result<()> {
         }
     };
     let (runs, warmups) = (flag("--runs", 5)?, flag("--warmups", 2)?);
+    let spec: neuromorph::infer::DeviceSpec = match args.iter().position(|a| a == "--device") {
+        Some(i) => args.get(i + 1).context("--device")?.parse().map_err(anyhow::Error::msg)?,
+        None => neuromorph::infer::DeviceSpec::Cpu,
+    };
+    let device = spec.open()?;
     let lambda_geo = if num_timesteps == 0 { LAMBDA_GEO } else { 0.0 };
 
     let path = format!("{shared}/fixtures/parity/faust_000_001_n1000_n2000_inputs.safetensors");
@@ -96,7 +102,8 @@ fn main() -> Result<()> {
         (Ok(a), Ok(b)) => (a, b),
         _ => (euclidean_distances(&get("X.vert")?)?, euclidean_distances(&get("Y.vert")?)?),
     };
-    let (_varmap, model) = NeuroMorph::init(NeuroMorphConfig::default(), 0, DType::F32, &Device::Cpu)?;
+    let (d_x, d_y) = (d_x.to_device(&device)?, d_y.to_device(&device)?);
+    let (_varmap, model) = NeuroMorph::init(NeuroMorphConfig::default(), 0, DType::F32, &device)?;
     let cfg = LossConfig { lambda_geo, ..LossConfig::default() };
 
     let (mut t_fwd, mut t_bwd, mut t_cpu, mut loss_value) = (Vec::new(), Vec::new(), Vec::new(), 0.0);
@@ -109,14 +116,14 @@ fn main() -> Result<()> {
             &neuromorph::geometry::vertex_normals_neuromorph(&vx, &fx_),
             &fx_,
             DType::F32,
-            &Device::Cpu,
+            &device,
         )?;
         let y = ShapeInput::from_arrays(
             &vy,
             &neuromorph::geometry::vertex_normals_neuromorph(&vy, &fy),
             &fy,
             DType::F32,
-            &Device::Cpu,
+            &device,
         )?;
         let graph = ArapGraph::from_faces(n, &fx_)?;
         let out = model.forward(&PairInput { x: x.clone(), y: y.clone(), num_timesteps })?;
@@ -131,9 +138,12 @@ fn main() -> Result<()> {
             distances: Some((&d_x, &d_y)),
         };
         let terms = neuromorph_loss(&inputs, &cfg)?;
+        // (to_scalar waits for the forward's kernels on a GPU, so `mid` is the forward's end.)
         loss_value = terms.total.to_scalar::<f32>()? as f64;
         let mid = Instant::now();
         let grads = terms.total.backward()?;
+        // A GPU runs asynchronously: the step ends when its last kernel has.
+        device.synchronize()?;
         drop(grads);
         let end = Instant::now();
         if run >= warmups {

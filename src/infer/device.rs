@@ -16,11 +16,18 @@ pub enum DeviceSpec {
 }
 
 impl DeviceSpec {
-    /// The candle device (allocates a CUDA context for a GPU).
+    /// The candle device (allocates a CUDA context for a GPU). A device that cannot be opened
+    /// is one line naming it and the cause (candle's error would carry its backtrace along).
     pub fn open(self) -> candle_core::Result<candle_core::Device> {
         match self {
             Self::Cpu => Ok(candle_core::Device::Cpu),
-            Self::Cuda(n) => candle_core::Device::new_cuda(n),
+            Self::Cuda(n) => candle_core::Device::new_cuda(n).map_err(|e| {
+                let cause = match e {
+                    candle_core::Error::WithBacktrace { inner, .. } => inner.to_string(),
+                    e => e.to_string(),
+                };
+                candle_core::Error::Msg(format!("cannot open {self}: {cause}"))
+            }),
         }
     }
 }

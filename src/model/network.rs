@@ -108,10 +108,11 @@ enum Path {
     Reference,
 }
 
-/// The fused kernels are CPU-only: on another device the reference path (candle ops plus
-/// `ops::segment_max_reference`) runs instead, with the same results and gradients, more slowly.
+/// The fused kernels are CPU-only: on another device (or on the portable path,
+/// `kernels::portable`) the reference path (candle ops plus `ops::segment_max_reference`) runs
+/// instead, with the same results and gradients.
 fn path_on(path: Path, t: &Tensor) -> Path {
-    if t.device().is_cpu() {
+    if crate::model::kernels::portable::kernels_serve(t.device()) {
         path
     } else {
         Path::Reference

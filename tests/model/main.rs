@@ -16,3 +16,4 @@ mod loss_ops_grad;
 mod loss_parity;
 mod ops_grad;
 mod parity;
+mod portable;

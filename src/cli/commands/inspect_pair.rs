@@ -12,6 +12,7 @@ use serde::Serialize;
 
 use crate::cli::{ExitStatus, GlobalArgs};
 use crate::geometry::geodesic::{distance_matrix, GeodesicMethod};
+use crate::infer::DeviceSpec;
 use crate::model::loss::{neuromorph_loss, ArapGraph, LossConfig, LossInputs, N_NORMALIZE};
 use crate::model::{NeuroMorph, NeuroMorphConfig, PairInput, ShapeInput};
 
@@ -38,12 +39,18 @@ pub struct InspectPairArgs {
     /// Output JSON file.
     #[arg(long, value_name = "FILE")]
     pub json: PathBuf,
+    /// Tensor device: cpu, cuda or cuda:N (needs a build with the `cuda` feature). The report is
+    /// the same on every device up to float summation order: the GPU check compares the two.
+    #[arg(long, default_value = "cpu")]
+    pub device: DeviceSpec,
 }
 
 /// The written report.
 #[derive(Debug, Serialize)]
 struct Report {
     weights: String,
+    /// The tensor device it ran on (`cpu`, `cuda:0`, …).
+    device: String,
     x: String,
     y: String,
     n_x: usize,
@@ -76,19 +83,19 @@ struct Losses {
     logged: [f64; 3],
 }
 
-fn shape(path: &Path) -> anyhow::Result<(ShapeInput, crate::mesh::Mesh)> {
+fn shape(path: &Path, device: &Device) -> anyhow::Result<(ShapeInput, crate::mesh::Mesh)> {
     let mesh = crate::mesh::io::read_mesh(path).with_context(|| format!("reading {}", path.display()))?;
     let v = mesh.vertices_f32();
     let normals = crate::geometry::vertex_normals_neuromorph(&v, mesh.faces());
-    let s = ShapeInput::from_arrays(&v, &normals, mesh.faces(), DType::F32, &Device::Cpu)
+    let s = ShapeInput::from_arrays(&v, &normals, mesh.faces(), DType::F32, device)
         .with_context(|| format!("model input from {}", path.display()))?;
     Ok((s, mesh))
 }
 
 /// Loads official-name weights, accepting a `weights.` prefix (the parity fixture's layout).
-fn load_model(path: &Path) -> anyhow::Result<NeuroMorph> {
-    let raw = candle_core::safetensors::load(path, &Device::Cpu)
-        .with_context(|| format!("reading weights {}", path.display()))?;
+fn load_model(path: &Path, device: &Device) -> anyhow::Result<NeuroMorph> {
+    let raw =
+        candle_core::safetensors::load(path, device).with_context(|| format!("reading weights {}", path.display()))?;
     let mut w: HashMap<String, Tensor> = HashMap::new();
     for (k, v) in raw {
         let name = k.strip_prefix("weights.").unwrap_or(&k).to_string();
@@ -99,7 +106,7 @@ fn load_model(path: &Path) -> anyhow::Result<NeuroMorph> {
     if w.is_empty() {
         bail!("{}: no feat_module.* / rn_ec.* tensors", path.display());
     }
-    NeuroMorph::new(NeuroMorphConfig::default(), VarBuilder::from_tensors(w, DType::F32, &Device::Cpu))
+    NeuroMorph::new(NeuroMorphConfig::default(), VarBuilder::from_tensors(w, DType::F32, device))
         .with_context(|| format!("weights {} do not fit the NeuroMorph network", path.display()))
 }
 
@@ -107,11 +114,11 @@ fn argmax_rows(t: &Tensor) -> anyhow::Result<Vec<u32>> {
     Ok(t.argmax(1)?.to_vec1::<u32>()?)
 }
 
-fn distances(mesh: &crate::mesh::Mesh, what: &Path) -> anyhow::Result<Tensor> {
+fn distances(mesh: &crate::mesh::Mesh, what: &Path, device: &Device) -> anyhow::Result<Tensor> {
     let d = distance_matrix(mesh, GeodesicMethod::FastMarching)
         .with_context(|| format!("geodesic distances of {}", what.display()))?
         .clamped();
-    Ok(Tensor::from_vec(d.data, (d.n, d.n), &Device::Cpu)?)
+    Ok(Tensor::from_vec(d.data, (d.n, d.n), device)?)
 }
 
 /// Runs the model on the pair, writes the JSON report.
@@ -119,13 +126,17 @@ pub fn run(args: InspectPairArgs, global: &GlobalArgs) -> anyhow::Result<ExitSta
     if !(args.lambda_geo.is_finite() && args.lambda_geo >= 0.0) {
         bail!("--lambda-geo {}: must be a finite number ≥ 0", args.lambda_geo);
     }
-    let model = load_model(&args.weights)?;
-    let (x, mesh_x) = shape(&args.x)?;
-    let (y, mesh_y) = shape(&args.y)?;
-    let out = model.forward(&PairInput { x: x.clone(), y: y.clone(), num_timesteps: args.timesteps })?;
+    let device = args.device.open()?;
+    let model = load_model(&args.weights, &device)?;
+    let (x, mesh_x) = shape(&args.x, &device)?;
+    let (y, mesh_y) = shape(&args.y, &device)?;
     let graph = ArapGraph::from_faces(mesh_x.vertices().len(), mesh_x.faces())?;
-    let d =
-        if args.lambda_geo > 0.0 { Some((distances(&mesh_x, &args.x)?, distances(&mesh_y, &args.y)?)) } else { None };
+    let d = if args.lambda_geo > 0.0 {
+        Some((distances(&mesh_x, &args.x, &device)?, distances(&mesh_y, &args.y, &device)?))
+    } else {
+        None
+    };
+    let out = model.forward(&PairInput { x: x.clone(), y: y.clone(), num_timesteps: args.timesteps })?;
     let inputs = LossInputs {
         x: &x.vert,
         y: &y.vert,
@@ -141,6 +152,7 @@ pub fn run(args: InspectPairArgs, global: &GlobalArgs) -> anyhow::Result<ExitSta
     let f = |t: &Tensor| -> anyhow::Result<f64> { Ok(t.to_dtype(DType::F64)?.to_scalar::<f64>()?) };
     let report = Report {
         weights: args.weights.display().to_string(),
+        device: args.device.to_string(),
         x: args.x.display().to_string(),
         y: args.y.display().to_string(),
         n_x: mesh_x.vertices().len(),

@@ -173,7 +173,7 @@ pub(crate) fn product_serial<T: Elem + 'static>(m: usize, n: usize, k: usize, a:
 /// a · b for 2-D `a` [m, k] and `b` [k, n] with any strides (transposed views included).
 /// CPU f32/f64 take the direct path; everything else is candle's matmul.
 pub fn matmul(a: &Tensor, b: &Tensor) -> candle_core::Result<Tensor> {
-    let direct = a.device().is_cpu() && a.rank() == 2 && b.rank() == 2 && a.dtype() == b.dtype();
+    let direct = super::portable::kernels_serve(a.device()) && a.rank() == 2 && b.rank() == 2 && a.dtype() == b.dtype();
     if !direct {
         return a.matmul(b);
     }

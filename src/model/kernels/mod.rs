@@ -11,6 +11,7 @@ pub(crate) mod edgeconv_tiled;
 pub(crate) mod fast_exp;
 pub(crate) mod fill;
 pub mod gemm;
+pub mod portable;
 pub(crate) mod segment_max;
 pub(crate) mod softmax;
 pub(crate) mod split_k;

@@ -17,7 +17,7 @@ const MIN_ROWS_PER_SLICE: usize = 512;
 pub(crate) fn matmul_tn(a: &Tensor, b: &Tensor) -> candle_core::Result<Tensor> {
     let k = a.dim(0)?;
     let slices = (k / MIN_ROWS_PER_SLICE).min(rayon::current_num_threads());
-    if slices < 2 || !a.device().is_cpu() {
+    if slices < 2 || !super::portable::kernels_serve(a.device()) {
         return super::gemm::matmul(&a.t()?, b);
     }
     let step = k.div_ceil(slices);

@@ -46,6 +46,7 @@ impl CustomOp1 for GeodesicLossOp {
     }
 
     fn cpu_fwd(&self, storage: &CpuStorage, layout: &Layout) -> candle_core::Result<(CpuStorage, Shape)> {
+        crate::model::kernels::portable::cpu_kernel(self.name())?;
         let Some((start, end)) = layout.contiguous_offsets() else {
             candle_core::bail!("geodesic loss: Π must be contiguous");
         };
@@ -140,7 +141,7 @@ pub fn geodesic_loss(pi: &Tensor, d_y: &Tensor, d_x: &Tensor, lambda_geo: f64) -
     }
     let d_y = d_y.detach().to_dtype(pi.dtype())?.to_device(pi.device())?;
     let d_x = d_x.detach().to_dtype(pi.dtype())?.to_device(pi.device())?;
-    if !pi.device().is_cpu() || !exactly_symmetric(&d_y)? {
+    if !crate::model::kernels::portable::kernels_serve(pi.device()) || !exactly_symmetric(&d_y)? {
         return geodesic_loss_plain(pi, &d_y, &d_x, lambda_geo);
     }
     let op = GeodesicLossOp { d_y, d_x, lambda: lambda_geo, cache: Arc::new(Mutex::new(Cache::default())) };

@@ -36,6 +36,7 @@ impl candle_core::InplaceOp2 for AddAssign {
         "add-assign"
     }
     fn cpu_fwd(&self, d: &mut CpuStorage, dl: &Layout, s: &CpuStorage, sl: &Layout) -> candle_core::Result<()> {
+        crate::model::kernels::portable::cpu_kernel(self.name())?;
         dispatch!(self.name(), s, forward(d, dl, s, sl))
     }
 }

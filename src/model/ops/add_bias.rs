@@ -14,7 +14,7 @@ const ROWS: usize = 64;
 
 /// `x + 1 bᵀ`. `x`: [N, H], `b`: [H]. Off the CPU, candle's broadcast add (also the reference).
 pub fn add_bias(x: &Tensor, b: &Tensor) -> candle_core::Result<Tensor> {
-    if !x.device().is_cpu() {
+    if !crate::model::kernels::portable::kernels_serve(x.device()) {
         return x.broadcast_add(b);
     }
     x.contiguous()?.apply_op2(&b.contiguous()?, AddBias)
@@ -51,6 +51,7 @@ impl CustomOp2 for AddBias {
         s2: &CpuStorage,
         l2: &Layout,
     ) -> candle_core::Result<(CpuStorage, Shape)> {
+        crate::model::kernels::portable::cpu_kernel(self.name())?;
         let (n, h) = dims2(l1, self.name(), "x")?;
         if l2.shape().dims() != [h] {
             bail!("add-bias: bias {:?} for rows of {h}", l2.shape().dims());

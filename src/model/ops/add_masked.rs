@@ -41,6 +41,7 @@ impl CustomOp3 for AddMasked {
         s3: &CpuStorage,
         l3: &Layout,
     ) -> candle_core::Result<(CpuStorage, Shape)> {
+        crate::model::kernels::portable::cpu_kernel(self.name())?;
         let (r, c) = dims2(l1, self.name(), "acc")?;
         if dims2(l2, self.name(), "v")? != (r, c) || dims2(l3, self.name(), "m")? != (r, c) {
             bail!("add-masked: v {:?}, m {:?} for acc {r}×{c}", l2.shape().dims(), l3.shape().dims());

@@ -42,6 +42,7 @@ impl CustomOp1 for ColumnSum {
         "column-sum"
     }
     fn cpu_fwd(&self, s: &CpuStorage, l: &Layout) -> candle_core::Result<(CpuStorage, Shape)> {
+        crate::model::kernels::portable::cpu_kernel(self.name())?;
         let (_, h) = dims2(l, self.name(), "x")?;
         let out = dispatch!(self.name(), s, forward(s, l, h))?;
         Ok((out, Shape::from(h)))

@@ -68,6 +68,7 @@ impl CustomOp2 for EdgeHidden {
         s2: &CpuStorage,
         l2: &Layout,
     ) -> candle_core::Result<(CpuStorage, Shape)> {
+        crate::model::kernels::portable::cpu_kernel(self.name())?;
         let (ep, h) = dims2(l1, self.name(), "p")?;
         let (n, h2) = dims2(l2, self.name(), "u")?;
         let e = self.csr.n_edges();
@@ -156,6 +157,7 @@ impl CustomOp2 for EdgeHiddenBwd {
         s2: &CpuStorage,
         l2: &Layout,
     ) -> candle_core::Result<(CpuStorage, Shape)> {
+        crate::model::kernels::portable::cpu_kernel(self.name())?;
         let (e, h) = dims2(l1, self.name(), "res")?;
         let out = dispatch!(self.name(), s1, backward(&self.csr, self.frames, s1, l1, s2, l2, h))?;
         Ok((out, Shape::from((e / self.frames + self.csr.n, h))))

@@ -106,6 +106,7 @@ impl CustomOp3 for FusedEdgeConv {
         _: &CpuStorage,
         _: &Layout,
     ) -> candle_core::Result<(CpuStorage, Shape)> {
+        crate::model::kernels::portable::cpu_kernel(self.name())?;
         // The value was computed by the wrapper; this node only carries it into the graph.
         let out = &self.saved.out;
         let (g, l) = out.storage_and_layout();

@@ -142,6 +142,7 @@ impl CustomOp2 for PackWeights {
         s2: &CpuStorage,
         l2: &Layout,
     ) -> candle_core::Result<(CpuStorage, Shape)> {
+        crate::model::kernels::portable::cpu_kernel(self.name())?;
         dispatch!(self.name(), s1, pack_fwd(s1, l1, s2, l2, self.collapse))
     }
 

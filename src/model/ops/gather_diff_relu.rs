@@ -40,6 +40,7 @@ impl CustomOp1 for GatherDiffRelu {
         "gather-diff-relu"
     }
     fn cpu_fwd(&self, s: &CpuStorage, l: &Layout) -> candle_core::Result<(CpuStorage, Shape)> {
+        crate::model::kernels::portable::cpu_kernel(self.name())?;
         let (n, c) = dims2(l, self.name(), "x")?;
         if n != self.0.n {
             bail!("gather-diff-relu: {n} rows for a graph with {} vertices", self.0.n);
@@ -94,6 +95,7 @@ impl CustomOp2 for GatherDiffReluBwd {
         s2: &CpuStorage,
         l2: &Layout,
     ) -> candle_core::Result<(CpuStorage, Shape)> {
+        crate::model::kernels::portable::cpu_kernel(self.name())?;
         let (_, c) = dims2(l1, self.name(), "res")?;
         let out = dispatch!(self.name(), s1, backward(&self.0, s1, l1, s2, l2, c))?;
         Ok((out, Shape::from((self.0.n, c))))

@@ -23,9 +23,10 @@
 //!
 //! Ties in a max send the whole gradient to the first maximal edge in CSR order (as PyG with
 //! torch_scatter does); the graph is deduplicated, so ties are between distinct messages only.
-//! All inputs must be contiguous (the wrappers make them so). Off the CPU, the ops with a
-//! fallback run candle ops, and the network runs its reference path (see `network::NeuroMorph`);
-//! the others would return candle's "no cuda implementation" error.
+//! All inputs must be contiguous (the wrappers make them so). Off the CPU (and on the CPU with
+//! `NEUROMORPH_PORTABLE_OPS=1`, see `kernels::portable`) the ops with a candle-op fallback run it,
+//! and the network runs its reference path (see `network::NeuroMorph`), which calls none of the
+//! others: every CPU kernel checks that it is not on that path.
 
 mod add_assign;
 mod add_bias;

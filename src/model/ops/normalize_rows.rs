@@ -16,7 +16,7 @@ use crate::model::kernels::Elem;
 /// nodes, each a serial pass with a zero-filled gradient buffer and an add in the backward. Off
 /// the CPU, the reference.
 pub fn normalize_rows(f: &Tensor) -> Result<Tensor> {
-    if !f.device().is_cpu() {
+    if !crate::model::kernels::portable::kernels_serve(f.device()) {
         return normalize_rows_reference(f);
     }
     Ok(f.contiguous()?.apply_op1(NormalizeRows)?)
@@ -49,6 +49,7 @@ impl CustomOp1 for NormalizeRows {
         "normalize-rows"
     }
     fn cpu_fwd(&self, s: &CpuStorage, l: &Layout) -> candle_core::Result<(CpuStorage, Shape)> {
+        crate::model::kernels::portable::cpu_kernel(self.name())?;
         Ok((dispatch!(self.name(), s, forward(s, l))?, l.shape().clone()))
     }
     fn bwd(&self, f: &Tensor, _y: &Tensor, grad: &Tensor) -> candle_core::Result<Option<Tensor>> {
@@ -88,6 +89,7 @@ impl CustomOp2 for NormalizeRowsBwd {
         sg: &CpuStorage,
         lg: &Layout,
     ) -> candle_core::Result<(CpuStorage, Shape)> {
+        crate::model::kernels::portable::cpu_kernel(self.name())?;
         if sf.dtype() != sg.dtype() {
             bail!("normalize-rows-bwd: features {:?} and gradient {:?} differ in dtype", sf.dtype(), sg.dtype());
         }

@@ -11,7 +11,7 @@ use crate::model::kernels::{relu, Elem};
 /// relu(x) with its backward g ∘ 1[x > 0], both in parallel. Other devices fall back to candle's
 /// relu.
 pub fn relu_parallel(x: &Tensor) -> candle_core::Result<Tensor> {
-    if !x.device().is_cpu() {
+    if !crate::model::kernels::portable::kernels_serve(x.device()) {
         return x.relu();
     }
     x.contiguous()?.apply_op1(Relu)
@@ -36,6 +36,7 @@ impl CustomOp1 for Relu {
         "relu"
     }
     fn cpu_fwd(&self, s: &CpuStorage, l: &Layout) -> candle_core::Result<(CpuStorage, Shape)> {
+        crate::model::kernels::portable::cpu_kernel(self.name())?;
         let out = dispatch!(self.name(), s, forward(s, l))?;
         Ok((out, l.shape().clone()))
     }
@@ -69,6 +70,7 @@ impl CustomOp2 for ReluGrad {
         sx: &CpuStorage,
         lx: &Layout,
     ) -> candle_core::Result<(CpuStorage, Shape)> {
+        crate::model::kernels::portable::cpu_kernel(self.name())?;
         let out = dispatch!(self.name(), sg, backward(sg, lg, sx, lx))?;
         Ok((out, lg.shape().clone()))
     }

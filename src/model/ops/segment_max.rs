@@ -14,7 +14,7 @@ use candle_core::{backend::BackendStorage, bail, CpuStorage, CustomOp1, CustomOp
 /// `messages`: [E, H] in CSR edge order of `csr`; returns [n, H]; a target without edges gets 0.
 /// Off the CPU this runs [`segment_max_reference`].
 pub fn segment_max(messages: &Tensor, csr: &Arc<Csr>) -> candle_core::Result<Tensor> {
-    if !messages.device().is_cpu() {
+    if !crate::model::kernels::portable::kernels_serve(messages.device()) {
         return segment_max_reference(messages, csr);
     }
     messages.contiguous()?.apply_op1(SegmentMax(csr.clone()))
@@ -64,6 +64,7 @@ impl CustomOp1 for SegmentMax {
         "segment-max"
     }
     fn cpu_fwd(&self, s: &CpuStorage, l: &Layout) -> candle_core::Result<(CpuStorage, Shape)> {
+        crate::model::kernels::portable::cpu_kernel(self.name())?;
         let (e, h) = dims2(l, self.name(), "messages")?;
         if e != self.0.n_edges() {
             bail!("segment-max: {e} messages for a graph with {} edges", self.0.n_edges());
@@ -105,6 +106,7 @@ impl CustomOp2 for SegmentMaxBwd {
         s2: &CpuStorage,
         l2: &Layout,
     ) -> candle_core::Result<(CpuStorage, Shape)> {
+        crate::model::kernels::portable::cpu_kernel(self.name())?;
         let (e, h) = dims2(l1, self.name(), "messages")?;
         let out = dispatch!(self.name(), s1, backward(&self.0, s1, l1, s2, l2, h))?;
         Ok((out, Shape::from((e, h))))

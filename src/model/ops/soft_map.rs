@@ -20,7 +20,7 @@ use crate::model::kernels::Elem;
 /// features), as one autograd node: the scores exist only inside it. Swapping the arguments gives
 /// Π_inv = softmax_cols(σ · a bᵀ)ᵀ. `sigma` > 0. Off the CPU, candle ops with the same value.
 pub fn soft_map(a: &Tensor, b: &Tensor, sigma: f64) -> candle_core::Result<Tensor> {
-    if !a.device().is_cpu() {
+    if !crate::model::kernels::portable::kernels_serve(a.device()) {
         return softmax_rows(&a.matmul(&b.t()?)?, sigma);
     }
     if sigma.is_nan() || sigma <= 0.0 {
@@ -61,6 +61,7 @@ impl CustomOp2 for SoftMap {
         sb: &CpuStorage,
         lb: &Layout,
     ) -> candle_core::Result<(CpuStorage, Shape)> {
+        crate::model::kernels::portable::cpu_kernel(self.name())?;
         let ((n, c), (m, c2)) = (dims2(la, self.name(), "a")?, dims2(lb, self.name(), "b")?);
         if c != c2 || sa.dtype() != sb.dtype() || n == 0 || m == 0 || c == 0 {
             bail!("soft-map: a {:?} and b {:?} do not fit (same width and dtype, n, m, C > 0)", la.dims(), lb.dims());

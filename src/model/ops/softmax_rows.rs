@@ -13,7 +13,7 @@ use crate::model::kernels::Elem;
 /// except that subnormal outputs and gradients are flushed to 0. `scale` > 0. Off the CPU, the
 /// candle ops.
 pub fn softmax_rows(s: &Tensor, scale: f64) -> candle_core::Result<Tensor> {
-    if !s.device().is_cpu() {
+    if !crate::model::kernels::portable::kernels_serve(s.device()) {
         return candle_nn::ops::softmax(&(s * scale)?, 1);
     }
     if scale.is_nan() || scale <= 0.0 {
@@ -41,6 +41,7 @@ impl CustomOp1 for SoftmaxRows {
         "softmax-rows"
     }
     fn cpu_fwd(&self, s: &CpuStorage, l: &Layout) -> candle_core::Result<(CpuStorage, Shape)> {
+        crate::model::kernels::portable::cpu_kernel(self.name())?;
         let (r, c) = dims2(l, self.name(), "scores")?;
         if c == 0 {
             bail!("softmax-rows: rows of length 0");
@@ -79,6 +80,7 @@ impl CustomOp2 for SoftmaxBwd {
         s2: &CpuStorage,
         l2: &Layout,
     ) -> candle_core::Result<(CpuStorage, Shape)> {
+        crate::model::kernels::portable::cpu_kernel(self.name())?;
         let (r, c) = dims2(l1, self.name(), "result")?;
         if l2.shape() != l1.shape() {
             bail!("softmax-bwd: gradient {:?} for a result {:?}", l2.shape(), l1.shape());

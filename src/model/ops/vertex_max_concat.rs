@@ -22,7 +22,7 @@ const ROWS: usize = 64;
 /// [h, max over the channels of h, p] per row. `h`: [N, H] (H ≥ 1), `p`: [N, d] → [N, H + 1 + d].
 /// Differentiable in both inputs. Off the CPU, the same from candle ops.
 pub fn vertex_max_concat(h: &Tensor, p: &Tensor) -> candle_core::Result<Tensor> {
-    if !h.device().is_cpu() {
+    if !crate::model::kernels::portable::kernels_serve(h.device()) {
         let m = h.max_keepdim(1)?;
         return Tensor::cat(&[h, &m, p], 1);
     }
@@ -77,6 +77,7 @@ impl CustomOp2 for VertexMaxConcat {
         sp: &CpuStorage,
         lp: &Layout,
     ) -> candle_core::Result<(CpuStorage, Shape)> {
+        crate::model::kernels::portable::cpu_kernel(self.name())?;
         let (n, h) = dims2(lh, self.name(), "h")?;
         let (np, d) = dims2(lp, self.name(), "p")?;
         if np != n || h == 0 {
@@ -140,6 +141,7 @@ impl CustomOp2 for HeadGrad {
         sg: &CpuStorage,
         lg: &Layout,
     ) -> candle_core::Result<(CpuStorage, Shape)> {
+        crate::model::kernels::portable::cpu_kernel(self.name())?;
         let (n, h) = dims2(lh, self.name(), "h")?;
         let (ng, w) = dims2(lg, self.name(), "grad")?;
         if ng != n || w <= h {
