@@ -1,7 +1,7 @@
 //! Decimation speed: FAUST_r shape 000 (≈5k vertices) → 2000 vertices (greedy), and one
 //! randomised remeshing of the 2000-vertex sub-mesh → 1000 vertices.
 //!
-//! Run: `cargo bench --bench decimate`. Needs `../shared/data/faust_r/shapes/000.off` (or
+//! Run: `cargo bench --features bench --bench decimate`. Needs `../shared/data/faust_r/shapes/000.off` (or
 //! `$NEUROMORPH_SHARED`); without it the benchmarks are skipped with a message.
 
 use std::path::PathBuf;

@@ -8,7 +8,7 @@
 //! - `NEUROMORPH_EVAL_CACHE`: cache folder (default `target/eval-geodesic-cache`; ≈1.3 GB);
 //! - `NEUROMORPH_EVAL_MAX_POINTS`: evaluate a strided subset of the template points (default all).
 //!
-//! `cargo bench --bench evaluate`
+//! `cargo bench --features bench --bench evaluate`
 
 use std::path::PathBuf;
 use std::time::Instant;

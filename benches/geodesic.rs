@@ -3,7 +3,7 @@
 //! (≈5k vertices), the same including the per-mesh precomputation, and the all-pairs matrix at
 //! 2000 vertices (the preprocessing cost per shape).
 //!
-//! Run: `cargo bench --bench geodesic` (set `RAYON_NUM_THREADS` to fix the core count).
+//! Run: `cargo bench --features bench --bench geodesic` (set `RAYON_NUM_THREADS` to fix the core count).
 
 use std::path::PathBuf;
 

@@ -2,7 +2,7 @@
 //! text), in parallel on the rayon pool and on one thread; plus the FAUST registrations as binary
 //! PLY. Without the shared data the bench says so and measures nothing.
 //!
-//! `cargo bench --bench io` (`RAYON_NUM_THREADS=2` to pin the pool size).
+//! `cargo bench --features bench --bench io` (`RAYON_NUM_THREADS=2` to pin the pool size).
 
 use std::path::PathBuf;
 

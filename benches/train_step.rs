@@ -2,7 +2,7 @@
 //! FAUST_r 000 → 001 decimated to n = 1000 and 2000 (`../shared/fixtures/parity/*.off`), for
 //! num_timesteps 0 (λ_geo = 50), 1, 3 and 7 (λ_geo = 0), as in the training schedule.
 //!
-//! `RAYON_NUM_THREADS=2 cargo bench --bench train_step`
+//! `RAYON_NUM_THREADS=2 cargo bench --features bench --bench train_step`
 //!
 //! Criterion's statistics, 10 samples per setting (a few minutes in all). The official protocol
 //! (median of 5 after 2 warm-ups, peak memory) is `examples/train_step.rs`. The geodesic term uses

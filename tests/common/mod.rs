@@ -153,10 +153,14 @@ pub fn demo_run() -> &'static DemoRun {
 
 /// `--set` overrides that cut the demo to a short run for the tests that run it many times (kills,
 /// full disks): training cut to 6 epochs with the T = 1 switch at epoch 5 (the same code paths as
-/// the full demo) and smaller IGR clouds. Every stage still runs; the run folder is a few MB.
+/// the full demo), ZoomOut to k 20 → 40 in steps of 10 (its two stages were 12 of the 22 s of a
+/// short run at k 20 → 100 step 5) and smaller IGR clouds. Every stage still runs; the run folder
+/// is a few MB.
 pub const SHORT_DEMO_SETS: &[&str] = &[
     "train.epochs=6",
     "train.schedule=[{ from_epoch = 0, num_timesteps = 0, lambda_geo = 50.0 }, { from_epoch = 5, num_timesteps = 1, lambda_geo = 50.0 }]",
+    "refine.zoomout={ k_final = 40, step = 10 }",
+    "refine_nn.zoomout={ k_final = 40, step = 10 }",
     "augment.igr={ points = 4000 }",
 ];
 

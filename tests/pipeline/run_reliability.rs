@@ -11,7 +11,8 @@
 //!   augment items are reused).
 //!
 //! The demo is cut short here (`common::SHORT_DEMO_SETS`: 6 epochs, the switch to one
-//! intermediate time step at epoch 5): the same code paths in a fraction of the time. The
+//! intermediate time step at epoch 5, a shorter ZoomOut schedule): the same code paths in a
+//! fraction of the time. The
 //! uninterrupted reference run is shared with the full-disk tests of this binary.
 
 use std::collections::BTreeMap;
