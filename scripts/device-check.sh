@@ -1,10 +1,11 @@
 #!/usr/bin/env bash
 # The one-shot GPU check: parity of the CUDA build with the CPU, training-step times beside the
 # official code's, the paper preset's training rate and the peak GPU memory, printed as one table.
-# Fits in 8 minutes on one H100 (most of it the 2-minute training and the official timings).
+# Sized for 8 minutes on one H100 (most of it the 2-minute training and the official timings; not
+# yet run on a GPU: docs/gpu.md).
 #
 #   scripts/build-cuda.sh                       # here: the CUDA build (no GPU needed)
-#   scripts/device-check.sh --prepare           # here: packs .device-check/ (git-ignored, ~40 MB)
+#   scripts/device-check.sh --prepare           # here: packs .device-check/ (git-ignored, ~30 MB)
 #   scripts/device-check.sh                     # on the GPU machine, from the repo root
 #
 # --prepare copies what the GPU machine lacks into .device-check/: the two CUDA binaries
@@ -171,7 +172,8 @@ done
 # 3. This project on 2 CPU cores of the same machine, for the GPU speed-up at n = 2000.
 for t in 0 7; do
   log "train step n = 2000, T = $t on 2 CPU cores"
-  line=$(RAYON_NUM_THREADS=2 CANDLE_NUM_THREADS=1 taskset -c 0,1 "$BIN/train_step" "$SHARED" 2000 "$t" --runs 3 --warmups "$(( WARMUPS > 0 ? 1 : 0 ))")
+  pin=(); command -v taskset >/dev/null && pin=(taskset -c 0,1)
+  line=$(RAYON_NUM_THREADS=2 CANDLE_NUM_THREADS=1 "${pin[@]}" "$BIN/train_step" "$SHARED" 2000 "$t" --runs 3 --warmups "$(( WARMUPS > 0 ? 1 : 0 ))")
   cpu=$(echo "$line" | awk -F'|' '{ gsub(/ /, "", $7); print $7 }')
   row "train step n = 2000, T = $t, 2 CPU cores" "$cpu s" "GPU speed-up $(awk -v a="$cpu" -v b="${STEP[2000.$t]}" 'BEGIN { printf "%.1f×", a / b }')"
 done
