@@ -70,6 +70,28 @@ pub fn remove_stale_temp_files(dir: &Path) -> std::io::Result<usize> {
     Ok(removed)
 }
 
+/// The kind of the first IO error among the causes that says the file system is full (or over
+/// quota) or read-only.
+pub fn storage_error_kind(err: &(dyn std::error::Error + 'static)) -> Option<std::io::ErrorKind> {
+    let mut cur = Some(err);
+    while let Some(e) = cur {
+        if let Some(io) = e.downcast_ref::<std::io::Error>() {
+            use std::io::ErrorKind as K;
+            if matches!(io.kind(), K::StorageFull | K::QuotaExceeded | K::ReadOnlyFilesystem) {
+                return Some(io.kind());
+            }
+        }
+        cur = e.source();
+    }
+    None
+}
+
+/// True when an IO error among the causes says the file system is full or read-only: a failure of
+/// the machine, not of the item being written, so batch code stops instead of going on.
+pub fn is_storage_error(err: &(dyn std::error::Error + 'static)) -> bool {
+    storage_error_kind(err).is_some()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

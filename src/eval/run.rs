@@ -192,7 +192,7 @@ pub fn run_evaluation_with(
     let methods = methods_of(config, extra.maps)?;
     let thresholds = curve_thresholds(config.curve.max_threshold, config.curve.n_thresholds);
     let curve = Curve { thresholds: &thresholds, reported: &config.curve.report_thresholds };
-    let scored = score_pairs(&loaded, &methods, store, curve, &mut timing);
+    let scored = score_pairs(&loaded, &methods, store, curve, &mut timing)?;
     let (method_results, failures, heat_map) = aggregate(config, &loaded, &methods, &scored, curve, &mut inputs);
 
     let ts = Instant::now();
@@ -305,7 +305,7 @@ fn score_pairs(
     store: &GeodesicStore,
     curve: Curve,
     timing: &mut Timing,
-) -> Vec<Vec<Scored>> {
+) -> Result<Vec<Vec<Scored>>, EvalError> {
     let gt = &loaded.gt;
     let mut scored: Vec<Vec<Scored>> = (0..loaded.pairs.len()).map(|_| Vec::new()).collect();
     let mut by_target: BTreeMap<usize, Vec<usize>> = BTreeMap::new();
@@ -345,6 +345,9 @@ fn score_pairs(
                 }
                 rows
             }
+            // A full or read-only disk (the row cache's writes) is the machine's failure, not
+            // the pairs': the evaluation stops, as every stage does, instead of failing them.
+            Err(e) if crate::atomic::is_storage_error(&e) => return Err(e),
             Err(e) => {
                 let e = format!("{}: {e}", target.name);
                 for &p in &members {
@@ -361,7 +364,7 @@ fn score_pairs(
         }
         timing.errors_s += te.elapsed().as_secs_f64();
     }
-    scored
+    Ok(scored)
 }
 
 /// Every method on pair `p`, with the target's geodesic `rows`.

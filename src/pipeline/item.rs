@@ -230,26 +230,7 @@ pub struct ItemRun {
     pub stop: &'static std::sync::atomic::AtomicBool,
 }
 
-/// The kind of the first IO error among the causes that says the file system is full (or over
-/// quota) or read-only.
-pub fn storage_error_kind(err: &(dyn std::error::Error + 'static)) -> Option<std::io::ErrorKind> {
-    let mut cur = Some(err);
-    while let Some(e) = cur {
-        if let Some(io) = e.downcast_ref::<std::io::Error>() {
-            use std::io::ErrorKind as K;
-            if matches!(io.kind(), K::StorageFull | K::QuotaExceeded | K::ReadOnlyFilesystem) {
-                return Some(io.kind());
-            }
-        }
-        cur = e.source();
-    }
-    None
-}
-
-/// True when an IO error among the causes says the file system is full or read-only.
-pub fn is_storage_error(err: &(dyn std::error::Error + 'static)) -> bool {
-    storage_error_kind(err).is_some()
-}
+pub use crate::atomic::{is_storage_error, storage_error_kind};
 
 /// Runs `work(index, item)` for every item of the context's shard, in parallel, skipping items
 /// the ledger holds as finished under the same key (unless `ctx.force`). Each success is hashed
