@@ -1,5 +1,6 @@
 //! Atomic file output: write to a temporary file in the destination folder, flush, then rename,
-//! so an interrupted run never leaves a half-written output behind.
+//! so an interrupted run never leaves a half-written output behind; and the test that tells a full
+//! or read-only file system (the machine's failure: batch code stops) from an item's own failure.
 
 use std::fs::File;
 use std::io::{BufWriter, Write};
