@@ -14,23 +14,23 @@ fn fixture() -> Option<HashMap<String, Tensor>> {
     p.is_file().then(|| candle_core::safetensors::load(&p, &Device::Cpu).expect("fixture loads"))
 }
 
-fn run(dir: &std::path::Path, weights: &std::path::Path, extra: &[&str]) -> serde_json::Value {
+/// `neuromorph inspect-pair` with `weights` on the fixture pair FAUST_r 000 → 001 (n = 500).
+pub(crate) fn fixture_pair_command(weights: &std::path::Path) -> Command {
     let shared = common::shared_dir().expect("shared dir");
-    let out = dir.join(format!("report{}.json", extra.join("_")));
-    Command::cargo_bin("neuromorph")
-        .expect("binary built")
-        .arg("inspect-pair")
+    let mut cmd = Command::cargo_bin("neuromorph").expect("binary built");
+    cmd.arg("inspect-pair")
         .arg("--weights")
         .arg(weights)
         .arg("--x")
         .arg(shared.join("fixtures/parity/faust_000_n500.off"))
         .arg("--y")
-        .arg(shared.join("fixtures/parity/faust_001_n500.off"))
-        .args(extra)
-        .arg("--json")
-        .arg(&out)
-        .assert()
-        .success();
+        .arg(shared.join("fixtures/parity/faust_001_n500.off"));
+    cmd
+}
+
+fn run(dir: &std::path::Path, weights: &std::path::Path, extra: &[&str]) -> serde_json::Value {
+    let out = dir.join(format!("report{}.json", extra.join("_")));
+    fixture_pair_command(weights).args(extra).arg("--json").arg(&out).assert().success();
     serde_json::from_slice(&std::fs::read(&out).expect("report written")).expect("valid JSON")
 }
 

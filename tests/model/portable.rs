@@ -13,14 +13,18 @@ use assert_cmd::Command;
 use candle_core::{Device, Tensor};
 use neuromorph::model::kernels::portable::PORTABLE_OPS_ENV;
 
-fn neuromorph(portable: bool) -> Command {
-    let mut cmd = Command::cargo_bin("neuromorph").expect("binary built");
+/// `cmd` with the portable path switched on or off.
+fn portable_env(mut cmd: Command, portable: bool) -> Command {
     if portable {
         cmd.env(PORTABLE_OPS_ENV, "1");
     } else {
         cmd.env_remove(PORTABLE_OPS_ENV);
     }
     cmd
+}
+
+fn neuromorph(portable: bool) -> Command {
+    portable_env(Command::cargo_bin("neuromorph").expect("binary built"), portable)
 }
 
 fn fixture_weights(dir: &Path) -> Option<PathBuf> {
@@ -37,16 +41,8 @@ fn fixture_weights(dir: &Path) -> Option<PathBuf> {
 }
 
 fn inspect(dir: &Path, weights: &Path, portable: bool, extra: &[&str]) -> serde_json::Value {
-    let shared = common::shared_dir().expect("shared dir");
     let out = dir.join(format!("report_{portable}_{}.json", extra.join("_")));
-    neuromorph(portable)
-        .arg("inspect-pair")
-        .arg("--weights")
-        .arg(weights)
-        .arg("--x")
-        .arg(shared.join("fixtures/parity/faust_000_n500.off"))
-        .arg("--y")
-        .arg(shared.join("fixtures/parity/faust_001_n500.off"))
+    portable_env(super::cli_inspect_pair::fixture_pair_command(weights), portable)
         .args(extra)
         .arg("--json")
         .arg(&out)
