@@ -10,7 +10,7 @@
 /// mimalloc's `mi_option_purge_delay` (position in `mi_option_e`, mimalloc v3 `mimalloc.h`; the
 /// `libmimalloc-sys` bindings do not name it). Its default is 1000 (ms) in v3's `options.c` (the
 /// header comment still says 10).
-const MI_OPTION_PURGE_DELAY: libmimalloc_sys::mi_option_t = 15;
+pub const MI_OPTION_PURGE_DELAY: libmimalloc_sys::mi_option_t = 15;
 
 /// Applies [`keep_freed_pages`] and [`one_candle_pool_thread`]. Call before any other thread starts.
 pub fn init() {
@@ -58,17 +58,4 @@ pub fn process_cpu_seconds() -> f64 {
     }
     let t = |v: libc::timeval| v.tv_sec as f64 + v.tv_usec as f64 * 1e-6;
     t(u.ru_utime) + t(u.ru_stime)
-}
-
-#[cfg(test)]
-mod tests {
-    #[test]
-    fn purge_delay_option_is_the_one_we_think() {
-        // Fails if a mimalloc upgrade moves the option: the default read back is no longer one of
-        // its known values.
-        assert!(super::keep_freed_pages());
-        // SAFETY: as above.
-        let v = unsafe { libmimalloc_sys::mi_option_get(super::MI_OPTION_PURGE_DELAY) };
-        assert!(v == -1 || std::env::var_os("MIMALLOC_PURGE_DELAY").is_some());
-    }
 }

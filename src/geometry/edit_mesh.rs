@@ -14,7 +14,7 @@ use crate::mesh::{Mesh, Topology};
 use super::measures::{triangle_cross, triangle_min_angle};
 
 /// Mutable triangle mesh with vertex → face incidence.
-pub(crate) struct EditMesh {
+pub struct EditMesh {
     pub(crate) pos: Vec<Vec3>,
     pub(crate) faces: Vec<[u32; 3]>,
     face_alive: Vec<bool>,
@@ -26,7 +26,7 @@ pub(crate) struct EditMesh {
 
 /// Marks for deduplicating a vertex ring without allocating: a vertex is in the current ring when
 /// its mark equals the current stamp.
-pub(crate) struct RingMarks {
+pub struct RingMarks {
     mark: Vec<u32>,
     stamp: u32,
 }
@@ -53,7 +53,7 @@ impl RingMarks {
 
 impl EditMesh {
     /// The mesh of `faces` over `pos`; vertices no face uses are dead from the start.
-    pub(crate) fn new(pos: Vec<Vec3>, faces: Vec<[u32; 3]>) -> Self {
+    pub fn new(pos: Vec<Vec3>, faces: Vec<[u32; 3]>) -> Self {
         let mut vertex_faces = vec![Vec::new(); pos.len()];
         for (f, t) in faces.iter().enumerate() {
             for &k in t {
@@ -151,7 +151,7 @@ impl EditMesh {
     }
 
     /// One pass of Delaunay flips over all edges of nearly flat quads; returns the number of flips.
-    pub(crate) fn flip_pass(&mut self) -> usize {
+    pub fn flip_pass(&mut self) -> usize {
         let mut flips = 0;
         for f1 in 0..self.faces.len() as u32 {
             if !self.face_alive[f1 as usize] {
@@ -210,7 +210,7 @@ impl EditMesh {
     /// One Jacobi step of tangential relaxation toward the 1-ring centroid, then `project`.
     /// A vertex whose move would fold an incident face, or make an already thin one thinner, keeps
     /// its position.
-    pub(crate) fn relax(&mut self, lambda: f64, project: impl Fn(&Vec3) -> Vec3 + Sync) {
+    pub fn relax(&mut self, lambda: f64, project: impl Fn(&Vec3) -> Vec3 + Sync) {
         let proposals: Vec<Option<Vec3>> = (0..self.pos.len())
             .into_par_iter()
             .map(|v| {
@@ -274,7 +274,7 @@ impl EditMesh {
     }
 
     /// Compacts live vertices and faces into plain arrays (order preserved).
-    pub(crate) fn into_arrays(self) -> (Vec<Vec3>, Vec<[u32; 3]>) {
+    pub fn into_arrays(self) -> (Vec<Vec3>, Vec<[u32; 3]>) {
         let mut index = vec![u32::MAX; self.pos.len()];
         let mut pos = Vec::with_capacity(self.n_alive);
         for (v, p) in self.pos.iter().enumerate() {
@@ -295,7 +295,7 @@ impl EditMesh {
 }
 
 /// Keeps only the largest face-connected component (ties: the lowest label), compacted.
-pub(crate) fn keep_largest_component(pos: Vec<Vec3>, faces: Vec<[u32; 3]>) -> (Vec<Vec3>, Vec<[u32; 3]>) {
+pub fn keep_largest_component(pos: Vec<Vec3>, faces: Vec<[u32; 3]>) -> (Vec<Vec3>, Vec<[u32; 3]>) {
     let mesh = match Mesh::new(pos.clone(), faces.clone()) {
         Ok(m) => m,
         Err(_) => return (pos, faces),

@@ -5,12 +5,15 @@
 //! Depends on `mesh` only; never on the network or the pipeline.
 
 pub mod decimate;
-pub(crate) mod edge_collapse;
-pub(crate) mod edit_mesh;
+#[doc(hidden)]
+pub mod edge_collapse;
+#[doc(hidden)]
+pub mod edit_mesh;
 pub mod farthest;
 pub mod geodesic;
 pub mod measures;
-pub(crate) mod min_heap;
+#[doc(hidden)]
+pub mod min_heap;
 pub mod normalize;
 pub mod normals;
 pub mod random_remeshing;

@@ -47,23 +47,3 @@ pub fn rotate_about_axis(mesh: &Mesh, axis: Axis, angle_rad: f64) -> Result<Mesh
     let rt = r.transpose();
     mesh.with_vertices(mesh.vertices().iter().map(|v| -> Vec3 { rt * v }).collect())
 }
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn y_rotation_matches_official_layout_and_is_rigid() {
-        let r = rotation_about_axis(Axis::Y, 0.3);
-        let (s, c) = 0.3f64.sin_cos();
-        assert_eq!(r[(0, 2)], -s);
-        assert_eq!(r[(2, 0)], s);
-        assert_eq!(r[(0, 0)], c);
-        assert!((r * r.transpose() - Mat3::identity()).norm() < 1e-15);
-        assert!((r.determinant() - 1.0).abs() < 1e-15);
-        // Row-vector convention: x-axis (1,0,0)·R = first row of R.
-        let m = Mesh::from_arrays(&[[1., 0., 0.], [0., 1., 0.], [0., 0., 1.]], &[[0, 1, 2]]).unwrap();
-        let m2 = rotate_about_axis(&m, Axis::Y, 0.3).unwrap();
-        assert!((m2.vertices()[0] - Vec3::new(c, 0.0, -s)).norm() < 1e-15);
-    }
-}

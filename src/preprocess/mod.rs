@@ -3,10 +3,14 @@
 //!
 //! One shape gives one [`ShapeArtifact`], stored as a safetensors file (format: `docs/preprocess-format.md`).
 
-mod artifact;
-mod config;
-mod error;
-mod shape;
+#[doc(hidden)]
+pub mod artifact;
+#[doc(hidden)]
+pub mod config;
+#[doc(hidden)]
+pub mod error;
+#[doc(hidden)]
+pub mod shape;
 
 pub use artifact::{Remeshing, ShapeArtifact, ARTIFACT_FORMAT, ARTIFACT_FORMAT_VERSION};
 pub use config::{PreprocessConfig, RemeshConfig, MAX_MATRIX_VERTICES};

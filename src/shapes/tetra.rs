@@ -12,14 +12,14 @@ use crate::math::Vec3;
 
 /// A triangle soup with shared vertices: positions and counter-clockwise faces (normals point
 /// toward positive values, i.e. outward for a negative-inside function).
-pub(crate) struct Polygonized {
+pub struct Polygonized {
     pub vertices: Vec<Vec3>,
     pub faces: Vec<[u32; 3]>,
 }
 
 /// Polygonises the zero level set of `f` inside `[lo, hi]` with cube edge `step` (metres). The box
 /// must enclose the negative region with a margin, so the surface is closed.
-pub(crate) fn polygonize<F>(f: F, lo: Vec3, hi: Vec3, step: f64) -> Polygonized
+pub fn polygonize<F>(f: F, lo: Vec3, hi: Vec3, step: f64) -> Polygonized
 where
     F: Fn(&Vec3) -> f64 + Sync,
 {
@@ -115,34 +115,4 @@ where
         }
     }
     Polygonized { vertices, faces }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-    use crate::geometry::measures::signed_volume;
-    use crate::mesh::{Mesh, Topology};
-
-    #[test]
-    fn sphere_is_closed_genus_zero_and_outward() {
-        let out = polygonize(|p: &Vec3| p.norm() - 1.0, Vec3::repeat(-1.3), Vec3::repeat(1.3), 0.13);
-        let mesh = Mesh::new(out.vertices, out.faces).unwrap();
-        let topo = Topology::of(&mesh);
-        assert!(topo.is_closed());
-        assert_eq!(topo.n_components, 1);
-        assert_eq!(topo.genus(mesh.n_faces()), Some(0));
-        let vol = signed_volume(mesh.vertices(), mesh.faces());
-        assert!((vol - 4.0 / 3.0 * std::f64::consts::PI).abs() < 0.1, "{vol}");
-    }
-
-    #[test]
-    fn torus_has_genus_one() {
-        let f = |p: &Vec3| {
-            let q = (p.x * p.x + p.z * p.z).sqrt() - 1.0;
-            (q * q + p.y * p.y).sqrt() - 0.4
-        };
-        let out = polygonize(f, Vec3::new(-1.6, -0.6, -1.6), Vec3::new(1.6, 0.6, 1.6), 0.1);
-        let mesh = Mesh::new(out.vertices, out.faces).unwrap();
-        assert_eq!(Topology::of(&mesh).genus(mesh.n_faces()), Some(1));
-    }
 }

@@ -34,20 +34,3 @@ pub fn derived_seed(domain: &str, seed: u64, parts: &[u64]) -> u64 {
 pub const DERIVATION: &str =
     "ChaCha8Rng::from_seed(blake3(\"neuromorph.train.rng.v1\\0\", len(domain), domain, seed, len(parts), parts…)); \
      domains: order(seed, epoch), draw(seed, epoch, pair), val_order(seed), val_draw(seed, 0, pair), init = seed";
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-    use rand::Rng;
-
-    #[test]
-    fn streams_are_reproducible_and_distinct() {
-        let a: u64 = derived_rng("draw", 1, &[2, 3]).gen();
-        let b: u64 = derived_rng("draw", 1, &[2, 3]).gen();
-        assert_eq!(a, b);
-        assert_ne!(a, derived_rng("draw", 1, &[3, 2]).gen::<u64>());
-        assert_ne!(a, derived_rng("order", 1, &[2, 3]).gen::<u64>());
-        assert_ne!(a, derived_rng("draw", 2, &[2, 3]).gen::<u64>());
-        assert_ne!(derive_key("ab", 0, &[]), derive_key("a", 0, &[u64::from(b'b')]));
-    }
-}

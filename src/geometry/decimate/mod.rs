@@ -16,8 +16,10 @@
 //! multiplied by `exp(s · z)`, `z` uniform with unit variance and fixed by `(seed, edge)`, which
 //! yields a different — still quadric-guided — collapse order per seed.
 
-mod quadric;
-mod rule;
+#[doc(hidden)]
+pub mod quadric;
+#[doc(hidden)]
+pub mod rule;
 
 use rand::RngCore;
 use rand::SeedableRng;

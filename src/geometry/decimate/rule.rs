@@ -205,7 +205,7 @@ impl CollapseRule for QuadricRule {
 }
 
 /// A value uniform in `[-√3, √3]` (unit variance) fixed by the salt and the unordered edge.
-fn edge_noise(salt: u64, a: u32, b: u32) -> f64 {
+pub fn edge_noise(salt: u64, a: u32, b: u32) -> f64 {
     let (lo, hi) = (a.min(b) as u64, a.max(b) as u64);
     let h = splitmix64(salt ^ splitmix64((lo << 32) | hi));
     let unit = (h >> 11) as f64 / (1u64 << 53) as f64;
@@ -218,21 +218,4 @@ fn splitmix64(mut z: u64) -> u64 {
     z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
     z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
     z ^ (z >> 31)
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn edge_noise_is_symmetric_salted_and_unit_variance() {
-        assert_eq!(edge_noise(1, 3, 9), edge_noise(1, 9, 3));
-        assert_ne!(edge_noise(1, 3, 9), edge_noise(2, 3, 9));
-        let z: Vec<f64> = (0..20000u32).map(|i| edge_noise(42, i, i + 1)).collect();
-        let mean = z.iter().sum::<f64>() / z.len() as f64;
-        let var = z.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / z.len() as f64;
-        assert!(mean.abs() < 0.03, "mean {mean}");
-        assert!((var - 1.0).abs() < 0.03, "variance {var}");
-        assert!(z.iter().all(|x| x.abs() <= 3f64.sqrt()));
-    }
 }

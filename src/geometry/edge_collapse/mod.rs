@@ -16,14 +16,15 @@ use crate::math::Vec3;
 use super::edit_mesh::{EditMesh, RingMarks};
 use super::min_heap::MinEntry;
 
-pub(crate) use shortest::ShortestEdge;
+#[doc(hidden)]
+pub use shortest::ShortestEdge;
 
 /// A queued collapse of one edge: cost `key`, the edge's ends in the rule's order as `tie` (the
 /// engine skips it once either end is dead), and the rule's `Stamp`.
-pub(crate) type Candidate<S> = MinEntry<(u32, u32), S>;
+pub type Candidate<S> = MinEntry<(u32, u32), S>;
 
 /// What a rule decides about a current candidate.
-pub(crate) enum Verdict<S> {
+pub enum Verdict<S> {
     /// Collapse `remove` into `keep`, placed at `at`.
     Collapse { keep: u32, remove: u32, at: Vec3 },
     /// Not now (the edge comes back when a neighbouring collapse re-queues it).
@@ -33,7 +34,7 @@ pub(crate) enum Verdict<S> {
 }
 
 /// What differs between collapse algorithms: cost, staleness, constraints, placement, own state.
-pub(crate) trait CollapseRule {
+pub trait CollapseRule {
     /// Per-candidate data, checked by [`is_current`](Self::is_current).
     type Stamp: Copy;
 

@@ -10,9 +10,9 @@ use super::{collapse_to, Candidate, CollapseRule, Verdict, WhenDry};
 
 /// The rule; `project` maps a point onto the surface being meshed, and no edge at a collapsed
 /// vertex may grow beyond `max_edge`.
-pub(crate) struct ShortestEdge<P> {
-    pub(crate) project: P,
-    pub(crate) max_edge: f64,
+pub struct ShortestEdge<P> {
+    pub project: P,
+    pub max_edge: f64,
 }
 
 fn length(mesh: &EditMesh, a: u32, b: u32) -> f64 {
@@ -122,7 +122,7 @@ impl<P: Fn(&Vec3) -> Vec3 + Sync> ShortestEdge<P> {
     /// ends when the queue runs dry; Delaunay flips and a relaxation step then make refused
     /// collapses acceptable again (they repair the thin faces the quality rule protects), and the
     /// next round retries every edge. Stops when rounds stall.
-    pub(crate) fn decimate(&mut self, mesh: &mut EditMesh, target: usize) {
+    pub fn decimate(&mut self, mesh: &mut EditMesh, target: usize) {
         let mut stalled = 0;
         loop {
             let before = mesh.n_alive();

@@ -6,7 +6,7 @@ use crate::mesh::{Mesh, Topology, VertexId};
 /// Vertex 1-rings with edge lengths in CSR form: the neighbours of `i` are
 /// `targets[offsets[i]..offsets[i + 1]]` at distances `lengths[..]` (same range).
 #[derive(Debug, Clone)]
-pub(crate) struct EdgeGraph {
+pub struct EdgeGraph {
     pub(crate) offsets: Vec<u32>,
     pub(crate) targets: Vec<VertexId>,
     pub(crate) lengths: Vec<f64>,

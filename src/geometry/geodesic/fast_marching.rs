@@ -71,7 +71,7 @@ pub struct FastMarchingStats {
 /// frozen) and a second point Q, laid out in C's plane as P = a·(1, 0), Q = b·(cos θ, sin θ).
 /// Kept small (56 bytes): a march streams through every stencil once.
 #[derive(Debug, Clone, Copy)]
-struct Stencil {
+pub struct Stencil {
     /// Vertex updated.
     c: VertexId,
     /// Second point (a mesh vertex, possibly the unfolded virtual vertex).
@@ -88,7 +88,7 @@ struct Stencil {
 }
 
 impl Stencil {
-    fn new(c: VertexId, other: VertexId, a: f64, b: f64, cos: f64, sin: f64) -> Self {
+    pub fn new(c: VertexId, other: VertexId, a: f64, b: f64, cos: f64, sin: f64) -> Self {
         let l = ((b * cos - a).powi(2) + (b * sin).powi(2)).sqrt();
         Self { c, other, a, b, cos, sin, l, inv_l: 1.0 / l }
     }
@@ -96,7 +96,7 @@ impl Stencil {
     /// Arrival time at C from a virtual point source seen through edge PQ, or `None` if no
     /// consistent source exists (see [`FrontModel::PointSource`]).
     #[inline]
-    fn solve_point_source(&self, dp: f64, dq: f64) -> Option<f64> {
+    pub fn solve_point_source(&self, dp: f64, dq: f64) -> Option<f64> {
         // Unit direction P → Q, and the normal of PQ pointing away from C (C, P, Q are
         // counter-clockwise in this frame, so it is e turned by −90°).
         let e = [(self.b * self.cos - self.a) * self.inv_l, self.b * self.sin * self.inv_l];
@@ -118,7 +118,7 @@ impl Stencil {
     /// α = (1/b − cos θ/a)/sin θ; |w| = 1 is a quadratic in t whose larger root is the front
     /// arriving last, i.e. the physical one.
     #[inline]
-    fn solve_planar(&self, dp: f64, dq: f64) -> f64 {
+    pub fn solve_planar(&self, dp: f64, dq: f64) -> f64 {
         let (a, b, cos, sin) = (self.a, self.b, self.cos, self.sin);
         let alpha = (1.0 / b - cos / a) / sin;
         let qa = 1.0 / (a * a) + alpha * alpha;
@@ -365,14 +365,14 @@ impl Unfolder<'_> {
     }
 }
 
-fn cross(a: [f64; 2], b: [f64; 2]) -> f64 {
+pub fn cross(a: [f64; 2], b: [f64; 2]) -> f64 {
     a[0] * b[1] - a[1] * b[0]
 }
 
 /// The point at distances `pr` from `p` and `qr` from `q` on the side of line PQ away from the
 /// origin (the triangle across edge PQ, unfolded). `None` for a degenerate edge or a line through
 /// the origin.
-fn unfold_point(p: [f64; 2], q: [f64; 2], pr: f64, qr: f64) -> Option<[f64; 2]> {
+pub fn unfold_point(p: [f64; 2], q: [f64; 2], pr: f64, qr: f64) -> Option<[f64; 2]> {
     let e = [q[0] - p[0], q[1] - p[1]];
     let d = (e[0] * e[0] + e[1] * e[1]).sqrt();
     if d <= 0.0 {
@@ -390,51 +390,4 @@ fn unfold_point(p: [f64; 2], q: [f64; 2], pr: f64, qr: f64) -> Option<[f64; 2]> 
     let x = (pr * pr - qr * qr + d * d) / (2.0 * d);
     let y = (pr * pr - x * x).max(0.0).sqrt();
     Some([p[0] + x * e[0] + y * nrm[0], p[1] + x * e[1] + y * nrm[1]])
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn stencil_recovers_planar_fronts() {
-        // C at the origin, P = (1, 0), Q = (0.3, 0.9) in 3-D on z = 0; plane waves from many directions.
-        let (p, q) = ([1.0f64, 0.0], [0.3f64, 0.9]);
-        let (a, b) = (1.0, (0.09f64 + 0.81).sqrt());
-        let st = Stencil::new(0, 1, a, b, 0.3 / b, 0.9 / b);
-        for k in 0..32 {
-            let phi = std::f64::consts::PI * (k as f64 / 32.0) * 2.0;
-            let g = [phi.cos(), phi.sin()]; // direction of propagation
-            let d = |x: [f64; 2]| 10.0 + g[0] * x[0] + g[1] * x[1];
-            let got = st.solve_planar(d(p), d(q));
-            // Upwind if −g lies in the cone of P and Q.
-            let w = [-g[0], -g[1]];
-            let inside = cross(p, w) >= 0.0 && cross(w, q) >= 0.0;
-            if inside {
-                assert!((got - d([0.0, 0.0])).abs() < 1e-12, "phi {phi}: {got} vs {}", d([0.0, 0.0]));
-            } else {
-                assert!(got >= d([0.0, 0.0]) - 1e-12);
-            }
-        }
-    }
-
-    #[test]
-    fn point_source_stencil_is_exact_in_the_plane() {
-        let (p, q) = ([1.0f64, 0.0], [0.3f64, 0.9]);
-        let b = (0.09f64 + 0.81).sqrt();
-        let st = Stencil::new(0, 1, 1.0, b, 0.3 / b, 0.9 / b);
-        let dist = |s: [f64; 2], x: [f64; 2]| ((s[0] - x[0]).powi(2) + (s[1] - x[1]).powi(2)).sqrt();
-        // Sources beyond PQ, seen through it from C: exact; sources off to the side: no answer.
-        for s in [[2.0, 2.0], [0.9, 1.5], [3.0, 0.2], [0.8, 1.2]] {
-            let got = st.solve_point_source(dist(s, p), dist(s, q)).unwrap();
-            assert!((got - dist(s, [0.0, 0.0])).abs() < 1e-12, "{s:?}");
-        }
-        assert!(st.solve_point_source(dist([3.0, -1.0], p), dist([3.0, -1.0], q)).is_none());
-    }
-
-    #[test]
-    fn unfold_point_is_on_far_side() {
-        let r = unfold_point([1.0, 0.0], [0.0, 1.0], 1.0, 1.0).unwrap();
-        assert!((r[0] - 1.0).abs() < 1e-12 && (r[1] - 1.0).abs() < 1e-12);
-    }
 }

@@ -12,9 +12,12 @@
 //! built once in the solver, so the all-pairs [`distance_matrix`] only runs the marches.
 //! Distances are in the mesh's length unit; a vertex that no source reaches gets `+inf`.
 
-mod dijkstra;
-mod fast_marching;
-mod matrix;
+#[doc(hidden)]
+pub mod dijkstra;
+#[doc(hidden)]
+pub mod fast_marching;
+#[doc(hidden)]
+pub mod matrix;
 
 use rayon::prelude::*;
 
@@ -176,7 +179,7 @@ fn check_sources(sources: &[VertexId], n: usize) -> Result<(), GeodesicError> {
 
 /// Scratch buffers of one march, reused across marches on the same thread.
 #[derive(Debug, Default)]
-pub(crate) struct Workspace {
+pub struct Workspace {
     pub(crate) dist: Vec<f64>,
     pub(crate) frozen: Vec<bool>,
     /// Which source (position in the source list) each tentative distance comes from.

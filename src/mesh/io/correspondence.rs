@@ -75,25 +75,3 @@ pub fn parse_index_file(bytes: &[u8], base: IndexBase) -> Result<Vec<u32>, MeshI
     }
     Ok(out)
 }
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn bases() {
-        assert_eq!(parse_index_file(b"3\n1\n\n2\n", IndexBase::One).unwrap(), vec![2, 0, 1]);
-        assert_eq!(parse_index_file(b"0\r\n5\n", IndexBase::Zero).unwrap(), vec![0, 5]);
-        assert!(matches!(
-            parse_index_file(b"1\n0\n", IndexBase::One),
-            Err(MeshIoErrorKind::ZeroInOneBased { line: 2 })
-        ));
-        assert!(matches!(
-            parse_index_file(b"1 2\n", IndexBase::Zero),
-            Err(MeshIoErrorKind::ExtraValues { line: 1, .. })
-        ));
-        assert!(matches!(parse_index_file(b"-1\n", IndexBase::Zero), Err(MeshIoErrorKind::NegativeIndex { .. })));
-        assert!(validate_indices(&[0, 4], 5).is_ok());
-        assert!(matches!(validate_indices(&[0, 5], 5), Err(MeshIoErrorKind::IndexOutOfRange { entry: 1, .. })));
-    }
-}

@@ -192,7 +192,7 @@ fn at_line(line: Option<usize>) -> String {
 }
 
 /// A token quoted for an error message: lossy UTF-8, at most 40 characters.
-pub(crate) fn token_text(token: &[u8]) -> String {
+pub fn token_text(token: &[u8]) -> String {
     let s = String::from_utf8_lossy(token);
     if s.chars().count() > 40 {
         let mut t: String = s.chars().take(40).collect();

@@ -5,13 +5,13 @@ use super::error::token_text;
 use super::MeshIoErrorKind;
 
 /// Lines of a byte buffer with 1-based line numbers; the `\n` (and a trailing `\r`) removed.
-pub(crate) struct Lines<'a> {
+pub struct Lines<'a> {
     rest: &'a [u8],
     line: usize,
 }
 
 impl<'a> Lines<'a> {
-    pub(crate) fn new(bytes: &'a [u8]) -> Self {
+    pub fn new(bytes: &'a [u8]) -> Self {
         Self { rest: bytes, line: 0 }
     }
 
@@ -26,7 +26,7 @@ impl<'a> Lines<'a> {
     }
 
     /// Next line as (number, content).
-    pub(crate) fn next_line(&mut self) -> Option<(usize, &'a [u8])> {
+    pub fn next_line(&mut self) -> Option<(usize, &'a [u8])> {
         if self.rest.is_empty() {
             return None;
         }
@@ -45,7 +45,7 @@ impl<'a> Lines<'a> {
     }
 
     /// Next line that holds a token once `#` comments are cut, as (number, content before `#`).
-    pub(crate) fn next_content(&mut self) -> Option<(usize, &'a [u8])> {
+    pub fn next_content(&mut self) -> Option<(usize, &'a [u8])> {
         while let Some((n, l)) = self.next_line() {
             let l = strip_comment(l);
             if l.iter().any(|b| !is_space(*b)) {
@@ -59,7 +59,7 @@ impl<'a> Lines<'a> {
 /// The text of a mesh or index file, ready for [`Lines`]: a UTF-8 byte-order mark is skipped;
 /// UTF-16 and UTF-32 text (a byte-order mark, or ASCII characters alternating with NUL bytes) is
 /// refused naming the encoding, instead of failing as a bad header or, in OBJ, reading as nothing.
-pub(crate) fn text(bytes: &[u8]) -> Result<&[u8], MeshIoErrorKind> {
+pub fn text(bytes: &[u8]) -> Result<&[u8], MeshIoErrorKind> {
     if let Some(rest) = bytes.strip_prefix(b"\xEF\xBB\xBF") {
         return Ok(rest);
     }
@@ -94,7 +94,7 @@ fn utf16_without_mark(bytes: &[u8]) -> Option<&'static str> {
 
 /// The mesh format the content looks like, from its first token (for error messages about a
 /// file whose extension names another format).
-pub(crate) fn looks_like(bytes: &[u8]) -> Option<&'static str> {
+pub fn looks_like(bytes: &[u8]) -> Option<&'static str> {
     let (_, l) = Lines::new(bytes).next_content()?;
     let first = tokens(l).next()?;
     let off = first.strip_prefix(b"ST").unwrap_or(first);
@@ -108,7 +108,7 @@ pub(crate) fn looks_like(bytes: &[u8]) -> Option<&'static str> {
 
 /// ` (the content looks like PLY: wrong extension?)` when the content is another format than
 /// `expected`, else nothing.
-pub(crate) fn format_hint(bytes: &[u8], expected: &str) -> String {
+pub fn format_hint(bytes: &[u8], expected: &str) -> String {
     match looks_like(bytes) {
         Some(f) if f != expected => format!(" (the content looks like {f}: wrong file extension?)"),
         _ => String::new(),
@@ -129,12 +129,12 @@ pub(crate) fn is_space(b: u8) -> bool {
 }
 
 /// Whitespace-separated tokens of a line.
-pub(crate) fn tokens(l: &[u8]) -> Tokens<'_> {
+pub fn tokens(l: &[u8]) -> Tokens<'_> {
     Tokens { rest: l }
 }
 
 /// Iterator of [`tokens`].
-pub(crate) struct Tokens<'a> {
+pub struct Tokens<'a> {
     rest: &'a [u8],
 }
 
@@ -153,14 +153,14 @@ impl<'a> Iterator for Tokens<'a> {
 
 /// A floating-point token (Rust's shortest-round-trip-exact parser; accepts `nan`/`inf`, which
 /// the callers reject as non-finite with the vertex named).
-pub(crate) fn parse_f64(tok: &[u8], line: usize) -> Result<f64, MeshIoErrorKind> {
+pub fn parse_f64(tok: &[u8], line: usize) -> Result<f64, MeshIoErrorKind> {
     let s = std::str::from_utf8(tok).map_err(|_| MeshIoErrorKind::InvalidUtf8 { line })?;
     s.parse::<f64>().map_err(|_| MeshIoErrorKind::BadNumber { line, token: token_text(tok) })
 }
 
 /// A decimal integer token with optional sign. Magnitudes beyond `i64` saturate, so callers
 /// report them as out of range rather than as malformed.
-pub(crate) fn parse_int(tok: &[u8], line: usize) -> Result<i64, MeshIoErrorKind> {
+pub fn parse_int(tok: &[u8], line: usize) -> Result<i64, MeshIoErrorKind> {
     let bad = || {
         if std::str::from_utf8(tok).is_err() {
             MeshIoErrorKind::InvalidUtf8 { line }
@@ -187,64 +187,14 @@ pub(crate) fn parse_int(tok: &[u8], line: usize) -> Result<i64, MeshIoErrorKind>
 }
 
 /// A non-negative count token.
-pub(crate) fn parse_count(tok: &[u8], line: usize) -> Result<u64, MeshIoErrorKind> {
+pub fn parse_count(tok: &[u8], line: usize) -> Result<u64, MeshIoErrorKind> {
     let v = parse_int(tok, line)?;
     u64::try_from(v).map_err(|_| MeshIoErrorKind::BadNumber { line, token: token_text(tok) })
 }
 
 /// Capacity to reserve for `count` declared items when each needs at least `min_bytes` of the
 /// `remaining` input: never more than the input could hold, so a declared 10^12 allocates nothing.
-pub(crate) fn capped_capacity(count: u64, remaining: usize, min_bytes: usize) -> usize {
+pub fn capped_capacity(count: u64, remaining: usize, min_bytes: usize) -> usize {
     let fit = (remaining / min_bytes.max(1)) as u64;
     count.min(fit).min(1 << 24) as usize
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn lines_numbers_and_comments() {
-        let mut l = Lines::new(b"a\r\n\n# c\n b # x\nlast");
-        assert_eq!(l.next_content(), Some((1, &b"a"[..])));
-        assert_eq!(l.next_content(), Some((4, &b" b "[..])));
-        assert_eq!(l.next_content(), Some((5, &b"last"[..])));
-        assert_eq!(l.next_content(), None);
-        // Lone CRs end lines too; CRLF is one line end, not two.
-        let mut l = Lines::new(b"a\rb\r\nc\n\rd");
-        let all: Vec<_> = std::iter::from_fn(|| l.next_line()).collect();
-        assert_eq!(all, [(1, &b"a"[..]), (2, b"b"), (3, b"c"), (4, b""), (5, b"d")]);
-    }
-
-    #[test]
-    fn encodings_and_formats() {
-        assert_eq!(text(b"\xEF\xBB\xBFOFF").unwrap(), b"OFF");
-        assert_eq!(text(b"OFF\n").unwrap(), b"OFF\n");
-        assert!(
-            matches!(text(b"\xFF\xFEO\0F\0F\0"), Err(MeshIoErrorKind::Encoding { encoding }) if encoding.starts_with("UTF-16"))
-        );
-        assert!(matches!(text(b"\xFE\xFF\0O"), Err(MeshIoErrorKind::Encoding { .. })));
-        assert!(
-            matches!(text(b"v\0 \x001\0"), Err(MeshIoErrorKind::Encoding { encoding }) if encoding.contains("no byte-order"))
-        );
-        assert!(matches!(text(b"\0v\0 "), Err(MeshIoErrorKind::Encoding { .. })));
-        assert!(text(b"ply\n\0\0\0\0").is_ok());
-        assert_eq!(looks_like(b"# c\nply\nformat"), Some("PLY"));
-        assert_eq!(looks_like(b"COFF 3 1 0"), Some("OFF"));
-        assert_eq!(looks_like(b"v 0 0 0"), Some("OBJ"));
-        assert_eq!(looks_like(b"\x01\x02"), None);
-        assert_eq!(format_hint(b"ply\n", "PLY"), "");
-        assert!(format_hint(b"ply\n", "OFF").contains("looks like PLY"));
-    }
-
-    #[test]
-    fn integers() {
-        assert_eq!(parse_int(b"-12", 1).unwrap(), -12);
-        assert_eq!(parse_int(b"+7", 1).unwrap(), 7);
-        assert_eq!(parse_int(b"99999999999999999999999", 1).unwrap(), i64::MAX);
-        assert!(matches!(parse_int(b"1.0", 3), Err(MeshIoErrorKind::BadNumber { line: 3, .. })));
-        assert!(matches!(parse_int(b"-", 3), Err(MeshIoErrorKind::BadNumber { .. })));
-        assert!(matches!(parse_int(b"\xff", 2), Err(MeshIoErrorKind::InvalidUtf8 { line: 2 })));
-        assert_eq!(capped_capacity(1_000_000_000_000, 100, 6), 16);
-    }
 }

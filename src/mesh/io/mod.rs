@@ -8,7 +8,8 @@
 
 pub mod correspondence;
 pub mod error;
-mod lex;
+#[doc(hidden)]
+pub mod lex;
 pub mod obj;
 pub mod off;
 pub mod ply;

@@ -37,7 +37,7 @@ pub struct WriteOptions {
 }
 
 /// Writes `x y z` of a position (no newline).
-pub(crate) fn write_coord<W: Write>(w: &mut W, v: &Vec3, precision: Precision) -> std::io::Result<()> {
+pub fn write_coord<W: Write>(w: &mut W, v: &Vec3, precision: Precision) -> std::io::Result<()> {
     match precision {
         Precision::F32 => write!(w, "{} {} {}", v.x as f32, v.y as f32, v.z as f32),
         Precision::F64 => write!(w, "{} {} {}", v.x, v.y, v.z),

@@ -10,7 +10,7 @@ use crate::model::graph::Csr;
 
 /// What the sparse products read: the output gradient `g` [n, H] and the argmax [n, H] (edge ids,
 /// `u32::MAX` for a target without edges), the tile's Hd rows `hd_t` [m, H] and W₁ [H, H].
-pub(super) struct SparseIn<'a, T> {
+pub struct SparseIn<'a, T> {
     pub g: &'a [T],
     pub arg: &'a [u32],
     pub hd_t: &'a [T],
@@ -22,14 +22,14 @@ pub(super) struct SparseIn<'a, T> {
 /// brings, so that ∂Hd accumulates row by row in registers. (∂W₁ reads the same non-zeros by
 /// channel straight from g and the argmax, whose tile rows are in L1/L2; a second, transposed
 /// pick list written column by column cost more than it saved.)
-struct Picks<T> {
+pub struct Picks<T> {
     start: Vec<u32>,
     chan: Vec<u32>,
     grad: Vec<T>,
 }
 
 impl<T: Elem> Picks<T> {
-    fn new(g: &[T], arg: &[u32], verts: std::ops::Range<usize>, e0: usize, m: usize, h: usize) -> Self {
+    pub fn new(g: &[T], arg: &[u32], verts: std::ops::Range<usize>, e0: usize, m: usize, h: usize) -> Self {
         let mut start = vec![0u32; m + 1];
         for &a in &arg[verts.start * h..verts.end * h] {
             if a != u32::MAX {
@@ -77,7 +77,7 @@ unsafe fn row<'a, T, const W: usize>(p: *const T) -> &'a [T; W] {
 /// chain is bound by the FMA latency, 4 cycles a pick).
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn sparse_dp_block<T: Elem, const W: usize>(
+pub fn sparse_dp_block<T: Elem, const W: usize>(
     pk: &Picks<T>,
     w1: &[T],
     hd_t: &[T],
@@ -156,7 +156,7 @@ const DW1_GROUP: usize = 16;
 /// has the rates of both and of a read-modify-write of ∂W₁ per pick).
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn sparse_dw1_block<T: Elem, const W: usize>(
+pub fn sparse_dw1_block<T: Elem, const W: usize>(
     g: &[T],
     arg: &[u32],
     verts: std::ops::Range<usize>,
@@ -205,7 +205,7 @@ fn sparse_dw1_block<T: Elem, const W: usize>(
 /// ∂W₁ += ∂Qᵀ Hd, and ∂P = (∂Q W₁) ∘ 1[Hd > 0] [m, H] returned, with ∂u of the tile's targets
 /// written into `gu_t` [n_tile, H].
 #[allow(clippy::too_many_arguments)]
-pub(super) fn sparse_dq_products<'a, T: Elem + 'static>(
+pub fn sparse_dq_products<'a, T: Elem + 'static>(
     b: &SparseIn<'_, T>,
     csr: &Csr,
     verts: std::ops::Range<usize>,
@@ -449,64 +449,6 @@ mod zmm {
                     }
                 }
             }
-        }
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use rand::{Rng, SeedableRng};
-
-    use super::*;
-    use crate::model::graph::ring_test_graph;
-
-    /// On an AVX-512 build the 64-column blocks go through the 512-bit kernels: they must give the
-    /// portable kernels' values bit for bit (same chains, same order), at a width with two blocks
-    /// and single columns after them, on a tile with a target without edges.
-    #[test]
-    fn dispatched_products_equal_the_portable_kernels_bit_for_bit() {
-        let n = 150;
-        let csr = ring_test_graph(n);
-        let mut rng = rand::rngs::StdRng::seed_from_u64(11);
-        for h in [64usize, 133] {
-            let nt = 100;
-            let m = csr.offsets[nt] as usize;
-            let g: Vec<f32> = (0..n * h).map(|_| rng.gen_range(-1.0..1.0)).collect();
-            let arg: Vec<u32> = (0..n * h)
-                .map(|k| {
-                    let s = csr.seg(k / h);
-                    if s.is_empty() {
-                        u32::MAX
-                    } else {
-                        rng.gen_range(s.start..s.end) as u32
-                    }
-                })
-                .collect();
-            let hd_t: Vec<f32> = (0..m * h).map(|_| rng.gen_range(-0.5f32..1.0).max(0.0)).collect();
-            let w1: Vec<f32> = (0..h * h).map(|_| rng.gen_range(-1.0..1.0)).collect();
-            let b = SparseIn { g: &g, arg: &arg, hd_t: &hd_t, w1: &w1 };
-            let (mut gw1_a, mut gu_a, mut dp_a) = (vec![0.5f32; h * h], vec![0.0f32; nt * h], Vec::new());
-            let dp_a = sparse_dq_products(&b, &csr, 0..nt, 0, h, &mut gw1_a, &mut gu_a, &mut dp_a).to_vec();
-
-            let pk = Picks::new(&g, &arg, 0..nt, 0, m, h);
-            let (mut gw1_b, mut gu_b, mut dp_b) = (vec![0.5f32; h * h], vec![0.0f32; nt * h], vec![0.0f32; m * h]);
-            let mut cb = 0;
-            while h - cb >= 64 {
-                sparse_dp_block::<f32, 64>(&pk, &w1, &hd_t, &mut dp_b, &mut gu_b, &csr, 0, 0, h, cb);
-                sparse_dw1_block::<f32, 64>(&g, &arg, 0..nt, 0, m, &hd_t, &mut gw1_b, h, cb);
-                cb += 64;
-            }
-            while cb < h {
-                sparse_dp_block::<f32, 1>(&pk, &w1, &hd_t, &mut dp_b, &mut gu_b, &csr, 0, 0, h, cb);
-                sparse_dw1_block::<f32, 1>(&g, &arg, 0..nt, 0, m, &hd_t, &mut gw1_b, h, cb);
-                cb += 1;
-            }
-            assert_eq!(dp_a, dp_b, "∂P at H = {h}");
-            assert_eq!(gu_a, gu_b, "∂u at H = {h}");
-            assert_eq!(gw1_a, gw1_b, "∂W₁ at H = {h}");
-            // And the values are not all trivial: the picks reach ∂P and ∂W₁.
-            assert!(dp_a.iter().filter(|v| **v != 0.0).count() > m * h / 4);
-            assert!(gw1_a.iter().filter(|v| **v != 0.5).count() > h * h / 2);
         }
     }
 }

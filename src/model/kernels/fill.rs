@@ -8,10 +8,10 @@ use std::ops::Range;
 use rayon::prelude::*;
 
 /// Elements per parallel work item of the element-wise kernels (256 KB of f32).
-pub(crate) const ELEMS: usize = 1 << 16;
+pub const ELEMS: usize = 1 << 16;
 
 /// The slots of one work item of [`filled`], written front to back.
-pub(crate) struct Fill<'a, T> {
+pub struct Fill<'a, T> {
     slots: &'a mut [MaybeUninit<T>],
     /// Invariant: `slots[..written]` are initialised.
     written: usize,
@@ -20,7 +20,7 @@ pub(crate) struct Fill<'a, T> {
 impl<T> Fill<'_, T> {
     /// Appends `values`, as many as there are slots left (values beyond them are not read).
     #[inline(always)]
-    pub(crate) fn extend(&mut self, values: impl IntoIterator<Item = T>) {
+    pub fn extend(&mut self, values: impl IntoIterator<Item = T>) {
         let mut k = 0;
         for (o, v) in self.slots[self.written..].iter_mut().zip(values) {
             o.write(v);
@@ -40,7 +40,7 @@ impl<T> Fill<'_, T> {
 /// A vector of `len` values written in parallel work items of `chunk` elements (the last one may
 /// be shorter): `fill(span, out)` appends the values of elements `span` of the result to `out`.
 /// A work item that leaves a slot unwritten panics (before anyone can read the buffer).
-pub(crate) fn filled<T: Copy + Send, F: Fn(Range<usize>, &mut Fill<'_, T>) + Sync>(
+pub fn filled<T: Copy + Send, F: Fn(Range<usize>, &mut Fill<'_, T>) + Sync>(
     len: usize,
     chunk: usize,
     fill: F,
@@ -65,7 +65,7 @@ pub(crate) fn filled<T: Copy + Send, F: Fn(Range<usize>, &mut Fill<'_, T>) + Syn
 }
 
 /// A copy of `src` made on all rayon threads (candle's copies run on the calling thread alone).
-pub(crate) fn par_copy<T: Copy + Send + Sync>(src: &[T]) -> Vec<T> {
+pub fn par_copy<T: Copy + Send + Sync>(src: &[T]) -> Vec<T> {
     filled(src.len(), ELEMS, |span, out| out.extend(src[span].iter().copied()))
 }
 
@@ -77,24 +77,4 @@ pub(crate) fn fill_init<T: Copy>(s: &mut [MaybeUninit<T>], v: T) -> &mut [T] {
     }
     // SAFETY: every element was written above, and MaybeUninit<T> has T's layout.
     unsafe { &mut *(s as *mut [MaybeUninit<T>] as *mut [T]) }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn every_element_is_written_once_across_a_partial_last_item() {
-        for len in [0, 7, ELEMS, 3 * ELEMS + 5] {
-            let v = filled(len, ELEMS, |span, out| out.extend(span.map(|i| i as u64 * 3)));
-            assert_eq!(v, (0..len as u64).map(|i| i * 3).collect::<Vec<_>>());
-            assert_eq!(par_copy(&v), v);
-        }
-    }
-
-    #[test]
-    #[should_panic(expected = "written only up to")]
-    fn a_work_item_that_leaves_slots_unwritten_panics() {
-        filled::<u8, _>(10, 4, |span, out| out.extend(span.take(3).map(|i| i as u8)));
-    }
 }

@@ -16,7 +16,7 @@ use super::Elem;
 
 /// A GEMM operand: a slice and the row and column strides of the matrix it holds.
 #[derive(Clone, Copy)]
-pub(crate) struct Mat<'a, T> {
+pub struct Mat<'a, T> {
     data: &'a [T],
     rs: usize,
     cs: usize,
@@ -24,7 +24,7 @@ pub(crate) struct Mat<'a, T> {
 
 impl<'a, T> Mat<'a, T> {
     /// Row-major with row stride `rs`.
-    pub(crate) fn rows(data: &'a [T], rs: usize) -> Self {
+    pub fn rows(data: &'a [T], rs: usize) -> Self {
         Mat { data, rs, cs: 1 }
     }
     /// The transpose of row-major data with row stride `rs`.
@@ -158,7 +158,7 @@ fn fresh<T: Elem + 'static>(
 
 /// a·b [m, n] in a fresh buffer, on all rayon threads when the product is large enough to pay
 /// for them.
-pub(crate) fn product<T: Elem + 'static>(m: usize, n: usize, k: usize, a: Mat<'_, T>, b: Mat<'_, T>) -> Vec<T> {
+pub fn product<T: Elem + 'static>(m: usize, n: usize, k: usize, a: Mat<'_, T>, b: Mat<'_, T>) -> Vec<T> {
     let threads = rayon::current_num_threads();
     let par =
         if threads > 1 && m * n * k >= 1 << 16 { gemm::Parallelism::Rayon(threads) } else { gemm::Parallelism::None };
@@ -215,45 +215,4 @@ fn go<T: Elem + 'static>(a: &Tensor, b: &Tensor, m: usize, k: usize, n: usize) -
         Mat::strided(&db[lb.start_offset()..], sb_[0], sb_[1]),
     );
     Tensor::from_vec(out, (m, n), a.device())
-}
-
-#[cfg(test)]
-mod tests {
-    use candle_core::{Device, Tensor};
-
-    fn close(got: &Tensor, want: &Tensor) {
-        assert_eq!(got.dims(), want.dims());
-        let err = (got - want).unwrap().abs().unwrap().max_all().unwrap();
-        let err = err.to_dtype(candle_core::DType::F64).unwrap().to_scalar::<f64>().unwrap();
-        assert!(err < 1e-9, "max error {err}");
-    }
-
-    #[test]
-    fn equals_candle_for_plain_transposed_and_narrowed_operands() {
-        let dev = Device::Cpu;
-        let a = Tensor::randn(0f64, 1.0, (300, 40), &dev).unwrap();
-        let w = Tensor::randn(0f64, 1.0, (90, 40), &dev).unwrap();
-        // a·wᵀ, a·(row block of w)ᵀ, aᵀ·a, a narrowed in rows.
-        let cases = [
-            (a.clone(), w.t().unwrap()),
-            (a.clone(), w.narrow(0, 30, 20).unwrap().t().unwrap()),
-            (a.t().unwrap(), a.clone()),
-            (a.narrow(0, 7, 100).unwrap(), w.narrow(1, 0, 40).unwrap().t().unwrap()),
-        ];
-        for (x, y) in &cases {
-            close(&super::matmul(x, y).unwrap(), &x.matmul(y).unwrap());
-        }
-        let (x, y) = (a.to_dtype(candle_core::DType::F32).unwrap(), w.to_dtype(candle_core::DType::F32).unwrap());
-        let got = super::matmul(&x, &y.t().unwrap()).unwrap();
-        let want = x.matmul(&y.t().unwrap()).unwrap();
-        let err = (got - want).unwrap().abs().unwrap().max_all().unwrap().to_scalar::<f32>().unwrap();
-        assert!(err < 1e-4, "f32 error {err}");
-    }
-
-    #[test]
-    #[should_panic(expected = "reaches element")]
-    fn an_operand_that_does_not_fit_its_slice_panics() {
-        let (a, b) = ([1.0f64; 6], [1.0f64; 5]);
-        super::product(2, 2, 3, super::Mat::rows(&a, 3), super::Mat::rows(&b, 2));
-    }
 }

@@ -6,21 +6,28 @@
 //! Nothing here is an autograd node; [`super::ops`] wraps these kernels as candle ops. Only
 //! [`gemm::matmul`] is public (the timing examples measure the GEMM rate with it).
 
-pub(crate) mod edgeconv_sparse;
-pub(crate) mod edgeconv_tiled;
-pub(crate) mod fast_exp;
-pub(crate) mod fill;
+#[doc(hidden)]
+pub mod edgeconv_sparse;
+#[doc(hidden)]
+pub mod edgeconv_tiled;
+#[doc(hidden)]
+pub mod fast_exp;
+#[doc(hidden)]
+pub mod fill;
 pub mod gemm;
 pub mod portable;
-pub(crate) mod segment_max;
+#[doc(hidden)]
+pub mod segment_max;
 pub(crate) mod softmax;
-pub(crate) mod split_k;
-pub(crate) mod storage;
+#[doc(hidden)]
+pub mod split_k;
+#[doc(hidden)]
+pub mod storage;
 
 use candle_core::{CpuStorage, WithDType};
 
 /// Scalar types the kernels run in.
-pub(crate) trait Elem:
+pub trait Elem:
     WithDType
     + PartialOrd
     + std::ops::AddAssign
@@ -31,7 +38,9 @@ pub(crate) trait Elem:
     + Send
     + Sync
 {
+    /// 0 in this type.
     const ZERO: Self;
+    /// eˣ in this type.
     fn exp(self) -> Self;
     /// self·a + b: one fused multiply-add where the build targets FMA (the native build does),
     /// else a multiply and an add (`mul_add` without hardware FMA is a slow libm call).

@@ -75,7 +75,7 @@ pub(crate) fn segment_max_rows<T: Elem, I: Iterator<Item = T>>(
 
 /// out_i = A_i + max_{e→i}(Q_e + B_src(e)) (0 for a target without edges) and its argmax.
 /// `q`: [E, H]; `b`, `a`: [n, H]; returns ([n, H], argmax). CPU, f32 or f64; no autograd.
-pub(crate) fn segment_max_plus_arg(
+pub fn segment_max_plus_arg(
     q: &Tensor,
     b: &Tensor,
     a: &Tensor,
@@ -137,11 +137,7 @@ pub(crate) fn scatter_to_argmax<T: Elem>(g: &[T], arg: &[u32], csr: &Csr, h: usi
 
 /// Backward of [`segment_max_plus_arg`] for the output gradient `g` [n, H]: ∂Q [E, H] (zero off
 /// the argmax) and [∂A | ∂B] [n, 2H], side by side because both meet the same input x next.
-pub(crate) fn segment_max_plus_arg_bwd(
-    g: &Tensor,
-    arg: &Argmax,
-    csr: &Arc<Csr>,
-) -> candle_core::Result<(Tensor, Tensor)> {
+pub fn segment_max_plus_arg_bwd(g: &Tensor, arg: &Argmax, csr: &Arc<Csr>) -> candle_core::Result<(Tensor, Tensor)> {
     let (n, h) = bwd_dims(g, arg, csr)?;
     let dev = g.device().clone();
     let e = csr.n_edges();
@@ -181,7 +177,7 @@ fn gab_from_arg<T: Elem>(g: &[T], arg: &[u32], csr: &Csr, h: usize) -> Vec<T> {
 }
 
 /// Only the [∂A | ∂B] half of [`segment_max_plus_arg_bwd`] (the tiled backward builds ∂Q per tile).
-pub(crate) fn segment_max_plus_arg_bwd_ab(g: &Tensor, arg: &Argmax, csr: &Arc<Csr>) -> candle_core::Result<Tensor> {
+pub fn segment_max_plus_arg_bwd_ab(g: &Tensor, arg: &Argmax, csr: &Arc<Csr>) -> candle_core::Result<Tensor> {
     let (n, h) = bwd_dims(g, arg, csr)?;
     let op = "segment-max-plus-arg-bwd";
     match g.dtype() {
@@ -196,77 +192,5 @@ pub(crate) fn segment_max_plus_arg_bwd_ab(g: &Tensor, arg: &Argmax, csr: &Arc<Cs
             g.device(),
         ),
         d => bail!("{op}: unsupported dtype {d:?} (f32 or f64)"),
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-    use crate::model::graph::kernel_test_graph;
-    use candle_core::Device;
-    use rand::{Rng, SeedableRng};
-
-    fn rand_t(rng: &mut rand_chacha::ChaCha8Rng, r: usize, c: usize) -> Tensor {
-        let v: Vec<f64> = (0..r * c).map(|_| rng.gen_range(-1.0..1.0)).collect();
-        Tensor::from_vec(v, (r, c), &Device::Cpu).unwrap()
-    }
-
-    fn loss(q: &Tensor, b: &Tensor, a: &Tensor, w: &Tensor, csr: &Arc<Csr>) -> f64 {
-        let (out, _) = segment_max_plus_arg(q, b, a, csr).unwrap();
-        (out * w).unwrap().sum_all().unwrap().to_scalar::<f64>().unwrap()
-    }
-
-    /// The value against the formula as a plain fold, and central differences of L = Σ w ∘ out
-    /// in every input entry against the backward (f64; exact away from ties, which random inputs
-    /// do not have).
-    #[test]
-    fn values_and_gradients_match_the_formula_and_finite_differences_with_an_isolated_vertex() {
-        let csr = kernel_test_graph();
-        let (n, e, h) = (csr.n, csr.n_edges(), 4);
-        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
-        let (q, b, a, w) =
-            (rand_t(&mut rng, e, h), rand_t(&mut rng, n, h), rand_t(&mut rng, n, h), rand_t(&mut rng, n, h));
-        let (out, arg) = segment_max_plus_arg(&q, &b, &a, &csr).unwrap();
-        let out = out.to_vec2::<f64>().unwrap();
-        let (qv, bv, av) = (q.to_vec2::<f64>().unwrap(), b.to_vec2::<f64>().unwrap(), a.to_vec2::<f64>().unwrap());
-        for (i, row) in out.iter().enumerate() {
-            for (c, &o) in row.iter().enumerate() {
-                let seg = csr.seg(i);
-                let want = if seg.is_empty() {
-                    0.0
-                } else {
-                    av[i][c] + seg.map(|e| qv[e][c] + bv[csr.src[e] as usize][c]).fold(f64::NEG_INFINITY, f64::max)
-                };
-                assert_eq!(o, want, "target {i}, channel {c}");
-            }
-        }
-        assert!(out[3].iter().chain(&out[4]).all(|&v| v == 0.0), "no incoming edges → 0");
-        assert!(arg[3 * h..5 * h].iter().all(|&x| x == u32::MAX));
-        let (gq, gab) = segment_max_plus_arg_bwd(&w, &arg, &csr).unwrap();
-        let (gq, gab) = (gq.to_vec2::<f64>().unwrap(), gab.to_vec2::<f64>().unwrap());
-        let eps = 1e-6;
-        let mut worst = 0f64;
-        for (which, rows) in [(0, e), (1, n), (2, n)] {
-            for r in 0..rows {
-                for c in 0..h {
-                    let bump = |d: f64| {
-                        let mut ts = [q.clone(), b.clone(), a.clone()];
-                        let mut v = ts[which].to_vec2::<f64>().unwrap();
-                        v[r][c] += d;
-                        ts[which] = Tensor::new(v, &Device::Cpu).unwrap();
-                        loss(&ts[0], &ts[1], &ts[2], &w, &csr)
-                    };
-                    let fd = (bump(eps) - bump(-eps)) / (2.0 * eps);
-                    let an = match which {
-                        0 => gq[r][c],
-                        1 => gab[r][h + c],
-                        _ => gab[r][c],
-                    };
-                    worst = worst.max((fd - an).abs());
-                }
-            }
-        }
-        println!("segment-max-plus-arg: worst |finite difference − backward| = {worst:.2e}");
-        assert!(worst < 1e-8, "worst gradient error {worst:e}");
     }
 }

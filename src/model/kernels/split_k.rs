@@ -14,7 +14,7 @@ use rayon::prelude::*;
 const MIN_ROWS_PER_SLICE: usize = 512;
 
 /// aᵀ b, `a`: [K, M], `b`: [K, N] → [M, N]. Works on any device; splits only on the CPU.
-pub(crate) fn matmul_tn(a: &Tensor, b: &Tensor) -> candle_core::Result<Tensor> {
+pub fn matmul_tn(a: &Tensor, b: &Tensor) -> candle_core::Result<Tensor> {
     let k = a.dim(0)?;
     let slices = (k / MIN_ROWS_PER_SLICE).min(rayon::current_num_threads());
     if slices < 2 || !super::portable::kernels_serve(a.device()) {
@@ -33,26 +33,4 @@ pub(crate) fn matmul_tn(a: &Tensor, b: &Tensor) -> candle_core::Result<Tensor> {
         sum = (sum + p)?;
     }
     Ok(sum)
-}
-
-#[cfg(test)]
-mod tests {
-    use candle_core::{DType, Device, Tensor};
-
-    #[test]
-    fn split_equals_unsplit_in_f64() {
-        let dev = Device::Cpu;
-        for k in [5usize, 2048, 4100, 9001] {
-            let a = Tensor::randn(0f64, 1.0, (k, 7), &dev).unwrap();
-            let b = Tensor::randn(0f64, 1.0, (k, 3), &dev).unwrap();
-            let want = a.t().unwrap().matmul(&b).unwrap();
-            let got = super::matmul_tn(&a, &b).unwrap();
-            assert_eq!(got.dims(), &[7, 3]);
-            let err = (&got - &want).unwrap().abs().unwrap().max_all().unwrap();
-            let scale = want.abs().unwrap().max_all().unwrap();
-            let (err, scale) = (err.to_scalar::<f64>().unwrap(), scale.to_scalar::<f64>().unwrap());
-            assert!(err <= 1e-12 * scale, "k = {k}: {err} vs scale {scale}");
-            assert_eq!(got.dtype(), DType::F64);
-        }
-    }
 }

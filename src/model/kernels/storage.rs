@@ -3,7 +3,7 @@
 use candle_core::{bail, CpuStorage, Layout, Storage, Tensor, WithDType};
 
 /// The contiguous data of a CPU storage under `l`.
-pub(crate) fn data<'a, T: WithDType>(s: &'a CpuStorage, l: &Layout, op: &str) -> candle_core::Result<&'a [T]> {
+pub fn data<'a, T: WithDType>(s: &'a CpuStorage, l: &Layout, op: &str) -> candle_core::Result<&'a [T]> {
     let d = s.as_slice::<T>()?;
     match l.contiguous_offsets() {
         Some((a, b)) => Ok(&d[a..b]),
@@ -12,7 +12,7 @@ pub(crate) fn data<'a, T: WithDType>(s: &'a CpuStorage, l: &Layout, op: &str) ->
 }
 
 /// (rows, columns) of a 2-D layout.
-pub(crate) fn dims2(l: &Layout, op: &str, what: &str) -> candle_core::Result<(usize, usize)> {
+pub fn dims2(l: &Layout, op: &str, what: &str) -> candle_core::Result<(usize, usize)> {
     match l.shape().dims() {
         [r, c] => Ok((*r, *c)),
         d => bail!("{op}: {what} must be 2-D, got shape {d:?}"),
@@ -33,7 +33,7 @@ pub(crate) use dispatch;
 
 /// `f` on the contiguous CPU data of all `tensors` at once (each made contiguous first), for
 /// kernels outside the autograd graph that read several tensors.
-pub(crate) fn with_slices<T: WithDType, const N: usize, R>(
+pub fn with_slices<T: WithDType, const N: usize, R>(
     tensors: [&Tensor; N],
     op: &str,
     f: impl FnOnce([&[T]; N]) -> R,

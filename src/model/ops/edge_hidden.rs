@@ -20,7 +20,7 @@ pub fn edge_hidden(p: &Tensor, u: &Tensor, csr: &Arc<Csr>, frames: usize) -> can
 
 /// Backward of [`edge_hidden`] from its result and output gradient: packed [∂P; ∂u] and the
 /// number of rows of ∂P (no autograd).
-pub(crate) fn edge_hidden_bwd(
+pub fn edge_hidden_bwd(
     res: &Tensor,
     grad: &Tensor,
     csr: &Arc<Csr>,

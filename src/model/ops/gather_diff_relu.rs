@@ -16,7 +16,7 @@ pub fn gather_diff_relu(x: &Tensor, csr: &Arc<Csr>) -> candle_core::Result<Tenso
 }
 
 /// Backward of [`gather_diff_relu`] from its result D [E, C] and ∂D: ∂x [n, C] (no autograd).
-pub(crate) fn gather_diff_relu_bwd(d: &Tensor, grad: &Tensor, csr: &Arc<Csr>) -> candle_core::Result<Tensor> {
+pub fn gather_diff_relu_bwd(d: &Tensor, grad: &Tensor, csr: &Arc<Csr>) -> candle_core::Result<Tensor> {
     d.contiguous()?.apply_op2_no_bwd(&grad.contiguous()?, &GatherDiffReluBwd(csr.clone()))
 }
 

@@ -28,20 +28,27 @@
 //! and the network runs its reference path (see `network::NeuroMorph`), which calls none of the
 //! others: every CPU kernel checks that it is not on that path.
 
-mod add_assign;
+#[doc(hidden)]
+pub mod add_assign;
 mod add_bias;
 mod add_masked;
 mod column_sum;
 mod edge_hidden;
 mod edgeconv;
-mod edgeconv_weights;
+#[doc(hidden)]
+pub mod edgeconv_weights;
 mod gather_diff_relu;
-mod normalize_rows;
-mod relu;
+#[doc(hidden)]
+pub mod normalize_rows;
+#[doc(hidden)]
+pub mod relu;
 mod segment_max;
-mod soft_map;
-mod softmax_rows;
-mod vertex_max_concat;
+#[doc(hidden)]
+pub mod soft_map;
+#[doc(hidden)]
+pub mod softmax_rows;
+#[doc(hidden)]
+pub mod vertex_max_concat;
 
 pub use add_bias::add_bias;
 pub use edge_hidden::edge_hidden;
@@ -55,7 +62,8 @@ pub use soft_map::soft_map;
 pub use softmax_rows::softmax_rows;
 pub use vertex_max_concat::vertex_max_concat;
 
-#[cfg(test)]
-pub(crate) use edge_hidden::edge_hidden_bwd;
-#[cfg(test)]
-pub(crate) use gather_diff_relu::gather_diff_relu_bwd;
+// The backward kernels on their own, for the unit tests that check them against the tiled fusion.
+#[doc(hidden)]
+pub use edge_hidden::edge_hidden_bwd;
+#[doc(hidden)]
+pub use gather_diff_relu::gather_diff_relu_bwd;

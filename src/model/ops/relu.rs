@@ -19,7 +19,7 @@ pub fn relu_parallel(x: &Tensor) -> candle_core::Result<Tensor> {
 
 /// relu(x), detached and computed in parallel (the EdgeConv's saved relu(x)): [`relu_parallel`]
 /// on a detached input, which records no graph node.
-pub(crate) fn relu_detached(x: &Tensor) -> candle_core::Result<Tensor> {
+pub fn relu_detached(x: &Tensor) -> candle_core::Result<Tensor> {
     relu_parallel(&x.detach())
 }
 
@@ -73,45 +73,5 @@ impl CustomOp2 for ReluGrad {
         crate::model::kernels::portable::cpu_kernel(self.name())?;
         let out = dispatch!(self.name(), sg, backward(sg, lg, sx, lx))?;
         Ok((out, lg.shape().clone()))
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use candle_core::{Device, Tensor};
-
-    use crate::model::kernels::fill::ELEMS;
-
-    /// Sizes around the work-item length, so that the last item is partial.
-    const LENS: [usize; 3] = [7, ELEMS, 3 * ELEMS + 5];
-
-    #[test]
-    fn parallel_relu_and_its_gradient_equal_pytorchs_rule() {
-        let dev = Device::Cpu;
-        for len in LENS {
-            let mut xs: Vec<f64> = Tensor::randn(0f64, 1.0, len, &dev).unwrap().to_vec1().unwrap();
-            xs[len / 2] = 0.0; // PyTorch's relu passes no gradient at 0 (candle's passes 1).
-            let x = candle_core::Var::from_vec(xs.clone(), len, &dev).unwrap();
-            let w: Vec<f64> = Tensor::randn(0f64, 1.0, len, &dev).unwrap().to_vec1().unwrap();
-            let y = super::relu_parallel(&x).unwrap();
-            let ys: Vec<f64> = y.to_vec1().unwrap();
-            let g = (y * Tensor::new(w.as_slice(), &dev).unwrap()).unwrap().sum_all().unwrap().backward().unwrap();
-            let gs: Vec<f64> = g.get(&x).unwrap().to_vec1().unwrap();
-            for k in 0..len {
-                assert_eq!(ys[k], xs[k].max(0.0));
-                assert_eq!(gs[k], if xs[k] > 0.0 { w[k] } else { 0.0 }, "at {k}, x = {}", xs[k]);
-            }
-        }
-    }
-
-    #[test]
-    fn detached_relu_equals_its_serial_definition() {
-        let dev = Device::Cpu;
-        for len in LENS {
-            let x = Tensor::randn(0f64, 1.0, (len, 1), &dev).unwrap();
-            let xs: Vec<f64> = x.flatten_all().unwrap().to_vec1().unwrap();
-            let r: Vec<f64> = super::relu_detached(&x).unwrap().flatten_all().unwrap().to_vec1().unwrap();
-            assert_eq!(r, xs.iter().map(|&a| a.max(0.0)).collect::<Vec<_>>());
-        }
     }
 }

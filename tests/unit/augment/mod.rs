@@ -1,0 +1,2 @@
+mod igr;
+mod pairs;

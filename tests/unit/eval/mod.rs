@@ -1,0 +1,9 @@
+mod baselines;
+mod config;
+mod correspondence;
+mod geodesic_error;
+mod interpolation;
+mod keypoints;
+mod sequence;
+mod summary;
+mod template_keypoints;

@@ -1,0 +1,2 @@
+mod quadric;
+mod rule;

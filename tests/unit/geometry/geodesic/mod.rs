@@ -1,0 +1,2 @@
+mod fast_marching;
+mod matrix;

@@ -1,0 +1,12 @@
+mod decimate;
+mod farthest;
+mod geodesic;
+mod measures;
+mod min_heap;
+mod normalize;
+mod normals;
+mod random_remeshing;
+mod spectral;
+mod surface_binding;
+mod surface_sample;
+mod transform;

@@ -1,0 +1,4 @@
+mod cache;
+mod eigen;
+mod laplacian;
+mod zoomout;

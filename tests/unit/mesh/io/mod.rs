@@ -1,0 +1,3 @@
+mod correspondence;
+mod lex;
+mod off;

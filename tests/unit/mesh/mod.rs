@@ -1,0 +1,3 @@
+mod io;
+mod topology;
+mod trimesh;

@@ -1,0 +1,10 @@
+mod hash;
+mod item;
+mod lock;
+mod overrides;
+mod paths;
+mod plan;
+mod runner;
+mod scan;
+mod spec;
+mod stage;

@@ -1,0 +1,2 @@
+mod artifact;
+mod shape;

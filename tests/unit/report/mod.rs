@@ -1,0 +1,5 @@
+mod colormap;
+mod history;
+mod mesh_svg;
+mod plots;
+mod training;

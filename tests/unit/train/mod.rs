@@ -1,0 +1,4 @@
+mod loss_terms;
+mod rng;
+mod schedule;
+mod val_error;
