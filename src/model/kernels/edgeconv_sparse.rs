@@ -23,6 +23,8 @@ pub struct SparseIn<'a, T> {
 /// channel straight from g and the argmax, whose tile rows are in L1/L2; a second, transposed
 /// pick list written column by column cost more than it saved.)
 pub struct Picks<T> {
+    /// Channels per row: every channel in `chan` is below it.
+    h: usize,
     start: Vec<u32>,
     chan: Vec<u32>,
     grad: Vec<T>,
@@ -52,7 +54,7 @@ impl<T: Elem> Picks<T> {
                 }
             }
         }
-        Picks { start, chan, grad }
+        Picks { h, start, chan, grad }
     }
 
     fn of(&self, le: usize) -> std::ops::Range<usize> {
@@ -89,7 +91,10 @@ pub fn sparse_dp_block<T: Elem, const W: usize>(
     h: usize,
     cb: usize,
 ) {
-    debug_assert!(cb + W <= h && w1.len() == h * h && dp.len() == hd_t.len());
+    // The unchecked row reads below need these; checked once per call (not per pick), so that
+    // this safe function stays sound for any caller.
+    assert!(cb + W <= h && w1.len() >= h * h && pk.h <= h, "edgeconv-sparse: block {cb}+{W} of width {h}");
+    debug_assert!(dp.len() == hd_t.len());
     for (li, gu_row) in gu_t.chunks_exact_mut(h).enumerate() {
         let mut sum = [T::ZERO; W];
         for ed in csr.seg(v0 + li) {
@@ -101,7 +106,8 @@ pub fn sparse_dp_block<T: Elem, const W: usize>(
                 let (c0, c1) = (chan[2 * q] as usize, chan[2 * q + 1] as usize);
                 let (g0, g1) = (grad[2 * q], grad[2 * q + 1]);
                 debug_assert!(c0 < h && c1 < h);
-                // SAFETY: channels are < h (Picks::new), so row c, columns cb..cb+W lie in W₁.
+                // SAFETY: channels are < pk.h ≤ h (Picks::new, asserted above), so row c, columns
+                // cb..cb+W lie in W₁ (w1.len() ≥ h·h and cb + W ≤ h, asserted above).
                 let (r0, r1) =
                     unsafe { (row::<T, W>(w1.as_ptr().add(c0 * h + cb)), row::<T, W>(w1.as_ptr().add(c1 * h + cb))) };
                 for k in 0..W {
@@ -167,7 +173,8 @@ pub fn sparse_dw1_block<T: Elem, const W: usize>(
     h: usize,
     cb: usize,
 ) {
-    debug_assert!(cb + W <= h && hd_t.len() == m * h);
+    // As in `sparse_dp_block`: what the unchecked row reads need (`pick` checks the rows < m).
+    assert!(cb + W <= h && hd_t.len() >= m * h, "edgeconv-sparse: block {cb}+{W} of width {h}");
     let pick = |i: usize, c: usize| pick(g, arg, i, c, e0, m, h);
     for i0 in verts.clone().step_by(DW1_GROUP) {
         let i1 = (i0 + DW1_GROUP).min(verts.end);
