@@ -124,6 +124,10 @@ pub struct TrainJobSpec {
     /// Stop this session after this many minutes (a checkpoint is written; the next run resumes).
     #[serde(default)]
     pub max_minutes: Option<f64>,
+    /// Pairs of a step trained side by side (default: twice the thread count, at most 4). The weights
+    /// are the same bytes for any value (`TrainConfig::concurrent_pairs`); not in the cache key.
+    #[serde(default)]
+    pub concurrent_pairs: Option<usize>,
     /// Frames to write after training.
     #[serde(default)]
     pub frames: Option<FramesSpec>,
@@ -172,6 +176,7 @@ impl TrainJobSpec {
             schedule: None,
             dataset: None,
             max_minutes: None,
+            concurrent_pairs: None,
             frames: None,
         }
     }
@@ -220,6 +225,9 @@ impl TrainJobSpec {
         }
         if self.val_pairs.is_some() {
             t.val_pairs = self.val_pairs;
+        }
+        if self.concurrent_pairs.is_some() {
+            t.concurrent_pairs = self.concurrent_pairs;
         }
         if let Some(h) = self.hidden {
             t.model.hidden = h;

@@ -64,6 +64,12 @@ pub struct TrainConfig {
     pub n_normalize: f64,
     /// The seed of every random choice (initial weights, orders, draws).
     pub seed: u64,
+    /// Pairs of one Adam step whose forward and backward passes run side by side (`None`: twice
+    /// the thread count, at most 4 and at most `pairs_per_step`, on a CPU; 1 on a GPU). Their
+    /// gradients are summed in pair order, so the weights are the same bytes for any value: it
+    /// only trades memory (one pair's graph per concurrent pair) for the cores that one pair's
+    /// single-threaded tensor ops leave idle. Not part of the trajectory hash.
+    pub concurrent_pairs: Option<usize>,
 }
 
 impl Default for TrainConfig {
@@ -84,6 +90,7 @@ impl Default for TrainConfig {
             dataset: DatasetConfig::default(),
             n_normalize: N_NORMALIZE,
             seed: 0,
+            concurrent_pairs: None,
         }
     }
 }
@@ -98,8 +105,8 @@ impl TrainConfig {
         if self.pairs_per_step == 0 {
             return bad("pairs_per_step must be at least 1".into());
         }
-        if self.pairs_per_epoch == Some(0) || self.val_pairs == Some(0) {
-            return bad("pairs_per_epoch and val_pairs must be at least 1 when given".into());
+        if self.pairs_per_epoch == Some(0) || self.val_pairs == Some(0) || self.concurrent_pairs == Some(0) {
+            return bad("pairs_per_epoch, val_pairs and concurrent_pairs must be at least 1 when given".into());
         }
         if !(self.lr.is_finite() && self.lr > 0.0) {
             return bad(format!("lr = {} (need > 0)", self.lr));
@@ -390,7 +397,9 @@ impl Trainer {
             seed: self.cfg.seed,
             rng: DERIVATION.into(),
             config_hash: self.config_hash.clone(),
-            train_config: serde_json::to_value(&self.cfg).unwrap_or(serde_json::Value::Null),
+            // How many pairs ran side by side is how the run was executed, not what it is.
+            train_config: serde_json::to_value(TrainConfig { concurrent_pairs: None, ..self.cfg.clone() })
+                .unwrap_or(serde_json::Value::Null),
             num_timesteps: phase.num_timesteps,
             lambda_geo: phase.lambda_geo,
             wall_s: self.at.wall_s,
@@ -425,19 +434,6 @@ impl Trainer {
         pair_loss(&self.model, sample, phase, self.cfg.n_normalize, &self.device)
     }
 
-    fn check_finite(&self, v: f64, epoch: u64, sample: &PairSample) -> Result<()> {
-        if v.is_finite() {
-            return Ok(());
-        }
-        Err(TrainError::NonFinite {
-            value: v,
-            epoch,
-            pair: sample.pair,
-            x: sample.x.name.clone(),
-            y: sample.y.name.clone(),
-        })
-    }
-
     /// Measures the test error on the validation pairs with ground truth at every validation
     /// (see [`ValErrorSet`]); the set must come from this trainer's validation data.
     pub fn set_val_error(&mut self, set: ValErrorSet) {
@@ -458,12 +454,20 @@ impl Trainer {
         let Some(val) = &self.val else { return Ok(None) };
         let phase = self.cfg.schedule.at(epoch);
         let order = val.epoch_order(0, self.cfg.val_pairs);
-        let mut sum = 0.0;
-        for &k in &order {
+        let loss = |k: usize| -> Result<f64> {
             let sample = val.draw(0, k)?;
             let (_, terms) = self.pair_loss(&sample, phase)?;
-            self.check_finite(terms.total, epoch, &sample)?;
-            sum += terms.total;
+            check_finite(terms.total, epoch, &sample)?;
+            Ok(terms.total)
+        };
+        // Pairs side by side as in training, summed in order (the same value as one by one).
+        let mut sum = 0.0;
+        for chunk in order.chunks(self.concurrent_pairs()) {
+            use rayon::prelude::*;
+            let losses: Vec<Result<f64>> = chunk.par_iter().map(|&k| loss(k)).collect();
+            for l in losses {
+                sum += l?;
+            }
         }
         Ok(Some(sum / order.len() as f64))
     }
@@ -526,14 +530,21 @@ impl Trainer {
         let epoch = self.at.epoch;
         let phase = self.cfg.schedule.at(epoch);
         let order = self.train.epoch_order(epoch, self.cfg.pairs_per_epoch);
+        let concurrent = self.concurrent_pairs();
         while self.at.pos < order.len() {
             if let Some(stop) = session.stop_reason(ctl) {
                 return Ok(Some(stop));
             }
+            // The pairs up to the next Adam step, `concurrent` at a time (never across a step:
+            // the weights change there; never past the session's pair limit).
+            let pos = self.at.pos;
+            let step_end = ((pos / self.cfg.pairs_per_step + 1) * self.cfg.pairs_per_step).min(order.len());
+            let room = ctl.max_pairs.map_or(usize::MAX, |m| m.saturating_sub(session.pairs) as usize);
+            let chunk = &order[pos..(pos + concurrent.min(room)).min(step_end)];
             let t0 = Instant::now();
             let c0 = crate::runtime::process_cpu_seconds();
-            let stepped = self.train_pair(epoch, phase, order[self.at.pos], order.len())?;
-            session.pairs += 1;
+            let stepped = self.train_pairs(epoch, phase, chunk, order.len())?;
+            session.pairs += chunk.len() as u64;
             let dt = t0.elapsed().as_secs_f64();
             session.train_s += dt;
             self.at.wall_s += dt;
@@ -542,31 +553,56 @@ impl Trainer {
                 session.last_train_loss = Some(self.log_step(epoch, phase, log, bar)?);
             }
             if let Some(b) = bar {
-                b.inc(1);
+                b.inc(chunk.len() as u64);
             }
         }
         Ok(None)
     }
 
-    /// Forward and backward pass of training pair `pair`, its gradients added to the sum, and an
-    /// Adam step when the step's pairs are complete (returns whether it stepped).
-    fn train_pair(&mut self, epoch: u64, phase: Phase, pair: usize, epoch_len: usize) -> Result<bool> {
-        let sample = self.train.draw(epoch, pair)?;
-        let (loss, terms) = self.pair_loss(&sample, phase)?;
-        self.check_finite(terms.total, epoch, &sample)?;
-        let mut grads = loss.backward()?;
-        for (k, var) in self.vars.iter().enumerate() {
-            if let Some(g) = grads.get(var.as_tensor()) {
-                self.accum[k] = Some(match self.accum[k].take() {
-                    Some(a) => (a + g)?,
-                    None => g.clone(),
-                });
+    /// How many pairs of a step run side by side (see [`TrainConfig::concurrent_pairs`]).
+    fn concurrent_pairs(&self) -> usize {
+        // Two pairs per thread: on 2 threads 2 and 4 were as fast, 4 the steadier (benches/README.md,
+        // "Training throughput"); four bounds the memory of the graphs held at once.
+        let auto = if self.device.is_cpu() { (2 * rayon::current_num_threads()).min(4) } else { 1 };
+        self.cfg.concurrent_pairs.unwrap_or(auto).clamp(1, self.cfg.pairs_per_step)
+    }
+
+    /// Forward and backward passes of the training pairs `pairs` (all of one Adam step, run side
+    /// by side), their gradients added to the sum in pair order, and an Adam step when the step's
+    /// pairs are complete (returns whether it stepped). The sum is the same as one pair after
+    /// another: each pass only reads the weights, and the additions keep their order.
+    fn train_pairs(&mut self, epoch: u64, phase: Phase, pairs: &[usize], epoch_len: usize) -> Result<bool> {
+        let (model, train, n_normalize, device) = (&self.model, &self.train, self.cfg.n_normalize, &self.device);
+        let pass = |pair: usize| -> Result<(LossTerms, candle_core::backprop::GradStore)> {
+            let sample = train.draw(epoch, pair)?;
+            let (loss, terms) = pair_loss(model, &sample, phase, n_normalize, device)?;
+            check_finite(terms.total, epoch, &sample)?;
+            Ok((terms, loss.backward()?))
+        };
+        let passes: Vec<Result<_>> = if pairs.len() == 1 {
+            vec![pass(pairs[0])]
+        } else {
+            use rayon::prelude::*;
+            pairs.par_iter().map(|&p| pass(p)).collect()
+        };
+        let mut last = None;
+        for result in passes {
+            let (terms, grads) = result?;
+            for (k, var) in self.vars.iter().enumerate() {
+                if let Some(g) = grads.get(var.as_tensor()) {
+                    self.accum[k] = Some(match self.accum[k].take() {
+                        Some(a) => (a + g)?,
+                        None => g.clone(),
+                    });
+                }
             }
+            self.at.accum_terms.add(&terms);
+            self.at.accum_pairs += 1;
+            self.at.pos += 1;
+            self.at.pairs_seen += 1;
+            last = Some(grads);
         }
-        self.at.accum_terms.add(&terms);
-        self.at.accum_pairs += 1;
-        self.at.pos += 1;
-        self.at.pairs_seen += 1;
+        let Some(mut grads) = last else { return Ok(false) };
         if !(self.at.pos.is_multiple_of(self.cfg.pairs_per_step) || self.at.pos == epoch_len) {
             return Ok(false);
         }
@@ -725,6 +761,20 @@ pub fn pair_loss(
     let [arap, reg, geo] = terms.logged()?;
     let total = terms.total.to_dtype(DType::F64)?.to_scalar::<f64>()?;
     Ok((terms.total, LossTerms { arap, reg, geo, total }))
+}
+
+/// A non-finite loss is an error naming the pair and its shapes.
+fn check_finite(v: f64, epoch: u64, sample: &PairSample) -> Result<()> {
+    if v.is_finite() {
+        return Ok(());
+    }
+    Err(TrainError::NonFinite {
+        value: v,
+        epoch,
+        pair: sample.pair,
+        x: sample.x.name.clone(),
+        y: sample.y.name.clone(),
+    })
 }
 
 fn progress_bar(show: bool, total: u64, done: u64) -> Option<indicatif::ProgressBar> {

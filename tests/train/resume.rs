@@ -49,9 +49,34 @@ fn config() -> TrainConfig {
 }
 
 fn trainer(dir: &std::path::Path) -> Trainer {
+    trainer_with(dir, config())
+}
+
+fn trainer_with(dir: &std::path::Path, cfg: TrainConfig) -> Trainer {
     let train = PairDataset::new(shapes(&["a", "b", "c"], 1), DatasetConfig::default(), 7, "train").unwrap();
     let val = PairDataset::new(shapes(&["d", "e"], 2), DatasetConfig::default(), 7, "val").unwrap();
-    Trainer::new(config(), train, Some(val), dir, &Device::Cpu, Some(60), ResumePolicy::Auto).unwrap()
+    Trainer::new(cfg, train, Some(val), dir, &Device::Cpu, Some(60), ResumePolicy::Auto).unwrap()
+}
+
+/// Pairs of a step run side by side (`concurrent_pairs`) give the same bytes as one after
+/// another: weights, log and checkpoint, also when a session stops inside a concurrent chunk.
+#[test]
+fn concurrent_pairs_change_no_byte() {
+    let no_stop = AtomicBool::new(false);
+    let ctl = |max_pairs| RunControl { stop: &no_stop, max_pairs, max_duration: None, progress: false };
+    let run = |c: usize, sessions: &[Option<u64>]| {
+        let d = tempfile::tempdir().unwrap();
+        for &s in sessions {
+            trainer_with(d.path(), TrainConfig { concurrent_pairs: Some(c), ..config() }).run(&ctl(s)).unwrap();
+        }
+        let bytes = |f: &str| std::fs::read(d.path().join(f)).unwrap();
+        (bytes(LOG_FILE), bytes(neuromorph::train::LAST_CHECKPOINT))
+    };
+    let serial = run(1, &[None]);
+    // 3 a time: chunks of 3 + 1 per 4-pair step; a session limit of 5 cuts a chunk short.
+    assert!(run(3, &[None]) == serial, "3 concurrent pairs changed the run");
+    assert!(run(2, &[Some(5), None]) == serial, "2 concurrent pairs with a stop after 5 changed the run");
+    println!("concurrent pairs 1 / 2 / 3: log and checkpoint bytes equal");
 }
 
 fn weights(t: &Trainer) -> Vec<(String, Vec<u32>)> {

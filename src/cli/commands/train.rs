@@ -70,6 +70,10 @@ pub struct TrainArgs {
     /// The template files of --val-truth are 1-based (SMAL_r).
     #[arg(long, requires = "val_truth")]
     pub val_truth_one_based: bool,
+    /// Pairs of an Adam step trained side by side (default: twice the thread count, at most 4); the
+    /// weights are the same for any value, memory grows with it.
+    #[arg(long, value_name = "N")]
+    pub concurrent_pairs: Option<usize>,
     /// Stop after this many minutes (checkpoint written; run the same command again to resume).
     #[arg(long, value_name = "MIN")]
     pub max_minutes: Option<f64>,
@@ -118,6 +122,7 @@ pub fn run(args: TrainArgs, global: &GlobalArgs) -> anyhow::Result<ExitStatus> {
     spec.max_minutes = args.max_minutes;
     spec.lr = args.lr;
     spec.pairs_per_step = args.pairs_per_step;
+    spec.concurrent_pairs = args.concurrent_pairs;
     spec.val_truth = args.val_truth.clone().map(|d| {
         if d.as_os_str() == "shared-topology" {
             ValTruthSpec::SharedTopology

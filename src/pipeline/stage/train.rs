@@ -50,8 +50,10 @@ impl Stage for TrainStage {
         let mut v = serde_json::to_value(&self.spec).unwrap_or(serde_json::Value::Null);
         if let Some(o) = v.as_object_mut() {
             o.remove("name");
-            // A session limit changes when a run stops, not what it computes.
+            // A session limit changes when a run stops, and the pairs trained side by side how
+            // fast it runs: neither changes what it computes.
             o.remove("max_minutes");
+            o.remove("concurrent_pairs");
             o.insert("out".into(), slash_path(&self.spec.out).into());
         }
         v
