@@ -124,8 +124,14 @@ pub fn sub_displacements(
 /// official evaluation): NaN where a metric is undefined (e.g. the volume of an open mesh).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct PoseMetrics {
-    /// Official conformal distortion (mean over all triangles; 0 for an isometry).
+    /// Official conformal distortion (mean over all triangles; 0 for an isometry) of the
+    /// full-resolution pose.
     pub conformal_distortion: f64,
+    /// The same metric on the sub-mesh frame the network (or the linear baseline) produced,
+    /// against the undeformed sub-mesh: where the official evaluation measures it (the network's
+    /// own frames, before any lifting to the full mesh). `None` in ledgers written before it existed.
+    #[serde(default)]
+    pub conformal_distortion_sub: Option<f64>,
     /// Mean MIPS energy σ₁/σ₂ + σ₂/σ₁ (2 for a conformal map).
     pub mips: f64,
     /// Enclosed volume of the pose over the source's.
@@ -134,14 +140,24 @@ pub struct PoseMetrics {
     pub chamfer_to_target: Option<f64>,
 }
 
-/// Metrics of `pose` (original coordinates, on the source's faces) of pair (s, t) at `time`.
-pub fn pose_metrics(s: &AugmentShape, t: &AugmentShape, pose: &Mesh, time: f64) -> PoseMetrics {
+/// Metrics of `pose` (original coordinates, on the source's faces) of pair (s, t) at `time`;
+/// `sub_displacement` is the sub-mesh displacement (normalised coordinates) it was lifted from.
+pub fn pose_metrics(
+    s: &AugmentShape,
+    t: &AugmentShape,
+    pose: &Mesh,
+    sub_displacement: &[Vec3],
+    time: f64,
+) -> PoseMetrics {
     let v = s.normalize(pose.vertices());
     let reference = &s.prepared.full;
+    let sub = &s.prepared.sub;
+    let sub_frame: Vec<Vec3> = sub.vertices().iter().zip(sub_displacement).map(|(x, d)| x + d).collect();
+    let conformal_distortion_sub = conformal_distortion(sub, &sub_frame).ok().filter(|d| !d.is_nan());
     let conformal_distortion = conformal_distortion(reference, &v).unwrap_or(f64::NAN);
     let mips = mips_energy(reference, &v).unwrap_or(f64::NAN);
     let volume_ratio = if s.volume != 0.0 { signed_volume(&v, reference.faces()) / s.volume } else { f64::NAN };
     let chamfer_to_target =
         (time == 1.0).then(|| chamfer_symmetric(&v, t.prepared.full.vertices()).unwrap_or(f64::NAN));
-    PoseMetrics { conformal_distortion, mips, volume_ratio, chamfer_to_target }
+    PoseMetrics { conformal_distortion, conformal_distortion_sub, mips, volume_ratio, chamfer_to_target }
 }

@@ -29,6 +29,9 @@ pub struct PoseRecord {
     pub faces: usize,
     /// Official conformal distortion against the source (normalised coordinates).
     pub conformal_distortion: Option<f64>,
+    /// The same on the sub-mesh frame the pose was lifted from (the network's resolution).
+    #[serde(default)]
+    pub conformal_distortion_sub: Option<f64>,
     /// Mean MIPS energy against the source.
     pub mips: Option<f64>,
     /// Enclosed volume over the source's.
@@ -61,6 +64,7 @@ pub fn poses_csv(rows: &[PoseRecord]) -> Result<Vec<u8>, csv::Error> {
             "vertices",
             "faces",
             "conformal_distortion",
+            "conformal_distortion_sub",
             "mips",
             "volume_ratio",
             "chamfer_to_target",

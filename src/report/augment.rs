@@ -96,8 +96,9 @@ pub fn augment_section(a: &AugmentOutputs) -> Result<String, ReportError> {
         "<h2 id=\"augment-{0}\">Augment: <code>{0}</code></h2><p class=\"note\">{1} pairs, {2} pose rows, \
          correspondences <b>{3}</b>, {4} failed items. Metrics of each full-resolution pose against its \
          source in normalised coordinates (area 0.44): the official conformal distortion (0 for an isometry), \
-         MIPS (2 for a conformal map), volume ratio, and at t = 1 the symmetric Chamfer distance to the target. \
-         <i>linear</i> is (1 − t)·X + t·ΠY on the same ΠY: the baseline.</p>",
+         MIPS (2 for a conformal map), volume ratio, and at t = 1 the symmetric Chamfer distance to the target; \
+         <i>sub-mesh</i> is the conformal distortion of the frame at the network's resolution, before lifting \
+         (where the official evaluation measures it). <i>linear</i> is (1 − t)·X + t·ΠY on the same ΠY: the baseline.</p>",
         escape(&a.label),
         pairs.len(),
         a.poses.len(),
@@ -111,7 +112,7 @@ pub fn augment_section(a: &AugmentOutputs) -> Result<String, ReportError> {
     }
     h.push_str(
         "<table><tr><th class=\"l\">interpolation</th><th>t</th><th>poses</th><th>conformal mean</th>\
-         <th>p10</th><th>median</th><th>p90</th><th>MIPS mean</th><th>volume ratio mean</th>\
+         <th>p10</th><th>median</th><th>p90</th><th>sub-mesh mean</th><th>MIPS mean</th><th>volume ratio mean</th>\
          <th>Chamfer to target</th></tr>",
     );
     let sorted = |rows: &[&PoseRecord], f: fn(&PoseRecord) -> Option<f64>| {
@@ -125,7 +126,7 @@ pub fn augment_section(a: &AugmentOutputs) -> Result<String, ReportError> {
         let _ = write!(
             h,
             "<tr><td class=\"l\">{}</td><td>{:.4}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td>\
-             <td>{}</td><td>{}</td><td>{}</td></tr>",
+             <td>{}</td><td>{}</td><td>{}</td><td>{}</td></tr>",
             escape(interp),
             *t as f64 / 1e4,
             rows.len(),
@@ -133,6 +134,7 @@ pub fn augment_section(a: &AugmentOutputs) -> Result<String, ReportError> {
             f4(quantile(&cd, 0.1)),
             f4(quantile(&cd, 0.5)),
             f4(quantile(&cd, 0.9)),
+            f4(mean(&sorted(rows, |r| r.conformal_distortion_sub))),
             f4(mean(&sorted(rows, |r| r.mips))),
             f4(mean(&sorted(rows, |r| r.volume_ratio))),
             f4(mean(&sorted(rows, |r| r.chamfer_to_target))),

@@ -628,7 +628,7 @@ impl Stage for AugmentStage {
                             files: pose_files,
                             vertices: pose.n_vertices(),
                             faces: pose.n_faces(),
-                            metrics: pose_metrics(s, t, &pose, time),
+                            metrics: pose_metrics(s, t, &pose, d, time),
                         });
                     }
                     if spec.baseline && spec.interpolation == Interpolation::Model {
@@ -641,7 +641,7 @@ impl Stage for AugmentStage {
                                 files: Vec::new(),
                                 vertices: pose.n_vertices(),
                                 faces: pose.n_faces(),
-                                metrics: pose_metrics(s, t, &pose, time),
+                                metrics: pose_metrics(s, t, &pose, d, time),
                             });
                         }
                     }
@@ -724,6 +724,7 @@ impl AugmentStage {
                         vertices: p.vertices,
                         faces: p.faces,
                         conformal_distortion: defined(m.conformal_distortion),
+                        conformal_distortion_sub: m.conformal_distortion_sub,
                         mips: defined(m.mips),
                         volume_ratio: defined(m.volume_ratio),
                         chamfer_to_target: m.chamfer_to_target.and_then(defined),
@@ -754,6 +755,8 @@ impl AugmentStage {
                 serde_json::json!({
                     "interpolation": interp, "t": t.parse::<f64>().unwrap_or(f64::NAN), "poses": ms.len(),
                     "conformal_distortion_mean": mean(&pick(|m| m.conformal_distortion)),
+                    "conformal_distortion_sub_mean":
+                        mean(&ms.iter().filter_map(|m| m.conformal_distortion_sub).collect::<Vec<f64>>()),
                     "mips_mean": mean(&pick(|m| m.mips)),
                     "volume_ratio_mean": mean(&pick(|m| m.volume_ratio)),
                     "chamfer_to_target_mean": mean(&chamfer),

@@ -1,2 +1,3 @@
 mod igr;
 mod pairs;
+mod pose;
