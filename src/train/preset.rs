@@ -16,10 +16,10 @@ pub enum Preset {
     /// Spec §5: 2000-vertex sub-meshes, remeshings 200–2000, H = 128, 600 epochs of all pairs,
     /// the official schedule, validation and checkpoints every 10 epochs.
     Paper,
-    /// 2-core CPU, about 40 minutes: 600-vertex sub-meshes, remeshings 300–600, H = 128, 160
-    /// random pairs per epoch, 56 epochs; Adam at lr 1e-3 (20 warm-up steps, cosine decay to
-    /// 5 %) with 4 pairs per step, so 2240 steps instead of the old preset's 500 at 1e-4; T0 for
-    /// 48 epochs, then T1 for 8, the geodesic term on throughout (docs/accuracy.md).
+    /// 2-core CPU, under 45 minutes: 600-vertex sub-meshes, remeshings 300–600, H = 128, 160
+    /// random pairs per epoch, 112 epochs; Adam at lr 1e-3 (20 warm-up steps, cosine decay to
+    /// 5 %) with 4 pairs per step, so 4480 steps instead of the first preset's 500 at 1e-4; T0
+    /// for 96 epochs, then T1 for 16, the geodesic term on throughout (docs/accuracy.md).
     Cpu,
     /// Smoke run on generated shapes: 300-vertex sub-meshes, H = 32, 32 pairs per epoch, 6 epochs.
     Demo,
@@ -57,12 +57,12 @@ impl Preset {
                 remesh_min: 300,
                 remesh_max: None,
                 train: TrainConfig {
-                    epochs: 56,
+                    epochs: 112,
                     pairs_per_step: 4,
                     pairs_per_epoch: Some(160),
                     lr: 1e-3,
                     lr_schedule: LrSchedule { warmup_steps: 20, final_fraction: Some(0.05) },
-                    schedule: phases(&[(0, 0, 50.0), (48, 1, 50.0)]),
+                    schedule: phases(&[(0, 0, 50.0), (96, 1, 50.0)]),
                     validate_every: 4,
                     val_pairs: Some(10),
                     checkpoint_every: 1,
