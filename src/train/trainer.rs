@@ -579,9 +579,7 @@ impl Trainer {
             check_finite(terms.total, epoch, &sample)?;
             Ok((terms, loss.backward()?))
         };
-        let passes: Vec<Result<_>> = if pairs.len() == 1 {
-            vec![pass(pairs[0])]
-        } else {
+        let passes: Vec<Result<_>> = {
             use rayon::prelude::*;
             pairs.par_iter().map(|&p| pass(p)).collect()
         };
