@@ -58,8 +58,7 @@ fn main() -> anyhow::Result<()> {
     let mut per_pair = Vec::new();
     for (num_timesteps, lambda_geo) in [(0usize, 50.0), (1, 0.0), (3, 0.0), (7, 0.0)] {
         let mut cfg = v.train.clone();
-        cfg.schedule =
-            Schedule::new(vec![Phase { from_epoch: 0, num_timesteps, lambda_geo }]).map_err(anyhow::Error::msg)?;
+        cfg.schedule = Schedule::new(vec![Phase::new(0, num_timesteps, lambda_geo)]).map_err(anyhow::Error::msg)?;
         cfg.epochs = 1_000;
         cfg.checkpoint_every = 0;
         cfg.validate_every = 0;

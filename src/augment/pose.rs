@@ -5,7 +5,7 @@
 use candle_core::{DType, Tensor};
 use serde::{Deserialize, Serialize};
 
-use crate::eval::interpolation::{chamfer_symmetric, conformal_distortion, mips_energy};
+use crate::eval::interpolation::{chamfer_one_sided, chamfer_symmetric, conformal_distortion, mips_energy};
 use crate::geometry::measures::signed_volume;
 use crate::math::Vec3;
 use crate::mesh::Mesh;
@@ -138,6 +138,12 @@ pub struct PoseMetrics {
     pub volume_ratio: f64,
     /// Symmetric vertex Chamfer distance to the target, at t = 1 only.
     pub chamfer_to_target: Option<f64>,
+    /// The official Chamfer of spec §7.3: one-sided, unsquared, the mean over the pose's vertices
+    /// of the distance to the nearest target vertex (X(1) → Y), at t = 1 only. A pose that stays
+    /// put scores low distortion and high here, so the two are read together. `None` in ledgers
+    /// written before it existed.
+    #[serde(default)]
+    pub chamfer_x1_to_y: Option<f64>,
 }
 
 /// Metrics of `pose` (original coordinates, on the source's faces) of pair (s, t) at `time`;
@@ -159,5 +165,13 @@ pub fn pose_metrics(
     let volume_ratio = if s.volume != 0.0 { signed_volume(&v, reference.faces()) / s.volume } else { f64::NAN };
     let chamfer_to_target =
         (time == 1.0).then(|| chamfer_symmetric(&v, t.prepared.full.vertices()).unwrap_or(f64::NAN));
-    PoseMetrics { conformal_distortion, conformal_distortion_sub, mips, volume_ratio, chamfer_to_target }
+    let chamfer_x1_to_y = (time == 1.0).then(|| chamfer_one_sided(&v, t.prepared.full.vertices()).unwrap_or(f64::NAN));
+    PoseMetrics {
+        conformal_distortion,
+        conformal_distortion_sub,
+        mips,
+        volume_ratio,
+        chamfer_to_target,
+        chamfer_x1_to_y,
+    }
 }

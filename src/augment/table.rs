@@ -38,6 +38,9 @@ pub struct PoseRecord {
     pub volume_ratio: Option<f64>,
     /// Symmetric vertex Chamfer distance to the target (normalised coordinates), t = 1 only.
     pub chamfer_to_target: Option<f64>,
+    /// The official one-sided Chamfer X(1) → Y (normalised coordinates), t = 1 only.
+    #[serde(default)]
+    pub chamfer_x1_to_y: Option<f64>,
     /// The pose's first mesh file, relative to the stage's folder (empty: not written, e.g. the
     /// linear baseline).
     pub file: String,
@@ -68,6 +71,7 @@ pub fn poses_csv(rows: &[PoseRecord]) -> Result<Vec<u8>, csv::Error> {
             "mips",
             "volume_ratio",
             "chamfer_to_target",
+            "chamfer_x1_to_y",
             "file",
         ])?;
     }

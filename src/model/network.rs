@@ -236,6 +236,13 @@ impl NeuroMorph {
         self.forward_on(input, Path::Reference)
     }
 
+    /// As [`Self::forward`], with Φ's features detached from the graph: the same outputs, but
+    /// gradients reach Ψ only (training the interpolator on a fixed matcher, whose backward
+    /// pass is then never computed).
+    pub fn forward_fixed_matcher(&self, input: &PairInput) -> Result<PairOutput> {
+        self.forward_with(input, Path::Fast, true)
+    }
+
     /// Φ of X and Y. The fast path with channel pooling runs both as one block-diagonal problem
     /// (fewer, larger GEMMs); global pooling needs each shape on its own.
     fn features_pair(&self, x: &ShapeInput, y: &ShapeInput, path: Path) -> Result<(Tensor, Tensor)> {
@@ -250,8 +257,13 @@ impl NeuroMorph {
     }
 
     fn forward_on(&self, input: &PairInput, path: Path) -> Result<PairOutput> {
+        self.forward_with(input, path, false)
+    }
+
+    fn forward_with(&self, input: &PairInput, path: Path, fixed_matcher: bool) -> Result<PairOutput> {
         let path = path_on(path, &input.x.vert);
         let (feat_x, feat_y) = self.features_pair(&input.x, &input.y, path)?;
+        let (feat_x, feat_y) = if fixed_matcher { (feat_x.detach(), feat_y.detach()) } else { (feat_x, feat_y) };
         let (pi, pi_inv) = match path {
             Path::Fast => matcher::soft_correspondence(&feat_x, &feat_y, self.config.sigma)?,
             Path::Reference => matcher::soft_correspondence_reference(&feat_x, &feat_y, self.config.sigma)?,

@@ -96,7 +96,8 @@ pub fn augment_section(a: &AugmentOutputs) -> Result<String, ReportError> {
         "<h2 id=\"augment-{0}\">Augment: <code>{0}</code></h2><p class=\"note\">{1} pairs, {2} pose rows, \
          correspondences <b>{3}</b>, {4} failed items. Metrics of each full-resolution pose against its \
          source in normalised coordinates (area 0.44): the official conformal distortion (0 for an isometry), \
-         MIPS (2 for a conformal map), volume ratio, and at t = 1 the symmetric Chamfer distance to the target; \
+         MIPS (2 for a conformal map), volume ratio, and at t = 1 the symmetric Chamfer distance to the target and the official one-sided one \
+         (X(1) → Y: a pose that does not move scores low distortion and a high Chamfer, so read them together); \
          <i>sub-mesh</i> is the conformal distortion of the frame at the network's resolution, before lifting \
          (where the official evaluation measures it). <i>linear</i> is (1 − t)·X + t·ΠY on the same ΠY: the baseline.</p>",
         escape(&a.label),
@@ -113,7 +114,7 @@ pub fn augment_section(a: &AugmentOutputs) -> Result<String, ReportError> {
     h.push_str(
         "<table><tr><th class=\"l\">interpolation</th><th>t</th><th>poses</th><th>conformal mean</th>\
          <th>p10</th><th>median</th><th>p90</th><th>sub-mesh mean</th><th>MIPS mean</th><th>volume ratio mean</th>\
-         <th>Chamfer to target</th></tr>",
+         <th>Chamfer to target</th><th>Chamfer X(1)→Y</th></tr>",
     );
     let sorted = |rows: &[&PoseRecord], f: fn(&PoseRecord) -> Option<f64>| {
         let mut v: Vec<f64> = rows.iter().filter_map(|r| f(r)).filter(|x| x.is_finite()).collect();
@@ -126,7 +127,7 @@ pub fn augment_section(a: &AugmentOutputs) -> Result<String, ReportError> {
         let _ = write!(
             h,
             "<tr><td class=\"l\">{}</td><td>{:.4}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td>\
-             <td>{}</td><td>{}</td><td>{}</td><td>{}</td></tr>",
+             <td>{}</td><td>{}</td><td>{}</td><td>{}</td><td>{}</td></tr>",
             escape(interp),
             *t as f64 / 1e4,
             rows.len(),
@@ -138,6 +139,7 @@ pub fn augment_section(a: &AugmentOutputs) -> Result<String, ReportError> {
             f4(mean(&sorted(rows, |r| r.mips))),
             f4(mean(&sorted(rows, |r| r.volume_ratio))),
             f4(mean(&sorted(rows, |r| r.chamfer_to_target))),
+            f4(mean(&sorted(rows, |r| r.chamfer_x1_to_y))),
         );
     }
     h.push_str("</table>");

@@ -19,13 +19,25 @@ use super::checkpoint::{set_vars, sorted_vars, LoadedModel};
 use super::dataset::{PairSample, ShapeSample};
 use super::error::{Result, TrainError};
 use super::schedule::Phase;
-use super::trainer::pair_loss;
+use super::trainer::{pair_loss, Trainable};
 
 fn default_lr() -> f64 {
     1e-4
 }
 fn default_lambda_geo() -> f64 {
     50.0
+}
+fn one() -> f64 {
+    1.0
+}
+fn is_one(v: &f64) -> bool {
+    *v == 1.0
+}
+fn is_zero(v: &usize) -> bool {
+    *v == 0
+}
+fn is_all(v: &Trainable) -> bool {
+    *v == Trainable::All
 }
 
 /// How a model adapts to a pair.
@@ -40,6 +52,31 @@ pub struct AdaptConfig {
     /// Weight of the geodesic term (default 50, the official).
     #[serde(default = "default_lambda_geo")]
     pub lambda_geo: f64,
+    /// What adapts (default `all`, what `match` uses to improve the correspondence);
+    /// `interpolator` tunes Ψ alone on the network's own Π, for better frames of the pair
+    /// (`augment`). The fields below keep their defaults out of files and cache keys.
+    #[serde(default, skip_serializing_if = "is_all")]
+    pub trainable: Trainable,
+    /// Intermediate time steps of the adaptation loss (default 0: the frame t = 1 only).
+    #[serde(default, skip_serializing_if = "is_zero")]
+    pub num_timesteps: usize,
+    /// λ_arap of the adaptation loss (default 1, the official weight).
+    #[serde(default = "one", skip_serializing_if = "is_one")]
+    pub lambda_arap: f64,
+}
+
+impl AdaptConfig {
+    /// `steps` Adam steps at `lr` of the official loss (T0, λ_geo 50) on the whole network.
+    pub fn new(steps: usize, lr: f64) -> Self {
+        AdaptConfig {
+            steps,
+            lr,
+            lambda_geo: default_lambda_geo(),
+            trainable: Trainable::All,
+            num_timesteps: 0,
+            lambda_arap: 1.0,
+        }
+    }
 }
 
 impl AdaptConfig {
@@ -50,6 +87,12 @@ impl AdaptConfig {
         if !(lr_ok && lambda_ok) {
             return Err(format!("adapt: lr = {}, lambda_geo = {} (need lr > 0, λ ≥ 0)", self.lr, self.lambda_geo));
         }
+        if !(self.lambda_arap.is_finite() && self.lambda_arap > 0.0) || self.num_timesteps > 63 {
+            return Err(format!(
+                "adapt: lambda_arap = {}, num_timesteps = {} (need λ_arap > 0, at most 63 steps)",
+                self.lambda_arap, self.num_timesteps
+            ));
+        }
         Ok(())
     }
 }
@@ -57,20 +100,28 @@ impl AdaptConfig {
 /// A prepared shape as a training sample: its sub-mesh, official normals, and clamped sub-mesh
 /// geodesics (fast marching, as preprocessing computes them).
 pub fn adapt_sample(s: &PreparedShape) -> Result<ShapeSample> {
+    let mut sample = adapt_sample_without_distances(s);
+    let d = distance_matrix(&s.sub, GeodesicMethod::FastMarching)
+        .map_err(|e| TrainError::dataset(format!("{}: sub-mesh geodesics", s.name), e))?;
+    sample.dist = Some(d.clamped().data);
+    Ok(sample)
+}
+
+/// As [`adapt_sample`] without the geodesics: enough for an adaptation without the geodesic
+/// term (`trainable = interpolator`, or λ_geo = 0).
+pub fn adapt_sample_without_distances(s: &PreparedShape) -> ShapeSample {
     let vert: Vec<[f32; 3]> = s.sub.vertices().iter().map(|p| [p.x as f32, p.y as f32, p.z as f32]).collect();
     let faces = s.sub.faces().to_vec();
     let normal = vertex_normals_neuromorph(&vert, &faces);
-    let d = distance_matrix(&s.sub, GeodesicMethod::FastMarching)
-        .map_err(|e| TrainError::dataset(format!("{}: sub-mesh geodesics", s.name), e))?;
-    Ok(ShapeSample {
+    ShapeSample {
         name: s.name.clone(),
         idx: (0..vert.len() as u32).collect(),
         vert,
         normal,
         faces,
         remeshing: None,
-        dist: Some(d.clamped().data),
-    })
+        dist: None,
+    }
 }
 
 /// A copy of `loaded`'s network after `cfg.steps` Adam steps on the pair (X, Y), given as
@@ -97,9 +148,9 @@ pub fn adapt_to_pair(
     let vars: Vec<_> = sorted_vars(&varmap)?.into_iter().map(|(_, v)| v).collect();
     let mut adam = Adam::new(vars, ParamsAdam { lr: cfg.lr, ..ParamsAdam::default() })?;
     let sample = PairSample { pair: 0, x: x.clone(), y: y.clone(), angle: 0.0 };
-    let phase = Phase { from_epoch: 0, num_timesteps: 0, lambda_geo: cfg.lambda_geo };
+    let phase = Phase { lambda_arap: cfg.lambda_arap, ..Phase::new(0, cfg.num_timesteps, cfg.lambda_geo) };
     for step in 0..cfg.steps {
-        let (loss, terms) = pair_loss(&model, &sample, phase, N_NORMALIZE, device)?;
+        let (loss, terms) = pair_loss(&model, &sample, phase, N_NORMALIZE, cfg.trainable, device)?;
         if !terms.total.is_finite() {
             return Err(TrainError::NonFinite {
                 value: terms.total,

@@ -17,7 +17,7 @@ use super::dataset::{DatasetConfig, PairDataset, TrainShape};
 use super::error::{Result, TrainError};
 use super::preset::Preset;
 use super::schedule::{LrSchedule, Schedule};
-use super::trainer::{ResumePolicy, RunControl, TrainConfig, TrainOutcome, Trainer};
+use super::trainer::{InitWeights, ResumePolicy, RunControl, TrainConfig, TrainOutcome, Trainable, Trainer};
 use super::val_error::{as_prepared, ShapeTruth, ValErrorSet, ValTruthSpec};
 
 fn default_out() -> PathBuf {
@@ -128,6 +128,15 @@ pub struct TrainJobSpec {
     /// are the same bytes for any value (`TrainConfig::concurrent_pairs`); not in the cache key.
     #[serde(default)]
     pub concurrent_pairs: Option<usize>,
+    /// Fine-tuning: start from this checkpoint's weights (a fresh optimiser and schedule; the
+    /// model widths must match). In a pipeline, a path like any other input (an earlier run's
+    /// `train/ckpt_last.safetensors`); its bytes enter the trajectory hash and the cache key.
+    #[serde(default)]
+    pub init: Option<PathBuf>,
+    /// What the optimiser updates: `all` (default) or `interpolator` (Ψ only, on the fixed
+    /// matcher of `init`).
+    #[serde(default)]
+    pub trainable: Option<Trainable>,
     /// Frames to write after training.
     #[serde(default)]
     pub frames: Option<FramesSpec>,
@@ -177,6 +186,8 @@ impl TrainJobSpec {
             dataset: None,
             max_minutes: None,
             concurrent_pairs: None,
+            init: None,
+            trainable: None,
             frames: None,
         }
     }
@@ -189,12 +200,15 @@ impl TrainJobSpec {
         }
     }
 
-    /// The spec with the ground truth's folder resolved by `resolve` (the data folders are
-    /// passed to [`run_job`] resolved already).
-    pub fn with_resolved_truth(&self, resolve: impl Fn(&Path) -> PathBuf) -> Self {
+    /// The spec with the ground truth's folder and the `init` checkpoint resolved by `resolve`
+    /// (the data folders are passed to [`run_job`] resolved already).
+    pub fn with_resolved_paths(&self, resolve: impl Fn(&Path) -> PathBuf) -> Self {
         let mut s = self.clone();
         if let Some(ValTruthSpec::Template { dir, .. }) = &mut s.val_truth {
             *dir = resolve(dir);
+        }
+        if let Some(init) = &mut s.init {
+            *init = resolve(init);
         }
         s
     }
@@ -232,7 +246,15 @@ impl TrainJobSpec {
         if let Some(h) = self.hidden {
             t.model.hidden = h;
         }
+        if let Some(tr) = self.trainable {
+            t.trainable = tr;
+        }
         t.validate()?;
+        if t.trainable == Trainable::Interpolator && self.init.is_none() {
+            return Err(TrainError::Config(
+                "trainable = \"interpolator\" needs init (the trained matcher to keep)".into(),
+            ));
+        }
         let preprocess = PreprocessConfig {
             target_vertices: self.resolution.unwrap_or(p.resolution),
             remeshings: RemeshConfig {
@@ -295,7 +317,8 @@ pub struct JobRun<'a> {
 /// Loads the data, trains into `run.out_dir` (resuming a compatible checkpoint unless
 /// `run.fresh`), and writes the frames.
 pub fn run_job(spec: &TrainJobSpec, run: &JobRun<'_>) -> Result<JobReport> {
-    let job = spec.resolve(run.seed)?;
+    let mut job = spec.resolve(run.seed)?;
+    job.train.init = spec.init.as_deref().map(InitWeights::of).transpose()?;
     let range = spec.range.map(|[a, b]| (a, b));
     let train_shapes = load_shapes(&list_shape_files(run.data, range)?, &job.preprocess)?;
     let val_files = match run.val_data {

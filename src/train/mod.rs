@@ -21,7 +21,7 @@ pub mod schedule;
 pub mod trainer;
 pub mod val_error;
 
-pub use adapt::{adapt_sample, adapt_to_pair, AdaptConfig};
+pub use adapt::{adapt_sample, adapt_sample_without_distances, adapt_to_pair, AdaptConfig};
 pub use checkpoint::{load_model, read_checkpoint_meta, Checkpoint, CheckpointMeta, LoadedModel, CHECKPOINT_FORMAT};
 pub use dataset::{DatasetConfig, PairDataset, PairSample, ShapeSample, TrainShape};
 pub use error::{Result, TrainError};
@@ -30,6 +30,7 @@ pub use loss_terms::LossTerms;
 pub use preset::Preset;
 pub use schedule::{LrSchedule, Phase, Schedule};
 pub use trainer::{
-    ResumePolicy, RunControl, StopReason, TrainConfig, TrainOutcome, Trainer, LAST_CHECKPOINT, LOG_FILE,
+    InitWeights, ResumePolicy, RunControl, StopReason, TrainConfig, TrainOutcome, Trainable, Trainer, LAST_CHECKPOINT,
+    LOG_FILE,
 };
 pub use val_error::{ShapeTruth, ValErrorSet, ValTruthSpec};

@@ -94,7 +94,7 @@ impl Preset {
 fn phases(p: &[(u64, usize, f64)]) -> Schedule {
     let v = p
         .iter()
-        .map(|&(from_epoch, num_timesteps, lambda_geo)| Phase { from_epoch, num_timesteps, lambda_geo })
+        .map(|&(from_epoch, num_timesteps, lambda_geo)| Phase::new(from_epoch, num_timesteps, lambda_geo))
         .collect();
     // The tables above are valid by construction; fall back to the official schedule otherwise.
     Schedule::new(v).unwrap_or_default()

@@ -3,7 +3,8 @@
 use serde::{Deserialize, Serialize};
 
 /// From epoch `from_epoch` on (until the next phase): `num_timesteps` intermediate steps
-/// (T = num_timesteps + 1 frames) and the geodesic-loss weight `lambda_geo` (0 = off).
+/// (T = num_timesteps + 1 frames), the geodesic-loss weight `lambda_geo` (0 = off) and the
+/// ARAP weight `lambda_arap` (official 1).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Phase {
@@ -13,6 +14,27 @@ pub struct Phase {
     pub num_timesteps: usize,
     /// Weight of the geodesic loss.
     pub lambda_geo: f64,
+    /// Weight of the ARAP path loss (official 1). ARAP is a sum over edges (∝ n) while the
+    /// alignment and geodesic terms are means, so at n vertices the official balance of its
+    /// 2000-vertex training is λ_arap ≈ 2000/n. Left out of files and hashes when 1, so
+    /// schedules written before the field existed keep their trajectory hash.
+    #[serde(default = "one", skip_serializing_if = "is_one")]
+    pub lambda_arap: f64,
+}
+
+fn one() -> f64 {
+    1.0
+}
+
+fn is_one(v: &f64) -> bool {
+    *v == 1.0
+}
+
+impl Phase {
+    /// A phase with the official ARAP weight.
+    pub fn new(from_epoch: u64, num_timesteps: usize, lambda_geo: f64) -> Self {
+        Phase { from_epoch, num_timesteps, lambda_geo, lambda_arap: 1.0 }
+    }
 }
 
 /// Phases sorted by `from_epoch`, the first starting at epoch 0.
@@ -39,6 +61,9 @@ impl Schedule {
             if !(p.lambda_geo.is_finite() && p.lambda_geo >= 0.0) {
                 return Err(format!("lambda_geo = {} at epoch {} (need finite ≥ 0)", p.lambda_geo, p.from_epoch));
             }
+            if !(p.lambda_arap.is_finite() && p.lambda_arap > 0.0) {
+                return Err(format!("lambda_arap = {} at epoch {} (need finite > 0)", p.lambda_arap, p.from_epoch));
+            }
             if p.num_timesteps > 63 {
                 return Err(format!("num_timesteps = {} at epoch {} (at most 63)", p.num_timesteps, p.from_epoch));
             }
@@ -56,11 +81,11 @@ impl Schedule {
     /// (½, ¾, ⅞ of the run); `scaled_official(600)` is the official one.
     pub fn scaled_official(epochs: u64) -> Self {
         let at = |num: u64| (epochs * num) / 8;
-        let mut phases = vec![Phase { from_epoch: 0, num_timesteps: 0, lambda_geo: 50.0 }];
+        let mut phases = vec![Phase::new(0, 0, 50.0)];
         for (num, t) in [(4, 1), (6, 3), (7, 7)] {
             let e = at(num);
             if e > phases.last().map_or(0, |p| p.from_epoch) {
-                phases.push(Phase { from_epoch: e, num_timesteps: t, lambda_geo: 0.0 });
+                phases.push(Phase::new(e, t, 0.0));
             }
         }
         Self { phases }

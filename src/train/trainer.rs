@@ -70,6 +70,43 @@ pub struct TrainConfig {
     /// only trades memory (one pair's graph per concurrent pair) for the cores that one pair's
     /// single-threaded tensor ops leave idle. Not part of the trajectory hash.
     pub concurrent_pairs: Option<usize>,
+    /// Start from the weights of this checkpoint instead of the seeded initialisation
+    /// (fine-tuning; the model widths must match). A fresh optimiser, schedule and epoch count.
+    pub init: Option<InitWeights>,
+    /// Which network the optimiser updates (default both).
+    pub trainable: Trainable,
+}
+
+/// The starting weights of a fine-tuning run: a checkpoint file and the blake3 of its bytes (what
+/// enters the trajectory hash, so a changed file is another run and the path is not).
+#[derive(Debug, Clone, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct InitWeights {
+    /// The checkpoint.
+    pub checkpoint: PathBuf,
+    /// blake3 of the checkpoint's bytes (hex).
+    pub digest: String,
+}
+
+impl InitWeights {
+    /// Reads `checkpoint` to take its digest.
+    pub fn of(checkpoint: &Path) -> Result<Self> {
+        let bytes = std::fs::read(checkpoint).map_err(|e| TrainError::io(checkpoint, e))?;
+        Ok(Self { checkpoint: checkpoint.to_path_buf(), digest: blake3::hash(&bytes).to_hex().to_string() })
+    }
+}
+
+/// The parameters a run trains.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "snake_case")]
+pub enum Trainable {
+    /// Φ and Ψ (the official).
+    #[default]
+    All,
+    /// Ψ only: Φ's features are constants of the graph, so the correspondences stay exactly those
+    /// of the starting weights, the geodesic loss (no gradient left) is skipped, and neither it
+    /// nor Φ's backward pass is computed. For a longer interpolator phase on a trained matcher.
+    Interpolator,
 }
 
 impl Default for TrainConfig {
@@ -91,6 +128,8 @@ impl Default for TrainConfig {
             n_normalize: N_NORMALIZE,
             seed: 0,
             concurrent_pairs: None,
+            init: None,
+            trainable: Trainable::All,
         }
     }
 }
@@ -136,6 +175,12 @@ impl TrainConfig {
         // existed keep their hash (and resume).
         if !self.lr_schedule.is_constant() {
             v["lr_schedule"] = serde_json::json!(self.lr_schedule);
+        }
+        if let Some(init) = &self.init {
+            v["init"] = init.digest.clone().into();
+        }
+        if self.trainable != Trainable::All {
+            v["trainable"] = serde_json::json!(self.trainable);
         }
         blake3::hash(v.to_string().as_bytes()).to_hex().to_string()
     }
@@ -251,10 +296,25 @@ impl Trainer {
         resume: ResumePolicy,
     ) -> Result<Self> {
         cfg.validate()?;
+        if cfg.trainable == Trainable::Interpolator && cfg.init.is_none() {
+            return Err(TrainError::Config(
+                "trainable = \"interpolator\" needs init (the trained matcher to keep)".into(),
+            ));
+        }
         std::fs::create_dir_all(out_dir).map_err(|e| TrainError::io(out_dir, e))?;
         let names_of = |d: &PairDataset| d.shapes().iter().map(|s| s.name.clone()).collect::<Vec<_>>();
         let config_hash = cfg.trajectory_hash(&names_of(&train));
         let (varmap, model) = NeuroMorph::init(cfg.model.clone(), cfg.seed, DType::F32, device)?;
+        if let Some(init) = &cfg.init {
+            let ck = Checkpoint::load(&init.checkpoint, device)?;
+            if ck.meta.model != cfg.model {
+                return Err(TrainError::ckpt(
+                    &init.checkpoint,
+                    format!("its model {:?} is not this run's {:?}", ck.meta.model, cfg.model),
+                ));
+            }
+            set_vars(&varmap, &ck.meta.params, &ck.weights, &init.checkpoint)?;
+        }
         let sorted = sorted_vars(&varmap)?;
         let names: Vec<String> = sorted.iter().map(|(n, _)| n.clone()).collect();
         let vars: Vec<Var> = sorted.into_iter().map(|(_, v)| v).collect();
@@ -431,7 +491,7 @@ impl Trainer {
 
     /// Forward pass and logged loss terms of one drawn pair.
     fn pair_loss(&self, sample: &PairSample, phase: Phase) -> Result<(Tensor, LossTerms)> {
-        pair_loss(&self.model, sample, phase, self.cfg.n_normalize, &self.device)
+        pair_loss(&self.model, sample, phase, self.cfg.n_normalize, self.cfg.trainable, &self.device)
     }
 
     /// Measures the test error on the validation pairs with ground truth at every validation
@@ -572,10 +632,11 @@ impl Trainer {
     /// pairs are complete (returns whether it stepped). The sum is the same as one pair after
     /// another: each pass only reads the weights, and the additions keep their order.
     fn train_pairs(&mut self, epoch: u64, phase: Phase, pairs: &[usize], epoch_len: usize) -> Result<bool> {
-        let (model, train, n_normalize, device) = (&self.model, &self.train, self.cfg.n_normalize, &self.device);
+        let (model, train, device) = (&self.model, &self.train, &self.device);
+        let (n_normalize, trainable) = (self.cfg.n_normalize, self.cfg.trainable);
         let pass = |pair: usize| -> Result<(LossTerms, candle_core::backprop::GradStore)> {
             let sample = train.draw(epoch, pair)?;
-            let (loss, terms) = pair_loss(model, &sample, phase, n_normalize, device)?;
+            let (loss, terms) = pair_loss(model, &sample, phase, n_normalize, trainable, device)?;
             check_finite(terms.total, epoch, &sample)?;
             Ok((terms, loss.backward()?))
         };
@@ -734,16 +795,22 @@ impl Session {
 }
 
 /// Forward pass of `model` on a drawn pair and its loss: the total (in the autograd graph) and
-/// the logged terms.
+/// the logged terms. With [`Trainable::Interpolator`] Φ's features are detached and the
+/// geodesic term (a constant then) is left out.
 pub fn pair_loss(
     model: &NeuroMorph,
     sample: &PairSample,
     phase: Phase,
     n_normalize: f64,
+    trainable: Trainable,
     device: &Device,
 ) -> Result<(Tensor, LossTerms)> {
     let pt = sample.tensors(phase.num_timesteps, DType::F32, device)?;
-    let out = model.forward(&pt.input)?;
+    let out = match trainable {
+        Trainable::All => model.forward(&pt.input)?,
+        Trainable::Interpolator => model.forward_fixed_matcher(&pt.input)?,
+    };
+    let lambda_geo = if trainable == Trainable::Interpolator { 0.0 } else { phase.lambda_geo };
     let inputs = LossInputs {
         x: &pt.input.x.vert,
         y: &pt.input.y.vert,
@@ -754,7 +821,7 @@ pub fn pair_loss(
         graph: &pt.arap,
         distances: pt.dist.as_ref().map(|(a, b)| (a, b)),
     };
-    let lc = LossConfig { n_normalize, lambda_geo: phase.lambda_geo };
+    let lc = LossConfig { n_normalize, lambda_geo, lambda_arap: phase.lambda_arap };
     let terms = neuromorph_loss(&inputs, &lc)?;
     let [arap, reg, geo] = terms.logged()?;
     let total = terms.total.to_dtype(DType::F64)?.to_scalar::<f64>()?;

@@ -80,7 +80,7 @@ fn loss_of(
         graph,
         distances: Some((fx.get("input.X.D"), fx.get("input.Y.D"))),
     };
-    neuromorph_loss(&inputs, &LossConfig { n_normalize: 201.0, lambda_geo: 50.0 }).unwrap()
+    neuromorph_loss(&inputs, &LossConfig { n_normalize: 201.0, lambda_geo: 50.0, lambda_arap: 1.0 }).unwrap()
 }
 
 fn vec64(t: &Tensor) -> Vec<f64> {

@@ -118,7 +118,9 @@ fn every_loss_term_matches_for_recorded_timesteps() {
         for (lambda, suffix) in [(50.0, ""), (0.0, "_geo0")] {
             let inputs =
                 LossInputs { x, y, frames: &fr, pi_y: &pi_y, pi, pi_inv, graph: &graph, distances: Some((d_x, d_y)) };
-            let terms = neuromorph_loss(&inputs, &LossConfig { n_normalize: 201.0, lambda_geo: lambda }).unwrap();
+            let terms =
+                neuromorph_loss(&inputs, &LossConfig { n_normalize: 201.0, lambda_geo: lambda, lambda_arap: 1.0 })
+                    .unwrap();
             let (rel, _) = compare(
                 &format!("T{t}.loss_total{suffix}"),
                 &scalar(&terms.total),

@@ -481,3 +481,60 @@ fn a_second_writer_is_refused_at_once_and_a_killed_ones_lock_does_not_block() {
     neuromorph().args(augment_args(f, &out, &[])).assert().success();
     println!("second writer refused in {:.0} ms: {}", refused_in.as_secs_f64() * 1e3, err.trim());
 }
+
+/// `--adapt-steps` tunes a copy of Ψ on each pair (Φ untouched): the model's poses change, the
+/// correspondences do not (the linear baseline on the same ΠY is the same to the byte), and the
+/// run is deterministic. A pipeline `adapt` that would tune Φ is refused.
+#[test]
+fn interpolator_adaptation_changes_the_frames_not_the_map() {
+    let f = fixture();
+    let d = tempfile::tempdir().unwrap();
+    let run = |extra: &[&str], out: &Path| {
+        neuromorph()
+            .args(["-q", "augment", "--shape", "humanoid_000", "--shape", "humanoid_003", "--times", "0.5,1"])
+            .arg("--shapes")
+            .arg(&f.shapes)
+            .arg("--checkpoint")
+            .arg(&f.checkpoint)
+            .args(extra)
+            .arg("--out")
+            .arg(out)
+            .assert()
+            .success();
+        neuromorph::augment::read_poses_csv(&out.join("poses.csv")).unwrap()
+    };
+    let adapt = ["--adapt-steps", "4", "--adapt-lr", "1e-3", "--adapt-lambda-arap", "3"];
+    let plain = run(&[], &d.path().join("plain"));
+    let tuned = run(&adapt, &d.path().join("tuned"));
+    let again = run(&adapt, &d.path().join("again"));
+    assert_eq!(tree(&d.path().join("tuned/poses")), tree(&d.path().join("again/poses")), "not deterministic");
+    let pick = |rows: &[neuromorph::augment::PoseRecord], interp: &str| -> Vec<(f64, Option<f64>, Option<f64>)> {
+        rows.iter()
+            .filter(|r| r.interpolation == interp)
+            .map(|r| (r.t, r.conformal_distortion, r.chamfer_x1_to_y))
+            .collect()
+    };
+    assert_eq!(pick(&plain, "linear"), pick(&tuned, "linear"), "the correspondences changed");
+    assert_ne!(pick(&plain, "model"), pick(&tuned, "model"), "the adaptation did not change the frames");
+    assert_eq!(pick(&tuned, "model"), pick(&again, "model"));
+
+    let file = d.path().join("p.toml");
+    std::fs::write(
+        &file,
+        format!(
+            "[pipeline]\nname = \"p\"\nseed = 1\nout = \"{}\"\n\n[[stage]]\nkind = \"augment\"\ncheckpoint = \"{}\"\n\
+             shapes_dir = \"{}\"\nadapt = {{ steps = 2 }}\n",
+            d.path().join("run").display(),
+            f.checkpoint.display(),
+            f.shapes.display()
+        ),
+    )
+    .unwrap();
+    let o = neuromorph().args(["-q", "run", "--dry-run"]).arg(&file).output().unwrap();
+    assert!(!o.status.success());
+    assert!(
+        String::from_utf8_lossy(&o.stderr).contains("adapt tunes the interpolator"),
+        "{}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+}

@@ -22,3 +22,4 @@ mod refine;
 mod resume;
 mod run_disk_full;
 mod run_reliability;
+mod shipped_files;

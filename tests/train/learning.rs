@@ -69,7 +69,7 @@ fn training_reduces_geodesic_error_by_half() {
         epochs: 16,
         pairs_per_step: 4,
         lr: 2e-3,
-        schedule: Schedule::new(vec![Phase { from_epoch: 0, num_timesteps: 0, lambda_geo: 50.0 }]).unwrap(),
+        schedule: Schedule::new(vec![Phase::new(0, 0, 50.0)]).unwrap(),
         validate_every: 4,
         checkpoint_every: 0,
         seed: 3,

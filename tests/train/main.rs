@@ -10,6 +10,7 @@ mod common;
 mod train_support;
 
 mod cli;
+mod fine_tune;
 mod learning;
 mod resume;
 mod stage;

@@ -35,11 +35,7 @@ fn config() -> TrainConfig {
         pairs_per_step: 4,
         pairs_per_epoch: None,
         lr: 1e-3,
-        schedule: Schedule::new(vec![
-            Phase { from_epoch: 0, num_timesteps: 0, lambda_geo: 50.0 },
-            Phase { from_epoch: 1, num_timesteps: 1, lambda_geo: 0.0 },
-        ])
-        .unwrap(),
+        schedule: Schedule::new(vec![Phase::new(0, 0, 50.0), Phase::new(1, 1, 0.0)]).unwrap(),
         validate_every: 1,
         val_pairs: Some(2),
         checkpoint_every: 1,

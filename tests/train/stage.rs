@@ -175,20 +175,107 @@ out = "evaluation.json"
     let (x, y) = (prep("humanoid_003"), prep("humanoid_002"));
     let (sx, sy) = (adapt_sample(&x).unwrap(), adapt_sample(&y).unwrap());
     let pair = PairSample { pair: 0, x: sx.clone(), y: sy.clone(), angle: 0.0 };
-    let phase = Phase { from_epoch: 0, num_timesteps: 0, lambda_geo: 50.0 };
+    let phase = Phase::new(0, 0, 50.0);
     let loss = |m: &neuromorph::model::NeuroMorph| {
-        neuromorph::train::trainer::pair_loss(m, &pair, phase, neuromorph::model::loss::N_NORMALIZE, &device)
-            .unwrap()
-            .1
-            .total
+        neuromorph::train::trainer::pair_loss(
+            m,
+            &pair,
+            phase,
+            neuromorph::model::loss::N_NORMALIZE,
+            neuromorph::train::trainer::Trainable::All,
+            &device,
+        )
+        .unwrap()
+        .1
+        .total
     };
     let before = loss(&loaded.model);
-    let same =
-        adapt_to_pair(&loaded, &sx, &sy, &AdaptConfig { steps: 0, lr: 1e-3, lambda_geo: 50.0 }, &device).unwrap();
+    let same = adapt_to_pair(&loaded, &sx, &sy, &AdaptConfig::new(0, 1e-3), &device).unwrap();
     assert_eq!(loss(&same), before);
-    let adapted =
-        adapt_to_pair(&loaded, &sx, &sy, &AdaptConfig { steps: 8, lr: 1e-3, lambda_geo: 50.0 }, &device).unwrap();
+    let adapted = adapt_to_pair(&loaded, &sx, &sy, &AdaptConfig::new(8, 1e-3), &device).unwrap();
     let after = loss(&adapted);
     assert!(after < 0.9 * before, "loss {before} → {after}");
     assert_eq!(loss(&loaded.model), before, "the trained weights changed");
+}
+
+/// A second `train` stage fine-tunes the first one's checkpoint (`init`, run-folder relative)
+/// with the interpolator alone: it runs after the first, keeps every Φ weight, is cached on the
+/// next run, and runs again when the checkpoint it starts from changes.
+#[test]
+fn interpolator_stage_fine_tunes_the_first_checkpoint() {
+    let dir = tempfile::tempdir().unwrap();
+    let data = dir.path().join("data");
+    std::fs::create_dir_all(&data).unwrap();
+    for (k, m) in train_support::poses(&train_support::blob(6, 12), 3, 4).iter().enumerate() {
+        neuromorph::mesh::io::write_mesh(&data.join(format!("blob_{k}.off")), m).unwrap();
+    }
+    let toml = |first_epochs: u32| {
+        format!(
+            r#"
+[pipeline]
+name = "ft"
+seed = 5
+out = "{out}"
+
+[[stage]]
+kind = "train"
+preset = "demo"
+data = "{data}"
+resolution = 60
+epochs = {first_epochs}
+pairs_per_epoch = 4
+out = "train"
+
+[[stage]]
+kind = "train"
+name = "interpolator"
+preset = "demo"
+data = "{data}"
+resolution = 60
+init = "train/ckpt_last.safetensors"
+trainable = "interpolator"
+epochs = 1
+pairs_per_epoch = 4
+schedule = [{{ from_epoch = 0, num_timesteps = 3, lambda_geo = 0.0, lambda_arap = 10.0 }}]
+out = "interpolator"
+"#,
+            out = dir.path().join("run").display(),
+            data = data.display()
+        )
+    };
+    let file = dir.path().join("ft.toml");
+    let run = |epochs: u32| {
+        std::fs::write(&file, toml(epochs)).unwrap();
+        let o = neuromorph().args(["-q", "run"]).arg(&file).output().unwrap();
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        String::from_utf8_lossy(&o.stdout).to_string()
+    };
+    let first = run(1);
+    assert!(!first.contains("cached"), "{first}");
+    let params = |stage: &str| {
+        let m = neuromorph::train::load_model(
+            &dir.path().join("run").join(stage).join("ckpt_last.safetensors"),
+            &candle_core::Device::Cpu,
+        )
+        .unwrap();
+        let data = m.varmap.data().lock().unwrap();
+        let mut v: Vec<(String, Vec<f32>)> = data
+            .iter()
+            .map(|(k, t)| (k.clone(), t.as_tensor().flatten_all().unwrap().to_vec1::<f32>().unwrap()))
+            .collect();
+        v.sort_by(|a, b| a.0.cmp(&b.0));
+        v
+    };
+    let (base, tuned) = (params("train"), params("interpolator"));
+    for ((name, a), (_, b)) in base.iter().zip(&tuned) {
+        if name.starts_with("feat_module.") {
+            assert!(a == b, "{name} changed in the interpolator stage");
+        }
+    }
+    assert!(base.iter().zip(&tuned).any(|((n, a), (_, b))| n.starts_with("rn_ec.") && a != b), "Ψ did not move");
+    let again = run(1);
+    assert_eq!(again.matches("cached").count(), 2, "{again}");
+    // Another first checkpoint: both stages run again.
+    let changed = run(2);
+    assert!(!changed.contains("cached"), "{changed}");
 }

@@ -12,6 +12,7 @@ use crate::mesh::io::MeshFormat;
 use crate::pipeline::spec::{PipelineFile, PipelineHeader, StageSpec};
 use crate::pipeline::stage::augment::{AugmentSpec, CorrespondenceSpec, IgrSpec, MapFilesSpec};
 use crate::pipeline::{Plan, RunOptions, Shard};
+use crate::train::{AdaptConfig, Trainable};
 
 /// Arguments of `augment`.
 #[derive(Debug, clap::Args)]
@@ -45,6 +46,16 @@ pub struct AugmentArgs {
     /// Do not measure the linear baseline next to the model's poses.
     #[arg(long)]
     pub no_baseline: bool,
+    /// Tune a copy of the interpolator on each pair first: K Adam steps of the unsupervised loss
+    /// (T3, the Ψ-only fine-tuning of docs/train.md) before its frames; 0 = off.
+    #[arg(long, value_name = "K", default_value_t = 0)]
+    pub adapt_steps: usize,
+    /// Learning rate of --adapt-steps.
+    #[arg(long, value_name = "LR", default_value_t = 1e-4)]
+    pub adapt_lr: f64,
+    /// λ_arap of --adapt-steps.
+    #[arg(long, value_name = "W", default_value_t = 1.0)]
+    pub adapt_lambda_arap: f64,
     /// Mesh formats of the poses, comma-separated.
     #[arg(long, value_enum, value_delimiter = ',', default_value = "ply")]
     pub format: Vec<MeshFormat>,
@@ -153,6 +164,12 @@ pub fn run(args: AugmentArgs, global: &GlobalArgs) -> anyhow::Result<ExitStatus>
             dataset: "neuromorph".into(),
             class: args.igr_class.clone(),
             originals: true,
+        }),
+        adapt: (args.adapt_steps > 0).then(|| AdaptConfig {
+            trainable: Trainable::Interpolator,
+            num_timesteps: 3,
+            lambda_arap: args.adapt_lambda_arap,
+            ..AdaptConfig::new(args.adapt_steps, args.adapt_lr)
         }),
         out: PathBuf::from("."),
     };

@@ -147,7 +147,7 @@ pub fn run(args: InspectPairArgs, global: &GlobalArgs) -> anyhow::Result<ExitSta
         graph: &graph,
         distances: d.as_ref().map(|(a, b)| (a, b)),
     };
-    let cfg = LossConfig { n_normalize: N_NORMALIZE, lambda_geo: args.lambda_geo };
+    let cfg = LossConfig { lambda_geo: args.lambda_geo, ..LossConfig::default() };
     let terms = neuromorph_loss(&inputs, &cfg)?;
     let f = |t: &Tensor| -> anyhow::Result<f64> { Ok(t.to_dtype(DType::F64)?.to_scalar::<f64>()?) };
     let report = Report {

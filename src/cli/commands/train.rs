@@ -74,6 +74,12 @@ pub struct TrainArgs {
     /// weights are the same for any value, memory grows with it.
     #[arg(long, value_name = "N")]
     pub concurrent_pairs: Option<usize>,
+    /// Fine-tune: start from this checkpoint's weights (fresh optimiser and schedule).
+    #[arg(long, value_name = "CKPT")]
+    pub init: Option<PathBuf>,
+    /// What to train: all, or interpolator (Ψ only, on the fixed matcher of --init).
+    #[arg(long, value_enum, requires = "init")]
+    pub trainable: Option<crate::train::Trainable>,
     /// Stop after this many minutes (checkpoint written; run the same command again to resume).
     #[arg(long, value_name = "MIN")]
     pub max_minutes: Option<f64>,
@@ -123,6 +129,8 @@ pub fn run(args: TrainArgs, global: &GlobalArgs) -> anyhow::Result<ExitStatus> {
     spec.lr = args.lr;
     spec.pairs_per_step = args.pairs_per_step;
     spec.concurrent_pairs = args.concurrent_pairs;
+    spec.init = args.init.clone();
+    spec.trainable = args.trainable;
     spec.val_truth = args.val_truth.clone().map(|d| {
         if d.as_os_str() == "shared-topology" {
             ValTruthSpec::SharedTopology

@@ -109,11 +109,13 @@ pub struct LossConfig {
     pub n_normalize: f64,
     /// λ_geo (50 for num_timesteps = 0, then 0).
     pub lambda_geo: f64,
+    /// λ_arap (official 1): the weight of the ARAP path loss.
+    pub lambda_arap: f64,
 }
 
 impl Default for LossConfig {
     fn default() -> Self {
-        LossConfig { n_normalize: N_NORMALIZE, lambda_geo: LAMBDA_GEO }
+        LossConfig { n_normalize: N_NORMALIZE, lambda_geo: LAMBDA_GEO, lambda_arap: 1.0 }
     }
 }
 
@@ -129,6 +131,8 @@ pub fn neuromorph_loss(inp: &LossInputs<'_>, cfg: &LossConfig) -> Result<LossTer
         });
     }
     let arap = arap_path_loss(inp.x, inp.frames, inp.graph)?;
+    // Exactly the official graph at λ_arap = 1 (no multiplication, the same bytes).
+    let arap = if cfg.lambda_arap == 1.0 { arap } else { (arap * cfg.lambda_arap)? };
     let x_t = inp.frames.get(t - 1)?;
     let align = align_loss(inp.pi_y, &x_t, inp.y, inp.pi_inv, cfg.n_normalize)?;
     let geo = match inp.distances {

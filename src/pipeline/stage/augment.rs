@@ -35,7 +35,7 @@ use crate::pipeline::stage::shape_files::{
 };
 use crate::pipeline::stage::{Stage, StageContext, StageReport};
 use crate::pipeline::PipelineError;
-use crate::train::{load_model, LoadedModel};
+use crate::train::{adapt_sample_without_distances, adapt_to_pair, load_model, AdaptConfig, LoadedModel, Trainable};
 
 pub use crate::augment::table::{FAILURES_CSV, POSES_CSV};
 /// Counts and metric summaries, inside `out`.
@@ -165,6 +165,12 @@ pub struct AugmentSpec {
     /// IGR point clouds (off when absent).
     #[serde(default)]
     pub igr: Option<IgrSpec>,
+    /// Test-time adaptation of the interpolator: before a pair's frames, `steps` Adam steps of
+    /// the unsupervised loss (with `num_timesteps`, `lambda_arap`) on the pair itself tune a copy
+    /// of Ψ on the network's own Π (`trainable = "interpolator"` is required: Φ, and so the
+    /// correspondences, stay the checkpoint's). Off when absent.
+    #[serde(default)]
+    pub adapt: Option<AdaptConfig>,
     /// Output folder inside the run folder (default `augment`; `.` is the run folder itself).
     #[serde(default = "default_out")]
     pub out: PathBuf,
@@ -214,6 +220,16 @@ impl AugmentSpec {
         if let CorrespondenceSpec::Maps(m) = &self.correspondence {
             if !m.pattern.contains("{source") || !m.pattern.contains("{target") {
                 return Err(invalid(format!("maps.pattern {:?} must hold {{source}} and {{target}}", m.pattern)));
+            }
+        }
+        if let Some(a) = &self.adapt {
+            a.validate().map_err(invalid)?;
+            if a.trainable != Trainable::Interpolator || self.interpolation != Interpolation::Model {
+                return Err(invalid(
+                    "adapt tunes the interpolator: it needs trainable = \"interpolator\" and interpolation = \"model\" \
+                     (a match stage's adapt tunes the correspondences)"
+                        .into(),
+                ));
             }
         }
         check_shape_names(self.shapes.as_deref(), None).map_err(invalid)?;
@@ -339,7 +355,7 @@ impl Stage for AugmentStage {
     }
     fn params(&self) -> serde_json::Value {
         let s = &self.spec;
-        serde_json::json!({
+        let mut v = serde_json::json!({
             "checkpoint": s.uses_model().then(|| slash_path(&s.checkpoint)),
             "shapes_dir": slash_path(&s.shapes_dir),
             "shapes": s.shapes,
@@ -353,7 +369,12 @@ impl Stage for AugmentStage {
             "resolution": s.resolution,
             "igr": s.igr,
             "out": slash_path(&s.out),
-        })
+        });
+        // Only present when set, so the key of a stage without adaptation is what it was before.
+        if let Some(a) = &s.adapt {
+            v["adapt"] = serde_json::json!(a);
+        }
+        v
     }
     fn inputs(&self) -> Vec<PathBuf> {
         let s = &self.spec;
@@ -601,7 +622,17 @@ impl Stage for AugmentStage {
                         Some(map) => format!("{}: {e}", map.display()),
                         None => e.to_string(),
                     })?;
-                    let net = loaded.map(|l| &l.model);
+                    let adapted = match (&spec.adapt, loaded) {
+                        (Some(a), Some(l)) if a.steps > 0 => {
+                            let (xs, ys) = (
+                                adapt_sample_without_distances(&s.prepared),
+                                adapt_sample_without_distances(&t.prepared),
+                            );
+                            Some(adapt_to_pair(l, &xs, &ys, a, &device)?)
+                        }
+                        _ => None,
+                    };
+                    let net = adapted.as_ref().or(loaded.map(|l| &l.model));
                     let mut files = Vec::new();
                     let mut poses = Vec::new();
                     let mut clouds = Vec::new();
@@ -728,6 +759,7 @@ impl AugmentStage {
                         mips: defined(m.mips),
                         volume_ratio: defined(m.volume_ratio),
                         chamfer_to_target: m.chamfer_to_target.and_then(defined),
+                        chamfer_x1_to_y: m.chamfer_x1_to_y.and_then(defined),
                         file: p.files.first().cloned().unwrap_or_default(),
                     });
                     stats.entry((p.interpolation.label().into(), format!("{:.4}", p.t))).or_default().push(*m);
@@ -760,6 +792,8 @@ impl AugmentStage {
                     "mips_mean": mean(&pick(|m| m.mips)),
                     "volume_ratio_mean": mean(&pick(|m| m.volume_ratio)),
                     "chamfer_to_target_mean": mean(&chamfer),
+                    "chamfer_x1_to_y_mean":
+                        mean(&ms.iter().filter_map(|m| m.chamfer_x1_to_y).collect::<Vec<f64>>()),
                 })
             })
             .collect();

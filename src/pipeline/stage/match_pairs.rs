@@ -89,6 +89,13 @@ impl MatchSpec {
         }
         if let Some(a) = &self.adapt {
             a.validate().map_err(invalid)?;
+            if a.trainable != crate::train::Trainable::All {
+                return Err(invalid(
+                    "adapt: the interpolator alone does not change a map (trainable = \"all\" here; \
+                     an augment stage's adapt tunes the interpolator)"
+                        .into(),
+                ));
+            }
         }
         if self.resolution == Some(0) {
             return Err(invalid("resolution must be positive".into()));

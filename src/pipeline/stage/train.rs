@@ -68,6 +68,9 @@ impl Stage for TrainStage {
         if let Some(d) = self.spec.val_truth_dir() {
             v.push(d.to_path_buf());
         }
+        if let Some(c) = &self.spec.init {
+            v.push(c.clone());
+        }
         v
     }
     fn outputs(&self) -> Vec<PathBuf> {
@@ -78,7 +81,7 @@ impl Stage for TrainStage {
         let data = ctx.path(&self.spec.data);
         let val = self.spec.val_data.as_ref().map(|d| ctx.path(d));
         let out = ctx.path(&self.spec.out);
-        let spec = self.spec.with_resolved_truth(|p| ctx.path(p));
+        let spec = self.spec.with_resolved_paths(|p| ctx.path(p));
         // Resume only what this build wrote: a checkpoint of other code would carry its
         // behaviour into outputs keyed as this build's (the stage's cache key holds the code).
         let last = out.join(crate::train::LAST_CHECKPOINT);

@@ -19,7 +19,7 @@ fn sub_mesh_distortion_is_that_of_the_sub_mesh_frame() {
     // The official formula's guards (+1e-6 on the determinant) leave ~3e-6 on an identity.
     assert!(m.conformal_distortion_sub.unwrap().abs() < 1e-5, "{m:?}");
     assert!(m.conformal_distortion.abs() < 1e-5, "{m:?}");
-    assert!(m.chamfer_to_target.is_none(), "Chamfer at t = 1 only");
+    assert!(m.chamfer_to_target.is_none() && m.chamfer_x1_to_y.is_none(), "Chamfer at t = 1 only");
 
     let doubled: Vec<Vec3> = s.prepared.sub.vertices().to_vec();
     let pose = s.lift(&doubled).unwrap();
@@ -27,6 +27,13 @@ fn sub_mesh_distortion_is_that_of_the_sub_mesh_frame() {
     let sub = m.conformal_distortion_sub.unwrap();
     assert!((sub - 0.9375).abs() < 1e-6, "sub-mesh ×2: {sub}");
     assert!(m.chamfer_to_target.is_some());
+    // One-sided X(1) → Y against a brute-force nearest vertex of the target (itself, undoubled).
+    let v = s.normalize(pose.vertices());
+    let target = s.prepared.full.vertices();
+    let brute = v.iter().map(|p| target.iter().map(|q| (p - q).norm()).fold(f64::INFINITY, f64::min)).sum::<f64>()
+        / v.len() as f64;
+    let one = m.chamfer_x1_to_y.unwrap();
+    assert!(brute > 0.0 && (one - brute).abs() < 1e-9 * brute.max(1.0), "one-sided {one} vs brute force {brute}");
     // The full pose is near ×2 too (its vertices ride on the doubled sub-mesh), not exactly.
     assert!((m.conformal_distortion - 0.9375).abs() < 0.3, "{m:?}");
 }

@@ -23,7 +23,7 @@ fn official_faust_schedule() {
 #[test]
 fn validation_and_toml() {
     assert!(Schedule::new(vec![]).is_err());
-    assert!(Schedule::new(vec![Phase { from_epoch: 1, num_timesteps: 0, lambda_geo: 0.0 }]).is_err());
+    assert!(Schedule::new(vec![Phase::new(1, 0, 0.0)]).is_err());
     let text = "schedule = [{ from_epoch = 0, num_timesteps = 0, lambda_geo = 50.0 }, \
                 { from_epoch = 5, num_timesteps = 1, lambda_geo = 0.0 }]";
     #[derive(Deserialize)]
