@@ -18,7 +18,7 @@ use crate::model::NeuroMorph;
 use super::checkpoint::{set_vars, sorted_vars, LoadedModel};
 use super::dataset::{PairSample, ShapeSample};
 use super::error::{Result, TrainError};
-use super::schedule::Phase;
+use super::schedule::{is_one, one, Phase};
 use super::trainer::{pair_loss, Trainable};
 
 fn default_lr() -> f64 {
@@ -26,12 +26,6 @@ fn default_lr() -> f64 {
 }
 fn default_lambda_geo() -> f64 {
     50.0
-}
-fn one() -> f64 {
-    1.0
-}
-fn is_one(v: &f64) -> bool {
-    *v == 1.0
 }
 fn is_zero(v: &usize) -> bool {
     *v == 0

@@ -17,7 +17,9 @@ use super::dataset::{DatasetConfig, PairDataset, TrainShape};
 use super::error::{Result, TrainError};
 use super::preset::Preset;
 use super::schedule::{LrSchedule, Schedule};
-use super::trainer::{InitWeights, ResumePolicy, RunControl, TrainConfig, TrainOutcome, Trainable, Trainer};
+use super::trainer::{
+    InitWeights, ResumePolicy, RunControl, TrainConfig, TrainOutcome, Trainable, Trainer, INTERPOLATOR_NEEDS_INIT,
+};
 use super::val_error::{as_prepared, ShapeTruth, ValErrorSet, ValTruthSpec};
 
 fn default_out() -> PathBuf {
@@ -250,10 +252,9 @@ impl TrainJobSpec {
             t.trainable = tr;
         }
         t.validate()?;
+        // `init` is read (and its digest taken) only when the job runs: check its presence here.
         if t.trainable == Trainable::Interpolator && self.init.is_none() {
-            return Err(TrainError::Config(
-                "trainable = \"interpolator\" needs init (the trained matcher to keep)".into(),
-            ));
+            return Err(TrainError::Config(INTERPOLATOR_NEEDS_INIT.into()));
         }
         let preprocess = PreprocessConfig {
             target_vertices: self.resolution.unwrap_or(p.resolution),

@@ -22,11 +22,13 @@ pub struct Phase {
     pub lambda_arap: f64,
 }
 
-fn one() -> f64 {
+/// Serde default of a weight that is 1 unless given (also `AdaptConfig::lambda_arap`).
+pub(crate) fn one() -> f64 {
     1.0
 }
 
-fn is_one(v: &f64) -> bool {
+/// Leaves a weight of 1 out of files and hashes.
+pub(crate) fn is_one(v: &f64) -> bool {
     *v == 1.0
 }
 

@@ -96,6 +96,9 @@ impl InitWeights {
     }
 }
 
+/// Why a `trainable = "interpolator"` run without `init` is refused.
+pub const INTERPOLATOR_NEEDS_INIT: &str = "trainable = \"interpolator\" needs init (the trained matcher to keep)";
+
 /// The parameters a run trains.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, clap::ValueEnum)]
 #[serde(rename_all = "snake_case")]
@@ -297,9 +300,7 @@ impl Trainer {
     ) -> Result<Self> {
         cfg.validate()?;
         if cfg.trainable == Trainable::Interpolator && cfg.init.is_none() {
-            return Err(TrainError::Config(
-                "trainable = \"interpolator\" needs init (the trained matcher to keep)".into(),
-            ));
+            return Err(TrainError::Config(INTERPOLATOR_NEEDS_INIT.into()));
         }
         std::fs::create_dir_all(out_dir).map_err(|e| TrainError::io(out_dir, e))?;
         let names_of = |d: &PairDataset| d.shapes().iter().map(|s| s.name.clone()).collect::<Vec<_>>();
