@@ -148,3 +148,22 @@ fn match_stage_writes_every_pair_is_scored_and_cached() {
     assert_eq!((m["done"].as_u64(), m["reused"].as_u64()), (Some(1), Some(5)), "{m}");
     assert_eq!(std::fs::read(&lost).unwrap(), before, "re-computed map differs: not deterministic");
 }
+
+/// A match stage's `adapt` tunes the correspondences: adapting the interpolator alone would leave
+/// every map as it was, so it is refused when the file is read.
+#[test]
+fn match_adapt_of_the_interpolator_alone_is_refused() {
+    let d = tempfile::tempdir().unwrap();
+    let file = d.path().join("p.toml");
+    let text = |trainable: &str| {
+        format!(
+            "[pipeline]\nname = \"p\"\nseed = 1\n\n[[stage]]\nkind = \"match\"\nshapes = [\"a\", \"b\"]\n\
+             adapt = {{ steps = 2, trainable = \"{trainable}\" }}\nout = \"maps\"\n"
+        )
+    };
+    std::fs::write(&file, text("interpolator")).unwrap();
+    let e = neuromorph::pipeline::Plan::load(&file).err().expect("refused").to_string();
+    assert!(e.contains("the interpolator alone does not change a map"), "{e}");
+    std::fs::write(&file, text("all")).unwrap();
+    assert!(neuromorph::pipeline::Plan::load(&file).is_ok());
+}
