@@ -162,7 +162,8 @@ fn match_adapt_of_the_interpolator_alone_is_refused() {
         )
     };
     std::fs::write(&file, text("interpolator")).unwrap();
-    let e = neuromorph::pipeline::Plan::load(&file).err().expect("refused").to_string();
+    let Err(e) = neuromorph::pipeline::Plan::load(&file) else { panic!("an interpolator-only adapt was accepted") };
+    let e = e.to_string();
     assert!(e.contains("the interpolator alone does not change a map"), "{e}");
     std::fs::write(&file, text("all")).unwrap();
     assert!(neuromorph::pipeline::Plan::load(&file).is_ok());
