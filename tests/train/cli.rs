@@ -19,10 +19,7 @@ fn neuromorph() -> Command {
 /// Trains the demo preset briefly on three blob poses; returns the checkpoint path.
 fn checkpoint(dir: &Path) -> std::path::PathBuf {
     let data = dir.join("data");
-    std::fs::create_dir_all(&data).unwrap();
-    for (k, m) in train_support::poses(&train_support::blob(6, 12), 3, 4).iter().enumerate() {
-        neuromorph::mesh::io::write_mesh(&data.join(format!("blob_{k}.off")), m).unwrap();
-    }
+    train_support::write_blob_folder(&data, 3, 4);
     let out = dir.join("run");
     let o = neuromorph()
         .args(["-q", "train", "--preset", "demo", "--epochs", "2", "--pairs-per-epoch", "3", "--resolution", "60"])

@@ -7,27 +7,11 @@ use std::sync::atomic::AtomicBool;
 
 use candle_core::Device;
 use neuromorph::model::NeuroMorphConfig;
-use neuromorph::preprocess::{PreprocessConfig, RemeshConfig};
 use neuromorph::train::trainer::pair_loss;
 use neuromorph::train::{
     load_model, DatasetConfig, InitWeights, PairDataset, Phase, ResumePolicy, RunControl, Schedule, TrainConfig,
-    TrainShape, Trainable, Trainer, LAST_CHECKPOINT,
+    Trainable, Trainer, LAST_CHECKPOINT,
 };
-
-fn shapes(names: &[&str], seed: u64) -> Vec<TrainShape> {
-    let base = train_support::blob(6, 12);
-    let pre = PreprocessConfig {
-        target_vertices: 60,
-        remeshings: RemeshConfig { count: 4, r_min: 40, r_max: None },
-        seed,
-        ..PreprocessConfig::default()
-    };
-    train_support::poses(&base, names.len(), seed)
-        .iter()
-        .zip(names)
-        .map(|(m, n)| TrainShape::from_mesh(n, m, &pre).unwrap())
-        .collect()
-}
 
 fn base_config() -> TrainConfig {
     TrainConfig {
@@ -54,7 +38,9 @@ fn interpolator_config(init: &std::path::Path, lambda_arap: f64) -> TrainConfig 
 }
 
 fn trainer(dir: &std::path::Path, cfg: TrainConfig) -> neuromorph::train::Result<Trainer> {
-    let train = PairDataset::new(shapes(&["a", "b", "c"], 1), DatasetConfig::default(), 7, "train").unwrap();
+    let train =
+        PairDataset::new(train_support::train_shapes(&["a", "b", "c"], 1), DatasetConfig::default(), 7, "train")
+            .unwrap();
     Trainer::new(cfg, train, None, dir, &Device::Cpu, Some(60), ResumePolicy::Auto)
 }
 
@@ -139,7 +125,8 @@ fn fine_tune_resumes_exactly() {
 #[test]
 fn lambda_arap_scales_the_arap_term() {
     let device = Device::Cpu;
-    let train = PairDataset::new(shapes(&["a", "b"], 3), DatasetConfig::default(), 7, "train").unwrap();
+    let train =
+        PairDataset::new(train_support::train_shapes(&["a", "b"], 3), DatasetConfig::default(), 7, "train").unwrap();
     let (_, model) = neuromorph::model::NeuroMorph::init(
         NeuroMorphConfig { hidden: 16, ..NeuroMorphConfig::default() },
         5,
@@ -169,7 +156,8 @@ fn interpolator_adaptation_lowers_the_pair_loss_and_keeps_phi() {
     let base = tempfile::tempdir().unwrap();
     run(&mut trainer(base.path(), base_config()).unwrap(), None);
     let loaded = load_model(&base.path().join(LAST_CHECKPOINT), &device).unwrap();
-    let train = PairDataset::new(shapes(&["a", "b"], 3), DatasetConfig::default(), 7, "train").unwrap();
+    let train =
+        PairDataset::new(train_support::train_shapes(&["a", "b"], 3), DatasetConfig::default(), 7, "train").unwrap();
     let mut sample = train.draw(0, 1).unwrap();
     sample.x.dist = None;
     sample.y.dist = None;

@@ -7,26 +7,10 @@ use std::sync::atomic::AtomicBool;
 
 use candle_core::Device;
 use neuromorph::model::NeuroMorphConfig;
-use neuromorph::preprocess::{PreprocessConfig, RemeshConfig};
 use neuromorph::train::{
     log::TrainLog, DatasetConfig, PairDataset, Phase, ResumePolicy, RunControl, Schedule, StopReason, TrainConfig,
-    TrainShape, Trainer, LOG_FILE,
+    Trainer, LOG_FILE,
 };
-
-fn shapes(names: &[&str], seed: u64) -> Vec<TrainShape> {
-    let base = train_support::blob(6, 12);
-    let pre = PreprocessConfig {
-        target_vertices: 60,
-        remeshings: RemeshConfig { count: 4, r_min: 40, r_max: None },
-        seed,
-        ..PreprocessConfig::default()
-    };
-    train_support::poses(&base, names.len(), seed)
-        .iter()
-        .zip(names)
-        .map(|(m, n)| TrainShape::from_mesh(n, m, &pre).unwrap())
-        .collect()
-}
 
 fn config() -> TrainConfig {
     TrainConfig {
@@ -49,8 +33,11 @@ fn trainer(dir: &std::path::Path) -> Trainer {
 }
 
 fn trainer_with(dir: &std::path::Path, cfg: TrainConfig) -> Trainer {
-    let train = PairDataset::new(shapes(&["a", "b", "c"], 1), DatasetConfig::default(), 7, "train").unwrap();
-    let val = PairDataset::new(shapes(&["d", "e"], 2), DatasetConfig::default(), 7, "val").unwrap();
+    let train =
+        PairDataset::new(train_support::train_shapes(&["a", "b", "c"], 1), DatasetConfig::default(), 7, "train")
+            .unwrap();
+    let val =
+        PairDataset::new(train_support::train_shapes(&["d", "e"], 2), DatasetConfig::default(), 7, "val").unwrap();
     Trainer::new(cfg, train, Some(val), dir, &Device::Cpu, Some(60), ResumePolicy::Auto).unwrap()
 }
 
@@ -149,14 +136,17 @@ fn resumed_training_is_bit_identical() {
     // A resumed trainer restores everything; a fresh one on the finished run's folder with a
     // different seed starts over instead.
     let other = TrainConfig { seed: 8, ..config() };
-    let train = PairDataset::new(shapes(&["a", "b", "c"], 1), DatasetConfig::default(), 8, "train").unwrap();
+    let train =
+        PairDataset::new(train_support::train_shapes(&["a", "b", "c"], 1), DatasetConfig::default(), 8, "train")
+            .unwrap();
     let t = Trainer::new(other, train, None, b_dir.path(), &Device::Cpu, None, ResumePolicy::Auto).unwrap();
     assert_ne!(weights(&t), wb);
 }
 
 #[test]
 fn epoch_order_and_draws_are_regenerable() {
-    let ds = PairDataset::new(shapes(&["a", "b", "c"], 1), DatasetConfig::default(), 3, "train").unwrap();
+    let ds = PairDataset::new(train_support::train_shapes(&["a", "b", "c"], 1), DatasetConfig::default(), 3, "train")
+        .unwrap();
     assert_eq!(ds.len(), 9);
     let o = ds.epoch_order(5, None);
     assert_eq!(o, ds.epoch_order(5, None));
@@ -184,6 +174,6 @@ fn epoch_order_and_draws_are_regenerable() {
         assert!((d1.x.vert[k][1] as f64 - sub[i as usize].y).abs() < 1e-6);
     }
     let no_self = DatasetConfig { self_pairs: false, ..DatasetConfig::default() };
-    let ds2 = PairDataset::new(shapes(&["a", "b", "c"], 1), no_self, 3, "train").unwrap();
+    let ds2 = PairDataset::new(train_support::train_shapes(&["a", "b", "c"], 1), no_self, 3, "train").unwrap();
     assert_eq!(ds2.len(), 6);
 }

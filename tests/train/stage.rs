@@ -13,10 +13,7 @@ fn neuromorph() -> Command {
 fn train_stage_runs_caches_and_writes_frames() {
     let dir = tempfile::tempdir().unwrap();
     let data = dir.path().join("data");
-    std::fs::create_dir_all(&data).unwrap();
-    for (k, m) in train_support::poses(&train_support::blob(6, 12), 4, 9).iter().enumerate() {
-        neuromorph::mesh::io::write_mesh(&data.join(format!("blob_{k}.off")), m).unwrap();
-    }
+    train_support::write_blob_folder(&data, 4, 9);
     let toml = format!(
         r#"
 [pipeline]
@@ -205,10 +202,7 @@ out = "evaluation.json"
 fn interpolator_stage_fine_tunes_the_first_checkpoint() {
     let dir = tempfile::tempdir().unwrap();
     let data = dir.path().join("data");
-    std::fs::create_dir_all(&data).unwrap();
-    for (k, m) in train_support::poses(&train_support::blob(6, 12), 3, 4).iter().enumerate() {
-        neuromorph::mesh::io::write_mesh(&data.join(format!("blob_{k}.off")), m).unwrap();
-    }
+    train_support::write_blob_folder(&data, 3, 4);
     let toml = |first_epochs: u32| {
         format!(
             r#"

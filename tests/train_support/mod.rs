@@ -73,3 +73,27 @@ pub fn poses(base: &Mesh, count: usize, seed: u64) -> Vec<Mesh> {
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
     (0..count).map(|_| pose(base, rng.gen_range(-0.5..0.5), rng.gen_range(-0.7..0.7))).collect()
 }
+
+/// Training shapes named `names`: poses of the 6 × 12 blob from `seed`, preprocessed to
+/// 60-vertex sub-meshes with 4 remeshings of at least 40 vertices.
+pub fn train_shapes(names: &[&str], seed: u64) -> Vec<neuromorph::train::TrainShape> {
+    let pre = neuromorph::preprocess::PreprocessConfig {
+        target_vertices: 60,
+        remeshings: neuromorph::preprocess::RemeshConfig { count: 4, r_min: 40, r_max: None },
+        seed,
+        ..neuromorph::preprocess::PreprocessConfig::default()
+    };
+    poses(&blob(6, 12), names.len(), seed)
+        .iter()
+        .zip(names)
+        .map(|(m, n)| neuromorph::train::TrainShape::from_mesh(n, m, &pre).unwrap())
+        .collect()
+}
+
+/// Writes `count` poses of the 6 × 12 blob from `seed` as `dir/blob_<k>.off` (creating `dir`).
+pub fn write_blob_folder(dir: &std::path::Path, count: usize, seed: u64) {
+    std::fs::create_dir_all(dir).unwrap();
+    for (k, m) in poses(&blob(6, 12), count, seed).iter().enumerate() {
+        neuromorph::mesh::io::write_mesh(&dir.join(format!("blob_{k}.off")), m).unwrap();
+    }
+}
