@@ -3,9 +3,10 @@
 //!
 //! Per pair (S, T) and time t: ΠY, the target on S's sub-mesh ([`pose::target_on_source`]:
 //! the network's Π, a shared vertex order, or a given map); the sub-mesh displacement
-//! ([`pose::sub_displacements`]: Ψ or linear); the pose of every original vertex of S
+//! ([`pose::sub_displacements`]: Ψ, ARAP or linear); the pose of every original vertex of S
 //! ([`AugmentShape::lift`], through [`crate::geometry::SurfaceBinding`]), on S's faces and vertex
-//! order; its metrics against S ([`pose::pose_metrics`]). The pipeline stage
+//! order — or, for ARAP with a dense correspondence, the full mesh fitted directly
+//! ([`pose::poses`]); its metrics against S ([`pose::pose_metrics`]). The pipeline stage
 //! (`pipeline::stage::augment`) runs this over all pairs, as ledger items.
 
 pub mod error;
@@ -18,6 +19,9 @@ pub mod table;
 pub use error::{AugmentError, Result};
 pub use igr::{encode_npy, igr_cloud, IgrCloud, IgrSplit};
 pub use pairs::{d2_descriptor, PairChoice};
-pub use pose::{pose_metrics, sub_displacements, target_on_source, Correspondence, Interpolation, PoseMetrics};
+pub use pose::{
+    full_targets, pose_metrics, poses, sub_displacements, target_on_source, Correspondence, Interpolation, Pose,
+    PoseMetrics,
+};
 pub use shape::AugmentShape;
 pub use table::{poses_csv, read_poses_csv, PoseRecord};

@@ -1,11 +1,12 @@
 //! The poses of one pair: the target on the source's sub-mesh (ΠY, from one of three
-//! correspondence sources), the sub-mesh displacements at the requested times (Ψ or linear),
-//! and the metrics of a lifted pose against its source.
+//! correspondence sources), the sub-mesh displacements at the requested times (Ψ, ARAP or
+//! linear), and the metrics of a lifted pose against its source.
 
 use candle_core::{DType, Tensor};
 use serde::{Deserialize, Serialize};
 
 use crate::eval::interpolation::{chamfer_one_sided, chamfer_symmetric, conformal_distortion, mips_energy};
+use crate::geometry::arap::{arap_fit, ArapOptions};
 use crate::geometry::measures::signed_volume;
 use crate::math::Vec3;
 use crate::mesh::Mesh;
@@ -35,36 +36,63 @@ pub enum Interpolation {
     Model,
     /// X(t) = (1 − t)·X + t·ΠY: the baseline.
     Linear,
+    /// No network: the sub-mesh fitted as rigidly as possible to ΠY, and the frames between by
+    /// interpolating each cell's rotation ([`crate::geometry::arap`]).
+    Arap,
 }
 
 impl Interpolation {
-    /// `model` or `linear`.
+    /// `model`, `linear` or `arap`.
     pub fn label(self) -> &'static str {
         match self {
             Self::Model => "model",
             Self::Linear => "linear",
+            Self::Arap => "arap",
         }
     }
+}
+
+/// The target vertex of every full-resolution source vertex when the correspondence is dense
+/// (a shared vertex order or a map), checked against both shapes; `None` for the network's soft
+/// Π, which is defined on the sub-mesh only.
+fn dense_map<'a>(
+    c: Correspondence<'a>,
+    s: &AugmentShape,
+    t: &AugmentShape,
+) -> Result<Option<std::borrow::Cow<'a, [u32]>>> {
+    let (ns, nt) = (s.prepared.full.n_vertices(), t.prepared.full.n_vertices());
+    let map = match c {
+        Correspondence::Model(_) => return Ok(None),
+        Correspondence::SharedTopology => {
+            if ns != nt {
+                return Err(AugmentError::Input(format!(
+                    "shared_topology: {} has {ns} vertices, {} has {nt}",
+                    s.name(),
+                    t.name()
+                )));
+            }
+            std::borrow::Cow::Owned((0..ns as u32).collect())
+        }
+        Correspondence::Map(map) => {
+            if map.len() != ns {
+                return Err(AugmentError::Input(format!("map has {} entries for {ns} source vertices", map.len())));
+            }
+            std::borrow::Cow::Borrowed(map)
+        }
+    };
+    if let Some(&k) = map.iter().find(|&&k| k as usize >= nt) {
+        return Err(AugmentError::Input(format!("target vertex {k} out of range (target has {nt})")));
+    }
+    Ok(Some(map))
 }
 
 /// ΠY [n_sub(S), 3] (f32, in the target's normalised coordinates, which the network pairs with
 /// the source's: both are centred with area 0.44).
 pub fn target_on_source(c: Correspondence<'_>, s: &AugmentShape, t: &AugmentShape) -> Result<Tensor> {
     let device = s.input.vert.device();
-    let gather = |full_target: &[u32]| -> Result<Tensor> {
-        let tv = t.prepared.full.vertices();
-        let mut out = Vec::with_capacity(full_target.len() * 3);
-        for &k in full_target {
-            let v = tv.get(k as usize).ok_or_else(|| {
-                AugmentError::Input(format!("target vertex {k} out of range (target has {})", tv.len()))
-            })?;
-            out.extend([v.x as f32, v.y as f32, v.z as f32]);
-        }
-        Ok(Tensor::from_vec(out, (full_target.len(), 3), device)?)
-    };
-    let samples = &s.prepared.samples;
-    match c {
-        Correspondence::Model(model) => {
+    match dense_map(c, s, t)? {
+        None => {
+            let Correspondence::Model(model) = c else { unreachable!("only the network's Π is not dense") };
             let (fs, ft) = match (&s.features, &t.features) {
                 (Some(a), Some(b)) => (a, b),
                 _ => return Err(AugmentError::Input("model correspondences need Φ of both shapes".into())),
@@ -73,32 +101,88 @@ pub fn target_on_source(c: Correspondence<'_>, s: &AugmentShape, t: &AugmentShap
             let pi = soft_map(&normalize_rows(fs)?, &normalize_rows(ft)?, model.config.sigma)?;
             Ok(pi.matmul(&t.input.vert)?.detach())
         }
-        Correspondence::SharedTopology => {
-            let (ns, nt) = (s.prepared.full.n_vertices(), t.prepared.full.n_vertices());
-            if ns != nt {
-                return Err(AugmentError::Input(format!(
-                    "shared_topology: {} has {ns} vertices, {} has {nt}",
-                    s.name(),
-                    t.name()
-                )));
-            }
-            gather(samples)
-        }
-        Correspondence::Map(map) => {
-            let ns = s.prepared.full.n_vertices();
-            if map.len() != ns {
-                return Err(AugmentError::Input(format!("map has {} entries for {ns} source vertices", map.len())));
-            }
-            gather(&samples.iter().map(|&k| map[k as usize]).collect::<Vec<_>>())
+        Some(map) => {
+            let tv = t.prepared.full.vertices();
+            let samples = &s.prepared.samples;
+            let out: Vec<f32> = samples
+                .iter()
+                .flat_map(|&k| {
+                    let v = tv[map[k as usize] as usize];
+                    [v.x as f32, v.y as f32, v.z as f32]
+                })
+                .collect();
+            Ok(Tensor::from_vec(out, (samples.len(), 3), device)?)
         }
     }
 }
 
+/// With a dense correspondence, the target of every full-resolution source vertex (the
+/// target's normalised coordinates, f64); `None` for the network's Π.
+pub fn full_targets(c: Correspondence<'_>, s: &AugmentShape, t: &AugmentShape) -> Result<Option<Vec<Vec3>>> {
+    let tv = t.prepared.full.vertices();
+    Ok(dense_map(c, s, t)?.map(|map| map.iter().map(|&k| tv[k as usize]).collect()))
+}
+
+/// A pose of a pair: the full-resolution mesh (original coordinates, on the source's faces and
+/// vertex order) and the sub-mesh displacement it carries (normalised coordinates), which the
+/// sub-mesh metric reads.
+#[derive(Debug, Clone)]
+pub struct Pose {
+    /// The pose.
+    pub mesh: Mesh,
+    /// X(t) − X on the sub-mesh.
+    pub sub_displacement: Vec<Vec3>,
+}
+
+/// The poses of a pair at `times`. Ψ and linear move the sub-mesh, and the full mesh follows
+/// through the binding ([`AugmentShape::lift`]). ARAP fits the full mesh itself when `full`
+/// (the dense targets of [`full_targets`]) is given: no lifting, whose creases would add to the
+/// distortion; with the network's Π it fits the sub-mesh to ΠY and lifts like the others.
+pub fn poses(
+    how: Interpolation,
+    model: Option<&NeuroMorph>,
+    arap: &ArapOptions,
+    s: &AugmentShape,
+    pi_y: &Tensor,
+    full: Option<&[Vec3]>,
+    times: &[f64],
+) -> Result<Vec<Pose>> {
+    match (how, full) {
+        (Interpolation::Arap, Some(targets)) => {
+            let x = &s.prepared.full;
+            let fit =
+                arap_fit(x, targets, arap).map_err(|e| AugmentError::Input(format!("{}: ARAP fit: {e}", s.name())))?;
+            tracing::debug!(
+                shape = s.name(),
+                iterations = fit.stats.iterations,
+                converged = fit.stats.converged,
+                "ARAP fit"
+            );
+            let sub = s.prepared.sub.vertices();
+            times
+                .iter()
+                .map(|&t| {
+                    let frame = fit.frame(t);
+                    let sub_displacement =
+                        s.prepared.samples.iter().zip(sub).map(|(&k, x)| frame[k as usize] - x).collect();
+                    Ok(Pose { mesh: s.denormalize(&frame)?, sub_displacement })
+                })
+                .collect()
+        }
+        _ => sub_displacements(how, model, arap, s, pi_y, times)?
+            .into_iter()
+            .map(|d| Ok(Pose { mesh: s.lift(&d)?, sub_displacement: d }))
+            .collect(),
+    }
+}
+
 /// Sub-mesh displacements X(t) − X in normalised coordinates, one `(n_sub)` vector per time.
-/// The model's are its f32 frames minus X (an exact 0 at t = 0); linear's are t·(ΠY − X).
+/// The model's are its f32 frames minus X (an exact 0 at t = 0); linear's are t·(ΠY − X);
+/// ARAP's (with `arap`) the rotation-interpolated frames of the sub-mesh fitted to ΠY, minus X.
 pub fn sub_displacements(
     how: Interpolation,
     model: Option<&NeuroMorph>,
+    arap: &ArapOptions,
     s: &AugmentShape,
     pi_y: &Tensor,
     times: &[f64],
@@ -110,6 +194,14 @@ pub fn sub_displacements(
         Interpolation::Linear => {
             let d = rows(&(pi_y - &s.input.vert)?)?;
             Ok(times.iter().map(|&t| to_vecs(&d).into_iter().map(|v| v * t).collect()).collect())
+        }
+        Interpolation::Arap => {
+            let sub = &s.prepared.sub;
+            let targets = to_vecs(&rows(pi_y)?);
+            let fit = arap_fit(sub, &targets, arap)
+                .map_err(|e| AugmentError::Input(format!("{}: ARAP fit of the sub-mesh: {e}", s.name())))?;
+            let x = sub.vertices();
+            Ok(times.iter().map(|&t| fit.frame(t).iter().zip(x).map(|(v, x)| v - x).collect()).collect())
         }
         Interpolation::Model => {
             let model = model.ok_or_else(|| AugmentError::Input("model interpolation needs a checkpoint".into()))?;

@@ -67,6 +67,24 @@ impl AugmentShape {
         points.iter().map(|p| (p - c) * self.prepared.norm.scale).collect()
     }
 
+    /// The mesh of full-resolution positions given in normalised coordinates, in original
+    /// coordinates on the original faces (the inverse of [`Self::normalize`]).
+    pub fn denormalize(&self, normalised: &[Vec3]) -> Result<Mesh> {
+        let p = &self.prepared;
+        if normalised.len() != p.original.n_vertices() {
+            return Err(AugmentError::Input(format!(
+                "{}: {} positions for {} vertices",
+                p.name,
+                normalised.len(),
+                p.original.n_vertices()
+            )));
+        }
+        let c = Vec3::from(p.norm.center);
+        let moved = normalised.iter().map(|v| v / p.norm.scale + c).collect();
+        Mesh::new(moved, p.original.faces().to_vec())
+            .map_err(|source| AugmentError::Mesh { shape: p.name.clone(), source })
+    }
+
     /// The full-resolution pose of a sub-mesh displacement given in normalised coordinates
     /// (one per sub-mesh vertex): the sub-mesh moved in original coordinates, every original
     /// vertex carried along by the binding, on the original faces and vertex order.

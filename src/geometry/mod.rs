@@ -1,9 +1,11 @@
 //! Geometry on meshes: measures (areas, volumes, normals, bounding boxes), normalisation and rigid
 //! transforms, and the algorithms that produce new data from a mesh (geodesics, the edge-collapse
-//! engine and its two uses: quadric decimation and surface remeshing).
+//! engine and its two uses: quadric decimation and surface remeshing; as-rigid-as-possible
+//! deformation and interpolation).
 //!
 //! Depends on `mesh` only; never on the network or the pipeline.
 
+pub mod arap;
 pub mod decimate;
 #[doc(hidden)]
 pub mod edge_collapse;
@@ -22,6 +24,7 @@ pub mod surface_binding;
 pub mod surface_sample;
 pub mod transform;
 
+pub use arap::{arap_fit, ArapError, ArapFit, ArapOptions, ArapStats};
 pub use decimate::{decimate, DecimateError, DecimateOptions, Decimation};
 pub use measures::{bounding_box, centroid, face_areas, face_normals, signed_volume, total_area, Aabb};
 pub use normalize::{normalize_official, NormalizeParams, OFFICIAL_TOTAL_AREA};

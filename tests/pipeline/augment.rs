@@ -538,3 +538,85 @@ fn interpolator_adaptation_changes_the_frames_not_the_map() {
         String::from_utf8_lossy(&o.stderr)
     );
 }
+
+/// `--interpolation arap` needs no checkpoint: with a dense correspondence it fits the full mesh
+/// to the target, so its frame at t = 1 lies on the target and its frame at t = 0.5 keeps the
+/// figure's shape where the straight line does not; identity maps give the same bytes as the
+/// shared vertex order; the weight is part of what a run is; `arap` without it is refused.
+#[test]
+fn arap_interpolation_fits_the_full_mesh_and_keeps_its_shape() {
+    let f = fixture();
+    let d = tempfile::tempdir().unwrap();
+    let run = |extra: &[&str], out: &Path| {
+        neuromorph()
+            .args(["-q", "augment", "--shape", "humanoid_000", "--shape", "humanoid_003", "--times", "0.5,1"])
+            .args(["--interpolation", "arap"])
+            .arg("--shapes")
+            .arg(&f.shapes)
+            .args(extra)
+            .arg("--out")
+            .arg(out)
+            .assert()
+            .success();
+        neuromorph::augment::read_poses_csv(&out.join("poses.csv")).unwrap()
+    };
+    let rows = run(&["--correspondence", "shared_topology"], &d.path().join("shared"));
+    let get = |interp: &str, t: f64| rows.iter().find(|r| r.interpolation == interp && r.t == t).unwrap().clone();
+    let (arap, linear) = (get("arap", 0.5), get("linear", 0.5));
+    let (a, l) = (arap.conformal_distortion.unwrap(), linear.conformal_distortion.unwrap());
+    assert!(a < 0.5 * l, "t = 0.5: ARAP {a}, linear {l}");
+    assert!(arap.conformal_distortion_sub.is_some());
+    // At t = 1 the pose reaches the target: its vertices are far nearer theirs than the source's
+    // are, and its surface lies on the target's. Both in normalised coordinates (each shape
+    // centred and scaled by its own parameters, the pose by its source's), where the poses are made.
+    use neuromorph::geometry::normalize_official;
+    let read = |p: &Path| neuromorph::mesh::io::read_mesh(p).unwrap();
+    let (source, params) = normalize_official(&read(&f.shapes.join("humanoid_000.off")), 0.44).unwrap();
+    let target = normalize_official(&read(&f.shapes.join("humanoid_003.off")), 0.44).unwrap().0;
+    let end = read(&d.path().join("shared/poses/humanoid_000/humanoid_000_to_humanoid_003_t1.0000.ply"));
+    let c = Vec3::from(params.center);
+    let end: Vec<Vec3> = end.vertices().iter().map(|v| (v - c) * params.scale).collect();
+    let mean_miss =
+        |v: &[Vec3]| v.iter().zip(target.vertices()).map(|(a, b)| (a - b).norm()).sum::<f64>() / v.len() as f64;
+    let (miss, still) = (mean_miss(&end), mean_miss(source.vertices()));
+    let still_chamfer =
+        neuromorph::eval::interpolation::chamfer_one_sided(source.vertices(), target.vertices()).unwrap();
+    let chamfer = get("arap", 1.0).chamfer_x1_to_y.unwrap();
+    assert!(miss < 0.25 * still, "t = 1 misses its vertices by {miss} on average; not moving, by {still}");
+    assert!(chamfer < 0.2 * still_chamfer, "Chamfer X(1) -> Y {chamfer}; not moving, {still_chamfer}");
+
+    let n = target.n_vertices();
+    let maps = d.path().join("maps");
+    std::fs::create_dir_all(&maps).unwrap();
+    std::fs::write(maps.join("humanoid_000_to_humanoid_003"), (0..n).map(|i| format!("{i}\n")).collect::<String>())
+        .unwrap();
+    run(&["--correspondence", &format!("maps:{}", maps.display())], &d.path().join("maps_out"));
+    compare(&tree(&d.path().join("shared/poses")), &tree(&d.path().join("maps_out/poses")), "identity maps, ARAP");
+
+    let stiff = run(&["--correspondence", "shared_topology", "--arap-weight", "2000"], &d.path().join("stiff"));
+    let stiff_end = stiff.iter().find(|r| r.interpolation == "arap" && r.t == 1.0).unwrap();
+    assert!(
+        stiff_end.chamfer_x1_to_y.unwrap() < get("arap", 1.0).chamfer_x1_to_y.unwrap(),
+        "a stiffer fit should reach the target more closely"
+    );
+
+    let file = d.path().join("p.toml");
+    std::fs::write(
+        &file,
+        format!(
+            "[pipeline]\nname = \"p\"\nseed = 1\nout = \"{}\"\n\n[[stage]]\nkind = \"augment\"\ncheckpoint = \"{}\"\n\
+             shapes_dir = \"{}\"\narap = {{ weight = 10 }}\n",
+            d.path().join("run").display(),
+            f.checkpoint.display(),
+            f.shapes.display()
+        ),
+    )
+    .unwrap();
+    let o = neuromorph().args(["-q", "run", "--dry-run"]).arg(&file).output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(!o.status.success() && err.contains("interpolation is not \"arap\""), "{err}");
+    println!(
+        "ARAP t = 0.5: {a:.4} against linear {l:.4}; t = 1: vertex miss {miss:.4} (still {still:.4}), \
+         Chamfer {chamfer:.5} (still {still_chamfer:.5})"
+    );
+}

@@ -8,6 +8,7 @@ use anyhow::{bail, Context};
 
 use crate::augment::{Interpolation, PairChoice};
 use crate::cli::{ExitStatus, GlobalArgs};
+use crate::geometry::arap::ArapOptions;
 use crate::mesh::io::MeshFormat;
 use crate::pipeline::spec::{PipelineFile, PipelineHeader, StageSpec};
 use crate::pipeline::stage::augment::{AugmentSpec, CorrespondenceSpec, IgrSpec, MapFilesSpec};
@@ -43,7 +44,11 @@ pub struct AugmentArgs {
     /// Interpolation of the written poses.
     #[arg(long, value_enum, default_value_t = Interpolation::Model)]
     pub interpolation: Interpolation,
-    /// Do not measure the linear baseline next to the model's poses.
+    /// With --interpolation arap: the weight of ΠY against rigidity (scale-free; larger reaches
+    /// the target more closely and bends more).
+    #[arg(long, value_name = "W")]
+    pub arap_weight: Option<f64>,
+    /// Do not measure the linear baseline next to the written poses.
     #[arg(long)]
     pub no_baseline: bool,
     /// Tune a copy of the interpolator on each pair first: K Adam steps of the unsupervised loss
@@ -156,6 +161,7 @@ pub fn run(args: AugmentArgs, global: &GlobalArgs) -> anyhow::Result<ExitStatus>
         times: args.times.clone(),
         correspondence,
         interpolation: args.interpolation,
+        arap: args.arap_weight.map(|weight| ArapOptions { weight, ..ArapOptions::default() }),
         baseline: !args.no_baseline,
         formats: args.format.clone(),
         resolution: args.resolution,

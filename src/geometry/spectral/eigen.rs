@@ -19,7 +19,7 @@
 use faer::linalg::matmul::matmul;
 use faer::linalg::solvers::Solve;
 use faer::sparse::linalg::cholesky::{factorize_symbolic_cholesky, SymmetricOrdering};
-use faer::sparse::{SparseColMatRef, SymbolicSparseColMatRef};
+use faer::sparse::SymbolicSparseColMatRef;
 use faer::{Accum, Mat, Par, Side};
 
 use super::laplacian::{cotangent_laplacian, LaplaceOperator, SymmetricCsr};
@@ -441,22 +441,14 @@ struct ShiftedSolver {
 impl ShiftedSolver {
     fn new(l: &SymmetricCsr, m: &[f64], sigma: f64) -> Result<Self, SpectralError> {
         let n = l.n();
-        let mut val = l.values().to_vec();
-        for i in 0..n {
-            let (c, _) = l.row(i);
-            if let Ok(k) = c.binary_search(&i) {
-                val[l.row_ptr()[i] + k] -= sigma * m[i];
-            }
-        }
-        // Symmetric with both triangles stored: the rows are the columns.
-        let symbolic = SymbolicSparseColMatRef::new_checked(n, n, l.row_ptr(), None, l.col_idx());
-        let a = SparseColMatRef::new(symbolic, &val);
         let fail = |message: String| SpectralError::Factorization { sigma, message };
         // The symbolic analysis again, for the factor's size (cheap next to the numeric part).
+        let symbolic = SymbolicSparseColMatRef::new_checked(n, n, l.row_ptr(), None, l.col_idx());
         let factor_nnz = factorize_symbolic_cholesky(symbolic, Side::Lower, SymmetricOrdering::Amd, Default::default())
             .map_err(|e| fail(format!("{e:?}")))?
             .len_val();
-        let llt = a.sp_cholesky(Side::Lower).map_err(|e| fail(format!("{e:?}")))?;
+        let shift: Vec<f64> = m.iter().map(|&mi| -sigma * mi).collect();
+        let llt = l.cholesky_plus_diagonal(&shift).map_err(fail)?;
         Ok(Self { llt, factor_nnz })
     }
 

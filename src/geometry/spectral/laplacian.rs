@@ -25,7 +25,7 @@ pub struct SymmetricCsr {
 impl SymmetricCsr {
     /// Builds the matrix from (i, j, v) entries, summing duplicates. Each entry is taken as given:
     /// the caller supplies both (i, j) and (j, i).
-    fn from_entries(n: usize, mut entries: Vec<(usize, usize, f64)>) -> Self {
+    pub(crate) fn from_entries(n: usize, mut entries: Vec<(usize, usize, f64)>) -> Self {
         entries.sort_unstable_by_key(|e| (e.0, e.1));
         let mut ptr = vec![0usize; n + 1];
         let mut idx = Vec::with_capacity(entries.len());
@@ -94,6 +94,28 @@ impl SymmetricCsr {
     pub fn norm_inf(&self) -> f64 {
         (0..self.n).map(|i| self.row(i).1.iter().map(|v| v.abs()).sum::<f64>()).fold(0.0, f64::max)
     }
+    /// The sparse Cholesky factor of `self + diag(add)` (faer: AMD ordering, supernodal when it
+    /// pays). Every diagonal entry must be stored (the Laplacians here store all of them, zeros
+    /// included). Errors carry faer's message: the shifted matrix is not positive definite.
+    pub fn cholesky_plus_diagonal(
+        &self,
+        add: &[f64],
+    ) -> Result<faer::sparse::linalg::solvers::Llt<usize, f64>, String> {
+        use faer::sparse::{SparseColMatRef, SymbolicSparseColMatRef};
+        if add.len() != self.n {
+            return Err(format!("diagonal of {} entries for a matrix of order {}", add.len(), self.n));
+        }
+        let mut val = self.val.clone();
+        for (i, &a) in add.iter().enumerate() {
+            let (c, _) = self.row(i);
+            let k = c.binary_search(&i).map_err(|_| format!("diagonal entry {i} not stored"))?;
+            val[self.ptr[i] + k] += a;
+        }
+        // Symmetric with both triangles stored: the rows are the columns.
+        let symbolic = SymbolicSparseColMatRef::new_checked(self.n, self.n, &self.ptr, None, &self.idx);
+        SparseColMatRef::new(symbolic, &val).sp_cholesky(faer::Side::Lower).map_err(|e| format!("{e:?}"))
+    }
+
     /// The principal sub-matrix on `keep` (sorted, distinct), renumbered 0..keep.len().
     pub fn restrict(&self, keep: &[usize]) -> Self {
         let mut new_of = vec![usize::MAX; self.n];

@@ -20,11 +20,12 @@ use std::path::{Path, PathBuf};
 use serde::{Deserialize, Serialize};
 
 use crate::augment::{
-    d2_descriptor, encode_npy, igr_cloud, pose_metrics, sub_displacements, target_on_source, AugmentShape,
+    d2_descriptor, encode_npy, full_targets, igr_cloud, pose_metrics, poses, target_on_source, AugmentShape,
     Correspondence, IgrSplit, Interpolation, PairChoice, PoseMetrics, PoseRecord,
 };
 use crate::augment::{poses_csv, table::defined};
 use crate::eval::correspondence::expand_pair_pattern;
+use crate::geometry::arap::ArapOptions;
 use crate::mesh::io::{IndexBase, MeshFormat, WriteOptions};
 use crate::pipeline::error::BoxError;
 use crate::pipeline::hash::{derive_seed, hash_file, is_inside_relative, slash_path};
@@ -152,8 +153,12 @@ pub struct AugmentSpec {
     /// Interpolation of the written poses (default `model`).
     #[serde(default)]
     pub interpolation: Interpolation,
-    /// With `model` interpolation, also measure linear interpolation of the same ΠY (metrics
-    /// only; default true).
+    /// Parameters of `arap` interpolation (`{ weight, max_iterations, tolerance }`, each
+    /// optional; only with `interpolation = "arap"`).
+    #[serde(default)]
+    pub arap: Option<ArapOptions>,
+    /// With `model` or `arap` interpolation, also measure linear interpolation of the same ΠY
+    /// (metrics only; default true).
     #[serde(default = "default_true")]
     pub baseline: bool,
     /// Mesh formats of the poses (default `["ply"]`: binary, f32).
@@ -232,6 +237,17 @@ impl AugmentSpec {
                 ));
             }
         }
+        if let Some(a) = &self.arap {
+            if self.interpolation != Interpolation::Arap {
+                return Err(invalid("arap parameters are given but interpolation is not \"arap\"".into()));
+            }
+            if !(a.weight.is_finite() && a.weight > 0.0 && a.tolerance.is_finite() && a.tolerance >= 0.0) {
+                return Err(invalid(format!(
+                    "arap.weight ({}) must be positive and arap.tolerance ({}) non-negative",
+                    a.weight, a.tolerance
+                )));
+            }
+        }
         check_shape_names(self.shapes.as_deref(), None).map_err(invalid)?;
         Ok(AugmentStage { name, spec: self })
     }
@@ -239,6 +255,11 @@ impl AugmentSpec {
     /// True when the network is needed (and so the checkpoint read).
     pub fn uses_model(&self) -> bool {
         self.correspondence == CorrespondenceSpec::Model || self.interpolation == Interpolation::Model
+    }
+
+    /// The ARAP parameters a run uses (the defaults when `arap` is absent).
+    pub fn arap_options(&self) -> ArapOptions {
+        self.arap.unwrap_or_default()
     }
 }
 
@@ -373,6 +394,9 @@ impl Stage for AugmentStage {
         // Only present when set, so the key of a stage without adaptation is what it was before.
         if let Some(a) = &s.adapt {
             v["adapt"] = serde_json::json!(a);
+        }
+        if s.interpolation == Interpolation::Arap {
+            v["arap"] = serde_json::json!(s.arap_options());
         }
         v
     }
@@ -618,10 +642,16 @@ impl Stage for AugmentStage {
                             Correspondence::Map(&map_storage)
                         }
                     };
-                    let pi_y = target_on_source(c, s, t).map_err(|e| match self.map_path(ctx, s.name(), t.name()) {
+                    let in_map = |e: crate::augment::AugmentError| match self.map_path(ctx, s.name(), t.name()) {
                         Some(map) => format!("{}: {e}", map.display()),
                         None => e.to_string(),
-                    })?;
+                    };
+                    let pi_y = target_on_source(c, s, t).map_err(in_map)?;
+                    // Only ARAP fits the full mesh; the others move the sub-mesh.
+                    let full = match spec.interpolation {
+                        Interpolation::Arap => full_targets(c, s, t).map_err(in_map)?,
+                        _ => None,
+                    };
                     let adapted = match (&spec.adapt, loaded) {
                         (Some(a), Some(l)) if a.steps > 0 => {
                             let (xs, ys) = (
@@ -634,11 +664,12 @@ impl Stage for AugmentStage {
                     };
                     let net = adapted.as_ref().or(loaded.map(|l| &l.model));
                     let mut files = Vec::new();
-                    let mut poses = Vec::new();
+                    let mut poses_of_pair = Vec::new();
                     let mut clouds = Vec::new();
-                    let disp = sub_displacements(spec.interpolation, net, s, &pi_y, &spec.times)?;
-                    for (&time, d) in spec.times.iter().zip(&disp) {
-                        let pose = s.lift(d)?;
+                    let arap = spec.arap_options();
+                    let made = poses(spec.interpolation, net, &arap, s, &pi_y, full.as_deref(), &spec.times)?;
+                    for (&time, made) in spec.times.iter().zip(made) {
+                        let (pose, d) = (made.mesh, made.sub_displacement);
                         let mut pose_files = Vec::new();
                         for &f in &spec.formats {
                             let name = Self::pose_file(s.name(), t.name(), time, f);
@@ -653,30 +684,35 @@ impl Stage for AugmentStage {
                             files.push(rel);
                             clouds.push(cloud);
                         }
-                        poses.push(PoseRow {
+                        poses_of_pair.push(PoseRow {
                             t: time,
                             interpolation: spec.interpolation,
                             files: pose_files,
                             vertices: pose.n_vertices(),
                             faces: pose.n_faces(),
-                            metrics: pose_metrics(s, t, &pose, d, time),
+                            metrics: pose_metrics(s, t, &pose, &d, time),
                         });
                     }
-                    if spec.baseline && spec.interpolation == Interpolation::Model {
-                        let lin = sub_displacements(Interpolation::Linear, None, s, &pi_y, &spec.times)?;
-                        for (&time, d) in spec.times.iter().zip(&lin) {
-                            let pose = s.lift(d)?;
-                            poses.push(PoseRow {
+                    if spec.baseline && spec.interpolation != Interpolation::Linear {
+                        let lin = poses(Interpolation::Linear, None, &arap, s, &pi_y, None, &spec.times)?;
+                        for (&time, made) in spec.times.iter().zip(lin) {
+                            let pose = made.mesh;
+                            poses_of_pair.push(PoseRow {
                                 t: time,
                                 interpolation: Interpolation::Linear,
                                 files: Vec::new(),
                                 vertices: pose.n_vertices(),
                                 faces: pose.n_faces(),
-                                metrics: pose_metrics(s, t, &pose, d, time),
+                                metrics: pose_metrics(s, t, &pose, &made.sub_displacement, time),
                             });
                         }
                     }
-                    let data = ItemData::Pair { source: s.name().into(), target: t.name().into(), poses, clouds };
+                    let data = ItemData::Pair {
+                        source: s.name().into(),
+                        target: t.name().into(),
+                        poses: poses_of_pair,
+                        clouds,
+                    };
                     Ok(ItemOutput { files, data: serde_json::to_value(&data)? })
                 }
             }

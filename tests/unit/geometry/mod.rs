@@ -1,3 +1,4 @@
+mod arap;
 mod decimate;
 mod farthest;
 mod geodesic;
