@@ -36,8 +36,10 @@ pub enum Interpolation {
     Model,
     /// X(t) = (1 − t)·X + t·ΠY: the baseline.
     Linear,
-    /// No network: the sub-mesh fitted as rigidly as possible to ΠY, and the frames between by
-    /// interpolating each cell's rotation ([`crate::geometry::arap`]).
+    /// No network in the frames: the source fitted as rigidly as possible to its targets (the
+    /// full mesh to every vertex's target with a dense correspondence, else the sub-mesh to
+    /// ΠY), and the frames between by interpolating each cell's rotation
+    /// ([`crate::geometry::arap`]).
     Arap,
 }
 
@@ -221,7 +223,8 @@ pub struct PoseMetrics {
     pub conformal_distortion: f64,
     /// The same metric on the sub-mesh frame the network (or the linear baseline) produced,
     /// against the undeformed sub-mesh: where the official evaluation measures it (the network's
-    /// own frames, before any lifting to the full mesh). `None` in ledgers written before it existed.
+    /// own frames, before any lifting to the full mesh). For ARAP frames of the full mesh, those
+    /// frames read at the sub-mesh's vertices. `None` in ledgers written before it existed.
     #[serde(default)]
     pub conformal_distortion_sub: Option<f64>,
     /// Mean MIPS energy σ₁/σ₂ + σ₂/σ₁ (2 for a conformal map).
