@@ -55,6 +55,21 @@ pub struct ArapOptions {
     pub tolerance: f64,
 }
 
+impl ArapOptions {
+    /// Why these options cannot run, if they cannot: the weight must be positive and finite,
+    /// the tolerance finite and non-negative.
+    pub fn validate(&self) -> Result<(), String> {
+        if self.weight.is_finite() && self.weight > 0.0 && self.tolerance.is_finite() && self.tolerance >= 0.0 {
+            Ok(())
+        } else {
+            Err(format!(
+                "arap.weight ({}) must be positive and arap.tolerance ({}) non-negative",
+                self.weight, self.tolerance
+            ))
+        }
+    }
+}
+
 impl Default for ArapOptions {
     fn default() -> Self {
         Self { weight: 50.0, max_iterations: 300, tolerance: 1e-5 }
@@ -331,12 +346,7 @@ pub fn arap_fit(mesh: &Mesh, targets: &[Vec3], opts: &ArapOptions) -> Result<Ara
     if targets.len() != n {
         return Err(ArapError::Size { targets: targets.len(), vertices: n });
     }
-    if !(opts.weight.is_finite() && opts.weight > 0.0 && opts.tolerance.is_finite()) {
-        return Err(ArapError::Invalid(format!(
-            "weight {} (must be positive) and tolerance {} must be finite",
-            opts.weight, opts.tolerance
-        )));
-    }
+    opts.validate().map_err(ArapError::Invalid)?;
     if let Some(i) = targets.iter().position(|p| !p.iter().all(|x| x.is_finite())) {
         return Err(ArapError::Invalid(format!("target {i} is not finite")));
     }

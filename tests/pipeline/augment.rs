@@ -482,6 +482,27 @@ fn a_second_writer_is_refused_at_once_and_a_killed_ones_lock_does_not_block() {
     println!("second writer refused in {:.0} ms: {}", refused_in.as_secs_f64() * 1e3, err.trim());
 }
 
+/// The stderr of `run --dry-run` on a one-stage augment pipeline (in `dir`, on the fixture) with
+/// the extra stage line `line`, asserting that it fails.
+fn dry_run_refusal(f: &Fixture, dir: &Path, line: &str) -> String {
+    let file = dir.join("p.toml");
+    std::fs::write(
+        &file,
+        format!(
+            "[pipeline]\nname = \"p\"\nseed = 1\nout = \"{}\"\n\n[[stage]]\nkind = \"augment\"\ncheckpoint = \"{}\"\n\
+             shapes_dir = \"{}\"\n{line}\n",
+            dir.join("run").display(),
+            f.checkpoint.display(),
+            f.shapes.display()
+        ),
+    )
+    .unwrap();
+    let o = neuromorph().args(["-q", "run", "--dry-run"]).arg(&file).output().unwrap();
+    let err = String::from_utf8_lossy(&o.stderr).into_owned();
+    assert!(!o.status.success(), "the dry run passed: {err}");
+    err
+}
+
 /// `--adapt-steps` tunes a copy of Ψ on each pair (Φ untouched): the model's poses change, the
 /// correspondences do not (the linear baseline on the same ΠY is the same to the byte), and the
 /// run is deterministic. A pipeline `adapt` that would tune Φ is refused.
@@ -518,25 +539,8 @@ fn interpolator_adaptation_changes_the_frames_not_the_map() {
     assert_ne!(pick(&plain, "model"), pick(&tuned, "model"), "the adaptation did not change the frames");
     assert_eq!(pick(&tuned, "model"), pick(&again, "model"));
 
-    let file = d.path().join("p.toml");
-    std::fs::write(
-        &file,
-        format!(
-            "[pipeline]\nname = \"p\"\nseed = 1\nout = \"{}\"\n\n[[stage]]\nkind = \"augment\"\ncheckpoint = \"{}\"\n\
-             shapes_dir = \"{}\"\nadapt = {{ steps = 2 }}\n",
-            d.path().join("run").display(),
-            f.checkpoint.display(),
-            f.shapes.display()
-        ),
-    )
-    .unwrap();
-    let o = neuromorph().args(["-q", "run", "--dry-run"]).arg(&file).output().unwrap();
-    assert!(!o.status.success());
-    assert!(
-        String::from_utf8_lossy(&o.stderr).contains("adapt tunes the interpolator"),
-        "{}",
-        String::from_utf8_lossy(&o.stderr)
-    );
+    let err = dry_run_refusal(f, d.path(), "adapt = { steps = 2 }");
+    assert!(err.contains("adapt tunes the interpolator"), "{err}");
 }
 
 /// `--interpolation arap` needs no checkpoint: with a dense correspondence it fits the full mesh
@@ -600,21 +604,8 @@ fn arap_interpolation_fits_the_full_mesh_and_keeps_its_shape() {
         "a stiffer fit should reach the target more closely"
     );
 
-    let file = d.path().join("p.toml");
-    std::fs::write(
-        &file,
-        format!(
-            "[pipeline]\nname = \"p\"\nseed = 1\nout = \"{}\"\n\n[[stage]]\nkind = \"augment\"\ncheckpoint = \"{}\"\n\
-             shapes_dir = \"{}\"\narap = {{ weight = 10 }}\n",
-            d.path().join("run").display(),
-            f.checkpoint.display(),
-            f.shapes.display()
-        ),
-    )
-    .unwrap();
-    let o = neuromorph().args(["-q", "run", "--dry-run"]).arg(&file).output().unwrap();
-    let err = String::from_utf8_lossy(&o.stderr);
-    assert!(!o.status.success() && err.contains("interpolation is not \"arap\""), "{err}");
+    let err = dry_run_refusal(f, d.path(), "arap = { weight = 10 }");
+    assert!(err.contains("interpolation is not \"arap\""), "{err}");
     println!(
         "ARAP t = 0.5: {a:.4} against linear {l:.4}; t = 1: vertex miss {miss:.4} (still {still:.4}), \
          Chamfer {chamfer:.5} (still {still_chamfer:.5})"

@@ -241,12 +241,7 @@ impl AugmentSpec {
             if self.interpolation != Interpolation::Arap {
                 return Err(invalid("arap parameters are given but interpolation is not \"arap\"".into()));
             }
-            if !(a.weight.is_finite() && a.weight > 0.0 && a.tolerance.is_finite() && a.tolerance >= 0.0) {
-                return Err(invalid(format!(
-                    "arap.weight ({}) must be positive and arap.tolerance ({}) non-negative",
-                    a.weight, a.tolerance
-                )));
-            }
+            a.validate().map_err(invalid)?;
         }
         check_shape_names(self.shapes.as_deref(), None).map_err(invalid)?;
         Ok(AugmentStage { name, spec: self })
